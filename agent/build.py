@@ -1,0 +1,48 @@
+"""Build one robot's controller from a scenario (used by every transport)."""
+
+from __future__ import annotations
+
+from agent.control.controller import Controller, RobotModel
+from agent.control.tracking import Limits
+from agent.control.trajectory import plan_point_to_point
+from swarm.scenario import Scenario
+
+
+def build_controller(
+    scenario: Scenario, robot_id: int, *, t0_s: float = 0.0, qp_plugin: str = "daqp"
+) -> Controller:
+    if not 0 <= robot_id < len(scenario.robots):
+        raise ValueError(f"robot id {robot_id} not in 0..{len(scenario.robots) - 1}")
+    plan = scenario.robots[robot_id]
+    r, cfg = scenario.robot, scenario.control
+    trajectory = plan_point_to_point(
+        start_m=(plan.start.x_m, plan.start.y_m),
+        goal_m=plan.goal_m,
+        v_max_mps=r.v_max_mps,
+        accel_max_mps2=r.accel_max_mps2,
+        profile=cfg.trajectory,
+        speed_fraction=cfg.speed_fraction,
+        accel_fraction=cfg.accel_fraction,
+        t0_s=t0_s,
+    )
+    robot = RobotModel(
+        robot_id=robot_id,
+        radius_m=r.radius_m,
+        safety_margin_m=r.safety_margin_m,
+        limits=Limits(
+            v_max_mps=r.v_max_mps,
+            omega_max_radps=r.omega_max_radps,
+            accel_max_mps2=r.accel_max_mps2,
+        ),
+    )
+    arena = scenario.arena
+    return Controller(
+        mode=scenario.mode,
+        robot=robot,
+        trajectory=trajectory,
+        dt_s=1.0 / scenario.timing.control_hz,
+        config=cfg,
+        arena_min_m=None if arena is None else arena.min_m,
+        arena_max_m=None if arena is None else arena.max_m,
+        qp_plugin=qp_plugin,
+    )

@@ -1,0 +1,86 @@
+"""Typed configuration of one robot's controller (every field with its unit).
+
+The scenario file's optional ``[control]`` table maps one to one onto :class:`ControlConfig`;
+omitted fields take the defaults below. Validation lives in ``__post_init__`` so a bad value is
+rejected with the field's name before anything starts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+TRAJECTORY_PROFILES = ("trapezoid", "sinusoid")
+
+
+class ConfigError(ValueError):
+    """A configuration value is out of range; the message names the field."""
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    # --- nominal trajectory -------------------------------------------------------------
+    trajectory: str = "trapezoid"  # "trapezoid" (fast default) or "sinusoid" (the lab's timing)
+    speed_fraction: float = 0.8  # cruise speed of the reference as a fraction of v_max_mps
+    accel_fraction: float = 0.25  # reference acceleration as a fraction of accel_max_mps2
+    # --- tracking law z = p̈_d + K_d ė + K_p e (pole placement, see tracking.py) ---------------
+    tracking_omega_n_radps: float = 0.8  # natural frequency of the closed-loop error dynamics
+    tracking_zeta: float = 1.0  # damping ratio (1 = critically damped, no overshoot)
+    tracking_feedback_max_mps2: float = 0.35  # saturation (norm) of the feedback part of z_track
+    # --- second-order CBF ḧ + k₁ḣ + k₂h ≥ 0 (conditions checked in barriers.py) --------------
+    k1_per_s: float = 2.0  # k₁ > 0
+    k2_per_s2: float = 0.75  # k₂ > 0, k₁² ≥ 4k₂ (real roots: h never oscillates below 0)
+    # --- QP cost (z − z_nom)ᵀ Q (z − z_nom), Q = R(θ) diag(q_t, q_n) R(θ)ᵀ -------------------
+    q_tangent: float = 10.0  # weight on changing the along-track acceleration (braking)
+    q_normal: float = 1.0  # weight on changing the lateral acceleration (steering)
+    # --- symmetry breaker: a handed keep-right rule in the nominal input ---------------------
+    keep_right_accel_mps2: float = 0.35  # peak rightward acceleration added to z_nom
+    keep_right_horizon_s: float = 5.0  # only conflicts predicted within this time count
+    keep_right_clearance_m: float = 0.35  # predicted miss distance (beyond 2r+margin) that counts
+    # --- singular region of the dynamic extension (v → 0) ------------------------------------
+    v_singular_mps: float = 0.02  # below this |v| the robot turns in place instead of z_n / v
+    heading_gain_per_s: float = 4.0  # proportional gain of the in-place turn
+    slow_mps: float = 0.03  # below this speed a robot leaves pair conditions to moving robots
+    # --- neighbourhood ---------------------------------------------------------------------
+    sensing_radius_m: float = 3.0  # neighbours farther than this are not constrained
+    max_neighbors: int = 12  # QP rows for neighbours (the closest ones are kept)
+    # --- braking CBF (mode brake, lab section 2.1) -----------------------------------------
+    brake_gamma_per_s: float = 1.0  # γ in ḣ ≥ −γ h
+    brake_sectors: int = 12  # the closest scan point in each angular sector is a constraint
+
+    def __post_init__(self) -> None:
+        if self.trajectory not in TRAJECTORY_PROFILES:
+            raise ConfigError(
+                f"control.trajectory: {self.trajectory!r} is not one of {TRAJECTORY_PROFILES}"
+            )
+        positive = [
+            f.name
+            for f in fields(self)
+            if f.type in ("float", "int") and f.name not in ("trajectory",)
+        ]
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"control.{name}: must be a finite number > 0, got {value!r}")
+        if self.speed_fraction > 1.0:
+            raise ConfigError(f"control.speed_fraction: must be ≤ 1, got {self.speed_fraction}")
+        if self.accel_fraction > 1.0:
+            raise ConfigError(f"control.accel_fraction: must be ≤ 1, got {self.accel_fraction}")
+        if self.k1_per_s**2 < 4.0 * self.k2_per_s2:
+            raise ConfigError(
+                "control.k1_per_s, control.k2_per_s2: need k1² ≥ 4·k2 so that the roots of "
+                f"s² + k1 s + k2 are real (got k1={self.k1_per_s}, k2={self.k2_per_s2})"
+            )
+        for name in ("max_neighbors", "brake_sectors"):
+            if not isinstance(getattr(self, name), int):
+                raise ConfigError(f"control.{name}: must be an integer")
+
+    @classmethod
+    def from_mapping(cls, table: dict[str, Any]) -> ControlConfig:
+        """Build from a TOML table, rejecting unknown keys by name."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(table) - known)
+        if unknown:
+            raise ConfigError(f"control.{unknown[0]}: unknown field (known: {sorted(known)})")
+        return cls(**table)

@@ -1,0 +1,403 @@
+"""One robot's controller: ``step(state, obs) -> (cmd, state, diagnostics)``, pure.
+
+Pipeline in every mode (DESIGN.md): reference (p_d, ṗ_d, p̈_d) → z_track → z_safe (CBF-QP) →
+w = A(q̃)⁻¹ z → v integrated from w₁, ω = w₂ → actuator limits → Cmd.
+
+* ``tracking``  z_safe = z_track projected onto the actuator bounds; no safety filter.
+* ``state``     the deadlock-resolving CBF-QP over z (lab 1.3): cost (z − z_nom)ᵀ Q (z − z_nom)
+                with Q diagonal in the body frame (steering cheaper than braking), z_nom =
+                z_track + the keep-right bias (symmetry.py), one second-order row per neighbour
+                from its ``Peer`` message (reciprocal half share), four rows per arena wall, and
+                the actuator bounds as rows.
+* ``brake``     the relative-degree-one CBF-QP over u = (v, ω) (lab 2.1) on the closest scan
+                point of each angular sector: ḣ ≥ −γ h along the unicycle, h = ‖p − o‖² − D².
+
+The CasADi QP is built once in ``__init__`` and called every tick. An infeasible or failed solve
+is never silent: it returns the braking fallback, is counted in the state and flagged in the
+diagnostics. Nothing here reads a clock except the QP's solve-time diagnostic.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from agent.control.barriers import (
+    SLOW_GAP_MPS,
+    Disc,
+    pair_row,
+    responsibility_share,
+    wall_rows,
+)
+from agent.control.config import ControlConfig
+from agent.control.qp import DenseQp
+from agent.control.symmetry import keep_right_bias
+from agent.control.tracking import (
+    Limits,
+    TrackingGains,
+    clip_to_limits,
+    tracking_accel,
+    turn_in_place_rate,
+    z_bounds,
+    z_to_command,
+)
+from agent.control.trajectory import Trajectory
+from swarm.messages import Cmd, Odom, Peer, QpStatus, Scan
+
+Vec2 = tuple[float, float]
+CONTROLLER_MODES = ("tracking", "state", "brake")
+ACTIVE_TOL = 1e-6  # a row counts as active when its slack is below this (units of the row)
+_EMPTY2 = np.zeros((0, 2))
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the robot knows at one tick: its own odometry, its own latest scan (if one arrived
+    this tick) and, in mode ``state``, its neighbours' ``Peer`` messages."""
+
+    odom: Odom
+    scan: Scan | None = None
+    peers: Sequence[Peer] = ()
+
+
+@dataclass(frozen=True)
+class AgentState:
+    """The controller's explicit state between ticks."""
+
+    scan_points_world: np.ndarray = field(default_factory=lambda: _EMPTY2)  # (K, 2) last scan
+    z_applied: Vec2 = (0.0, 0.0)  # the z the last step applied (Peer accel)
+    qp_failures: int = 0  # infeasible or failed solves (each applied the braking fallback)
+    steps: int = 0
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    qp_status: QpStatus
+    qp_us: float  # NaN when no QP ran
+    min_h: float  # smallest barrier value among the rows (NaN when none)
+    n_constraints: int  # barrier rows in the QP
+    n_active: int  # barrier rows holding with equality at the solution
+    z_track: Vec2
+    z_safe: Vec2
+    bias: Vec2
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """What the controller knows about its own robot."""
+
+    robot_id: int
+    radius_m: float
+    safety_margin_m: float
+    limits: Limits
+
+
+class Controller:
+    def __init__(
+        self,
+        *,
+        mode: str,
+        robot: RobotModel,
+        trajectory: Trajectory,
+        dt_s: float,
+        config: ControlConfig | None = None,
+        arena_min_m: Sequence[float] | None = None,
+        arena_max_m: Sequence[float] | None = None,
+        qp_plugin: str = "daqp",
+    ) -> None:
+        if mode not in CONTROLLER_MODES:
+            raise ValueError(f"mode {mode!r} has no controller (available: {CONTROLLER_MODES})")
+        self.mode = mode
+        self.robot = robot
+        self.trajectory = trajectory
+        self.dt_s = dt_s
+        self.config = config or ControlConfig()
+        self.gains = TrackingGains.from_poles(
+            omega_n_radps=self.config.tracking_omega_n_radps, zeta=self.config.tracking_zeta
+        )
+        self.arena: tuple[Vec2, Vec2] | None = None
+        if arena_min_m is not None and arena_max_m is not None:
+            self.arena = (
+                (float(arena_min_m[0]), float(arena_min_m[1])),
+                (float(arena_max_m[0]), float(arena_max_m[1])),
+            )
+        self._qp: DenseQp | None = None
+        if mode == "state":
+            self._qp = DenseQp(n_rows=2 + self.config.max_neighbors + 4, plugin=qp_plugin)
+        elif mode == "brake":
+            self._qp = DenseQp(n_rows=2 + self.config.brake_sectors, plugin=qp_plugin)
+
+    def initial_state(self) -> AgentState:
+        return AgentState()
+
+    # ------------------------------------------------------------------------------------------
+    def step(self, state: AgentState, obs: Observation) -> tuple[Cmd, AgentState, Diagnostics]:
+        odom = obs.odom
+        theta, v = odom.theta_rad, odom.v_mps
+        c, s = math.cos(theta), math.sin(theta)
+        p = (odom.x_m, odom.y_m)
+        v_world = (v * c, v * s)
+        p_d, v_d, a_d = self.trajectory.sample(odom.t_s)
+        z_track = tracking_accel(
+            p=p,
+            v_world=v_world,
+            p_d=p_d,
+            v_d=v_d,
+            a_d=a_d,
+            gains=self.gains,
+            feedback_max_mps2=self.config.tracking_feedback_max_mps2,
+        )
+        if obs.scan is not None:
+            state = replace(state, scan_points_world=self._scan_to_world(obs.scan, odom))
+        if self.mode == "brake":
+            return self._step_brake(state, odom, z_track)
+        if self.mode == "tracking":
+            z = clip_to_limits(
+                z_track, theta_rad=theta, v_mps=v, dt_s=self.dt_s, limits=self.robot.limits
+            )
+            diag = Diagnostics(QpStatus.NO_QP, math.nan, math.nan, 0, 0, z_track, z, (0.0, 0.0))
+            return self._finish(state, odom, z, z_track, diag)
+        return self._step_state(state, odom, obs.peers, z_track)
+
+    # --- mode state: second-order CBF-QP over z ----------------------------------------------
+    def _step_state(
+        self, state: AgentState, odom: Odom, peers: Sequence[Peer], z_track: Vec2
+    ) -> tuple[Cmd, AgentState, Diagnostics]:
+        cfg, rob, qp = self.config, self.robot, self._qp
+        assert qp is not None
+        theta, v = odom.theta_rad, odom.v_mps
+        c, s = math.cos(theta), math.sin(theta)
+        p = (odom.x_m, odom.y_m)
+        vw = (v * c, v * s)
+        discs = self._neighbours(odom, peers)
+        v_pref = self._preferred_velocity(p, odom.t_s)
+        cruise = self.trajectory.cruise_mps
+        bias = keep_right_bias(
+            p=p,
+            v_pref=v_pref,
+            urgency=min(1.0, math.hypot(*v_pref) / cruise) if cruise > 0 else 0.0,
+            discs=discs,
+            accel_mps2=cfg.keep_right_accel_mps2,
+            horizon_s=cfg.keep_right_horizon_s,
+            clearance_m=cfg.keep_right_clearance_m,
+        )
+        z_nom = (z_track[0] + bias[0], z_track[1] + bias[1])
+        # Cost (z − z_nom)ᵀ Q (z − z_nom) = ½ zᵀ(2Q)z − (2Q z_nom)ᵀ z + const.
+        qt, qn = cfg.q_tangent, cfg.q_normal
+        q11, q12, q22 = qt * c * c + qn * s * s, (qt - qn) * c * s, qt * s * s + qn * c * c
+        qp.set_cost(
+            2 * q11,
+            2 * q12,
+            2 * q22,
+            -2 * (q11 * z_nom[0] + q12 * z_nom[1]),
+            -2 * (q12 * z_nom[0] + q22 * z_nom[1]),
+        )
+        lo, hi, zn_max = z_bounds(v_mps=v, dt_s=self.dt_s, limits=rob.limits)
+        zn_lo, zn_hi = -zn_max, zn_max
+        if abs(v) < cfg.v_singular_mps:
+            # Below the singular speed the robot turns in place (tracking.py) and the lateral
+            # acceleration it really produces is v·ω_turn: pin z_n to it, so the QP predicts
+            # exactly the motion that will be commanded.
+            zn_lo = zn_hi = v * turn_in_place_rate(
+                heading_hint=z_nom,
+                theta_rad=theta,
+                heading_gain_per_s=cfg.heading_gain_per_s,
+                omega_max_radps=rob.limits.omega_max_radps,
+            )
+        barrier = [pair_row(p, vw, d, cfg.k1_per_s, cfg.k2_per_s2) for d in discs]
+        if self.arena is not None:
+            barrier += wall_rows(
+                p,
+                vw,
+                arena_min_m=self.arena[0],
+                arena_max_m=self.arena[1],
+                clearance_m=rob.radius_m + rob.safety_margin_m,
+                k1_per_s=cfg.k1_per_s,
+                k2_per_s2=cfg.k2_per_s2,
+            )
+        qp.set_rows(
+            [(c, s, lo, hi), (-s, c, zn_lo, zn_hi)]
+            + [(ax, ay, b, math.inf) for ax, ay, b, _ in barrier]
+        )
+        res = qp.solve()
+        if res.ok:
+            z = res.x
+            n_active = sum(1 for ax, ay, b, _ in barrier if ax * z[0] + ay * z[1] - b < ACTIVE_TOL)
+            status = QpStatus.OK
+            failures = state.qp_failures
+        else:
+            z = self._brake_z(odom)
+            n_active = 0
+            status = QpStatus.INFEASIBLE
+            failures = state.qp_failures + 1
+        min_h = min((row[3] for row in barrier), default=math.nan)
+        diag = Diagnostics(status, res.solve_us, min_h, len(barrier), n_active, z_track, z, bias)
+        v_cmd, w_cmd = self._command(z, odom, heading_hint=z_nom)
+        new_state = AgentState(
+            scan_points_world=state.scan_points_world,
+            z_applied=z,
+            qp_failures=failures,
+            steps=state.steps + 1,
+        )
+        return Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=v_cmd, omega_radps=w_cmd), new_state, diag
+
+    def _preferred_velocity(self, p: Vec2, t_s: float) -> Vec2:
+        """Where the robot wants to go: at cruise speed towards its reference point one horizon
+        ahead (the goal once the reference has ended), slowing down within a metre of it."""
+        traj = self.trajectory
+        target = traj.sample(t_s + self.config.keep_right_horizon_s)[0]
+        dx, dy = target[0] - p[0], target[1] - p[1]
+        dist = math.hypot(dx, dy)
+        if dist < 1e-9:
+            return 0.0, 0.0
+        k = min(traj.cruise_mps, traj.cruise_mps * dist) / dist
+        return dx * k, dy * k
+
+    def _neighbours(self, odom: Odom, peers: Sequence[Peer]) -> list[Disc]:
+        """Neighbour discs predicted to the current time (constant velocity), closest first,
+        within the sensing radius, at most ``max_neighbors``, each with its responsibility
+        share (:func:`agent.control.barriers.responsibility_share`)."""
+        me, t = self.robot, odom.t_s
+        r2_max = self.config.sensing_radius_m**2
+        slow_self = self.config.slow_mps
+        slow_peer = slow_self + me.limits.accel_max_mps2 * self.dt_s + SLOW_GAP_MPS
+        ego_speed = abs(odom.v_mps)
+        near: list[tuple[float, Disc]] = []
+        for q in peers:
+            if q.id == me.robot_id:
+                continue
+            x, y = q.x_m + q.vx_mps * (t - q.t_s), q.y_m + q.vy_mps * (t - q.t_s)
+            d2 = (x - odom.x_m) ** 2 + (y - odom.y_m) ** 2
+            if d2 <= r2_max:
+                dist = me.radius_m + q.radius_m + me.safety_margin_m
+                share = responsibility_share(
+                    ego_slow=ego_speed < slow_self,
+                    other_slow=math.hypot(q.vx_mps, q.vy_mps) < slow_peer,
+                )
+                disc = Disc(x, y, q.vx_mps, q.vy_mps, q.ax_mps2, q.ay_mps2, dist, share)
+                near.append((d2, disc))
+        near.sort(key=lambda item: item[0])
+        return [d for _, d in near[: self.config.max_neighbors]]
+
+    # --- mode brake: first-order CBF-QP over u = (v, ω) --------------------------------------
+    def _step_brake(
+        self, state: AgentState, odom: Odom, z_track: Vec2
+    ) -> tuple[Cmd, AgentState, Diagnostics]:
+        cfg, rob, qp = self.config, self.robot, self._qp
+        assert qp is not None
+        theta, v = odom.theta_rad, odom.v_mps
+        z = clip_to_limits(z_track, theta_rad=theta, v_mps=v, dt_s=self.dt_s, limits=rob.limits)
+        v_nom, w_nom = self._command(z, odom, heading_hint=z_track)
+        qp.set_cost(2.0, 0.0, 2.0, -2.0 * v_nom, -2.0 * w_nom)  # ‖u − u_nom‖²
+        v_max, w_max = rob.limits.v_max_mps, rob.limits.omega_max_radps
+        pts = self._sector_closest(state.scan_points_world, odom)
+        c, s = math.cos(theta), math.sin(theta)
+        dist2 = (rob.radius_m + rob.safety_margin_m) ** 2
+        barrier = []
+        for ox, oy in pts.tolist():
+            dx, dy = odom.x_m - ox, odom.y_m - oy
+            h = dx * dx + dy * dy - dist2
+            # ḣ = 2 dᵀ (cos θ, sin θ) v for a static point: the row is linear in v only.
+            barrier.append((2.0 * (dx * c + dy * s), 0.0, -cfg.brake_gamma_per_s * h, h))
+        qp.set_rows(
+            [(1.0, 0.0, -v_max, v_max), (0.0, 1.0, -w_max, w_max)]
+            + [(a0, a1, b, math.inf) for a0, a1, b, _ in barrier]
+        )
+        res = qp.solve()
+        failures = state.qp_failures
+        if res.ok:
+            v_cmd, w_cmd = res.x
+            n_active = sum(1 for a0, _, b, _ in barrier if a0 * v_cmd - b < ACTIVE_TOL)
+            status = QpStatus.OK
+        else:
+            v_cmd, w_cmd, n_active = 0.0, 0.0, 0
+            status = QpStatus.INFEASIBLE
+            failures += 1
+        # The z actually applied, for telemetry: the along-track change of speed over the tick.
+        a = (v_cmd - v) / self.dt_s
+        z_applied = (a * c, a * s)
+        min_h = min((row[3] for row in barrier), default=math.nan)
+        diag = Diagnostics(
+            status, res.solve_us, min_h, len(barrier), n_active, z_track, z_applied, (0.0, 0.0)
+        )
+        new_state = AgentState(
+            scan_points_world=state.scan_points_world,
+            z_applied=z_applied,
+            qp_failures=failures,
+            steps=state.steps + 1,
+        )
+        cmd = Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=v_cmd, omega_radps=w_cmd)
+        return cmd, new_state, diag
+
+    def _sector_closest(self, pts_world: np.ndarray, odom: Odom) -> np.ndarray:
+        """The closest point of the last scan in each of ``brake_sectors`` equal sectors."""
+        if len(pts_world) == 0:
+            return _EMPTY2
+        rel = pts_world - np.array([odom.x_m, odom.y_m])
+        d2 = np.einsum("ki,ki->k", rel, rel)
+        n = self.config.brake_sectors
+        sector = ((np.arctan2(rel[:, 1], rel[:, 0]) + math.pi) * (n / (2 * math.pi))).astype(int)
+        sector = np.minimum(sector, n - 1)
+        order = np.lexsort((d2, sector))
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = sector[order][1:] != sector[order][:-1]
+        return pts_world[order[first]]
+
+    # --- shared pieces ------------------------------------------------------------------------
+    @staticmethod
+    def _scan_to_world(scan: Scan, odom: Odom) -> np.ndarray:
+        """Finite returns of ``scan`` as world points, through world_from_body at the scan's
+        pose (the odometry of the same tick)."""
+        r = np.asarray(scan.ranges_m, dtype=np.float64)
+        i = np.flatnonzero(np.isfinite(r))
+        ang = odom.theta_rad + scan.angle_min_rad + scan.angle_increment_rad * i
+        return np.column_stack((odom.x_m + r[i] * np.cos(ang), odom.y_m + r[i] * np.sin(ang)))
+
+    def _brake_z(self, odom: Odom) -> Vec2:
+        """Braking fallback: decelerate along the heading as hard as the limits allow."""
+        lo, hi, _ = z_bounds(v_mps=odom.v_mps, dt_s=self.dt_s, limits=self.robot.limits)
+        zt = min(max(-odom.v_mps / self.dt_s, lo), hi)
+        return (zt * math.cos(odom.theta_rad), zt * math.sin(odom.theta_rad))
+
+    def _command(self, z: Vec2, odom: Odom, *, heading_hint: Vec2) -> Vec2:
+        return z_to_command(
+            z,
+            theta_rad=odom.theta_rad,
+            v_mps=odom.v_mps,
+            dt_s=self.dt_s,
+            limits=self.robot.limits,
+            heading_hint=heading_hint,
+            v_singular_mps=self.config.v_singular_mps,
+            heading_gain_per_s=self.config.heading_gain_per_s,
+        )
+
+    def _finish(
+        self,
+        state: AgentState,
+        odom: Odom,
+        z: Vec2,
+        hint: Vec2,
+        diag: Diagnostics,
+    ) -> tuple[Cmd, AgentState, Diagnostics]:
+        v_cmd, w_cmd = self._command(z, odom, heading_hint=hint)
+        cmd = Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=v_cmd, omega_radps=w_cmd)
+        return cmd, replace(state, z_applied=z, steps=state.steps + 1), diag
+
+    def peer_message(self, odom: Odom, state: AgentState) -> Peer:
+        """What this robot publishes for its neighbours (mode ``state``)."""
+        c, s = math.cos(odom.theta_rad), math.sin(odom.theta_rad)
+        return Peer(
+            t_s=odom.t_s,
+            tick=odom.tick,
+            id=self.robot.robot_id,
+            x_m=odom.x_m,
+            y_m=odom.y_m,
+            vx_mps=odom.v_mps * c,
+            vy_mps=odom.v_mps * s,
+            ax_mps2=state.z_applied[0],
+            ay_mps2=state.z_applied[1],
+            radius_m=self.robot.radius_m,
+        )

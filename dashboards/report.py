@@ -1,0 +1,37 @@
+"""The run report: ``summary.json``, the PNG plots and ``report.md`` of a run folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from dashboards.plots import write_plots
+from dashboards.summary_table import format_value
+from world.metrics import SUMMARY_FILE, summarize, write_summary
+from world.record import read_record
+
+REPORT_FILE = "report.md"
+
+
+def write_report(run_dir: Path, *, wall_time_s: float | None = None) -> dict[str, Any]:
+    """Read ``run_dir``'s record, write its summary, plots and report; return the summary."""
+    record = read_record(run_dir)
+    summary = summarize(record, wall_time_s=wall_time_s)
+    write_summary(summary, run_dir / SUMMARY_FILE)
+    plots = write_plots(record, run_dir)
+    lines = [
+        f"# Run report: {summary['scenario']} ({summary['mode']}, {summary['transport']})",
+        "",
+        f"{summary['robots']} robots, seed {summary['seed']}, {summary['ticks']} ticks, "
+        f"{format_value(summary['sim_time_s'])} s simulated"
+        + (" — **partial record** (the run did not end cleanly)" if summary["partial"] else ""),
+        "",
+        "| metric | value |",
+        "|---|---|",
+        *(f"| {k} | {format_value(v)} |" for k, v in summary.items()),
+        "",
+    ]
+    for path in plots:
+        lines += [f"## {path.stem}", "", f"![{path.stem}]({path.name})", ""]
+    (run_dir / REPORT_FILE).write_text("\n".join(lines), encoding="utf-8")
+    return summary

@@ -1,0 +1,162 @@
+"""The front door: ``swarm run | report | bench ...``.
+
+Exit status: 0 success, 1 a run finished but failed its safety checks is NOT an error (the
+summary says so), 2 bad input (scenario or arguments), 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import tomli_w
+
+EXIT_BAD_INPUT = 2
+
+
+def _add_scenario_overrides(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="a shipped scenario name (e.g. circle) or a .toml path")
+    p.add_argument("--n", type=int, default=None, help="override the number of robots")
+    p.add_argument("--mode", default=None, help="override the controller mode")
+    p.add_argument("--seed", type=int, default=None, help="override the random seed")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="swarm", description="Safe, decentralized control of a TurtleBot swarm with CBFs."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run a scenario and write its run folder")
+    _add_scenario_overrides(run)
+    run.add_argument(
+        "--transport",
+        choices=["inprocess"],
+        default="inprocess",
+        help="inprocess: world and controllers stepped in one process",
+    )
+    run.add_argument(
+        "--out", type=Path, default=None, help="run folder (default: runs/<scenario>-<UTC time>)"
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    report = sub.add_parser("report", help="(re)write summary.json, plots and report.md")
+    report.add_argument("run_dir", type=Path)
+
+    scen = sub.add_parser("scenarios", help="list the shipped scenarios")
+    scen.set_defaults(command="scenarios")
+
+    bench = sub.add_parser("bench", help="benchmarks (JSON out)")
+    bsub = bench.add_subparsers(dest="bench", required=True)
+    ctl = bsub.add_parser("control", help="per-agent control step and QP call vs the naive lab way")
+    ctl.add_argument("--json", action="store_true", help="print JSON only")
+    ctl.add_argument("--samples", type=int, default=20000)
+    ctl.add_argument("--naive-samples", type=int, default=300)
+    ctl.add_argument("--neighbours", type=int, default=4)
+    return parser
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from dashboards.report import write_report
+    from dashboards.summary_table import print_summary
+    from swarm.runner import Progress as RunProgress
+    from swarm.runner import run_inprocess
+    from swarm.scenario import ScenarioError, load_scenario, scenario_to_dict
+
+    console = Console(stderr=True)
+    try:
+        scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
+    except (ScenarioError, FileNotFoundError) as exc:
+        console.print(f"[bold red]error:[/] {exc}")
+        return EXIT_BAD_INPUT
+    out = (
+        args.out
+        or Path("runs") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}"
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scenario.toml").write_text(tomli_w.dumps(scenario_to_dict(scenario)))
+    wall0 = time.perf_counter()
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeRemainingColumn(),
+        console=console,
+        disable=args.quiet,
+        transient=True,
+    ) as bar:
+        task = bar.add_task(scenario.name, total=1.0, info="")
+
+        def on_progress(p: RunProgress) -> None:
+            sep = "—" if p.min_separation_m == float("inf") else f"{p.min_separation_m:.3f} m"
+            bar.update(
+                task,
+                completed=(p.tick + 1) / p.n_ticks,
+                info=f"t={p.t_s:6.1f} s  reached {p.reached}/{len(scenario.robots)}  min sep {sep}",
+            )
+
+        try:
+            run_inprocess(scenario, out, on_progress=on_progress)
+        except KeyboardInterrupt:
+            console.print("[yellow]interrupted: writing the summary of what ran[/]")
+            write_report(out, wall_time_s=time.perf_counter() - wall0)
+            return 130
+    summary = write_report(out, wall_time_s=time.perf_counter() - wall0)
+    print_summary(summary, Console())
+    console.print(f"run folder: [bold]{out}[/] (report.md, summary.json, plots)")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from dashboards.report import write_report
+    from dashboards.summary_table import print_summary
+
+    try:
+        summary = write_report(args.run_dir)
+    except (FileNotFoundError, ValueError) as exc:
+        Console(stderr=True).print(f"[bold red]error:[/] {exc}")
+        return EXIT_BAD_INPUT
+    print_summary(summary, Console())
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from swarm.bench import bench_control
+
+    result = bench_control(
+        samples=args.samples, naive_samples=args.naive_samples, neighbours=args.neighbours
+    )
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(json.dumps(result, indent=2))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "run":
+        return _cmd_run(args)
+    if args.command == "report":
+        return _cmd_report(args)
+    if args.command == "bench":
+        return _cmd_bench(args)
+    if args.command == "scenarios":
+        from swarm.scenario import shipped_scenarios
+
+        print("\n".join(shipped_scenarios()))
+        return 0
+    raise AssertionError(args.command)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,144 @@
+"""The world simulator's pure step: ``step(state, commands) -> state``.
+
+Built once from a scenario (:class:`WorldModel`), stepped over an explicit, immutable
+:class:`WorldState`. Lockstep semantics (DESIGN.md, Time): at tick k the world's state is the
+state at t_k; it reports every robot's odometry (and, on lidar ticks, scans) stamped k, takes the
+commands stamped k and integrates them exactly over [t_k, t_k + dt). The commands are saturated
+at the robot's limits first — a real base cannot exceed them either; the summary still counts
+requests beyond the limits — and a robot without a command (NaN) is stopped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from swarm.messages import Odom, Scan
+from swarm.scenario import Scenario
+from world.dynamics import integrate_unicycle
+from world.lidar import LidarModel, cast_scans
+from world.obstacles import ObstaclePath, obstacle_radii, obstacle_states
+
+
+@dataclass(frozen=True)
+class WorldState:
+    tick: int
+    t_s: float
+    pose: np.ndarray  # (N, 3) x_m, y_m, theta_rad
+    velocity: np.ndarray  # (N, 2) v_mps, omega_radps applied over the previous tick
+
+
+class WorldModel:
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.n_robots = len(scenario.robots)
+        self.dt_s = 1.0 / scenario.timing.control_hz
+        self.n_ticks = round(scenario.duration_s * scenario.timing.control_hz)
+        self._lidar_ratio = scenario.timing.lidar_hz / scenario.timing.control_hz
+        r = scenario.robot
+        self.radius_m = r.radius_m
+        self.v_max_mps = r.v_max_mps
+        self.omega_max_radps = r.omega_max_radps
+        li = scenario.lidar
+        self.lidar = LidarModel(
+            beams=li.beams,
+            range_min_m=li.range_min_m,
+            range_max_m=li.range_max_m,
+            noise_std_m=li.noise_std_m,
+            dropout_prob=li.dropout_prob,
+        )
+        self.obstacles = tuple(
+            ObstaclePath(
+                radius_m=o.radius_m,
+                waypoints_m=np.array(
+                    [o.center_m] if o.center_m is not None else o.waypoints_m, dtype=float
+                ),
+                speed_mps=o.speed_mps,
+                loop=o.loop,
+            )
+            for o in scenario.obstacles
+        )
+        self._obstacle_radii = obstacle_radii(self.obstacles)
+        self.arena_min_m = None if scenario.arena is None else np.array(scenario.arena.min_m)
+        self.arena_max_m = None if scenario.arena is None else np.array(scenario.arena.max_m)
+        n = self.n_robots
+        self._owner = np.concatenate([np.arange(n), np.full(len(self.obstacles), -1)])
+        self._radii = np.concatenate([np.full(n, self.radius_m), self._obstacle_radii])
+
+    def initial_state(self) -> WorldState:
+        pose = np.array(
+            [[p.start.x_m, p.start.y_m, p.start.theta_rad] for p in self.scenario.robots],
+            dtype=np.float64,
+        )
+        return WorldState(tick=0, t_s=0.0, pose=pose, velocity=np.zeros((self.n_robots, 2)))
+
+    def time_of(self, tick: int) -> float:
+        """Sim time of a tick, computed from the tick (no accumulated rounding)."""
+        return tick * self.dt_s
+
+    def is_lidar_tick(self, tick: int) -> bool:
+        """Scans are due on tick 0 and whenever ⌊k · lidar_hz / control_hz⌋ advances."""
+        if tick == 0:
+            return True
+        return math.floor(tick * self._lidar_ratio + 1e-9) != math.floor(
+            (tick - 1) * self._lidar_ratio + 1e-9
+        )
+
+    def obstacle_positions(self, t_s: float) -> np.ndarray:
+        if not self.obstacles:
+            return np.zeros((0, 2))
+        return obstacle_states(self.obstacles, t_s)[0]
+
+    def saturate(self, commands: np.ndarray) -> np.ndarray:
+        """(N, 2) requested (v, ω), NaN = none → what the base applies (stop when none)."""
+        out = np.nan_to_num(commands, nan=0.0)
+        out[:, 0] = np.clip(out[:, 0], -self.v_max_mps, self.v_max_mps)
+        out[:, 1] = np.clip(out[:, 1], -self.omega_max_radps, self.omega_max_radps)
+        return out
+
+    def step(self, state: WorldState, commands: np.ndarray) -> WorldState:
+        applied = self.saturate(commands)
+        pose = integrate_unicycle(state.pose, applied[:, 0], applied[:, 1], self.dt_s)
+        tick = state.tick + 1
+        return WorldState(tick=tick, t_s=self.time_of(tick), pose=pose, velocity=applied)
+
+    def odom(self, state: WorldState, robot: int) -> Odom:
+        x, y, th = state.pose[robot]
+        return Odom(
+            t_s=state.t_s,
+            tick=state.tick,
+            x_m=float(x),
+            y_m=float(y),
+            theta_rad=float(th),
+            v_mps=float(state.velocity[robot, 0]),
+            omega_radps=float(state.velocity[robot, 1]),
+        )
+
+    def scans(self, state: WorldState, rng: np.random.Generator | None) -> list[Scan]:
+        """One scan per robot at the state's pose (robots and obstacles as discs)."""
+        centers = np.vstack([state.pose[:, :2], self.obstacle_positions(state.t_s)])
+        ranges = cast_scans(
+            self.lidar,
+            poses=state.pose,
+            circle_centers_m=centers,
+            circle_radii_m=self._radii,
+            owner=self._owner,
+            arena_min_m=self.arena_min_m,
+            arena_max_m=self.arena_max_m,
+            rng=rng,
+        )
+        m = self.lidar
+        return [
+            Scan(
+                t_s=state.t_s,
+                tick=state.tick,
+                angle_min_rad=m.angle_min_rad,
+                angle_increment_rad=m.angle_increment_rad,
+                range_min_m=m.range_min_m,
+                range_max_m=m.range_max_m,
+                ranges_m=ranges[i].astype(np.float32),
+            )
+            for i in range(self.n_robots)
+        ]
