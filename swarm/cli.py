@@ -35,14 +35,30 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_overrides(run)
     run.add_argument(
         "--transport",
-        choices=["inprocess"],
-        default="inprocess",
-        help="inprocess: world and controllers stepped in one process",
+        choices=["zenoh", "inprocess"],
+        default="zenoh",
+        help="zenoh: router, world and one process per agent (default); "
+        "inprocess: world and controllers stepped in one process",
     )
+    run.add_argument(
+        "--connect",
+        default=None,
+        metavar="ENDPOINT",
+        help="use this router instead of starting an embedded one",
+    )
+    run.add_argument("--realtime", action="store_true", help="wall-clock ticks (default: lockstep)")
     run.add_argument(
         "--out", type=Path, default=None, help="run folder (default: runs/<scenario>-<UTC time>)"
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    from agent.node import add_agent_arguments
+    from swarm.router import add_router_arguments
+    from world.node import add_world_arguments
+
+    add_world_arguments(sub.add_parser("world", help="the world simulator node"))
+    add_agent_arguments(sub.add_parser("agent", help="one robot's agent node"))
+    add_router_arguments(sub.add_parser("router", help="an embedded Zenoh router"))
 
     report = sub.add_parser("report", help="(re)write summary.json, plots and report.md")
     report.add_argument("run_dir", type=Path)
@@ -66,9 +82,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     from dashboards.report import write_report
     from dashboards.summary_table import print_summary
-    from swarm.runner import Progress as RunProgress
+    from swarm.launcher import run_zenoh
     from swarm.runner import run_inprocess
     from swarm.scenario import ScenarioError, load_scenario, scenario_to_dict
+    from world.episode import Progress as RunProgress
 
     console = Console(stderr=True)
     try:
@@ -103,7 +120,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )
 
         try:
-            run_inprocess(scenario, out, on_progress=on_progress)
+            if args.transport == "inprocess":
+                run_inprocess(scenario, out, on_progress=on_progress)
+            else:
+                status = run_zenoh(
+                    scenario,
+                    out / "scenario.toml",
+                    out,
+                    connect=args.connect,
+                    realtime=args.realtime,
+                    on_progress=on_progress,
+                )
+                if status != 0:
+                    console.print(
+                        f"[bold red]the world exited with status {status}[/] "
+                        f"(logs in {out / 'logs'})"
+                    )
+                    if not (out / "record.msgpack").exists():
+                        return status
         except KeyboardInterrupt:
             console.print("[yellow]interrupted: writing the summary of what ran[/]")
             write_report(out, wall_time_s=time.perf_counter() - wall0)
@@ -150,6 +184,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _cmd_report(args)
     if args.command == "bench":
         return _cmd_bench(args)
+    if args.command == "world":
+        from world.node import run_from_args as run_world
+
+        return run_world(args)
+    if args.command == "agent":
+        from agent.node import run_from_args as run_agent
+
+        return run_agent(args)
+    if args.command == "router":
+        from swarm.router import run_from_args as run_router
+
+        return run_router(args)
     if args.command == "scenarios":
         from swarm.scenario import shipped_scenarios
 

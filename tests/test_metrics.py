@@ -54,6 +54,9 @@ SUMMARY_KEYS = [
     "watchdog_stops",
     "decode_errors",
     "dropped_messages",
+    "e2e_latency_us",
+    "late_commands",
+    "late_command_share",
     "partial",
     "min_barrier_h",
 ]

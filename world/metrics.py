@@ -283,6 +283,8 @@ def summarize(record: Record, *, wall_time_s: float | None = None) -> dict[str, 
     limit_violations = int(np.count_nonzero(over))
 
     counters: Mapping[str, Any] = (record.end or {}).get("counters") or {}
+    extra: Mapping[str, Any] = (record.end or {}).get("extra") or {}
+    n_commanded = int(np.isfinite(record.cmd[:, :, 0]).sum())
     qp_failures = int(np.count_nonzero(record.qp_status == QpStatus.INFEASIBLE))
     if wall_time_s is None and record.end is not None:
         wall_time_s = record.end.get("wall_time_s")
@@ -314,6 +316,13 @@ def summarize(record: Record, *, wall_time_s: float | None = None) -> dict[str, 
         "watchdog_stops": int(counters.get("watchdog_stops", 0)),
         "decode_errors": int(counters.get("decode_errors", 0)),
         "dropped_messages": int(counters.get("dropped_messages", 0)),
+        # Transport measurements (Zenoh runs): odom published → matching cmd_vel received at
+        # the world, and in realtime the ticks whose command was not the one stamped for them.
+        "e2e_latency_us": extra.get("e2e_latency_us"),
+        "late_commands": extra.get("late_commands"),
+        "late_command_share": (
+            extra["late_commands"] / max(1, n_commanded) if "late_commands" in extra else None
+        ),
         "partial": bool(record.partial),
         "min_barrier_h": _finite_min(record.min_h),
     }

@@ -110,8 +110,13 @@ class RecordWriter:
     def event(self, *, tick: int, t_s: float, type: str, **fields: Any) -> None:
         self._write({"kind": "event", "tick": tick, "t_s": t_s, "type": type, **fields})
 
-    def end(self, *, wall_time_s: float, counters: dict[str, int]) -> None:
-        self._write({"kind": "end", "wall_time_s": wall_time_s, "counters": counters})
+    def end(
+        self, *, wall_time_s: float, counters: dict[str, int], extra: dict[str, Any] | None = None
+    ) -> None:
+        """The clean end of a run; ``extra`` holds transport measurements (e.g. latency)."""
+        self._write(
+            {"kind": "end", "wall_time_s": wall_time_s, "counters": counters, "extra": extra or {}}
+        )
         self.close()
 
     def close(self) -> None:

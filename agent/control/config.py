@@ -45,6 +45,7 @@ class ControlConfig:
     # --- neighbourhood ---------------------------------------------------------------------
     sensing_radius_m: float = 3.0  # neighbours farther than this are not constrained
     max_neighbors: int = 12  # QP rows for neighbours (the closest ones are kept)
+    peer_timeout_s: float = 0.5  # a Peer older than this is a standing disc (its robot stopped)
     # --- braking CBF (mode brake, lab section 2.1) -----------------------------------------
     brake_gamma_per_s: float = 1.0  # γ in ḣ ≥ −γ h
     brake_sectors: int = 12  # the closest scan point in each angular sector is a constraint

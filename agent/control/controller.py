@@ -269,15 +269,20 @@ class Controller:
         for q in peers:
             if q.id == me.robot_id:
                 continue
-            x, y = q.x_m + q.vx_mps * (t - q.t_s), q.y_m + q.vy_mps * (t - q.t_s)
+            age = t - q.t_s
+            vx, vy, ax, ay = q.vx_mps, q.vy_mps, q.ax_mps2, q.ay_mps2
+            if age > self.config.peer_timeout_s:
+                # Silent neighbour (agent gone, link cut): the world's watchdog has stopped its
+                # robot; predict it no further and treat it as a standing disc.
+                age, vx, vy, ax, ay = self.config.peer_timeout_s, 0.0, 0.0, 0.0, 0.0
+            x, y = q.x_m + q.vx_mps * age, q.y_m + q.vy_mps * age
             d2 = (x - odom.x_m) ** 2 + (y - odom.y_m) ** 2
             if d2 <= r2_max:
                 dist = me.radius_m + q.radius_m + me.safety_margin_m
                 share = responsibility_share(
-                    ego_slow=ego_speed < slow_self,
-                    other_slow=math.hypot(q.vx_mps, q.vy_mps) < slow_peer,
+                    ego_slow=ego_speed < slow_self, other_slow=math.hypot(vx, vy) < slow_peer
                 )
-                disc = Disc(x, y, q.vx_mps, q.vy_mps, q.ax_mps2, q.ay_mps2, dist, share)
+                disc = Disc(x, y, vx, vy, ax, ay, dist, share)
                 near.append((d2, disc))
         near.sort(key=lambda item: item[0])
         return [d for _, d in near[: self.config.max_neighbors]]

@@ -27,6 +27,10 @@ import casadi as ca
 import numpy as np
 
 DEFAULT_PLUGIN = "daqp"
+# Conic plugins this wrapper is verified with. qpOASES is not among them: reused through the
+# buffer interface it returned the previous problem's answer after a failed solve, and a
+# feasible but non-optimal point after a problem with fewer active rows (tests/test_qp.py).
+SUPPORTED_PLUGINS = ("daqp",)
 # A returned point may violate a row by this much and still count as feasible. daqp's own primal
 # tolerance is 1e-6, and its answers on the narrow |z_n| ≤ |v| ω_max band near rest come back
 # violating it by up to ~1e-6; 1e-5 (m/s² for the limit rows, m²/s² for the barrier rows) is
@@ -52,14 +56,14 @@ class DenseQp:
     ) -> None:
         if n_rows < 1:
             raise ValueError(f"n_rows must be ≥ 1, got {n_rows}")
+        if plugin not in SUPPORTED_PLUGINS:
+            raise ValueError(
+                f"QP plugin {plugin!r} is not supported (use one of {SUPPORTED_PLUGINS})"
+            )
         n, m = self.N_VARS, n_rows
         self.n_rows = m
         self.feasibility_tol = feasibility_tol
         options: dict[str, Any] = {"error_on_fail": False}
-        if plugin == "qpoases":
-            options["printLevel"] = "none"
-        elif plugin == "osqp":
-            options["osqp"] = {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9}
         solver = ca.conic(
             "cbf_qp", plugin, {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)}, options
         )
@@ -128,6 +132,7 @@ class DenseQp:
         prm[og + 1] = g1
 
     def solve(self) -> QpResult:
+        self._out.fill(math.nan)  # a solver that fails without writing leaves NaN: not ok
         t0 = time.perf_counter_ns()
         self._trigger()
         solve_us = (time.perf_counter_ns() - t0) * 1e-3

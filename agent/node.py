@@ -1,0 +1,345 @@
+"""One robot's agent as a Zenoh node (``swarm agent``, ``python -m agent``).
+
+decode → pure step (:class:`agent.control.controller.Controller`) → encode/publish, nothing
+else. The agent asks ``world/join`` for a robot (``--id auto``) or claims one (``--id K``); the
+reply carries the scenario, so the agent needs no files. It subscribes to ITS OWN ``scan`` and
+``odom`` only — and, in mode ``state``, to every robot's ``peer`` — and publishes its
+``cmd_vel``, ``peer`` (mode ``state``) and ``telemetry``. Decentralization is a property of
+this wiring: the key expressions it declares are recorded in :attr:`AgentNode.declared` and
+logged at start.
+
+It commands only while the world's liveliness token is present, and when a world (re)appears
+after being away it joins again for the same robot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import queue
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import zenoh
+
+from agent.build import build_controller
+from agent.control.controller import AgentState, Controller, Observation
+from agent.telemetry import telemetry_message
+from swarm.keys import Keys
+from swarm.messages import Assignment, DecodeError, JoinRequest, Odom, Peer, Scan
+from swarm.scenario import ScenarioError, parse_scenario
+from swarm.session import EXIT_NO_ROUTER, SessionConfig, SessionError, open_session
+
+log = logging.getLogger("agent")
+EXIT_REFUSED = 4
+PEER_WAIT_S = 0.5  # lockstep: longest wait for a neighbour's Peer of the previous tick
+
+
+class JoinRefusedError(RuntimeError):
+    pass
+
+
+@dataclass(frozen=True)
+class AgentNodeConfig:
+    session: SessionConfig
+    want_id: int | None = None  # None: any free robot
+    name: str = "agent"
+    keys: Keys = field(default_factory=Keys)
+    join_timeout_s: float = 30.0
+
+
+class AgentNode:
+    def __init__(self, config: AgentNodeConfig) -> None:
+        self.cfg = config
+        self.keys = config.keys
+        self.declared: list[str] = []  # every key expression this node subscribed to
+        self.decode_errors = 0
+        self._odom: queue.Queue[Odom] = queue.Queue()
+        self._scan: Scan | None = None
+        self._peers: dict[int, tuple[Peer | None, Peer]] = {}  # id → (previous, latest)
+        self._lock = threading.Condition()
+        self._world_alive = threading.Event()
+        self._world_seen = False
+        self._rejoin = threading.Event()
+
+    # --- joining ------------------------------------------------------------------------------
+    def join(
+        self, session: zenoh.Session, want_id: int | None, *, rejoin: bool = False
+    ) -> Assignment:
+        """Ask ``world/join`` until the world answers (it may start after us)."""
+        req = JoinRequest(want_id=want_id, name=self.cfg.name, rejoin=rejoin).encode()
+        deadline = time.monotonic() + self.cfg.join_timeout_s
+        while True:
+            for reply in session.get(self.keys.join, payload=req, timeout=2.0):
+                if reply.ok is None:
+                    continue
+                try:
+                    a = Assignment.decode(reply.ok.payload.to_bytes())
+                except DecodeError as exc:
+                    self.decode_errors += 1
+                    log.warning("bad assignment: %s", exc)
+                    continue
+                if not a.ok:
+                    raise JoinRefusedError(a.error)
+                return a
+            if time.monotonic() >= deadline:
+                raise JoinRefusedError(
+                    f"no world answered on {self.keys.join} within {self.cfg.join_timeout_s:.0f} s"
+                )
+            time.sleep(0.2)
+
+    # --- callbacks (Zenoh threads) ------------------------------------------------------------
+    def _subscribe(
+        self, session: zenoh.Session, key: str, callback: Callable[[zenoh.Sample], None]
+    ) -> Any:
+        self.declared.append(key)
+        return session.declare_subscriber(key, callback)
+
+    def _decoder(
+        self, decode: Callable[[bytes], Any], store: Callable[[Any], None]
+    ) -> Callable[[zenoh.Sample], None]:
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                msg = decode(sample.payload.to_bytes())
+            except DecodeError as exc:
+                with self._lock:
+                    self.decode_errors += 1
+                log.debug("dropped %s: %s", sample.key_expr, exc)
+                return
+            store(msg)
+
+        return on_sample
+
+    def _store_scan(self, scan: Scan) -> None:
+        with self._lock:
+            self._scan = scan
+
+    def _store_peer(self, peer: Peer) -> None:
+        with self._lock:
+            held = self._peers.get(peer.id)
+            self._peers[peer.id] = (None if held is None else held[1], peer)
+            self._lock.notify_all()
+
+    def _peers_before(self, tick: int, *, wait_s: float) -> list[Peer]:
+        """Each neighbour's latest Peer stamped before ``tick``.
+
+        In lockstep (``wait_s`` > 0) this is exactly tick − 1 for every neighbour that answered
+        tick − 2, whichever agents have already answered tick itself: we wait, at most
+        ``wait_s``, for the stragglers' tick − 1 message (Zenoh does not order messages of
+        different publishers), which keeps lockstep runs deterministic.
+        """
+        out = []
+        deadline = time.monotonic() + wait_s
+        with self._lock:
+            while wait_s > 0:
+                behind = [lt for _, lt in self._peers.values() if tick - 3 <= lt.tick < tick - 1]
+                left = deadline - time.monotonic()
+                if not behind or left <= 0:
+                    break
+                self._lock.wait(left)
+            for prev, latest in self._peers.values():
+                if latest.tick < tick:
+                    out.append(latest)
+                elif prev is not None and prev.tick < tick:
+                    out.append(prev)
+        return out
+
+    def _on_world_token(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.PUT:
+            if self._world_seen and not self._world_alive.is_set():
+                self._rejoin.set()
+            self._world_seen = True
+            self._world_alive.set()
+            log.info("world is up")
+        else:
+            self._world_alive.clear()
+            log.warning("world is gone: not commanding until it returns")
+
+    # --- main loop ----------------------------------------------------------------------------
+    def run(self, stop: threading.Event | None = None) -> int:
+        stop = stop or threading.Event()
+        k = self.keys
+        with open_session(self.cfg.session) as session:
+            assignment = self.join(session, self.cfg.want_id)
+            rid = assignment.id
+            scenario = parse_scenario(assignment.scenario, source="world/join")
+            controller = build_controller(scenario, rid, t0_s=assignment.t0_s)
+            log.info(
+                "driving robot %d of %s in mode %s (%s)",
+                rid,
+                scenario.name,
+                scenario.mode,
+                assignment.clock,
+            )
+            self._subscribe(session, k.odom(rid), self._decoder(Odom.decode, self._odom.put))
+            self._subscribe(session, k.scan(rid), self._decoder(Scan.decode, self._store_scan))
+            if scenario.mode == "state":
+                self._subscribe(
+                    session, k.robot("*", "peer"), self._decoder(Peer.decode, self._store_peer)
+                )
+            session.liveliness().declare_subscriber(
+                k.alive("world", "*"), self._on_world_token, history=True
+            )
+            opts: dict[str, Any] = {
+                "congestion_control": zenoh.CongestionControl.BLOCK,
+                "reliability": zenoh.Reliability.RELIABLE,
+            }
+            pub_cmd = session.declare_publisher(k.cmd_vel(rid), **opts)
+            pub_peer = session.declare_publisher(k.peer(rid), **opts)
+            pub_tel = session.declare_publisher(k.telemetry(rid), **opts)
+            log.info(
+                "%s", json.dumps({"event": "subscriptions", "robot": rid, "keys": self.declared})
+            )
+            token = session.liveliness().declare_token(k.alive("agent", rid))
+            try:
+                self._loop(
+                    stop,
+                    session,
+                    controller=controller,
+                    rid=rid,
+                    mode=scenario.mode,
+                    lockstep=assignment.clock == "lockstep",
+                    pub_cmd=pub_cmd,
+                    pub_peer=pub_peer,
+                    pub_tel=pub_tel,
+                )
+            finally:
+                token.undeclare()
+        return 0
+
+    def _loop(
+        self,
+        stop: threading.Event,
+        session: zenoh.Session,
+        *,
+        controller: Controller,
+        rid: int,
+        mode: str,
+        lockstep: bool,
+        pub_cmd: Any,
+        pub_peer: Any,
+        pub_tel: Any,
+    ) -> None:
+        state: AgentState = controller.initial_state()
+        peer_wait_s = PEER_WAIT_S if lockstep else 0.0
+        last_tick = -1
+        last_scan_tick = -1
+        last_cmd = b""
+        while not stop.is_set():
+            if self._rejoin.is_set():  # a new world: claim our robot again, start afresh
+                self._rejoin.clear()
+                self.join(session, rid, rejoin=True)
+                state, last_tick, last_scan_tick = controller.initial_state(), -1, -1
+            try:
+                odom = self._odom.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            while True:  # latest odometry wins (realtime); lockstep has one pending at most
+                try:
+                    odom = self._odom.get_nowait()
+                except queue.Empty:
+                    break
+            if not self._world_alive.is_set():
+                continue
+            if odom.tick == last_tick:  # the world repeated a tick: repeat our answer
+                pub_cmd.put(last_cmd)
+                continue
+            if odom.tick < last_tick:  # a restarted world: its clock starts again
+                state, last_scan_tick = controller.initial_state(), -1
+            with self._lock:
+                scan = self._scan
+            peers = self._peers_before(odom.tick, wait_s=peer_wait_s)
+            fresh_scan = scan if scan is not None and scan.tick != last_scan_tick else None
+            obs = Observation(odom=odom, scan=fresh_scan, peers=[q for q in peers if q.id != rid])
+            t0 = time.perf_counter_ns()
+            cmd, state, diag = controller.step(state, obs)
+            control_us = (time.perf_counter_ns() - t0) * 1e-3
+            if fresh_scan is not None:
+                last_scan_tick = fresh_scan.tick
+            if mode == "state":
+                pub_peer.put(controller.peer_message(odom, state).encode())
+            pub_tel.put(
+                telemetry_message(
+                    robot_id=rid, mode=mode, cmd=cmd, diag=diag, control_us=control_us
+                ).encode()
+            )
+            last_cmd = cmd.encode()
+            pub_cmd.put(last_cmd)
+            last_tick = odom.tick
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="swarm agent", description=__doc__.splitlines()[0])
+    add_agent_arguments(p)
+    return p
+
+
+def add_agent_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--id", default="auto", help="robot id to drive, or 'auto' for any free one")
+    p.add_argument(
+        "--connect",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help="router endpoint (default tcp/127.0.0.1:7447)",
+    )
+    p.add_argument(
+        "--connect-timeout-ms",
+        type=int,
+        default=10_000,
+        help="how long to wait for the router before giving up (exit 3)",
+    )
+    p.add_argument("--namespace", default="swarm", help="key expression namespace")
+    p.add_argument("--name", default=None, help="a name for the world's log")
+    p.add_argument("--join-timeout-s", type=float, default=30.0)
+
+
+def run_from_args(args: argparse.Namespace) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s agent %(levelname)s %(message)s")
+    if args.id == "auto":
+        want: int | None = None
+    elif str(args.id).isdigit():
+        want = int(args.id)
+    else:
+        print(f"error: --id must be a robot id or 'auto', got {args.id!r}", file=sys.stderr)
+        return 2
+    config = AgentNodeConfig(
+        session=SessionConfig(
+            mode="client",
+            connect=tuple(args.connect or ["tcp/127.0.0.1:7447"]),
+            connect_timeout_ms=args.connect_timeout_ms,
+        ),
+        want_id=want,
+        name=args.name or f"agent-{want if want is not None else 'auto'}",
+        keys=Keys(args.namespace),
+        join_timeout_s=args.join_timeout_s,
+    )
+    signal.signal(signal.SIGTERM, _raise_exit)
+    try:
+        return AgentNode(config).run()
+    except SessionError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_NO_ROUTER
+    except (JoinRefusedError, ScenarioError) as exc:
+        print(f"error: join refused: {exc}", file=sys.stderr)
+        return EXIT_REFUSED
+    except KeyboardInterrupt:
+        return 130
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_from_args(build_parser().parse_args(argv))
+
+
+def _raise_exit(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,166 @@
+"""``swarm run --transport zenoh``: the router, the world and N agents as real OS processes.
+
+Every child is its own process (``python -m ...``) in its own session group, logging to
+``RUN_DIR/logs/``. Children are spawned before this process opens its own Zenoh session (it
+must never fork after opening one); it then watches ``world/truth`` for the progress bar. On
+Ctrl-C or SIGTERM every child gets SIGTERM, then SIGKILL after ``GRACE_S``; the world closes its
+record on SIGTERM, so the summary of what ran is still written.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+
+from swarm.keys import Keys
+from swarm.messages import DecodeError, Truth
+from swarm.scenario import Scenario
+from swarm.session import client_config, open_session
+from world.episode import Progress, min_pair_distance
+
+GRACE_S = 2.0
+
+
+def free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@dataclass
+class Child:
+    name: str
+    proc: subprocess.Popen[bytes]
+    log: IO[bytes]
+
+
+class Swarm:
+    """Start, watch and stop the processes of one run."""
+
+    def __init__(self, run_dir: Path) -> None:
+        self.run_dir = run_dir
+        (run_dir / "logs").mkdir(parents=True, exist_ok=True)
+        self.children: list[Child] = []
+
+    def spawn(self, name: str, args: list[str]) -> Child:
+        log = (self.run_dir / "logs" / f"{name}.log").open("wb")
+        proc = subprocess.Popen(
+            [sys.executable, *args],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        child = Child(name, proc, log)
+        self.children.append(child)
+        return child
+
+    def stop(self, children: list[Child] | None = None) -> None:
+        """SIGTERM, then SIGKILL after the grace period; close the logs."""
+        children = self.children if children is None else children
+        for c in children:
+            if c.proc.poll() is None:
+                c.proc.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + GRACE_S
+        for c in children:
+            left = max(0.0, deadline - time.monotonic())
+            try:
+                c.proc.wait(timeout=left)
+            except subprocess.TimeoutExpired:
+                c.proc.kill()
+                c.proc.wait()
+            c.log.close()
+
+
+def run_zenoh(
+    scenario: Scenario,
+    scenario_file: Path,
+    run_dir: Path,
+    *,
+    connect: str | None = None,
+    realtime: bool = False,
+    keys: Keys | None = None,
+    on_progress: Callable[[Progress], None] | None = None,
+) -> int:
+    """Run the swarm over Zenoh; returns the world's exit status."""
+    keys = keys or Keys()
+    endpoint = connect or f"tcp/127.0.0.1:{free_tcp_port()}"
+    swarm = Swarm(run_dir)
+    common = ["--connect", endpoint, "--namespace", keys.ns]
+    try:
+        if connect is None:
+            swarm.spawn("router", ["-m", "swarm", "router", "--listen", endpoint])
+        world = swarm.spawn(
+            "world",
+            [
+                "-m",
+                "world",
+                str(scenario_file),
+                "--out",
+                str(run_dir),
+                *common,
+                *(["--realtime", "--wait-for", str(len(scenario.robots))] if realtime else []),
+            ],
+        )
+        for i in range(len(scenario.robots)):
+            swarm.spawn(
+                f"agent{i}", ["-m", "agent", "--id", str(i), "--name", f"agent{i}", *common]
+            )
+        _watch(scenario, world, endpoint, keys, on_progress)
+        return world.proc.wait()
+    finally:
+        world_first = [c for c in swarm.children if c.name == "world"]
+        swarm.stop(world_first)  # the world first: it writes the end of the record
+        swarm.stop([c for c in swarm.children if c.name != "world"])
+
+
+def _watch(
+    scenario: Scenario,
+    world: Child,
+    endpoint: str,
+    keys: Keys,
+    on_progress: Callable[[Progress], None] | None,
+) -> None:
+    """Wait for the world to exit, reporting progress from ``world/truth``."""
+    if on_progress is None:
+        world.proc.wait()
+        return
+    goals = np.array([p.goal_m for p in scenario.robots])
+    tol = scenario.goal.tolerance_m
+    n_ticks = round(scenario.duration_s * scenario.timing.control_hz)
+    latest: dict[str, Progress] = {}
+    min_sep = [math.inf]
+    lock = threading.Lock()
+
+    def on_truth(sample: object) -> None:
+        try:
+            t = Truth.decode(sample.payload.to_bytes())  # type: ignore[attr-defined]
+        except DecodeError:
+            return
+        xy = t.pose[:, :2].astype(np.float64)
+        if xy.shape != goals.shape:
+            return
+        with lock:
+            min_sep[0] = min(min_sep[0], min_pair_distance(xy))
+            reached = int((np.linalg.norm(xy - goals, axis=1) <= tol).sum())
+            latest["p"] = Progress(t.tick, n_ticks, t.t_s, reached, min_sep[0])
+
+    with open_session(client_config([endpoint])) as session:
+        session.declare_subscriber(keys.truth, on_truth)
+        while world.proc.poll() is None:
+            time.sleep(0.2)
+            with lock:
+                p = latest.get("p")
+            if p is not None:
+                on_progress(p)

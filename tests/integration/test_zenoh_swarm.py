@@ -1,0 +1,321 @@
+"""The swarm over real Zenoh between real processes on loopback (multicast scouting off)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import msgpack
+import numpy as np
+import pytest
+import zenoh
+
+from swarm.keys import Keys
+from swarm.session import client_config, open_session
+from tests.integration.procs import ENV, Proc, endpoint, processes
+from world.metrics import load_summary, summarize
+from world.record import read_record
+
+pytestmark = pytest.mark.timeout(240)
+KEYS = Keys()
+
+
+def _swarm(*args: str, timeout_s: float = 180.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "swarm", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        env=ENV,
+        check=False,
+    )
+
+
+def _subscriptions(agent: Proc) -> list[str]:
+    for line in agent.log().splitlines():
+        if '"event": "subscriptions"' in line:
+            return json.loads(line[line.index("{") :])["keys"]
+    raise AssertionError(f"{agent.name} logged no subscriptions:\n{agent.log()}")
+
+
+def test_lockstep_over_zenoh_matches_inprocess(tmp_path: Path) -> None:
+    """5 agent processes in lockstep reproduce the in-process run to 1e-9."""
+    z = _swarm("run", "circle", "--out", str(tmp_path / "zenoh"), "--quiet")
+    assert z.returncode == 0, z.stderr[-3000:]
+    i = _swarm(
+        "run", "circle", "--transport", "inprocess", "--out", str(tmp_path / "inproc"), "--quiet"
+    )
+    assert i.returncode == 0, i.stderr[-3000:]
+    a, b = read_record(tmp_path / "zenoh"), read_record(tmp_path / "inproc")
+    assert a.pose.shape == b.pose.shape
+    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.cmd, b.cmd, rtol=0, atol=1e-9)
+    s = load_summary(tmp_path / "zenoh")
+    assert s["transport"] == "zenoh"
+    assert (s["collisions"], s["reached"], s["decode_errors"]) == (0, 5, 0)
+    assert s["e2e_latency_us"]["p50"] > 0  # measured: odom published → its cmd_vel received
+    logs = sorted(p.name for p in (tmp_path / "zenoh" / "logs").iterdir())
+    assert logs == [
+        "agent0.log",
+        "agent1.log",
+        "agent2.log",
+        "agent3.log",
+        "agent4.log",
+        "router.log",
+        "world.log",
+    ]
+
+
+def test_agents_subscribe_only_to_their_own_sensors(tmp_path: Path) -> None:
+    """Decentralization is in the wiring: each agent's declared subscriptions are its own
+    scan and odom (and every peer in mode state); the run succeeds without world/truth."""
+    ep = endpoint()
+    with processes(tmp_path) as procs:
+        procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
+        world = Proc(
+            "world",
+            [
+                "-m",
+                "world",
+                "headon",
+                "--connect",
+                ep,
+                "--no-truth",
+                "--out",
+                str(tmp_path / "run"),
+            ],
+            tmp_path,
+        )
+        procs.append(world)
+        agents = [
+            Proc(f"agent{i}", ["-m", "agent", "--connect", ep, "--id", "auto"], tmp_path)
+            for i in range(2)
+        ]
+        procs.extend(agents)
+        assert world.popen.wait(timeout=120) == 0, world.log()[-3000:]
+        for agent in agents:
+            agent.wait_log('"event": "subscriptions"')
+        declared = [_subscriptions(a) for a in agents]
+    ids = set()
+    for keys in declared:
+        rid = KEYS.robot_id_of(keys[0])
+        assert rid is not None
+        ids.add(rid)
+        assert keys == [KEYS.odom(rid), KEYS.scan(rid), KEYS.robot("*", "peer")]
+        assert KEYS.truth not in keys
+    assert ids == {0, 1}
+    record = read_record(tmp_path / "run")
+    goals = np.array([[2.0, 0.0], [-2.0, 0.0]])
+    assert np.linalg.norm(record.pose[-1, :, :2] - goals, axis=1).max() <= 0.05
+
+
+def test_client_without_router_fails_clearly(tmp_path: Path) -> None:
+    t0 = time.monotonic()
+    r = subprocess.run(
+        [sys.executable, "-m", "agent", "--connect", endpoint(), "--connect-timeout-ms", "1000"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=ENV,
+        check=False,
+    )
+    elapsed = time.monotonic() - t0
+    assert r.returncode == 3
+    assert "cannot open a Zenoh client session" in r.stderr
+    assert elapsed < 15  # 1 s connect timeout + interpreter start-up on a loaded machine
+
+
+def _realtime_world(
+    tmp_path: Path, ep: str, *, name: str, scenario: str = "headon", extra: tuple[str, ...] = ()
+) -> Proc:
+    return Proc(
+        name,
+        [
+            "-m",
+            "world",
+            scenario,
+            "--realtime",
+            "--connect",
+            ep,
+            "--out",
+            str(tmp_path / name),
+            *extra,
+        ],
+        tmp_path,
+    )
+
+
+def test_spawned_agent_joins_a_running_realtime_world(tmp_path: Path) -> None:
+    ep = endpoint()
+    with processes(tmp_path) as procs:
+        world = Proc(
+            "world",
+            ["-m", "world", "headon", "--realtime", "--listen", ep, "--out", str(tmp_path / "run")],
+            tmp_path,
+        )
+        procs.append(world)
+        time.sleep(1.5)
+        agent = Proc("agent", ["-m", "agent", "--connect", ep, "--id", "auto"], tmp_path)
+        procs.append(agent)
+        agent.wait_log("driving robot 0")
+        time.sleep(4.0)
+        world.stop()
+    record = read_record(tmp_path / "run")
+    moved = np.linalg.norm(record.pose[-1, :, :2] - record.pose[0, :, :2], axis=1)
+    assert moved[0] > 0.3  # the joined agent drove robot 0 for ~4 s
+    assert moved[1] == 0.0  # nobody drives robot 1: it never moves
+    assert any(e["type"] == "agent_joined" and e["robot"] == 0 for e in record.events)
+
+
+def test_killed_agent_stops_its_robot_and_others_carry_on(tmp_path: Path) -> None:
+    ep = endpoint()
+    with processes(tmp_path) as procs:
+        procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
+        world = _realtime_world(tmp_path, ep, name="run", extra=("--wait-for", "2"))
+        procs.append(world)
+        agents = [
+            Proc(f"agent{i}", ["-m", "agent", "--connect", ep, "--id", str(i)], tmp_path)
+            for i in range(2)
+        ]
+        procs.extend(agents)
+        world.wait_log("run_started")
+        time.sleep(4.0)
+        agents[1].signal(signal.SIGKILL)
+        assert world.popen.wait(timeout=120) == 0, world.log()[-3000:]
+    record = read_record(tmp_path / "run")
+    left = [e for e in record.events if e["type"] == "agent_left" and e["robot"] == 1]
+    assert left, record.events
+    # The last tick commanded by agent 1, then the first tick its robot stands still:
+    commanded = np.flatnonzero(np.isfinite(record.cmd[:, 1, 0]))
+    last = commanded[-1]
+    stopped = np.flatnonzero(record.applied[last + 1 :, 1, 0] == 0.0)
+    assert stopped.size and record.t_s[last + 1 + stopped[0]] - record.t_s[last] <= 0.5
+    assert np.all(record.applied[last + 1 + stopped[0] :, 1] == 0.0)  # and stays stopped
+    summary = summarize(record)
+    assert summary["collisions"] == 0
+    goal0 = np.array([2.0, 0.0])
+    assert np.linalg.norm(record.pose[-1, 0, :2] - goal0) <= 0.05  # robot 0 still got home
+
+
+def test_restarted_world_is_picked_up_by_running_agents(tmp_path: Path) -> None:
+    ep = endpoint()
+    with processes(tmp_path) as procs:
+        procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
+        first = _realtime_world(tmp_path, ep, name="first", extra=("--wait-for", "2"))
+        procs.append(first)
+        agents = [
+            Proc(f"agent{i}", ["-m", "agent", "--connect", ep, "--id", str(i)], tmp_path)
+            for i in range(2)
+        ]
+        procs.extend(agents)
+        first.wait_log("run_started")
+        time.sleep(2.0)
+        first.signal(signal.SIGKILL)
+        first.popen.wait()
+        for a in agents:
+            a.wait_log("world is gone")
+        time.sleep(1.0)
+        assert all(a.popen.poll() is None for a in agents)  # agents keep running
+        second = _realtime_world(tmp_path, ep, name="second", extra=("--wait-for", "2"))
+        procs.append(second)
+        second.wait_log("run_started", timeout_s=60)
+        time.sleep(3.0)
+        second.stop()
+    record = read_record(tmp_path / "second")
+    # Both robots are commanded again by the same agent processes in the new world.
+    assert np.isfinite(record.cmd[-20:, :, 0]).all()
+    moved = np.linalg.norm(record.pose[-1, :, :2] - record.pose[0, :, :2], axis=1)
+    assert (moved > 0.2).all()
+
+
+def _garbage(session: zenoh.Session, rng: np.random.Generator) -> None:
+    wrong_schema = msgpack.packb({"schema": 99, "t_s": 0.0})
+    wrong_shape = msgpack.packb({"schema": 1, "t_s": "x", "tick": -1})
+    not_a_map = msgpack.packb([1, 2, 3])
+    keys = [KEYS.truth, KEYS.clock, KEYS.events]
+    for rid in range(2):
+        keys += [
+            KEYS.scan(rid),
+            KEYS.odom(rid),
+            KEYS.cmd_vel(rid),
+            KEYS.peer(rid),
+            KEYS.telemetry(rid),
+        ]
+    for key in keys:
+        for payload in (
+            rng.bytes(int(rng.integers(0, 64))),
+            wrong_schema,
+            wrong_shape,
+            not_a_map,
+            b"",
+            b"\xc1",
+        ):
+            session.put(key, payload)
+    for _reply in session.get(KEYS.join, payload=rng.bytes(16), timeout=1.0):
+        pass
+
+
+def test_garbage_on_every_key_is_dropped_and_counted(tmp_path: Path) -> None:
+    """Garbage and wrong-schema msgpack on every key during a lockstep run: the run completes,
+    the world counts what it received, and the trajectories are those of a clean run."""
+    clean = _swarm(
+        "run", "headon", "--transport", "inprocess", "--out", str(tmp_path / "clean"), "--quiet"
+    )
+    assert clean.returncode == 0
+    ep = endpoint()
+    with processes(tmp_path) as procs:
+        procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
+        world = Proc(
+            "world",
+            ["-m", "world", "headon", "--connect", ep, "--out", str(tmp_path / "run")],
+            tmp_path,
+        )
+        procs.append(world)
+        procs.extend(
+            Proc(f"agent{i}", ["-m", "agent", "--connect", ep, "--id", str(i)], tmp_path)
+            for i in range(2)
+        )
+        rng = np.random.default_rng(0)
+        with open_session(client_config([ep])) as session:
+            world.wait_log("run_started")
+            rounds = 0
+            while world.popen.poll() is None and rounds < 200:
+                _garbage(session, rng)
+                rounds += 1
+                time.sleep(0.01)
+        assert world.popen.wait(timeout=120) == 0, world.log()[-3000:]
+    assert rounds >= 5
+    a, b = read_record(tmp_path / "run"), read_record(tmp_path / "clean")
+    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-9)
+    assert a.end is not None and a.end["counters"]["decode_errors"] >= rounds
+
+
+@pytest.mark.skipif(os.environ.get("SAFESWARM_SKIP_SLOW") == "1", reason="slow")
+def test_launcher_ctrl_c_stops_every_child(tmp_path: Path) -> None:
+    """SIGINT to `swarm run` ends every child within 2 s and still writes the summary."""
+    out = tmp_path / "run"
+    p = subprocess.Popen(
+        [sys.executable, "-m", "swarm", "run", "circle10", "--out", str(out), "--quiet"],
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 60
+    while not (out / "record.msgpack").exists() or (out / "record.msgpack").stat().st_size < 4096:
+        assert time.monotonic() < deadline and p.poll() is None
+        time.sleep(0.2)
+    time.sleep(2.0)
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    p.wait(timeout=30)
+    assert p.returncode == 130
+    assert time.monotonic() - t0 < 8.0  # children get ≤ 2 s each stage, plus the report
+    assert (out / "summary.json").exists()
+    children = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True)
+    assert children.stdout.strip() == ""  # no orphan process left

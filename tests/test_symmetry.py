@@ -1,0 +1,161 @@
+"""The keep-right symmetry breaker: handedness, opposite biases in a face-off, the cases that
+must give no bias, mirror symmetry and the magnitude bound.
+
+"To the right" of a direction u is checked with the sign of the planar cross product
+u × b = u_x b_y − u_y b_x, negative for b on the right-hand side.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from agent.control.barriers import Disc
+from agent.control.symmetry import keep_right_bias
+
+ACCEL = 0.35
+HORIZON = 5.0
+CLEARANCE = 0.35
+D = 0.35  # 2·radius + margin for two TurtleBots
+
+
+def _disc(x: float, y: float, vx: float = 0.0, vy: float = 0.0, dist: float = D) -> Disc:
+    return Disc(x, y, vx, vy, 0.0, 0.0, dist, 0.5)
+
+
+def _bias(p, v_pref, discs, *, urgency: float = 1.0) -> np.ndarray:
+    return np.array(
+        keep_right_bias(
+            p=p,
+            v_pref=v_pref,
+            discs=discs,
+            accel_mps2=ACCEL,
+            horizon_s=HORIZON,
+            clearance_m=CLEARANCE,
+            urgency=urgency,
+        )
+    )
+
+
+def _cross(u, b) -> float:
+    return u[0] * b[1] - u[1] * b[0]
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.3, math.pi / 2, 2.0, math.pi, -2.5])
+@pytest.mark.parametrize("gap_m", [0.5, 1.0, 2.0])
+def test_head_on_pair_turns_to_opposite_sides(heading: float, gap_m: float) -> None:
+    u = np.array([math.cos(heading), math.sin(heading)])
+    speed = 0.176
+    p_a, p_b = -0.5 * gap_m * u, 0.5 * gap_m * u
+    v_a, v_b = speed * u, -speed * u
+    b_a = _bias(tuple(p_a), tuple(v_a), [_disc(*p_b, *v_b)])
+    b_b = _bias(tuple(p_b), tuple(v_b), [_disc(*p_a, *v_a)])
+    assert np.linalg.norm(b_a) > 0.0
+    np.testing.assert_allclose(b_a, -b_b, rtol=0, atol=1e-12)  # opposite in the world
+    assert _cross(v_a, b_a) < 0.0  # each to its own right
+    assert _cross(v_b, b_b) < 0.0
+    # Perpendicular to the line of travel, full strength inside the conflict radius and horizon.
+    assert abs(b_a @ u) <= 1e-12
+    if gap_m <= D + CLEARANCE:
+        assert np.linalg.norm(b_a) == pytest.approx(ACCEL, rel=1e-12)
+
+
+def test_stopped_robots_in_a_face_off_still_see_the_conflict() -> None:
+    """The ego's side of the relative velocity is its preferred velocity: a stopped neighbour
+    straight ahead of a robot that wants to go forward is a conflict."""
+    b = _bias((0.0, 0.0), (0.176, 0.0), [_disc(1.0, 0.0)])
+    assert _cross((1.0, 0.0), b) < 0.0
+
+
+@pytest.mark.parametrize(
+    "discs",
+    [
+        [],  # nobody around
+        [_disc(1.0, 0.0, vx=0.5)],  # ahead, moving away faster than the ego wants to go
+        [_disc(-1.0, 0.0, vx=-0.3)],  # behind, diverging
+        [_disc(100.0, 0.0, vx=-0.2)],  # head-on but ~250 s away: far outside the horizon
+        [_disc(3.0, 2.0)],  # static, passing 2 m to the side: miss distance ≫ D + clearance
+        [_disc(2.0, 0.0, vx=0.176)],  # same velocity as the ego: never closer
+    ],
+)
+def test_no_conflict_gives_no_bias(discs: list[Disc]) -> None:
+    b = _bias((0.0, 0.0), (0.176, 0.0), discs)
+    assert b[0] == 0.0
+    assert b[1] == 0.0
+
+
+def test_horizon_boundary() -> None:
+    """τ = time until the predicted distance drops to D + c: just inside the horizon the bias is
+    tiny but nonzero, just outside it is zero."""
+    v = 0.2
+    reach = D + CLEARANCE
+    for tau, expect_zero in ((HORIZON * 0.99, False), (HORIZON * 1.01, True)):
+        x = reach + v * tau  # closing at v: distance reaches `reach` after tau
+        b = _bias((0.0, 0.0), (v, 0.0), [_disc(x, 0.0)])
+        if expect_zero:
+            assert np.all(b == 0.0)
+        else:
+            assert np.linalg.norm(b) == pytest.approx(ACCEL * (1 - tau / HORIZON), rel=1e-9)
+
+
+@pytest.mark.parametrize("offset_m", [0.05, 0.3, 0.6])
+@pytest.mark.parametrize("ahead_m", [0.5, 1.5, 2.0])
+def test_mirror_symmetric_neighbours_give_a_perpendicular_bias(
+    offset_m: float, ahead_m: float
+) -> None:
+    """Two neighbours mirror images of each other about the line of travel (+x): the bias is
+    exactly perpendicular to it (x component 0.0, not merely small) and to the right (−y)."""
+    discs = [_disc(ahead_m, offset_m, vx=-0.2), _disc(ahead_m, -offset_m, vx=-0.2)]
+    b = _bias((0.0, 0.0), (0.176, 0.0), discs)
+    assert b[0] == 0.0
+    assert b[1] < 0.0
+    # Rotated copy of the same scene: perpendicular and to the right up to rounding.
+    th = 0.7
+    R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    rot = [_disc(*(R @ (d.x_m, d.y_m)), *(R @ (d.vx_mps, d.vy_mps))) for d in discs]
+    u = R @ (1.0, 0.0)
+    b_rot = _bias((0.0, 0.0), tuple(0.176 * u), rot)
+    np.testing.assert_allclose(b_rot, R @ b, rtol=0, atol=1e-12)
+    assert _cross(u, b_rot) < 0.0
+
+
+def test_urgency_scales_the_bias() -> None:
+    discs = [_disc(1.0, 0.0)]
+    full = _bias((0.0, 0.0), (0.176, 0.0), discs)
+    half = _bias((0.0, 0.0), (0.176, 0.0), discs, urgency=0.5)
+    np.testing.assert_allclose(half, 0.5 * full, rtol=1e-12)
+    assert np.all(_bias((0.0, 0.0), (0.176, 0.0), discs, urgency=0.0) == 0.0)
+
+
+coord = st.floats(min_value=-4.0, max_value=4.0)
+speed = st.floats(min_value=-0.5, max_value=0.5)
+discs_strategy = st.lists(
+    st.builds(
+        _disc,
+        coord,
+        coord,
+        speed,
+        speed,
+        st.floats(min_value=0.05, max_value=1.0),
+    ),
+    max_size=8,
+)
+
+
+@settings(max_examples=500)
+@given(
+    p=st.tuples(coord, coord),
+    v_pref=st.tuples(speed, speed),
+    discs=discs_strategy,
+    urgency=st.floats(min_value=0.0, max_value=1.0),
+)
+def test_magnitude_never_exceeds_the_accel(
+    p: tuple[float, float], v_pref: tuple[float, float], discs: list[Disc], urgency: float
+) -> None:
+    b = _bias(p, v_pref, discs, urgency=urgency)
+    assert np.all(np.isfinite(b))
+    assert np.linalg.norm(b) <= ACCEL * urgency * (1 + 1e-12)

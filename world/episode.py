@@ -1,0 +1,164 @@
+"""One run of a scenario from the world's side, shared by every transport.
+
+:class:`Episode` owns the world model, its state, the sensor noise generator, the record and the
+end-of-run rule; a transport (the in-process runner, the Zenoh world node) only moves messages:
+
+    for each tick:  odoms, scans = episode.sense()  →  deliver, collect commands
+                    episode.advance(commands, telemetry)  →  False once the run is over
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from swarm.messages import Odom, QpStatus, Scan, Telemetry, Truth
+from swarm.scenario import Scenario, scenario_to_dict
+from world.record import RECORD_FILE, RecordWriter
+from world.sim import WorldModel, WorldState
+
+SETTLE_S = 1.0  # a run ends early once every robot has been at its goal and at rest this long
+REST_MPS = 1e-3
+
+
+@dataclass(frozen=True)
+class Progress:
+    tick: int
+    n_ticks: int
+    t_s: float
+    reached: int
+    min_separation_m: float
+
+
+def min_pair_distance(xy: np.ndarray) -> float:
+    """Smallest centre distance among N points (inf for fewer than two)."""
+    if len(xy) < 2:
+        return math.inf
+    d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
+    return float(d[np.triu_indices(len(xy), 1)].min())
+
+
+class Episode:
+    def __init__(self, scenario: Scenario, out_dir: Path, *, transport: str) -> None:
+        self.scenario = scenario
+        self.world = WorldModel(scenario)
+        self.n = self.world.n_robots
+        self.rng = np.random.default_rng(scenario.seed)
+        self.state: WorldState = self.world.initial_state()
+        self.goals = np.array([p.goal_m for p in scenario.robots], dtype=np.float64)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        self.writer = RecordWriter(out_dir / RECORD_FILE)
+        self.writer.header(
+            scenario=scenario_to_dict(scenario),
+            robots=self.n,
+            obstacles=len(self.world.obstacles),
+            dt_s=self.world.dt_s,
+            transport=transport,
+        )
+        self.counters: dict[str, int] = {
+            "fallbacks": 0,
+            "watchdog_stops": 0,
+            "decode_errors": 0,
+            "dropped_messages": 0,
+        }
+        self._settled_ticks = 0
+        self._min_sep = math.inf
+        self._wall0 = time.perf_counter()
+        self._closed = False
+
+    @property
+    def tick(self) -> int:
+        return self.state.tick
+
+    @property
+    def n_ticks(self) -> int:
+        return self.world.n_ticks
+
+    def sense(self, *, scans: bool = True) -> tuple[list[Odom], list[Scan] | None]:
+        """Odometry of every robot at the current tick, and scans when one is due."""
+        odoms = [self.world.odom(self.state, i) for i in range(self.n)]
+        due = scans and self.world.is_lidar_tick(self.state.tick)
+        return odoms, (self.world.scans(self.state, self.rng) if due else None)
+
+    def truth(self) -> Truth:
+        obstacles = self.world.obstacle_positions(self.state.t_s)
+        radii = np.array([o.radius_m for o in self.world.obstacles]).reshape(-1, 1)
+        return Truth(
+            t_s=self.state.t_s,
+            tick=self.state.tick,
+            pose=self.state.pose,
+            velocity=self.state.velocity,
+            obstacles=np.hstack([obstacles, radii]),
+        )
+
+    def event(self, type: str, *, robot: int | None = None, detail: str = "") -> None:
+        self.writer.event(
+            tick=self.state.tick, t_s=self.state.t_s, type=type, robot=robot, detail=detail
+        )
+
+    def advance(self, commands: np.ndarray, telemetry: list[Telemetry | None]) -> bool:
+        """Record tick k with its (N, 2) commands (NaN = none) and the agents' telemetry for
+        it, integrate to k + 1; False once the run is over (duration, or everyone settled)."""
+        n, st = self.n, self.state
+        min_h = np.full(n, np.nan)
+        status = np.full(n, int(QpStatus.NO_COMMAND), dtype=np.uint8)
+        control_us = np.full(n, np.nan)
+        qp_us = np.full(n, np.nan)
+        for i, tel in enumerate(telemetry):
+            if tel is not None and tel.tick == st.tick:
+                min_h[i] = np.nan if tel.min_h is None else tel.min_h
+                status[i] = tel.qp_status
+                control_us[i] = tel.control_us
+                qp_us[i] = np.nan if tel.qp_us is None else tel.qp_us
+        status[np.isnan(commands).any(axis=1)] = int(QpStatus.NO_COMMAND)
+        self.writer.tick(
+            tick=st.tick,
+            t_s=st.t_s,
+            pose=st.pose,
+            applied=self.world.saturate(commands),
+            cmd=commands,
+            obstacles=self.world.obstacle_positions(st.t_s),
+            min_h=min_h,
+            qp_status=status,
+            control_us=control_us,
+            qp_us=qp_us,
+        )
+        for bad in np.flatnonzero(status == QpStatus.INFEASIBLE).tolist():
+            self.counters["fallbacks"] += 1
+            self.event("qp_infeasible", robot=bad)
+        self._min_sep = min(self._min_sep, min_pair_distance(st.pose[:, :2]))
+        at_goal = self.at_goal()
+        at_rest = np.abs(st.velocity[:, 0]) < REST_MPS
+        self._settled_ticks = self._settled_ticks + 1 if (at_goal & at_rest).all() else 0
+        self.state = self.world.step(st, commands)
+        return (
+            self.state.tick < self.world.n_ticks
+            and self._settled_ticks * self.world.dt_s < SETTLE_S
+        )
+
+    def at_goal(self) -> np.ndarray:
+        d = np.linalg.norm(self.state.pose[:, :2] - self.goals, axis=1)
+        return d <= self.scenario.goal.tolerance_m
+
+    def progress(self) -> Progress:
+        return Progress(
+            self.state.tick,
+            self.world.n_ticks,
+            self.state.t_s,
+            int(self.at_goal().sum()),
+            self._min_sep,
+        )
+
+    def close(self, *, extra: dict[str, float] | None = None) -> None:
+        """Write the end item (counters, wall time) and close the record; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        counters = dict(self.counters)
+        self.writer.end(
+            wall_time_s=time.perf_counter() - self._wall0, counters=counters, extra=extra or {}
+        )

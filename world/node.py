@@ -1,0 +1,446 @@
+"""The world simulator as a Zenoh node (``swarm world SCENARIO``, ``python -m world``).
+
+decode → pure step (:class:`world.episode.Episode`) → encode/publish, nothing else. It serves
+``world/join``, publishes every robot's ``odom`` (control rate) and ``scan`` (lidar rate),
+``world/truth``, ``world/clock`` and ``world/events``, consumes every ``cmd_vel`` (and, for the
+record only, every ``telemetry``), declares its liveliness token and watches the agents'.
+
+Clocks:
+* **lockstep** (default): tick k publishes scans then odometry stamped k, then waits — at most
+  ``lockstep_timeout_s`` — for the command stamped k of every robot whose agent is alive, then
+  integrates. Deterministic: the same scenario gives the trajectories of the in-process runner.
+* **realtime** (``--realtime``): ticks on the wall clock; the latest command wins; a robot whose
+  last command is older than ``watchdog_s`` is stopped, counted and logged.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from swarm.keys import Keys
+from swarm.messages import (
+    Assignment,
+    Clock,
+    Cmd,
+    DecodeError,
+    Event,
+    JoinRequest,
+    Telemetry,
+)
+from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
+from swarm.session import EXIT_NO_ROUTER, SessionConfig, SessionError, open_session
+from world.episode import Episode
+
+log = logging.getLogger("world")
+EXIT_BAD_INPUT = 2
+CLAIM_TIMEOUT_S = 10.0  # a claimed robot whose agent never shows its token is freed again
+
+
+@dataclass(frozen=True)
+class WorldNodeConfig:
+    scenario: Scenario
+    out_dir: Path
+    session: SessionConfig
+    keys: Keys = field(default_factory=Keys)
+    realtime: bool = False
+    wait_for: int = 0  # agents that must have joined before tick 0
+    start_timeout_s: float = 120.0
+    lockstep_timeout_s: float = 5.0
+    watchdog_s: float = 0.5
+    publish_truth: bool = True
+
+
+class RateLimitedLog:
+    """Log a bad message once per key per second (DESIGN.md: dropped, counted, logged)."""
+
+    def __init__(self) -> None:
+        self._last: dict[str, float] = {}
+
+    def warn(self, key: str, msg: str) -> None:
+        now = time.monotonic()
+        if now - self._last.get(key, -math.inf) >= 1.0:
+            self._last[key] = now
+            log.warning("%s: %s", key, msg)
+
+
+class WorldNode:
+    def __init__(self, config: WorldNodeConfig) -> None:
+        self.cfg = config
+        self.keys = config.keys
+        self.episode = Episode(
+            config.scenario,
+            config.out_dir,
+            transport="zenoh-realtime" if config.realtime else "zenoh",
+        )
+        n = self.episode.n
+        self._cond = threading.Condition()
+        self._cmds: list[Cmd | None] = [None] * n
+        self._cmd_wall: list[float] = [-math.inf] * n
+        self._telemetry: list[Telemetry | None] = [None] * n
+        self._live: set[int] = set()
+        self._claims: dict[int, float] = {}  # robot id → wall time of the claim
+        self._stopped: set[int] = set()  # robots currently stopped by the watchdog
+        self._odom_wall = 0.0
+        self._latency_us: list[float] = []
+        self._late = 0
+        self._bad = RateLimitedLog()
+
+    # --- callbacks (Zenoh threads) ------------------------------------------------------------
+    def _on_cmd(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        rid = self.keys.robot_id_of(key)
+        try:
+            cmd = Cmd.decode(sample.payload.to_bytes())
+        except DecodeError as exc:
+            self._count_bad(key, str(exc))
+            return
+        if rid is None or not 0 <= rid < self.episode.n:
+            self._count_bad(key, "no such robot")
+            return
+        with self._cond:
+            self._cmds[rid] = cmd
+            self._cmd_wall[rid] = time.monotonic()
+            if cmd.tick == self.episode.tick:
+                self._latency_us.append((self._cmd_wall[rid] - self._odom_wall) * 1e6)
+            self._cond.notify_all()
+
+    def _on_telemetry(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        rid = self.keys.robot_id_of(key)
+        try:
+            tel = Telemetry.decode(sample.payload.to_bytes())
+        except DecodeError as exc:
+            self._count_bad(key, str(exc))
+            return
+        if rid is not None and 0 <= rid < self.episode.n and tel.id == rid:
+            with self._cond:
+                self._telemetry[rid] = tel
+
+    def _count_bad(self, key: str, why: str) -> None:
+        with self._cond:
+            self.episode.counters["decode_errors"] += 1
+        self._bad.warn(key, why)
+
+    def _on_agent_token(self, sample: zenoh.Sample) -> None:
+        rid = self.keys.robot_id_of(str(sample.key_expr))
+        if rid is None:
+            return
+        with self._cond:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._live.add(rid)
+                self._claims.pop(rid, None)
+                kind = "agent_joined"
+            else:
+                self._live.discard(rid)
+                if 0 <= rid < len(self._cmds):
+                    self._cmds[rid] = None  # its robot stops on the next tick
+                kind = "agent_left"
+            self._cond.notify_all()
+        self._publish_event(kind, robot=rid)
+
+    def _on_join(self, query: zenoh.Query) -> None:
+        try:
+            req = JoinRequest.decode(query.payload.to_bytes() if query.payload else b"")
+        except DecodeError as exc:
+            self._count_bad(self.keys.join, str(exc))
+            query.reply(query.key_expr, self._assignment(None, f"bad request: {exc}").encode())
+            return
+        rid: int | None
+        with self._cond:
+            now = time.monotonic()
+            for claimed, t in list(self._claims.items()):
+                if now - t > CLAIM_TIMEOUT_S:
+                    del self._claims[claimed]
+            taken = self._live | set(self._claims)
+            if req.want_id is None:
+                free = [i for i in range(self.episode.n) if i not in taken]
+                rid = free[0] if free else None
+                error = "" if free else f"all {self.episode.n} robots are driven already"
+            elif req.want_id >= self.episode.n:
+                rid, error = None, f"robot {req.want_id} does not exist (0..{self.episode.n - 1})"
+            elif req.rejoin and req.want_id in self._live:
+                rid, error = req.want_id, ""  # the token holder asks again (restarted world)
+            elif req.want_id in taken:
+                rid, error = None, f"robot {req.want_id} is driven by another agent"
+            else:
+                rid, error = req.want_id, ""
+            if rid is not None:
+                self._claims[rid] = now
+        if rid is not None:
+            log.info("join: %s drives robot %d", req.name, rid)
+        query.reply(query.key_expr, self._assignment(rid, error).encode())
+
+    def _assignment(self, rid: int | None, error: str) -> Assignment:
+        return Assignment(
+            ok=rid is not None,
+            id=rid if rid is not None else 0,
+            error=error,
+            scenario=scenario_to_dict(self.cfg.scenario),
+            clock="realtime" if self.cfg.realtime else "lockstep",
+            t0_s=0.0,
+        )
+
+    # --- publishing ---------------------------------------------------------------------------
+    def _publish_event(self, type: str, *, robot: int | None = None, detail: str = "") -> None:
+        ep = self.episode
+        log.info(
+            "event %s%s%s",
+            type,
+            "" if robot is None else f" robot {robot}",
+            f": {detail}" if detail else "",
+        )
+        with self._cond:
+            ep.event(type, robot=robot, detail=detail)
+        if hasattr(self, "_session"):
+            ev = Event(t_s=ep.state.t_s, tick=ep.tick, type=type, robot=robot, detail=detail)
+            self._session.put(self.keys.events, ev.encode())
+
+    def _publish_sensors(self) -> None:
+        ep = self.episode
+        odoms, scans = ep.sense()
+        tick = ep.tick
+        self._pub_clock.put(Clock(t_s=ep.state.t_s, tick=tick, realtime=self.cfg.realtime).encode())
+        if scans is not None:
+            for i, scan in enumerate(scans):
+                self._pub_scan[i].put(scan.encode())
+        with self._cond:
+            self._odom_wall = time.monotonic()
+        for i, odom in enumerate(odoms):
+            self._pub_odom[i].put(odom.encode())
+        if self.cfg.publish_truth:
+            self._pub_truth.put(ep.truth().encode())
+
+    # --- main loop ----------------------------------------------------------------------------
+    def run(self) -> int:
+        k, n = self.keys, self.episode.n
+        with open_session(self.cfg.session) as session:
+            self._session = session
+            opts: dict[str, Any] = {
+                "congestion_control": zenoh.CongestionControl.BLOCK,
+                "reliability": zenoh.Reliability.RELIABLE,
+            }
+            self._pub_odom = [session.declare_publisher(k.odom(i), **opts) for i in range(n)]
+            self._pub_scan = [session.declare_publisher(k.scan(i), **opts) for i in range(n)]
+            self._pub_clock = session.declare_publisher(k.clock)
+            self._pub_truth = session.declare_publisher(k.truth)
+            session.declare_subscriber(k.robot("*", "cmd_vel"), self._on_cmd)
+            session.declare_subscriber(k.robot("*", "telemetry"), self._on_telemetry)
+            session.liveliness().declare_subscriber(
+                k.alive("agent", "*"), self._on_agent_token, history=True
+            )
+            session.declare_queryable(k.join, self._on_join)
+            token = session.liveliness().declare_token(k.alive("world", 0))
+            try:
+                if not self._wait_for_agents():
+                    return 1
+                self._publish_event("run_started", detail=f"{n} robots")
+                if self.cfg.realtime:
+                    self._run_realtime()
+                else:
+                    self._run_lockstep()
+                self._publish_event("run_finished")
+            finally:
+                self._finish()
+                token.undeclare()
+        return 0
+
+    def _wait_for_agents(self) -> bool:
+        deadline = time.monotonic() + self.cfg.start_timeout_s
+        with self._cond:
+            while len(self._live) < self.cfg.wait_for:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    log.error(
+                        "only %d of %d agents joined within %.0f s",
+                        len(self._live),
+                        self.cfg.wait_for,
+                        self.cfg.start_timeout_s,
+                    )
+                    return False
+                self._cond.wait(min(left, 0.5))
+        return True
+
+    def _run_lockstep(self) -> None:
+        ep = self.episode
+        running = True
+        while running:
+            tick = ep.tick
+            self._publish_sensors()
+            deadline = time.monotonic() + self.cfg.lockstep_timeout_s
+            with self._cond:
+                while True:
+                    missing = [i for i in self._live if not self._has_command(i, tick)]
+                    if not missing or time.monotonic() >= deadline:
+                        break
+                    self._cond.wait(max(0.0, min(0.5, deadline - time.monotonic())))
+                cmds, telemetry = self._commands_for(tick)
+            for i in missing:
+                self._publish_event("lockstep_timeout", robot=i, detail=f"no command for {tick}")
+            running = ep.advance(cmds, telemetry)
+
+    def _has_command(self, robot: int, tick: int) -> bool:
+        c = self._cmds[robot]
+        return c is not None and c.tick == tick
+
+    def _commands_for(self, tick: int) -> tuple[np.ndarray, list[Telemetry | None]]:
+        """(N, 2) commands stamped ``tick`` from live agents (NaN otherwise); under the lock."""
+        cmds = np.full((self.episode.n, 2), np.nan)
+        for i in self._live:
+            c = self._cmds[i]
+            if c is not None and c.tick == tick:
+                cmds[i] = (c.v_mps, c.omega_radps)
+        return cmds, list(self._telemetry)
+
+    def _run_realtime(self) -> None:
+        ep = self.episode
+        dt = ep.world.dt_s
+        next_wall = time.monotonic()
+        running = True
+        while running:
+            tick = ep.tick
+            self._publish_sensors()
+            next_wall += dt
+            delay = next_wall - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            now = time.monotonic()
+            cmds = np.full((ep.n, 2), np.nan)
+            newly_stopped: list[int] = []
+            with self._cond:
+                for i in range(ep.n):
+                    c = self._cmds[i]
+                    fresh = c is not None and now - self._cmd_wall[i] <= self.cfg.watchdog_s
+                    if fresh and c is not None:
+                        cmds[i] = (c.v_mps, c.omega_radps)
+                        self._stopped.discard(i)
+                        if c.tick != tick:
+                            self._late += 1
+                    elif c is not None and i not in self._stopped:
+                        self._stopped.add(i)
+                        ep.counters["watchdog_stops"] += 1
+                        newly_stopped.append(i)
+                telemetry = list(self._telemetry)
+            for i in newly_stopped:
+                self._publish_event(
+                    "watchdog_stop", robot=i, detail=f"no command for {self.cfg.watchdog_s} s"
+                )
+            running = ep.advance(cmds, telemetry)
+
+    def _finish(self) -> None:
+        lat = np.asarray(self._latency_us)
+        extra: dict[str, Any] = {"late_commands": self._late}
+        if lat.size:
+            extra["e2e_latency_us"] = {
+                "p50": float(np.percentile(lat, 50)),
+                "p99": float(np.percentile(lat, 99)),
+                "samples": int(lat.size),
+            }
+        self.episode.close(extra=extra)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="swarm world", description=__doc__.splitlines()[0])
+    add_world_arguments(p)
+    return p
+
+
+def add_world_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="a shipped scenario name or a .toml path")
+    p.add_argument("--n", type=int, default=None, help="override the number of robots")
+    p.add_argument("--mode", default=None, help="override the controller mode")
+    p.add_argument("--seed", type=int, default=None, help="override the random seed")
+    p.add_argument("--out", type=Path, default=None, help="run folder for the record")
+    p.add_argument("--realtime", action="store_true", help="wall-clock ticks (default: lockstep)")
+    p.add_argument(
+        "--wait-for",
+        type=int,
+        default=None,
+        help="agents to wait for before tick 0 (default: all robots in lockstep, 0 in realtime)",
+    )
+    p.add_argument(
+        "--connect",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help="router endpoint(s) to connect to as a client",
+    )
+    p.add_argument(
+        "--listen",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help="listen as a router on these endpoints (no separate router needed)",
+    )
+    p.add_argument("--namespace", default="swarm", help="key expression namespace")
+    p.add_argument("--watchdog-s", type=float, default=0.5, help="realtime command watchdog")
+    p.add_argument(
+        "--lockstep-timeout-s",
+        type=float,
+        default=5.0,
+        help="longest wait for a tick's commands in lockstep",
+    )
+    p.add_argument("--no-truth", action="store_true", help="do not publish world/truth")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return run_from_args(args)
+
+
+def run_from_args(args: argparse.Namespace) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s world %(levelname)s %(message)s")
+    try:
+        scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
+    except (ScenarioError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.listen:
+        session = SessionConfig(
+            mode="router", listen=tuple(args.listen), connect=tuple(args.connect or ())
+        )
+    else:
+        session = SessionConfig(
+            mode="client", connect=tuple(args.connect or ["tcp/127.0.0.1:7447"])
+        )
+    wait_for = (
+        args.wait_for
+        if args.wait_for is not None
+        else (0 if args.realtime else len(scenario.robots))
+    )
+    out = args.out or Path("runs") / f"{scenario.name}-world-{time.strftime('%Y%m%d-%H%M%S')}"
+    config = WorldNodeConfig(
+        scenario=scenario,
+        out_dir=out,
+        session=session,
+        keys=Keys(args.namespace),
+        realtime=args.realtime,
+        wait_for=wait_for,
+        watchdog_s=args.watchdog_s,
+        lockstep_timeout_s=args.lockstep_timeout_s,
+        publish_truth=not args.no_truth,
+    )
+    signal.signal(signal.SIGTERM, _raise_exit)
+    try:
+        return WorldNode(config).run()
+    except SessionError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_NO_ROUTER
+    except KeyboardInterrupt:
+        return 130
+
+
+def _raise_exit(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
