@@ -123,3 +123,29 @@ def test_random_configurations_keep_h_nonnegative(seed: int, n: int, tmp_path_fa
     assert _pair_h(record, scenario).min() >= -H_TOL_M2
     assert s["collisions"] == 0
     assert s["limit_violations"] == 0
+
+
+def test_brake_stops_short_of_a_static_obstacle(tmp_path: Path) -> None:
+    scenario = load_scenario("brake")
+    record, s = _run(scenario, tmp_path)
+    obstacle = scenario.obstacles[0]
+    surface_m = np.linalg.norm(record.pose[:, 0, :2] - record.obstacles[:, 0, :], axis=1) - (
+        obstacle.radius_m
+    )
+    # Centre at least r + margin from the obstacle's surface, to within the scan's angular
+    # resolution (1° at 0.2 m ≈ 3.5 mm would matter only off-axis; on the axis it is exact).
+    assert surface_m.min() >= scenario.robot.radius_m + scenario.robot.safety_margin_m - 1e-3
+    assert s["obstacle_contacts"] == 0
+    # It has stopped and stays put: over the last 5 s its centre moves less than 2 cm. (With
+    # σ = 1 cm range noise the active constraint makes v chatter by a few cm/s about zero.)
+    last = record.pose[-250:, 0, :2]
+    assert np.linalg.norm(last - last.mean(axis=0), axis=1).max() < 0.02
+
+
+def test_brake_backs_away_from_an_approaching_obstacle_then_resumes(tmp_path: Path) -> None:
+    scenario = load_scenario("brake_approach")
+    record, s = _run(scenario, tmp_path)
+    assert (record.cmd[:, 0, 0] < -0.05).any()  # it moved backwards while approached
+    assert s["obstacle_contacts"] == 0
+    assert s["reached"] == 1  # and reached its goal after the obstacle left
+    assert s["time_to_goal_s"][0] > 30.0  # ... only after (the pedestrian leaves at ≈ 27 s)

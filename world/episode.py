@@ -69,6 +69,7 @@ class Episode:
         self._min_sep = math.inf
         self._wall0 = time.perf_counter()
         self._closed = False
+        self._obstacles_rest_s = self.world.obstacles_at_rest_after()
 
     @property
     def tick(self) -> int:
@@ -133,7 +134,8 @@ class Episode:
         self._min_sep = min(self._min_sep, min_pair_distance(st.pose[:, :2]))
         at_goal = self.at_goal()
         at_rest = np.abs(st.velocity[:, 0]) < REST_MPS
-        self._settled_ticks = self._settled_ticks + 1 if (at_goal & at_rest).all() else 0
+        settled = (at_goal & at_rest).all() and st.t_s >= self._obstacles_rest_s
+        self._settled_ticks = self._settled_ticks + 1 if settled else 0
         self.state = self.world.step(st, commands)
         return (
             self.state.tick < self.world.n_ticks

@@ -91,6 +91,17 @@ class WorldModel:
             return np.zeros((0, 2))
         return obstacle_states(self.obstacles, t_s)[0]
 
+    def obstacles_at_rest_after(self) -> float:
+        """Sim time after which no scripted obstacle moves again (inf if one loops)."""
+        end = 0.0
+        for o in self.obstacles:
+            if o.speed_mps > 0:
+                if o.loop:
+                    return math.inf
+                length = float(np.linalg.norm(np.diff(o.waypoints_m, axis=0), axis=1).sum())
+                end = max(end, length / o.speed_mps)
+        return end
+
     def saturate(self, commands: np.ndarray) -> np.ndarray:
         """(N, 2) requested (v, ω), NaN = none → what the base applies (stop when none)."""
         out = np.nan_to_num(commands, nan=0.0)

@@ -47,7 +47,10 @@ class ControlConfig:
     max_neighbors: int = 12  # QP rows for neighbours (the closest ones are kept)
     peer_timeout_s: float = 0.5  # a Peer older than this is a standing disc (its robot stopped)
     # --- braking CBF (mode brake, lab section 2.1) -----------------------------------------
-    brake_gamma_per_s: float = 1.0  # γ in ḣ ≥ −γ h
+    # γ in ḣ ≥ −γ h. The braking barrier treats scan points as static, so an obstacle closing at
+    # v_o pushes the robot back until d² − D² = −2 d v_o / γ: with γ = 5 and D = r + margin =
+    # 0.2 m that stops at d ≈ 0.17 m > r for v_o ≤ 0.15 m/s (a person walking slowly at it).
+    brake_gamma_per_s: float = 5.0
     brake_sectors: int = 12  # the closest scan point in each angular sector is a constraint
 
     def __post_init__(self) -> None:
