@@ -23,12 +23,15 @@ from hypothesis import strategies as st
 
 from agent.control.barriers import (
     RECIPROCAL_SHARE,
+    RECOVERY_FRACTION,
     Disc,
+    Row,
     gain_roots,
     initial_condition_ok,
     pair_barrier,
     pair_barrier_hddot,
     pair_row,
+    recovery_bound,
     responsibility_share,
     wall_rows,
 )
@@ -47,17 +50,24 @@ gains = st.sampled_from([(2.0, 0.75), (1.0, 0.25), (3.0, 1.0), (5.0, 4.0)])
 
 
 def _condition(
-    *, p: np.ndarray, v: np.ndarray, z: np.ndarray, o: tuple[np.ndarray, ...], D: float, k: tuple
+    *,
+    p: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    o: tuple[np.ndarray, ...],
+    D: float,
+    k: tuple,
+    floor: bool = False,
 ) -> tuple[float, float]:
-    """(ḧ + k₁ḣ + k₂·max(h, 0), magnitude of its terms) for the ego at p, v, p̈ = z and a disc
-    o = (p_o, v_o, a_o). For h ≥ 0 this is the lab's condition; inside an intrusion (h < 0)
-    barriers.py documents the relaxed ḧ + k₁ḣ ≥ 0 ("stop deepening")."""
+    """(ḧ + k₁ḣ + k₂h, magnitude of its terms) for the ego at p, v, p̈ = z and a disc
+    o = (p_o, v_o, a_o): the lab's condition. With ``floor``, h is replaced by max(h, 0): the
+    weakest demand barriers.py accepts outside the safe set (ḧ + k₁ḣ ≥ 0, "stop deepening")."""
     p_o, v_o, a_o = o
     h, hd = pair_barrier(p=p, v=v, p_o=p_o, v_o=v_o, distance_m=D)
     hdd = pair_barrier_hddot(p=p, v=v, z=z, p_o=p_o, v_o=v_o, a_o=a_o)
     k1, k2 = k
-    h_safe = max(h, 0.0)
-    return hdd + k1 * hd + k2 * h_safe, abs(hdd) + abs(k1 * hd) + abs(k2 * h) + 1.0
+    h_used = max(h, 0.0) if floor else h
+    return hdd + k1 * hd + k2 * h_used, abs(hdd) + abs(k1 * hd) + abs(k2 * h) + 1.0
 
 
 # --- derivatives ------------------------------------------------------------------------------
@@ -127,14 +137,21 @@ def test_pair_row_full_share_is_the_second_order_condition(
     k: tuple[float, float],
 ) -> None:
     disc = Disc(*p_o, *v_o, *a_o, D, 1.0)
-    ax, ay, b, h = pair_row(tuple(p), tuple(v), disc, *k)
-    a = np.array([ax, ay])
-    assert h == pytest.approx(float(np.sum((p - p_o) ** 2)) - D * D, abs=1e-12)
+    row = pair_row(tuple(p), tuple(v), disc, *k)
+    a = np.array([row.ax, row.ay])
+    assert row.h == pytest.approx(float(np.sum((p - p_o) ** 2)) - D * D, abs=1e-12)
     assume(a @ a >= 1e-6)  # coincident centres: the row has no direction
     o = (p_o, v_o, a_o)
-    z = _on_boundary(a, b, z0)
+    z = _on_boundary(a, row.b, z0)
     value, scale = _condition(p=p, v=v, z=z, o=o, D=D, k=k)
     assert abs(value) <= 1e-12 * scale
+    # b_floor is the same row with h replaced by max(h, 0) (= b inside the safe set).
+    z = _on_boundary(a, row.b_floor, z0)
+    value, scale = _condition(p=p, v=v, z=z, o=o, D=D, k=k, floor=True)
+    assert abs(value) <= 1e-12 * scale
+    if row.h >= 0:
+        assert row.b_floor == row.b
+    z = _on_boundary(a, row.b, z0)
     # Off the boundary the row and the condition agree in sign (both are affine in z, with the
     # same gradient 2d).
     for step in (0.1, -0.1):
@@ -158,9 +175,9 @@ def test_reciprocal_halves_add_up_to_the_full_condition(
     """Robots i and j each on the boundary of their half row → the pair condition, with the
     other robot's true acceleration, holds with equality. The advertised a_o must not enter."""
     junk = (123.0, -45.0)  # a stale/unknown acceleration in the Peer message
-    ai, aj_, bi, _ = pair_row(tuple(p_i), tuple(v_i), Disc(*p_j, *v_j, *junk, D, 0.5), *k)
-    aj, ajy, bj, _ = pair_row(tuple(p_j), tuple(v_j), Disc(*p_i, *v_i, *junk, D, 0.5), *k)
-    row_i, row_j = np.array([ai, aj_]), np.array([aj, ajy])
+    ri = pair_row(tuple(p_i), tuple(v_i), Disc(*p_j, *v_j, *junk, D, 0.5), *k)
+    rj = pair_row(tuple(p_j), tuple(v_j), Disc(*p_i, *v_i, *junk, D, 0.5), *k)
+    row_i, row_j, bi, bj = np.array([ri.ax, ri.ay]), np.array([rj.ax, rj.ay]), ri.b, rj.b
     assume(row_i @ row_i >= 1e-6)
     np.testing.assert_allclose(row_j, -row_i, rtol=0, atol=1e-12)  # mirror image
     assert bi == pytest.approx(bj, abs=1e-12)
@@ -174,6 +191,11 @@ def test_reciprocal_halves_add_up_to_the_full_condition(
     )
     assert value > 0
     assert RECIPROCAL_SHARE == 0.5
+    # The same split holds for the floors.
+    z_i = _on_boundary(row_i, ri.b_floor, zi0)
+    z_j = _on_boundary(row_j, rj.b_floor, zj0)
+    value, scale = _condition(p=p_i, v=v_i, z=z_i, o=(p_j, v_j, z_j), D=D, k=k, floor=True)
+    assert abs(value) <= 1e-12 * scale
 
 
 @settings(max_examples=300)
@@ -192,13 +214,14 @@ def test_zero_share_is_covered_by_a_full_share_partner(
     """A slow robot i (share 0) and a moving robot j (share 1, using i's reported acceleration):
     j on its boundary gives the pair condition with equality whatever i does; i's own row only
     forbids accelerating towards j, 2dᵀz ≥ −½k₂·max(h, 0)."""
-    a0x, a0y, b0, h = pair_row(tuple(p_i), tuple(v_i), Disc(*p_j, *v_j, 0.0, 0.0, D, 0.0), *k)
+    r0 = pair_row(tuple(p_i), tuple(v_i), Disc(*p_j, *v_j, 0.0, 0.0, D, 0.0), *k)
     d = p_i - p_j
     assume(d @ d >= 1e-6)
-    np.testing.assert_allclose((a0x, a0y), 2 * d, rtol=0, atol=1e-12)
-    assert b0 == pytest.approx(-0.5 * k[1] * max(h, 0.0), abs=1e-12)
-    ajx, ajy, bj, _ = pair_row(tuple(p_j), tuple(v_j), Disc(*p_i, *v_i, *z_i, D, 1.0), *k)
-    z_j = _on_boundary(np.array([ajx, ajy]), bj, zj0)
+    np.testing.assert_allclose((r0.ax, r0.ay), 2 * d, rtol=0, atol=1e-12)
+    assert r0.b == pytest.approx(-0.5 * k[1] * max(r0.h, 0.0), abs=1e-12)
+    assert r0.b_floor == r0.b
+    rj = pair_row(tuple(p_j), tuple(v_j), Disc(*p_i, *v_i, *z_i, D, 1.0), *k)
+    z_j = _on_boundary(np.array([rj.ax, rj.ay]), rj.b, zj0)
     value, scale = _condition(p=p_i, v=v_i, z=z_i, o=(p_j, v_j, z_j), D=D, k=k)
     assert abs(value) <= 1e-12 * scale
 
@@ -247,8 +270,9 @@ def test_wall_rows_are_the_second_order_condition(
         (lambda q: ARENA_MAX[1] - q[1] - CLEARANCE),
     ]
     assert len(rows) == 4
-    for (ax, ay, b, h), wall in zip(rows, walls, strict=True):
-        a = np.array([ax, ay])
+    for row, wall in zip(rows, walls, strict=True):
+        a, b, h = np.array([row.ax, row.ay]), row.b, row.h
+        assert row.b_floor == pytest.approx(b + k[1] * (h - max(h, 0.0)), abs=1e-12)
         z = _on_boundary(a, b, z0)
         assert h == pytest.approx(wall(p), abs=1e-12)
         # h(t) along p(t) = p + v t + z t²/2 is a quadratic: second differences are exact.
@@ -261,6 +285,27 @@ def test_wall_rows_are_the_second_order_condition(
         # The row's own reading of the same quantities, to 1e-12.
         assert (a @ z - b) == pytest.approx(0.0, abs=1e-12)
         assert a @ z + k[0] * (a @ v) + k[1] * h == pytest.approx(0.0, abs=1e-12)
+
+
+@settings(max_examples=300)
+@given(
+    b=st.floats(-5.0, 5.0),
+    extra=st.floats(0.0, 5.0),
+    h=st.floats(-0.1, 0.1),
+    achievable=st.floats(-5.0, 5.0),
+)
+def test_recovery_bound(b: float, extra: float, h: float, achievable: float) -> None:
+    """Inside the safe set: the exact condition. Outside: the recovery demand capped at
+    RECOVERY_FRACTION of what the actuators allow, never below the stop-deepening floor."""
+    row = Row(1.0, 0.0, b, h, b - extra if h < 0 else b)  # outside, b_floor ≤ b
+    got = recovery_bound(row, achievable)
+    if h >= 0:
+        assert got == b
+        return
+    assert row.b_floor <= got <= max(row.b_floor, b)
+    assert got == max(row.b_floor, min(b, RECOVERY_FRACTION * achievable))
+    if RECOVERY_FRACTION * achievable >= b:
+        assert got == b  # the full recovery is within reach: demand it
 
 
 # --- gains ------------------------------------------------------------------------------------

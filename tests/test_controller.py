@@ -199,9 +199,10 @@ def test_head_on_peer_makes_the_qp_brake_and_steer_right(headon: Controller) -> 
     # The applied z satisfies the (half-share) pair row, on its boundary.
     cfg = headon.config
     disc = Disc(peer.x_m, peer.y_m, peer.vx_mps, peer.vy_mps, 0.0, 0.0, 0.35, 0.5)
-    ax, ay, b, h = pair_row((odom.x_m, odom.y_m), (0.2, 0.0), disc, cfg.k1_per_s, cfg.k2_per_s2)
-    assert h == pytest.approx(diag.min_h, abs=1e-12)
-    assert ax * diag.z_safe[0] + ay * diag.z_safe[1] - b == pytest.approx(0.0, abs=QP_TOL)
+    row = pair_row((odom.x_m, odom.y_m), (0.2, 0.0), disc, cfg.k1_per_s, cfg.k2_per_s2)
+    assert row.h == pytest.approx(diag.min_h, abs=1e-12)
+    slack = row.ax * diag.z_safe[0] + row.ay * diag.z_safe[1] - row.b
+    assert slack == pytest.approx(0.0, abs=QP_TOL)
 
 
 def _assert_braking_fallback(ctrl: Controller, odom: Odom, peers: list[Peer]) -> None:

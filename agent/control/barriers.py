@@ -122,10 +122,18 @@ class Disc(NamedTuple):
     share: float  # this robot's share of the condition (responsibility_share; 1 = obstacle)
 
 
-def pair_row(
-    p: Vec2, v: Vec2, disc: Disc, k1_per_s: float, k2_per_s2: float
-) -> tuple[float, float, float, float]:
-    """The second-order condition for one disc as a row ``a · z ≥ b``; returns (aₓ, a_y, b, h).
+class Row(NamedTuple):
+    """One barrier condition ``a · z ≥ b`` (a in the world frame) and its barrier value."""
+
+    ax: float
+    ay: float
+    b: float  # the exact condition ḧ + k₁ḣ + k₂h ≥ 0 (share applied)
+    h: float
+    b_floor: float  # outside the safe set: the weakest acceptable demand (see recovery_bound)
+
+
+def pair_row(p: Vec2, v: Vec2, disc: Disc, k1_per_s: float, k2_per_s2: float) -> Row:
+    """The second-order condition for one disc as a row ``a · z ≥ b``.
 
     Scalar on purpose: with ≤ a dozen neighbours per tick, plain floats are several times faster
     than numpy's per-call overhead, and this runs every tick for every neighbour.
@@ -135,20 +143,40 @@ def pair_row(
     ddx, ddy = v[0] - ovx, v[1] - ovy
     h = dx * dx + dy * dy - dist * dist
     hdot = 2.0 * (dx * ddx + dy * ddy)
-    # Outside the safe set (h < 0: only discretization or stale data get a robot there) the row
-    # asks that the intrusion stop deepening (ḧ + k₁ḣ ≥ 0) rather than recover exponentially:
-    # recovery would demand a sideways push that a robot at rest cannot produce (it has no
-    # lateral authority), making the QP infeasible and freezing both robots in place.
-    h_safe = max(h, 0.0)
     if share <= 0.0:
         # The other robot carries the whole condition; only keep this one from accelerating
         # towards it once close (h small), so its reported acceleration stays a fair estimate.
-        return 2.0 * dx, 2.0 * dy, -0.5 * k2_per_s2 * h_safe, h
-    rest = 2.0 * (ddx * ddx + ddy * ddy) + k1_per_s * hdot + k2_per_s2 * h_safe
-    b = -share * rest
+        b = -0.5 * k2_per_s2 * max(h, 0.0)
+        return Row(2.0 * dx, 2.0 * dy, b, h, b)
+    common = 2.0 * (ddx * ddx + ddy * ddy) + k1_per_s * hdot
+    b = -share * (common + k2_per_s2 * h)
+    b_floor = -share * (common + k2_per_s2 * max(h, 0.0))  # = b inside the safe set
     if share >= 1.0:
-        b += 2.0 * (dx * oax + dy * oay)
-    return 2.0 * dx, 2.0 * dy, b, h
+        acc = 2.0 * (dx * oax + dy * oay)
+        b += acc
+        b_floor += acc
+    return Row(2.0 * dx, 2.0 * dy, b, h, b_floor)
+
+
+RECOVERY_FRACTION = 0.9  # share of the available authority a recovery row may demand
+
+
+def recovery_bound(row: Row, achievable: float) -> float:
+    """The right-hand side to enforce for ``row`` given the largest a · z the actuator bounds
+    allow (``achievable``).
+
+    Inside the safe set (h ≥ 0) this is the exact condition — the guarantee of the module
+    docstring. Outside it (h < 0: discretization, late commands or stale data got the robot
+    there) the exact condition demands an exponential recovery that may exceed what the robot
+    can do (a robot at rest has no lateral authority at all), which would make the QP
+    infeasible and freeze it. There we demand the recovery, but at most
+    ``RECOVERY_FRACTION`` of the achievable, and never less than ``b_floor`` (ḧ + k₁ḣ ≥ 0:
+    the intrusion must at least stop deepening). If even that is out of reach the QP is
+    infeasible and the braking fallback applies.
+    """
+    if row.h >= 0.0:
+        return row.b
+    return max(row.b_floor, min(row.b, RECOVERY_FRACTION * achievable))
 
 
 WALL_NORMALS: tuple[Vec2, ...] = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
@@ -163,12 +191,11 @@ def wall_rows(
     clearance_m: float,
     k1_per_s: float,
     k2_per_s2: float,
-) -> list[tuple[float, float, float, float]]:
+) -> list[Row]:
     """Rows for the four walls of an axis-aligned arena, h = signed distance − clearance.
 
     Linear barriers (h in metres): for the wall x ≤ x_max, h = x_max − x − c, ḣ = −ẋ, ḧ = −z_x,
-    so the condition is −z_x ≥ k₁ ẋ − k₂ h. Returns [(aₓ, a_y, b, h)] for x_min, x_max, y_min,
-    y_max in that order.
+    so the condition is −z_x ≥ k₁ ẋ − k₂ h. Returns rows for x_min, x_max, y_min, y_max.
     """
     hs = (
         p[0] - arena_min_m[0] - clearance_m,
@@ -179,5 +206,13 @@ def wall_rows(
     rows = []
     for (nx, ny), h in zip(WALL_NORMALS, hs, strict=True):
         hdot = nx * v[0] + ny * v[1]
-        rows.append((nx, ny, -k1_per_s * hdot - k2_per_s2 * h, h))
+        rows.append(
+            Row(
+                nx,
+                ny,
+                -k1_per_s * hdot - k2_per_s2 * h,
+                h,
+                -k1_per_s * hdot - k2_per_s2 * max(h, 0.0),
+            )
+        )
     return rows

@@ -29,6 +29,7 @@ from agent.control.barriers import (
     SLOW_GAP_MPS,
     Disc,
     pair_row,
+    recovery_bound,
     responsibility_share,
     wall_rows,
 )
@@ -49,6 +50,7 @@ from swarm.messages import Cmd, Odom, Peer, QpStatus, Scan
 
 Vec2 = tuple[float, float]
 CONTROLLER_MODES = ("tracking", "state", "brake")
+MAX_PERIOD_S = 0.25  # longest interval one command is integrated over (see Controller.period)
 ACTIVE_TOL = 1e-6  # a row counts as active when its slack is below this (units of the row)
 _EMPTY2 = np.zeros((0, 2))
 
@@ -71,6 +73,7 @@ class AgentState:
     z_applied: Vec2 = (0.0, 0.0)  # the z the last step applied (Peer accel)
     qp_failures: int = 0  # infeasible or failed solves (each applied the braking fallback)
     steps: int = 0
+    last_t_s: float | None = None  # sim time of the previous step (its odometry stamp)
 
 
 @dataclass(frozen=True)
@@ -134,8 +137,22 @@ class Controller:
         return AgentState()
 
     # ------------------------------------------------------------------------------------------
+    def period(self, state: AgentState, odom: Odom) -> float:
+        """The integration step of the dynamic extension: the time since the previous command.
+
+        In lockstep every tick is answered and this is the control period. In realtime an agent
+        that falls behind (a loaded machine) answers only every few ticks and each command then
+        stands for longer; integrating v over the real interval keeps the acceleration the QP
+        chose — braking included — instead of dividing it by the number of missed ticks.
+        """
+        if state.last_t_s is None:
+            return self.dt_s
+        elapsed = odom.t_s - state.last_t_s
+        return min(max(elapsed, self.dt_s), MAX_PERIOD_S) if elapsed > 0 else self.dt_s
+
     def step(self, state: AgentState, obs: Observation) -> tuple[Cmd, AgentState, Diagnostics]:
         odom = obs.odom
+        dt = self.period(state, odom)
         theta, v = odom.theta_rad, odom.v_mps
         c, s = math.cos(theta), math.sin(theta)
         p = (odom.x_m, odom.y_m)
@@ -153,18 +170,16 @@ class Controller:
         if obs.scan is not None:
             state = replace(state, scan_points_world=self._scan_to_world(obs.scan, odom))
         if self.mode == "brake":
-            return self._step_brake(state, odom, z_track)
+            return self._step_brake(state, odom, z_track=z_track, dt=dt)
         if self.mode == "tracking":
-            z = clip_to_limits(
-                z_track, theta_rad=theta, v_mps=v, dt_s=self.dt_s, limits=self.robot.limits
-            )
+            z = clip_to_limits(z_track, theta_rad=theta, v_mps=v, dt_s=dt, limits=self.robot.limits)
             diag = Diagnostics(QpStatus.NO_QP, math.nan, math.nan, 0, 0, z_track, z, (0.0, 0.0))
-            return self._finish(state, odom, z, z_track, diag)
-        return self._step_state(state, odom, obs.peers, z_track)
+            return self._finish(state, odom, z=z, hint=z_track, diag=diag, dt=dt)
+        return self._step_state(state, odom, peers=obs.peers, z_track=z_track, dt=dt)
 
     # --- mode state: second-order CBF-QP over z ----------------------------------------------
     def _step_state(
-        self, state: AgentState, odom: Odom, peers: Sequence[Peer], z_track: Vec2
+        self, state: AgentState, odom: Odom, *, peers: Sequence[Peer], z_track: Vec2, dt: float
     ) -> tuple[Cmd, AgentState, Diagnostics]:
         cfg, rob, qp = self.config, self.robot, self._qp
         assert qp is not None
@@ -195,7 +210,7 @@ class Controller:
             -2 * (q11 * z_nom[0] + q12 * z_nom[1]),
             -2 * (q12 * z_nom[0] + q22 * z_nom[1]),
         )
-        lo, hi, zn_max = z_bounds(v_mps=v, dt_s=self.dt_s, limits=rob.limits)
+        lo, hi, zn_max = z_bounds(v_mps=v, dt_s=dt, limits=rob.limits)
         zn_lo, zn_hi = -zn_max, zn_max
         if abs(v) < cfg.v_singular_mps:
             # Below the singular speed the robot turns in place (tracking.py) and the lateral
@@ -218,29 +233,40 @@ class Controller:
                 k1_per_s=cfg.k1_per_s,
                 k2_per_s2=cfg.k2_per_s2,
             )
+        # The largest a · z inside the actuator box, for rows outside the safe set.
+        bounds = []
+        for row in barrier:
+            at, an = row.ax * c + row.ay * s, -row.ax * s + row.ay * c
+            best = at * (hi if at > 0 else lo) + an * (zn_hi if an > 0 else zn_lo)
+            bounds.append(recovery_bound(row, best))
         qp.set_rows(
             [(c, s, lo, hi), (-s, c, zn_lo, zn_hi)]
-            + [(ax, ay, b, math.inf) for ax, ay, b, _ in barrier]
+            + [(row.ax, row.ay, b, math.inf) for row, b in zip(barrier, bounds, strict=True)]
         )
         res = qp.solve()
         if res.ok:
             z = res.x
-            n_active = sum(1 for ax, ay, b, _ in barrier if ax * z[0] + ay * z[1] - b < ACTIVE_TOL)
+            n_active = sum(
+                1
+                for row, b in zip(barrier, bounds, strict=True)
+                if row.ax * z[0] + row.ay * z[1] - b < ACTIVE_TOL
+            )
             status = QpStatus.OK
             failures = state.qp_failures
         else:
-            z = self._brake_z(odom)
+            z = self._brake_z(odom, dt)
             n_active = 0
             status = QpStatus.INFEASIBLE
             failures = state.qp_failures + 1
-        min_h = min((row[3] for row in barrier), default=math.nan)
+        min_h = min((row.h for row in barrier), default=math.nan)
         diag = Diagnostics(status, res.solve_us, min_h, len(barrier), n_active, z_track, z, bias)
-        v_cmd, w_cmd = self._command(z, odom, heading_hint=z_nom)
+        v_cmd, w_cmd = self._command(z, odom, dt, heading_hint=z_nom)
         new_state = AgentState(
             scan_points_world=state.scan_points_world,
             z_applied=z,
             qp_failures=failures,
             steps=state.steps + 1,
+            last_t_s=odom.t_s,
         )
         return Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=v_cmd, omega_radps=w_cmd), new_state, diag
 
@@ -289,13 +315,13 @@ class Controller:
 
     # --- mode brake: first-order CBF-QP over u = (v, ω) --------------------------------------
     def _step_brake(
-        self, state: AgentState, odom: Odom, z_track: Vec2
+        self, state: AgentState, odom: Odom, *, z_track: Vec2, dt: float
     ) -> tuple[Cmd, AgentState, Diagnostics]:
         cfg, rob, qp = self.config, self.robot, self._qp
         assert qp is not None
         theta, v = odom.theta_rad, odom.v_mps
-        z = clip_to_limits(z_track, theta_rad=theta, v_mps=v, dt_s=self.dt_s, limits=rob.limits)
-        v_nom, w_nom = self._command(z, odom, heading_hint=z_track)
+        z = clip_to_limits(z_track, theta_rad=theta, v_mps=v, dt_s=dt, limits=rob.limits)
+        v_nom, w_nom = self._command(z, odom, dt, heading_hint=z_track)
         qp.set_cost(2.0, 0.0, 2.0, -2.0 * v_nom, -2.0 * w_nom)  # ‖u − u_nom‖²
         v_max, w_max = rob.limits.v_max_mps, rob.limits.omega_max_radps
         pts = self._sector_closest(state.scan_points_world, odom)
@@ -322,7 +348,7 @@ class Controller:
             status = QpStatus.INFEASIBLE
             failures += 1
         # The z actually applied, for telemetry: the along-track change of speed over the tick.
-        a = (v_cmd - v) / self.dt_s
+        a = (v_cmd - v) / dt
         z_applied = (a * c, a * s)
         min_h = min((row[3] for row in barrier), default=math.nan)
         diag = Diagnostics(
@@ -333,6 +359,7 @@ class Controller:
             z_applied=z_applied,
             qp_failures=failures,
             steps=state.steps + 1,
+            last_t_s=odom.t_s,
         )
         cmd = Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=v_cmd, omega_radps=w_cmd)
         return cmd, new_state, diag
@@ -361,18 +388,18 @@ class Controller:
         ang = odom.theta_rad + scan.angle_min_rad + scan.angle_increment_rad * i
         return np.column_stack((odom.x_m + r[i] * np.cos(ang), odom.y_m + r[i] * np.sin(ang)))
 
-    def _brake_z(self, odom: Odom) -> Vec2:
+    def _brake_z(self, odom: Odom, dt: float) -> Vec2:
         """Braking fallback: decelerate along the heading as hard as the limits allow."""
-        lo, hi, _ = z_bounds(v_mps=odom.v_mps, dt_s=self.dt_s, limits=self.robot.limits)
-        zt = min(max(-odom.v_mps / self.dt_s, lo), hi)
+        lo, hi, _ = z_bounds(v_mps=odom.v_mps, dt_s=dt, limits=self.robot.limits)
+        zt = min(max(-odom.v_mps / dt, lo), hi)
         return (zt * math.cos(odom.theta_rad), zt * math.sin(odom.theta_rad))
 
-    def _command(self, z: Vec2, odom: Odom, *, heading_hint: Vec2) -> Vec2:
+    def _command(self, z: Vec2, odom: Odom, dt: float, *, heading_hint: Vec2) -> Vec2:
         return z_to_command(
             z,
             theta_rad=odom.theta_rad,
             v_mps=odom.v_mps,
-            dt_s=self.dt_s,
+            dt_s=dt,
             limits=self.robot.limits,
             heading_hint=heading_hint,
             v_singular_mps=self.config.v_singular_mps,
@@ -380,16 +407,11 @@ class Controller:
         )
 
     def _finish(
-        self,
-        state: AgentState,
-        odom: Odom,
-        z: Vec2,
-        hint: Vec2,
-        diag: Diagnostics,
+        self, state: AgentState, odom: Odom, *, z: Vec2, hint: Vec2, diag: Diagnostics, dt: float
     ) -> tuple[Cmd, AgentState, Diagnostics]:
-        v_cmd, w_cmd = self._command(z, odom, heading_hint=hint)
+        v_cmd, w_cmd = self._command(z, odom, dt, heading_hint=hint)
         cmd = Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=v_cmd, omega_radps=w_cmd)
-        return cmd, replace(state, z_applied=z, steps=state.steps + 1), diag
+        return cmd, replace(state, z_applied=z, steps=state.steps + 1, last_t_s=odom.t_s), diag
 
     def peer_message(self, odom: Odom, state: AgentState) -> Peer:
         """What this robot publishes for its neighbours (mode ``state``)."""
