@@ -149,3 +149,15 @@ def test_brake_backs_away_from_an_approaching_obstacle_then_resumes(tmp_path: Pa
     assert s["obstacle_contacts"] == 0
     assert s["reached"] == 1  # and reached its goal after the obstacle left
     assert s["time_to_goal_s"][0] > 30.0  # ... only after (the pedestrian leaves at ≈ 27 s)
+
+
+@pytest.mark.parametrize(("name", "min_reached"), [("vision", 5), ("vision8", 7)])
+def test_vision_avoids_using_only_the_own_scan(name: str, min_reached: int, tmp_path: Path) -> None:
+    scenario = load_scenario(name)
+    assert scenario.lidar.noise_std_m == 0.01 and scenario.lidar.beams == 360
+    assert scenario.timing.lidar_hz == 10.0 and scenario.timing.control_hz == 50.0
+    _, s = _run(scenario, tmp_path)
+    assert s["collisions"] == 0
+    assert s["min_separation_m"] >= 2 * scenario.robot.radius_m
+    assert s["reached"] >= min_reached
+    assert s["limit_violations"] == 0

@@ -45,6 +45,7 @@ class ControlConfig:
     # --- neighbourhood ---------------------------------------------------------------------
     sensing_radius_m: float = 3.0  # neighbours farther than this are not constrained
     max_neighbors: int = 12  # QP rows for neighbours (the closest ones are kept)
+    vision_static_points: int = 8  # mode vision: closest non-robot scan points as QP rows
     peer_timeout_s: float = 0.5  # a Peer older than this is a standing disc (its robot stopped)
     # --- braking CBF (mode brake, lab section 2.1) -----------------------------------------
     # γ in ḣ ≥ −γ h. The braking barrier treats scan points as static, so an obstacle closing at
@@ -76,7 +77,7 @@ class ControlConfig:
                 "control.k1_per_s, control.k2_per_s2: need k1² ≥ 4·k2 so that the roots of "
                 f"s² + k1 s + k2 are real (got k1={self.k1_per_s}, k2={self.k2_per_s2})"
             )
-        for name in ("max_neighbors", "brake_sectors"):
+        for name in ("max_neighbors", "brake_sectors", "vision_static_points"):
             if not isinstance(getattr(self, name), int):
                 raise ConfigError(f"control.{name}: must be an integer")
 

@@ -34,6 +34,15 @@ from agent.control.barriers import (
     wall_rows,
 )
 from agent.control.config import ControlConfig
+from agent.control.perception import (
+    PerceptionConfig,
+    PerceptionState,
+    ScanRejected,
+    predict_discs,
+    static_points,
+)
+from agent.control.perception import initial_state as perception_initial_state
+from agent.control.perception import update as perception_update
 from agent.control.qp import DenseQp
 from agent.control.symmetry import keep_right_bias
 from agent.control.tracking import (
@@ -49,7 +58,7 @@ from agent.control.trajectory import Trajectory
 from swarm.messages import Cmd, Odom, Peer, QpStatus, Scan
 
 Vec2 = tuple[float, float]
-CONTROLLER_MODES = ("tracking", "state", "brake")
+CONTROLLER_MODES = ("tracking", "state", "vision", "brake")
 MAX_PERIOD_S = 0.25  # longest interval one command is integrated over (see Controller.period)
 ACTIVE_TOL = 1e-6  # a row counts as active when its slack is below this (units of the row)
 _EMPTY2 = np.zeros((0, 2))
@@ -74,6 +83,8 @@ class AgentState:
     qp_failures: int = 0  # infeasible or failed solves (each applied the braking fallback)
     steps: int = 0
     last_t_s: float | None = None  # sim time of the previous step (its odometry stamp)
+    perception: PerceptionState = field(default_factory=perception_initial_state)  # vision
+    rejected_scans: int = 0  # scans perception refused (counted, never acted on)
 
 
 @dataclass(frozen=True)
@@ -128,8 +139,12 @@ class Controller:
                 (float(arena_max_m[0]), float(arena_max_m[1])),
             )
         self._qp: DenseQp | None = None
+        self.perception = PerceptionConfig(robot_radius_m=robot.radius_m)
         if mode == "state":
             self._qp = DenseQp(n_rows=2 + self.config.max_neighbors + 4, plugin=qp_plugin)
+        elif mode == "vision":
+            rows = 2 + self.config.max_neighbors + self.config.vision_static_points + 4
+            self._qp = DenseQp(n_rows=rows, plugin=qp_plugin)
         elif mode == "brake":
             self._qp = DenseQp(n_rows=2 + self.config.brake_sectors, plugin=qp_plugin)
 
@@ -175,19 +190,32 @@ class Controller:
             z = clip_to_limits(z_track, theta_rad=theta, v_mps=v, dt_s=dt, limits=self.robot.limits)
             diag = Diagnostics(QpStatus.NO_QP, math.nan, math.nan, 0, 0, z_track, z, (0.0, 0.0))
             return self._finish(state, odom, z=z, hint=z_track, diag=diag, dt=dt)
-        return self._step_state(state, odom, peers=obs.peers, z_track=z_track, dt=dt)
+        points: list[Disc] = []
+        if self.mode == "vision":
+            state, discs, points = self._perceive(state, odom, obs.scan)
+        else:
+            discs = self._neighbours(odom, obs.peers)
+        return self._step_state(state, odom, discs=discs, points=points, z_track=z_track, dt=dt)
 
     # --- mode state: second-order CBF-QP over z ----------------------------------------------
     def _step_state(
-        self, state: AgentState, odom: Odom, *, peers: Sequence[Peer], z_track: Vec2, dt: float
+        self,
+        state: AgentState,
+        odom: Odom,
+        *,
+        discs: list[Disc],
+        points: list[Disc],
+        z_track: Vec2,
+        dt: float,
     ) -> tuple[Cmd, AgentState, Diagnostics]:
+        """``discs``: other robots (the keep-right rule and a barrier row each); ``points``:
+        static obstacles (a barrier row each)."""
         cfg, rob, qp = self.config, self.robot, self._qp
         assert qp is not None
         theta, v = odom.theta_rad, odom.v_mps
         c, s = math.cos(theta), math.sin(theta)
         p = (odom.x_m, odom.y_m)
         vw = (v * c, v * s)
-        discs = self._neighbours(odom, peers)
         v_pref = self._preferred_velocity(p, odom.t_s)
         cruise = self.trajectory.cruise_mps
         bias = keep_right_bias(
@@ -222,7 +250,7 @@ class Controller:
                 heading_gain_per_s=cfg.heading_gain_per_s,
                 omega_max_radps=rob.limits.omega_max_radps,
             )
-        barrier = [pair_row(p, vw, d, cfg.k1_per_s, cfg.k2_per_s2) for d in discs]
+        barrier = [pair_row(p, vw, d, cfg.k1_per_s, cfg.k2_per_s2) for d in (*discs, *points)]
         if self.arena is not None:
             barrier += wall_rows(
                 p,
@@ -261,14 +289,44 @@ class Controller:
         min_h = min((row.h for row in barrier), default=math.nan)
         diag = Diagnostics(status, res.solve_us, min_h, len(barrier), n_active, z_track, z, bias)
         v_cmd, w_cmd = self._command(z, odom, dt, heading_hint=z_nom)
-        new_state = AgentState(
-            scan_points_world=state.scan_points_world,
-            z_applied=z,
-            qp_failures=failures,
-            steps=state.steps + 1,
-            last_t_s=odom.t_s,
+        new_state = replace(
+            state, z_applied=z, qp_failures=failures, steps=state.steps + 1, last_t_s=odom.t_s
         )
         return Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=v_cmd, omega_radps=w_cmd), new_state, diag
+
+    def _perceive(
+        self, state: AgentState, odom: Odom, scan: Scan | None
+    ) -> tuple[AgentState, list[Disc], list[Disc]]:
+        """Mode vision: fold a new scan into the tracks, then the discs the QP must respect —
+        every tracked robot predicted to now (full responsibility, margin inflated by its
+        uncertainty) and the closest static points (walls, other obstacles) as standing discs
+        of radius 0. Only this robot's own scan and odometry are used."""
+        rob, cfg = self.robot, self.config
+        if scan is not None:
+            try:
+                perception, _ = perception_update(state.perception, scan, odom, self.perception)
+                state = replace(state, perception=perception)
+            except ScanRejected:
+                state = replace(state, rejected_scans=state.rejected_scans + 1)
+        discs = predict_discs(
+            state.perception,
+            odom.t_s,
+            ego_radius_m=rob.radius_m,
+            safety_margin_m=rob.safety_margin_m,
+            config=self.perception,
+        )
+        discs = discs[: cfg.max_neighbors]
+        pts = static_points(state.perception)
+        points: list[Disc] = []
+        if len(pts):
+            d2 = (pts[:, 0] - odom.x_m) ** 2 + (pts[:, 1] - odom.y_m) ** 2
+            near = np.argsort(d2, kind="stable")[: cfg.vision_static_points]
+            point_dist = rob.radius_m + rob.safety_margin_m
+            points = [
+                Disc(float(x), float(y), 0.0, 0.0, 0.0, 0.0, point_dist, 1.0)
+                for x, y in pts[near].tolist()
+            ]
+        return state, discs, points
 
     def _preferred_velocity(self, p: Vec2, t_s: float) -> Vec2:
         """Where the robot wants to go: at cruise speed towards its reference point one horizon
@@ -354,8 +412,8 @@ class Controller:
         diag = Diagnostics(
             status, res.solve_us, min_h, len(barrier), n_active, z_track, z_applied, (0.0, 0.0)
         )
-        new_state = AgentState(
-            scan_points_world=state.scan_points_world,
+        new_state = replace(
+            state,
             z_applied=z_applied,
             qp_failures=failures,
             steps=state.steps + 1,
