@@ -73,6 +73,10 @@ def build_parser() -> argparse.ArgumentParser:
     ctl.add_argument("--samples", type=int, default=20000)
     ctl.add_argument("--naive-samples", type=int, default=300)
     ctl.add_argument("--neighbours", type=int, default=4)
+    per = bsub.add_parser("perception", help="scan-to-command time of mode vision")
+    per.add_argument("--json", action="store_true", help="print JSON only")
+    per.add_argument("--samples", type=int, default=2000)
+    per.add_argument("--robots-in-view", type=int, default=10)
     return parser
 
 
@@ -164,11 +168,14 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from swarm.bench import bench_control
+    from swarm.bench import bench_control, bench_perception
 
-    result = bench_control(
-        samples=args.samples, naive_samples=args.naive_samples, neighbours=args.neighbours
-    )
+    if args.bench == "perception":
+        result = bench_perception(samples=args.samples, robots_in_view=args.robots_in_view)
+    else:
+        result = bench_control(
+            samples=args.samples, naive_samples=args.naive_samples, neighbours=args.neighbours
+        )
     if args.json:
         print(json.dumps(result))
     else:

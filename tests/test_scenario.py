@@ -119,7 +119,7 @@ def test_shipped_scenarios_say_what_the_brief_says() -> None:
         assert scenario.lidar == LidarSpec()
         assert scenario.goal == GoalSpec()
         assert scenario.control == ControlConfig()
-        assert scenario.obstacles == ()
+        assert scenario.obstacles == () or name.startswith("brake")  # the brake tests' obstacle
         assert scenario.arena is None
         assert scenario.seed == 0
 
