@@ -78,6 +78,18 @@ class Observation:
 class AgentState:
     """The controller's explicit state between ticks."""
 
+    def advanced(self, *, z_applied: Vec2, qp_failures: int, t_s: float) -> AgentState:
+        """The state after one step (hot path: cheaper than dataclasses.replace)."""
+        return AgentState(
+            self.scan_points_world,
+            z_applied,
+            qp_failures,
+            self.steps + 1,
+            t_s,
+            self.perception,
+            self.rejected_scans,
+        )
+
     scan_points_world: np.ndarray = field(default_factory=lambda: _EMPTY2)  # (K, 2) last scan
     z_applied: Vec2 = (0.0, 0.0)  # the z the last step applied (Peer accel)
     qp_failures: int = 0  # infeasible or failed solves (each applied the braking fallback)
@@ -261,24 +273,21 @@ class Controller:
                 k1_per_s=cfg.k1_per_s,
                 k2_per_s2=cfg.k2_per_s2,
             )
-        # The largest a · z inside the actuator box, for rows outside the safe set.
-        bounds = []
+        rows = [(c, s, lo, hi), (-s, c, zn_lo, zn_hi)]
         for row in barrier:
-            at, an = row.ax * c + row.ay * s, -row.ax * s + row.ay * c
-            best = at * (hi if at > 0 else lo) + an * (zn_hi if an > 0 else zn_lo)
-            bounds.append(recovery_bound(row, best))
-        qp.set_rows(
-            [(c, s, lo, hi), (-s, c, zn_lo, zn_hi)]
-            + [(row.ax, row.ay, b, math.inf) for row, b in zip(barrier, bounds, strict=True)]
-        )
+            ax, ay, b, h, _ = row
+            if h < 0.0:  # outside the safe set: bound the demand by the box's best a · z
+                at, an = ax * c + ay * s, -ax * s + ay * c
+                b = recovery_bound(
+                    row, at * (hi if at > 0 else lo) + an * (zn_hi if an > 0 else zn_lo)
+                )
+            rows.append((ax, ay, b, math.inf))
+        qp.set_rows(rows)
         res = qp.solve()
         if res.ok:
             z = res.x
-            n_active = sum(
-                1
-                for row, b in zip(barrier, bounds, strict=True)
-                if row.ax * z[0] + row.ay * z[1] - b < ACTIVE_TOL
-            )
+            z0, z1 = z
+            n_active = sum(1 for ax, ay, b, _ in rows[2:] if ax * z0 + ay * z1 - b < ACTIVE_TOL)
             status = QpStatus.OK
             failures = state.qp_failures
         else:
@@ -289,9 +298,7 @@ class Controller:
         min_h = min((row.h for row in barrier), default=math.nan)
         diag = Diagnostics(status, res.solve_us, min_h, len(barrier), n_active, z_track, z, bias)
         v_cmd, w_cmd = self._command(z, odom, dt, heading_hint=z_nom)
-        new_state = replace(
-            state, z_applied=z, qp_failures=failures, steps=state.steps + 1, last_t_s=odom.t_s
-        )
+        new_state = state.advanced(z_applied=z, qp_failures=failures, t_s=odom.t_s)
         return Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=v_cmd, omega_radps=w_cmd), new_state, diag
 
     def _perceive(
@@ -469,7 +476,7 @@ class Controller:
     ) -> tuple[Cmd, AgentState, Diagnostics]:
         v_cmd, w_cmd = self._command(z, odom, dt, heading_hint=hint)
         cmd = Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=v_cmd, omega_radps=w_cmd)
-        return cmd, replace(state, z_applied=z, steps=state.steps + 1, last_t_s=odom.t_s), diag
+        return cmd, state.advanced(z_applied=z, qp_failures=state.qp_failures, t_s=odom.t_s), diag
 
     def peer_message(self, odom: Odom, state: AgentState) -> Peer:
         """What this robot publishes for its neighbours (mode ``state``)."""

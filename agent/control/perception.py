@@ -16,19 +16,26 @@ Pipeline, per scan (all arrays in the body frame until step 4):
    separation): r·Δφ is the point spacing on a surface facing the sensor, so the threshold grows
    with range and tolerates walls seen obliquely (incidence up to acos(1/factor)).
 3. **Classification.** A segment is a candidate robot when it has at least ``min_points`` returns,
-   no more beams than a disc of radius r_robot can cover at that range, and a chord (first to
-   last point) ≤ 2·r_robot + ``chord_tolerance_m``. Its centre is fitted with the radius fixed
-   at the *known* r_robot: Gauss–Newton on Σ(‖pᵢ − c‖ − r)² from "mean point pushed r further
-   along its ray", ``fit_iterations`` steps, all candidate segments at once. The fit is accepted
-   (a robot detection) when it is finite and well conditioned, its RMS residual is
-   ≤ ``fit_residual_max_m``, the centre lies behind the points (farther from the sensor than
-   their mean range), the arc the points cover around the centre is ≥ ``min_arc_rad``, and the
-   arc is curved: a straight line does not fit the points as well as the circle (this keeps
-   short wall pieces between two shadows out of the tracks). The centre covariance is the
-   Gauss–Newton one, s²(UᵀU)⁻¹ (U the unit vectors centre → point), with s the larger of
-   ``meas_std_m`` and the fit's own residual scale. Every other return — walls, obstacles of
-   another size, fragments — is a **static point**; the ``static_points_max`` closest of them
-   over the whole scan are kept (closest to the sensor = the ones that can constrain soonest).
+   no more beams than a disc of radius r = ``robot_radius_m`` can cover at that range, and a
+   chord (first to last point) ≤ 2r + ``chord_tolerance_m`` (the visible chord of a disc is at
+   most 2r, and range noise barely changes it: the end rays are tangent to the disc). Its centre
+   is fitted with the radius fixed at the *known* r: Gauss–Newton on Σ(‖pᵢ − c‖ − r)² from "the
+   mean point pushed r further along its ray", ``fit_iterations`` steps, all candidates at once.
+   The fit is accepted (a robot detection) when it is finite and well conditioned, its RMS
+   residual is ≤ ``fit_residual_max_m``, the centre lies behind the points (farther from the
+   sensor than their mean), the points cover an arc ≥ ``min_arc_rad`` around it, and **free
+   space** agrees: none of the ``max_gap_beams + 1`` beams beyond either end of the segment
+   returned from behind the fitted disc (shrunk by ``edge_tolerance_m``) — a beam that went
+   through the disc proves there is none (a beam without return proves nothing: dropouts).
+   This is what tells a short piece of wall from a robot: the circle through a flat piece
+   extends past its ends, where the wall's own next returns are. A segment occluded at both
+   ends (nearer returns, or range_max, right beside both ends) has no free edge to check; it
+   must then have ``min_points + 2`` returns and be curved (the circle fits it better than a
+   straight line). The centre covariance is the Gauss–Newton one, s²(UᵀU)⁻¹ (U the unit vectors
+   centre → point), s the larger of ``meas_std_m`` and the fit's own residual scale. Every
+   other return — walls, obstacles of another size, fragments — is a **static point**; the
+   ``static_points_max`` closest to the sensor over the whole scan are kept (the closest are the
+   ones that can constrain soonest).
 4. **World frame** through ``world_from_body`` (the odometry pose at the scan's time).
 5. **Tracking.** A constant-acceleration Kalman filter per track, state
    x = [px, py, vx, vy, ax, ay] in the world frame, driven by white jerk whose power spectral

@@ -62,9 +62,12 @@ def keep_right_bias(
         if ru >= 0.0:  # not closing
             continue
         rr = rx * rx + ry * ry
-        uu = max(ux * ux + uy * uy, 1e-12)
+        uu = ux * ux + uy * uy
+        if uu < 1e-12:
+            uu = 1e-12
         reach = disc.distance_m + clearance_m  # conflict radius
-        miss = math.sqrt(max(rr - ru * ru / uu, 0.0))  # closest approach distance
+        miss2 = rr - ru * ru / uu
+        miss = math.sqrt(miss2) if miss2 > 0.0 else 0.0  # closest approach distance
         if miss >= reach:
             continue
         # Time until the predicted distance first drops to the conflict radius (0 if inside).
@@ -75,10 +78,11 @@ def keep_right_bias(
         w = (1.0 - tau / horizon_s) * min(1.0, (reach - miss) / clearance_m)
         if w <= 0.0:
             continue
-        norm = math.sqrt(max(rr, 1e-12))
+        norm = math.sqrt(rr) if rr > 1e-12 else 1e-6
         bx += w * ry / norm  # R₋₉₀ (x, y) = (y, −x): right-hand normal of the line of sight
         by -= w * rx / norm
-        w_max = max(w_max, w)
+        if w > w_max:
+            w_max = w
     n = math.hypot(bx, by)
     if w_max <= 0.0 or n < 1e-12:
         return 0.0, 0.0

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 Vec2 = tuple[float, float]
 
@@ -30,7 +31,7 @@ class Trajectory:
     cruise_mps: float  # peak speed along the path
     accel_mps2: float  # peak acceleration along the path
 
-    @property
+    @cached_property
     def length_m(self) -> float:
         return math.hypot(self.goal_m[0] - self.start_m[0], self.goal_m[1] - self.start_m[1])
 
