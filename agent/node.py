@@ -39,6 +39,8 @@ from swarm.session import EXIT_NO_ROUTER, SessionConfig, SessionError, open_sess
 log = logging.getLogger("agent")
 EXIT_REFUSED = 4
 PEER_WAIT_S = 0.5  # lockstep: longest wait for a neighbour's Peer of the previous tick
+PEER_POLL_S = 0.0002  # lockstep: poll period while waiting for a straggler's Peer
+PEER_QUEUE = 4096  # Peer messages buffered between two steps (N neighbours × a few ticks)
 
 
 class JoinRefusedError(RuntimeError):
@@ -61,7 +63,8 @@ class AgentNode:
         self.declared: list[str] = []  # every key expression this node subscribed to
         self.decode_errors = 0
         self._odom: queue.Queue[Odom] = queue.Queue()
-        self._scan: Scan | None = None
+        self._scan_rx: Any = None
+        self._peer_rx: Any = None
         self._peers: dict[int, tuple[Peer | None, Peer]] = {}  # id → (previous, latest)
         self._lock = threading.Condition()
         self._world_alive = threading.Event()
@@ -95,11 +98,10 @@ class AgentNode:
             time.sleep(0.2)
 
     # --- callbacks (Zenoh threads) ------------------------------------------------------------
-    def _subscribe(
-        self, session: zenoh.Session, key: str, callback: Callable[[zenoh.Sample], None]
-    ) -> Any:
+    def _subscribe(self, session: zenoh.Session, key: str, handler: Any) -> Any:
+        """Declare a subscriber (a callback or a channel) and record its key expression."""
         self.declared.append(key)
-        return session.declare_subscriber(key, callback)
+        return session.declare_subscriber(key, handler)
 
     def _decoder(
         self, decode: Callable[[bytes], Any], store: Callable[[Any], None]
@@ -116,15 +118,30 @@ class AgentNode:
 
         return on_sample
 
-    def _store_scan(self, scan: Scan) -> None:
-        with self._lock:
-            self._scan = scan
+    # --- channels drained by the main loop -----------------------------------------------------
+    # Scans and peers are not delivered through Python callbacks: with N neighbours a callback
+    # thread per message fights the control loop for the GIL (a 10 µs put then took 180 µs on a
+    # loaded machine). They wait in Zenoh's own channels and the loop drains them when it steps.
+    def _take(self, channel: Any, decode: Callable[[bytes], Any]) -> list[Any]:
+        out = []
+        while (sample := channel.try_recv()) is not None:
+            try:
+                out.append(decode(sample.payload.to_bytes()))
+            except DecodeError as exc:
+                self.decode_errors += 1
+                log.debug("dropped %s: %s", sample.key_expr, exc)
+        return out
 
-    def _store_peer(self, peer: Peer) -> None:
-        with self._lock:
+    def _drain_peers(self) -> None:
+        if self._peer_rx is None:
+            return
+        for peer in self._take(self._peer_rx, Peer.decode):
             held = self._peers.get(peer.id)
             self._peers[peer.id] = (None if held is None else held[1], peer)
-            self._lock.notify_all()
+
+    def _latest_scan(self) -> Scan | None:
+        scans = self._take(self._scan_rx, Scan.decode)
+        return scans[-1] if scans else None
 
     def _peers_before(self, tick: int, *, wait_s: float) -> list[Peer]:
         """Each neighbour's latest Peer stamped before ``tick``.
@@ -136,18 +153,18 @@ class AgentNode:
         """
         out = []
         deadline = time.monotonic() + wait_s
-        with self._lock:
-            while wait_s > 0:
-                behind = [lt for _, lt in self._peers.values() if tick - 3 <= lt.tick < tick - 1]
-                left = deadline - time.monotonic()
-                if not behind or left <= 0:
-                    break
-                self._lock.wait(left)
-            for prev, latest in self._peers.values():
-                if latest.tick < tick:
-                    out.append(latest)
-                elif prev is not None and prev.tick < tick:
-                    out.append(prev)
+        self._drain_peers()
+        while wait_s > 0:
+            behind = [lt for _, lt in self._peers.values() if tick - 3 <= lt.tick < tick - 1]
+            if not behind or time.monotonic() >= deadline:
+                break
+            time.sleep(PEER_POLL_S)
+            self._drain_peers()
+        for prev, latest in self._peers.values():
+            if latest.tick < tick:
+                out.append(latest)
+            elif prev is not None and prev.tick < tick:
+                out.append(prev)
         return out
 
     def _on_world_token(self, sample: zenoh.Sample) -> None:
@@ -178,10 +195,10 @@ class AgentNode:
                 assignment.clock,
             )
             self._subscribe(session, k.odom(rid), self._decoder(Odom.decode, self._odom.put))
-            self._subscribe(session, k.scan(rid), self._decoder(Scan.decode, self._store_scan))
+            self._scan_rx = self._subscribe(session, k.scan(rid), zenoh.handlers.RingChannel(4))
             if scenario.mode == "state":
-                self._subscribe(
-                    session, k.robot("*", "peer"), self._decoder(Peer.decode, self._store_peer)
+                self._peer_rx = self._subscribe(
+                    session, k.robot("*", "peer"), zenoh.handlers.FifoChannel(PEER_QUEUE)
                 )
             session.liveliness().declare_subscriber(
                 k.alive("world", "*"), self._on_world_token, history=True
@@ -252,8 +269,7 @@ class AgentNode:
                 continue
             if odom.tick < last_tick:  # a restarted world: its clock starts again
                 state, last_scan_tick = controller.initial_state(), -1
-            with self._lock:
-                scan = self._scan
+            scan = self._latest_scan()
             peers = self._peers_before(odom.tick, wait_s=peer_wait_s)
             fresh_scan = scan if scan is not None and scan.tick != last_scan_tick else None
             obs = Observation(odom=odom, scan=fresh_scan, peers=[q for q in peers if q.id != rid])

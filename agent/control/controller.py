@@ -284,6 +284,16 @@ class Controller:
             rows.append((ax, ay, b, math.inf))
         qp.set_rows(rows)
         res = qp.solve()
+        if not res.ok and any(row.h < 0.0 for row in barrier):
+            # Jointly infeasible recovery (a robot pressed from several sides): fall back to the
+            # weakest acceptable demand on the intruded rows — the intrusions stop deepening —
+            # before giving up and braking. Everyone at rest satisfies it with z = 0, so a jam
+            # of stopped robots can still turn and creep out of it instead of freezing.
+            for i, row in enumerate(barrier, start=2):
+                if row.h < 0.0:
+                    rows[i] = (row.ax, row.ay, row.b_floor, math.inf)
+            qp.set_rows(rows)
+            res = qp.solve()
         if res.ok:
             z = res.x
             z0, z1 = z

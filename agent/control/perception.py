@@ -48,7 +48,9 @@ Pipeline, per scan (all arrays in the body frame until step 4):
    robots crossing in front of the sensor keep their identities: the one in front matches its
    own track at centimetres while the one behind coasts. Unmatched detections start tracks
    (closest to the sensor first, at most ``max_tracks``; the points of a detection that finds no
-   room become static points). A track unseen for more than ``max_coast_s`` is deleted.
+   room become static points). A track unseen for more than ``max_coast_s`` is deleted, and so
+   is a track seen on one scan only and missed on the next two: a one-scan phantom (say, a
+   piece of wall next to a dropout) does not coast for a second as a disc.
 
 Between scans, :func:`predict_discs` extrapolates every track with constant acceleration and
 hands the CBF-QP one :class:`~agent.control.barriers.Disc` per track with share 1 (a robot seen
@@ -91,10 +93,8 @@ class PerceptionConfig:
     # --- what is being looked for -------------------------------------------------------------
     robot_radius_m: float = 0.15  # known radius of every other robot (m)
     # --- segmentation ----------------------------------------------------------------------------
-    jump_m: float = (
-        0.10  # constant part of the distance between consecutive returns that splits (m)
-    )
-    jump_spacing_factor: float = 3.0  # plus this × r·Δφ, the spacing on a facing surface (≥ 1)
+    jump_m: float = 0.10  # consecutive returns farther apart than this split a segment (m) …
+    jump_spacing_factor: float = 3.0  # … plus this × r·Δφ, the spacing on a facing surface (≥ 1)
     max_gap_beams: int = 2  # missing beams (dropouts) tolerated inside a segment (≥ 0)
     # --- classification ----------------------------------------------------------------------
     min_points: int = 3  # fewest returns of a robot detection (≥ 3: the fit has 2 unknowns)
@@ -146,6 +146,8 @@ class PerceptionConfig:
                 f"perception.edge_tolerance_m: must be < robot_radius_m ({self.robot_radius_m}), "
                 f"got {self.edge_tolerance_m}"
             )
+        if self.max_coast_s > 60.0:
+            raise ConfigError(f"perception.max_coast_s: must be ≤ 60 s, got {self.max_coast_s}")
         if self.min_arc_rad >= math.pi:
             raise ConfigError(f"perception.min_arc_rad: must be < π, got {self.min_arc_rad}")
 
@@ -196,7 +198,7 @@ class PerceptionDiag:
     rejected: int  # robot candidates (size and chord plausible) whose circle fit was rejected
     associated: int  # detections matched to an existing track
     new: int  # tracks started
-    dropped: int  # tracks deleted (unseen for more than max_coast_s)
+    dropped: int  # tracks deleted (unseen for longer than max_coast_s, phantoms, overflowed)
     overflow: int  # detections that found no room (max_tracks): their points became static
     static_points: int  # static points kept
 
@@ -374,7 +376,13 @@ _NO_DETECTIONS = _Detections(np.zeros((0, 2)), np.zeros((0, 2, 2)), _NO_INT, 0)
 
 
 def _detect(
-    segs: _Segments, beams: _Beams, *, inc_rad: float, range_max_m: float, config: PerceptionConfig
+    segs: _Segments,
+    beams: _Beams,
+    *,
+    inc_rad: float,
+    range_min_m: float,
+    range_max_m: float,
+    config: PerceptionConfig,
 ) -> _Detections:
     """Fixed-radius circle fits of every candidate segment at once (see the module docstring).
 
@@ -449,30 +457,34 @@ def _detect(
         ends_u = U.take(cs, axis=1) * U.take(cs + cnt - 1, axis=1)
         cos_arc = ends_u[0] + ends_u[1]
         # Free space: the beams just beyond either end of the segment (max_gap_beams + 1 each
-        # side) did not hit it. A finite return of one of them farther than where it would
-        # enter the fitted disc (shrunk by edge_tolerance_m) means that beam went through: no
-        # robot there. A beam without return says nothing (it may be a dropout).
+        # side) did not hit it. One that crosses the fitted disc (shrunk by edge_tolerance_m)
+        # within [range_min, range_max] yet returned from behind it, or returned nothing, went
+        # through it: no robot there. (A real robot's beam may also drop out; then the robot is
+        # missed for one scan and its track coasts.)
         g1 = config.max_gap_beams + 1
         off = np.arange(1, g1 + 1)
         n_beams = beams.ranges.size
         nb = np.empty((n_c, 2 * g1), dtype=np.int64)
         np.subtract(segs.beam[first_row][:, None], off, out=nb[:, :g1])
         np.add(segs.beam[last_row][:, None], off, out=nb[:, g1:])
+        outside = None
         if segs.circular:
             nb %= n_beams
-            r_nb = beams.ranges[nb]
         else:
             outside = (nb < 0) | (nb >= n_beams)
             nb[outside] = 0
-            r_nb = beams.ranges[nb]
-            r_nb[outside] = np.inf
+        r_nb = beams.ranges[nb]
         proj = beams.cos[nb] * cx[:, None]
         proj += beams.sin[nb] * cy[:, None]
         rho = rad - config.edge_tolerance_m
         disc = proj * proj - (cx * cx + cy * cy - rho * rho)[:, None]
         t_in = proj - np.sqrt(np.maximum(disc, 0.0))
-        through = (disc > 0.0) & (t_in > 0.0) & (r_nb > t_in + 3.0 * config.meas_std_m)
-        through &= r_nb < np.inf
+        slack = 3.0 * config.meas_std_m
+        through = (disc > 0.0) & (t_in > range_min_m + slack) & (t_in < range_max_m - slack)
+        through &= r_nb > t_in + slack  # farther, or inf
+        if outside is not None:
+            through &= ~outside
+            r_nb[outside] = np.inf
         # An end is occluded when the next beam returns nearer than the end point, or returns
         # nothing while the end point is within robot_radius_m of range_max_m (the rest of the
         # disc may lie beyond the range). Occluded at both ends (seen through a gap), the
@@ -581,8 +593,10 @@ def _track_filter(
     out: list[Track] = []
     dropped = 0
     det_track = [-1] * n_d
+    dt = 0.0 if state.last_t_s is None else t_s - state.last_t_s
+    if dt > config.max_coast_s:  # every track was last seen at last_t_s or before: all expire
+        dropped, n_t = n_t, 0
     if n_t:
-        dt = 0.0 if state.last_t_s is None else t_s - state.last_t_s
         F = _transition(dt)
         X = np.array([tr.x_world for tr in tracks]) @ F.T
         P = F @ np.array([tr.cov_world for tr in tracks]) @ F.T
@@ -625,16 +639,21 @@ def _track_filter(
                 X[hit] += dx
                 P[hit] = Ph
         # A track whose state or covariance overflowed is dropped (inf and NaN propagate).
-        if math.isfinite(X.sum() + P.sum()):
-            finite = [True] * n_t
-        else:
-            finite = np.isfinite(X.sum(axis=1) + P.sum(axis=(1, 2))).tolist()
+        with np.errstate(over="ignore", invalid="ignore"):
+            total = float(X.sum() + P.sum())
+            if math.isfinite(total):
+                finite = [True] * n_t
+            else:
+                finite = np.isfinite(X.sum(axis=1) + P.sum(axis=(1, 2))).tolist()
         _freeze(X)  # the tracks hold read-only views
         _freeze(P)
         for i, tr in enumerate(tracks):
             seen = track_det[i] >= 0
             last_seen = t_s if seen else tr.last_seen_t_s
-            if not finite[i] or t_s - last_seen > config.max_coast_s:
+            # Deleted: unseen for longer than max_coast_s, or seen on one scan only and missed on
+            # the next two (a one-scan phantom must not coast for max_coast_s), or overflowed.
+            phantom = tr.hits == 1 and not seen and tr.misses >= 1
+            if not finite[i] or t_s - last_seen > config.max_coast_s or phantom:
                 dropped += 1
                 continue
             out.append(
@@ -692,7 +711,8 @@ def update(
     beams, _ = _beams(scan)
     inc = float(scan.angle_increment_rad)
     segs = _segment(beams, inc_rad=inc, config=config)
-    dets = _detect(segs, beams, inc_rad=inc, range_max_m=float(scan.range_max_m), config=config)
+    rmin, rmax = float(scan.range_min_m), float(scan.range_max_m)
+    dets = _detect(segs, beams, inc_rad=inc, range_min_m=rmin, range_max_m=rmax, config=config)
     rot, t = world_from_body(odom)
     det_world = dets.centers @ rot.T
     det_world += t
