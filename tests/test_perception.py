@@ -531,32 +531,36 @@ def random_scans(draw) -> Scan:
     )
 
 
-@settings(max_examples=60, deadline=None)
-@given(
-    scans=st.lists(random_scans(), min_size=1, max_size=4),
-    theta=st.floats(min_value=-10.0, max_value=10.0),
+_poses = st.one_of(
+    st.just((0.0, 0.0, 0.0)),  # a standing robot: tracks get associated and updated
+    st.tuples(
+        st.floats(min_value=-1e9, max_value=1e9),
+        st.floats(min_value=-1e9, max_value=1e9),
+        st.floats(min_value=-1e6, max_value=1e6),
+    ),
 )
-def test_random_scans_raise_only_scan_rejected_and_give_finite_discs(scans, theta) -> None:
+_gaps_s = st.sampled_from([1e-6, 0.05, 0.1, 0.3, 5.0, 1e9])
+
+
+@settings(max_examples=60, deadline=None)
+@given(steps=st.lists(st.tuples(random_scans(), _poses, _gaps_s), min_size=1, max_size=4))
+def test_random_scans_raise_only_scan_rejected_and_give_finite_discs(steps) -> None:
     state = initial_state()
-    for k, scan in enumerate(scans):
+    t_s = 0.0
+    for k, (scan, (x_m, y_m, theta_rad), gap_s) in enumerate(steps):
+        t_s += gap_s
         odom = Odom(
-            t_s=k * DT_S,
-            tick=k,
-            x_m=0.1 * k,
-            y_m=-0.05 * k,
-            theta_rad=theta + k,
-            v_mps=0,
-            omega_radps=0,
+            t_s=t_s, tick=k, x_m=x_m, y_m=y_m, theta_rad=theta_rad, v_mps=0.0, omega_radps=0.0
         )
         try:
-            state, diag = update(state, replace(scan, t_s=k * DT_S), odom, CFG)
+            state, diag = update(state, replace(scan, t_s=t_s), odom, CFG)
         except ScanRejected:
             continue
-        assert diag.detections <= diag.segments <= max(diag.returns, 0)
+        assert diag.detections <= diag.segments <= diag.returns
         assert np.isfinite(static_points(state)).all()
-        for t_s in (k * DT_S, k * DT_S + 0.05, k * DT_S + 0.5):
+        for t_pred in (t_s, t_s + 0.05, t_s + 0.5, t_s + 5.0):
             for disc in predict_discs(
-                state, t_s, ego_radius_m=0.15, safety_margin_m=0.05, config=CFG
+                state, t_pred, ego_radius_m=0.15, safety_margin_m=0.05, config=CFG
             ):
                 assert all(math.isfinite(v) for v in disc), disc
                 assert disc.distance_m >= 0.15 + CFG.robot_radius_m + 0.05
@@ -578,3 +582,14 @@ def test_module_is_pure() -> None:
         )
     }
     assert imported.isdisjoint({"time", "datetime", "os", "socket", "zenoh", "logging", "random"})
+
+
+def test_a_track_seen_once_is_dropped_after_two_misses() -> None:
+    """A one-scan detection (a phantom) must not coast for max_coast_s as a disc."""
+    model = lidar(noise_std_m=0.0)
+    state = initial_state()
+    for k, centers in enumerate([[(1.0, 0.5)], [], [], []]):
+        scan, odom = make_scan(model, (0, 0, 0), centers, t_s=k * DT_S, tick=k)
+        state, diag = update(state, scan, odom, CFG)
+        assert len(state.tracks) == (1 if k < 2 else 0), k
+    assert diag.dropped == 0  # dropped on the scan before

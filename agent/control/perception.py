@@ -56,6 +56,17 @@ Between scans, :func:`predict_discs` extrapolates every track with constant acce
 hands the CBF-QP one :class:`~agent.control.barriers.Disc` per track with share 1 (a robot seen
 by LIDAR does not tell us it cooperates) and the barrier distance inflated by
 ``inflation_sigmas`` times the predicted position standard deviation.
+
+Known limits (all on the conservative side: what is not a robot track is a static point).
+Obstacles whose radius is within ~``chord_tolerance_m`` of ``robot_radius_m`` can pass for
+robots far away (in simulation with σ = 1 cm, a 0.2 m obstacle beyond 2 m does in a few % of
+scans). A robot closer to a wall than ``jump_m`` merges into the wall's segment. A robot with
+fewer than ``min_points`` returns (far, or almost hidden) is only static points. Tracks live in
+the odometry's world frame: they are as good as the odometry over ``max_coast_s``.
+
+Cost: numpy's per-call overhead dominates (a few hundred calls per scan, ~1–2 µs each on the
+2 GHz vCPUs this was measured on); a 360-beam scan with 10 robots in view and walls costs
+~0.85 ms per update() and ~80 µs per predict_discs(), independent of the machine's load.
 """
 
 from __future__ import annotations
