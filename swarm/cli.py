@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -92,6 +93,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from world.episode import Progress as RunProgress
 
     console = Console(stderr=True)
+    signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM ends the run like Ctrl-C does
     try:
         scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
     except (ScenarioError, FileNotFoundError) as exc:
@@ -150,6 +152,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print_summary(summary, Console())
     console.print(f"run folder: [bold]{out}[/] (report.md, summary.json, plots)")
     return 0
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def _cmd_report(args: argparse.Namespace) -> int:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -295,9 +294,9 @@ def test_garbage_on_every_key_is_dropped_and_counted(tmp_path: Path) -> None:
     assert a.end is not None and a.end["counters"]["decode_errors"] >= rounds
 
 
-@pytest.mark.skipif(os.environ.get("SAFESWARM_SKIP_SLOW") == "1", reason="slow")
-def test_launcher_ctrl_c_stops_every_child(tmp_path: Path) -> None:
-    """SIGINT to `swarm run` ends every child within 2 s and still writes the summary."""
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_launcher_interrupt_stops_every_child(sig: int, tmp_path: Path) -> None:
+    """Ctrl-C or SIGTERM to `swarm run` ends every child and still writes the summary."""
     out = tmp_path / "run"
     p = subprocess.Popen(
         [sys.executable, "-m", "swarm", "run", "circle10", "--out", str(out), "--quiet"],
@@ -312,7 +311,7 @@ def test_launcher_ctrl_c_stops_every_child(tmp_path: Path) -> None:
         time.sleep(0.2)
     time.sleep(2.0)
     t0 = time.monotonic()
-    p.send_signal(signal.SIGINT)
+    p.send_signal(sig)
     p.wait(timeout=30)
     assert p.returncode == 130
     assert time.monotonic() - t0 < 8.0  # children get ≤ 2 s each stage, plus the report
