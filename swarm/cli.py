@@ -54,12 +54,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress bar")
 
     from agent.node import add_agent_arguments
+    from hw_adapter.node import add_hw_arguments
     from swarm.router import add_router_arguments
     from world.node import add_world_arguments
 
     add_world_arguments(sub.add_parser("world", help="the world simulator node"))
     add_agent_arguments(sub.add_parser("agent", help="one robot's agent node"))
     add_router_arguments(sub.add_parser("router", help="an embedded Zenoh router"))
+    add_hw_arguments(sub.add_parser("hw", help="hardware adapter: one real TurtleBot over ROS 2"))
 
     report = sub.add_parser("report", help="(re)write summary.json, plots and report.md")
     report.add_argument("run_dir", type=Path)
@@ -205,6 +207,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from agent.node import run_from_args as run_agent
 
         return run_agent(args)
+    if args.command == "hw":
+        from hw_adapter.node import run_from_args as run_hw
+
+        return run_hw(args)
     if args.command == "router":
         from swarm.router import run_from_args as run_router
 

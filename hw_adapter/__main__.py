@@ -1,0 +1,5 @@
+import sys
+
+from hw_adapter.node import main
+
+sys.exit(main())

@@ -1,0 +1,546 @@
+"""The hardware adapter end to end, with no ROS installed.
+
+A fake TurtleBot (``python -m tests.test_hw_e2e``, below) speaks the rmw_zenoh wire on its own
+— key expressions and attachment typed out from ros2/rmw_zenoh's design.md, CDR by rosbags,
+nothing from ``hw_adapter`` — behind a Zenoh router standing in for ``rmw_zenohd``: it
+integrates a unicycle from the TwistStamped ``/cmd_vel`` it receives (the latest command wins
+and is held: the robot has no watchdog of its own), publishes ``/odom`` at 50 Hz and a
+ray-cast ``/scan`` at 10 Hz with an LDS-02's habits (a beam count that varies from scan to
+scan, ``range_min`` 0, "no return" as 0.0 or NaN), and logs every command it receives.
+
+Between it and a real ``python -m agent`` process: ``python -m hw_adapter --backend
+rmw_zenoh`` serving ``world/join`` with the shipped ``brake`` scenario.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import struct
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import zenoh
+
+from hw_adapter import mapping
+from hw_adapter.mapping import velocity_from_cdr
+from hw_adapter.node import HwNode, HwNodeConfig
+from swarm.keys import Keys
+from swarm.messages import Assignment, Cmd, JoinRequest, Odom, Scan
+from swarm.scenario import load_scenario
+from swarm.session import client_config, open_session, peer_config, router_config
+from tests.integration.procs import ENV, Proc, endpoint, processes
+
+pytestmark = pytest.mark.timeout(60)
+
+TWIST_STAMPED_HASH = "RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64"
+LASER_SCAN_HASH = "RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828"
+ODOMETRY_HASH = "RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0"
+CMD_KEY = f"0/cmd_vel/geometry_msgs::msg::dds_::TwistStamped_/{TWIST_STAMPED_HASH}"
+SCAN_KEY = f"0/scan/sensor_msgs::msg::dds_::LaserScan_/{LASER_SCAN_HASH}"
+ODOM_KEY = f"0/odom/nav_msgs::msg::dds_::Odometry_/{ODOMETRY_HASH}"
+ROBOT_RADIUS_M = 0.15  # the brake scenario's robot (a Burger)
+OBSTACLE_RADIUS_M = 0.2
+ODOM_START = (1.0, -0.5, 0.3)  # where the fake robot's odometry frame says it starts
+
+
+# ------------------------------------------------------------------------------------------------
+# The fake TurtleBot (its own process)
+
+
+def _attachment(seq: int, gid: bytes) -> bytes:
+    return struct.pack("<qqB16s", seq, time.time_ns(), 16, gid)
+
+
+def _robot_main(argv: Sequence[str]) -> int:
+    from rosbags.typesys import Stores, get_typestore
+
+    from world.dynamics import integrate_unicycle
+    from world.lidar import LidarModel, cast_scans
+
+    p = argparse.ArgumentParser()
+    p.add_argument("--connect", required=True)
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--start", type=float, nargs=3, required=True)
+    p.add_argument("--obstacle", type=float, nargs=3, required=True)  # x, y, radius (odom frame)
+    p.add_argument("--rate-hz", type=float, default=50.0)
+    p.add_argument("--scan-every", type=int, default=5)
+    args = p.parse_args(argv)
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    t = ts.types
+    g = "geometry_msgs/msg/"
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    out = args.out.open("w", buffering=1)
+    lock = threading.Lock()
+    cmd = [0.0, 0.0]
+    last_seq = [0]
+
+    def log(**record: Any) -> None:
+        with lock:
+            out.write(json.dumps(record) + "\n")
+
+    def on_cmd(sample: zenoh.Sample) -> None:
+        now = time.monotonic()
+        att = sample.attachment.to_bytes() if sample.attachment is not None else b""
+        ok = len(att) == 33 and att[16] == 16
+        seq = struct.unpack_from("<q", att)[0] if ok else -1
+        stamp_ns = struct.unpack_from("<q", att, 8)[0] if ok else 0
+        ok = ok and seq > last_seq[0] and abs(time.time_ns() - stamp_ns) < 1_000_000_000
+        last_seq[0] = max(last_seq[0], seq)
+        msg = ts.deserialize_cdr(sample.payload.to_bytes(), "geometry_msgs/msg/TwistStamped")
+        v, w = float(msg.twist.linear.x), float(msg.twist.angular.z)
+        with lock:
+            cmd[:] = [v, w]
+        log(kind="cmd", t=now, v=v, w=w, seq=seq, attachment_ok=ok)
+
+    def header(stamp_ns: int, frame: str) -> Any:
+        sec, nsec = divmod(stamp_ns, 1_000_000_000)
+        return t["std_msgs/msg/Header"](
+            stamp=t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec), frame_id=frame
+        )
+
+    obstacle = np.array([args.obstacle[:2]])
+    radius = np.array([args.obstacle[2]])
+    pose = np.array([args.start], dtype=np.float64)
+    gid_odom, gid_scan = bytes(range(16)), bytes(range(16, 32))
+    with open_session(peer_config(connect=[args.connect])) as session:
+        session.declare_subscriber(CMD_KEY, on_cmd)
+        pub_odom = session.declare_publisher(ODOM_KEY)
+        pub_scan = session.declare_publisher(SCAN_KEY)
+        dt = 1.0 / args.rate_hz
+        next_t = time.monotonic()
+        tick = 0
+        while not stop.is_set():
+            with lock:
+                v, w = cmd
+            pose = integrate_unicycle(pose, np.array([v]), np.array([w]), dt)
+            x, y, th = (float(c) for c in pose[0])
+            now_ns = time.time_ns()
+            odom = t["nav_msgs/msg/Odometry"](
+                header=header(now_ns, "odom"),
+                child_frame_id="base_footprint",
+                pose=t[g + "PoseWithCovariance"](
+                    pose=t[g + "Pose"](
+                        position=t[g + "Point"](x=x, y=y, z=0.0),
+                        orientation=t[g + "Quaternion"](
+                            x=0.0, y=0.0, z=math.sin(th / 2), w=math.cos(th / 2)
+                        ),
+                    ),
+                    covariance=np.zeros(36),
+                ),
+                twist=t[g + "TwistWithCovariance"](
+                    twist=t[g + "Twist"](
+                        linear=t[g + "Vector3"](x=v, y=0.0, z=0.0),
+                        angular=t[g + "Vector3"](x=0.0, y=0.0, z=w),
+                    ),
+                    covariance=np.zeros(36),
+                ),
+            )
+            pub_odom.put(
+                bytes(ts.serialize_cdr(odom, "nav_msgs/msg/Odometry")),
+                attachment=_attachment(tick + 1, gid_odom),
+            )
+            if tick % args.scan_every == 0:
+                beams = (228, 229, 230)[(tick // args.scan_every) % 3]  # an LDS-02 varies
+                model = LidarModel(
+                    beams=beams, range_min_m=0.12, range_max_m=3.5, noise_std_m=0.0, dropout_prob=0
+                )
+                ranges = cast_scans(
+                    model,
+                    poses=pose,
+                    circle_centers_m=obstacle,
+                    circle_radii_m=radius,
+                    owner=np.array([-1]),
+                )[0].astype(np.float32)
+                none = ~np.isfinite(ranges)
+                ranges[none & (np.arange(beams) % 2 == 0)] = 0.0
+                ranges[none & (np.arange(beams) % 2 == 1)] = np.nan
+                inc = float(np.float32(model.angle_increment_rad))
+                scan = t["sensor_msgs/msg/LaserScan"](
+                    header=header(now_ns, "base_scan"),
+                    angle_min=0.0,
+                    angle_max=inc * (beams - 1),
+                    angle_increment=inc,
+                    time_increment=0.0,
+                    scan_time=0.2,
+                    range_min=0.0,
+                    range_max=3.5,
+                    ranges=ranges,
+                    intensities=np.zeros(0, dtype=np.float32),
+                )
+                pub_scan.put(
+                    bytes(ts.serialize_cdr(scan, "sensor_msgs/msg/LaserScan")),
+                    attachment=_attachment(tick // args.scan_every + 1, gid_scan),
+                )
+                log(kind="pose", t=time.monotonic(), x=x, y=y, th=th, v=v, w=w)
+            tick += 1
+            next_t += dt
+            time.sleep(max(0.0, next_t - time.monotonic()))
+    out.close()
+    return 0
+
+
+# ------------------------------------------------------------------------------------------------
+# Helpers
+
+
+def _records(path: Path) -> list[dict[str, Any]]:
+    if not path.exists():
+        return []
+    lines = path.read_text().splitlines()
+    out = []
+    for line in lines:
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:  # a line being written
+            break
+    return out
+
+
+def _wait_for(predicate: Any, timeout_s: float, what: str, procs: list[Proc]) -> Any:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        for p in procs:
+            if p.popen.poll() is not None:
+                raise AssertionError(f"{p.name} exited ({p.popen.returncode}):\n{p.log()[-3000:]}")
+        time.sleep(0.1)
+    logs = "\n".join(f"--- {p.name}\n{p.log()[-2000:]}" for p in procs)
+    raise AssertionError(f"timed out waiting for {what}\n{logs}")
+
+
+def _world_from_odom(x: float, y: float) -> tuple[float, float]:
+    """The brake scenario's world frame from the fake robot's odometry frame (the oracle of the
+    adapter's relative-pose mapping): the odometry start is the scenario start (−2, 0, 0)."""
+    x0, y0, th0 = ODOM_START
+    dx, dy = x - x0, y - y0
+    c, s = math.cos(th0), math.sin(th0)
+    return -2.0 + c * dx + s * dy, -s * dx + c * dy
+
+
+def _odom_from_world(x: float, y: float) -> tuple[float, float]:
+    x0, y0, th0 = ODOM_START
+    c, s = math.cos(th0), math.sin(th0)
+    dx, dy = x + 2.0, y
+    return x0 + c * dx - s * dy, y0 + s * dx + c * dy
+
+
+# ------------------------------------------------------------------------------------------------
+# Tests
+
+
+def test_agent_drives_the_fake_turtlebot_and_the_watchdog_stops_it(tmp_path: Path) -> None:
+    """Brake scenario on the fake robot: it stops before the obstacle; after SIGKILL of the
+    agent, the adapter's watchdog sends a zero command within 0.5 s of the last command."""
+    swarm_ep, ros_ep = endpoint(), endpoint()
+    out = tmp_path / "robot.jsonl"
+    scenario = load_scenario("brake")
+    assert scenario.obstacles[0].center_m is not None  # static
+    (obs_x, obs_y), obs_r = scenario.obstacles[0].center_m, scenario.obstacles[0].radius_m
+    assert (obs_r, scenario.robot.radius_m) == (OBSTACLE_RADIUS_M, ROBOT_RADIUS_M)
+    ox, oy = _odom_from_world(obs_x, obs_y)
+    t_start = time.monotonic()
+    with processes(tmp_path) as procs:
+        procs.append(Proc("router", ["-m", "swarm", "router", "--listen", swarm_ep], tmp_path))
+        procs.append(Proc("rmw_zenohd", ["-m", "swarm", "router", "--listen", ros_ep], tmp_path))
+        robot = Proc(
+            "robot",
+            [
+                "-m",
+                "tests.test_hw_e2e",
+                "--connect",
+                ros_ep,
+                "--out",
+                str(out),
+                "--start",
+                *map(str, ODOM_START),
+                "--obstacle",
+                str(ox),
+                str(oy),
+                str(obs_r),
+            ],
+            tmp_path,
+        )
+        procs.append(robot)
+        adapter = Proc(
+            "hw",
+            [
+                "-m",
+                "hw_adapter",
+                "--backend",
+                "rmw_zenoh",
+                "--id",
+                "0",
+                "--connect",
+                swarm_ep,
+                "--ros-connect",
+                ros_ep,
+                "--scenario",
+                "brake",
+            ],
+            tmp_path,
+        )
+        procs.append(adapter)
+        adapter.wait_log('"event": "ready"')
+
+        # The ROS graph sees the adapter (what `ros2 node list` / `ros2 topic list` read).
+        with open_session(client_config([ros_ep])) as s:
+            tokens = [str(r.ok.key_expr) for r in s.liveliness().get("@ros2_lv/0/**") if r.ok]
+        kinds = sorted(tok.split("/")[5] for tok in tokens)
+        assert kinds == ["MP", "MS", "MS", "NN"], tokens
+        assert any(tok.endswith("/NN/%/%/safeswarm_hw_adapter") for tok in tokens)
+        assert any(f"/MP/%/%/safeswarm_hw_adapter/%cmd_vel/{CMD_KEY.split('/', 2)[2]}/" in tok
+                   for tok in tokens)  # fmt: skip
+
+        agent = Proc("agent", ["-m", "agent", "--id", "0", "--connect", swarm_ep], tmp_path)
+        procs.append(agent)
+        agent.wait_log("driving robot 0 of brake in mode brake (realtime)")
+        t_agent = time.monotonic()
+
+        def stopped() -> dict[str, Any] | None:
+            poses = [r for r in _records(out) if r["kind"] == "pose"]
+            if len(poses) < 20:
+                return None
+            last = poses[-1]
+            x, _ = _world_from_odom(last["x"], last["y"])
+            recent = [r for r in poses if r["t"] > last["t"] - 1.0]
+            still = max(math.hypot(r["x"] - last["x"], r["y"] - last["y"]) for r in recent)
+            return last if x > -0.5 and still < 0.003 else None
+
+        final = _wait_for(stopped, 45.0, "the robot to stop before the obstacle", procs)
+        t_stopped = time.monotonic()
+        poses = [r for r in _records(out) if r["kind"] == "pose"]
+        dist = min(
+            math.hypot(*np.subtract(_world_from_odom(r["x"], r["y"]), (obs_x, obs_y)))
+            for r in poses
+        )
+        clearance_m = dist - obs_r - ROBOT_RADIUS_M
+        fx, fy = _world_from_odom(final["x"], final["y"])
+        print(
+            f"\nstopped at world ({fx:.3f}, {fy:.3f}), min surface clearance {clearance_m:.3f} m, "
+            f"{t_stopped - t_agent:.1f} s after the agent joined"
+        )
+        assert clearance_m > 0.0, "the robot touched the obstacle"
+        # the brake scenario's target: centre ≥ r + margin from the surface (2 cm of slack for
+        # the realtime loop: odometry → agent → adapter → robot latency)
+        assert clearance_m > scenario.robot.safety_margin_m - 0.02
+        assert abs(fy) < 0.05  # it drove along the scenario's line, in the scenario's frame
+        cmds = [r for r in _records(out) if r["kind"] == "cmd"]
+        assert cmds and all(r["attachment_ok"] for r in cmds)
+        assert max(abs(r["v"]) for r in cmds) <= scenario.robot.v_max_mps + 1e-12
+
+        agent.signal(signal.SIGKILL)
+        t_kill = time.monotonic()
+        adapter.wait_log('"event": "watchdog_stop"', timeout_s=5.0)
+        time.sleep(0.3)
+        cmds = [r for r in _records(out) if r["kind"] == "cmd"]
+        *agent_cmds, zero = cmds
+        last = agent_cmds[-1]  # the agent's last command to reach the robot
+        assert (zero["v"], zero["w"]) == (0.0, 0.0) and zero["t"] > t_kill
+        assert (last["v"], last["w"]) != (0.0, 0.0), "the agent's last command was a stop"
+        gap_s = zero["t"] - last["t"]
+        print(
+            f"watchdog: zero command {gap_s * 1e3:.1f} ms after the last non-zero command "
+            f"(v={last['v']:.2e} m/s, ω={last['w']:.2e} rad/s) reached the robot, "
+            f"{(zero['t'] - t_kill) * 1e3:.1f} ms after SIGKILL; {len(agent_cmds)} agent "
+            f"commands in {t_kill - t_agent:.1f} s; test {time.monotonic() - t_start:.1f} s"
+        )
+        assert gap_s < 0.5
+        assert adapter.stop() == 0
+    log_text = adapter.log_path.read_text()
+    line = next(ln for ln in log_text.splitlines() if '"event": "stopped"' in ln)
+    stats = json.loads(line[line.index("{") :])
+    print(f"adapter counters: {stats}")
+    assert stats["decode_errors"] == 0 and stats["mapping_errors"] == 0
+    assert stats["watchdog_stops"] == 1 and stats["joins"] == 1
+
+
+def _alive(session: zenoh.Session, keys: Keys) -> list[str]:
+    """The hw and world liveliness tokens present on the swarm side."""
+    found = []
+    for role in ("hw", "world"):
+        replies = session.liveliness().get(keys.alive(role, "*"))
+        found += [str(r.ok.key_expr) for r in replies if r.ok is not None]
+    return sorted(found)
+
+
+def _in_process_adapter(
+    *, swarm_ep: str, ros_ep: str, scenario: str | None
+) -> tuple[HwNode, threading.Event, threading.Thread]:
+    config = HwNodeConfig(
+        robot_id=0,
+        swarm_session=client_config([swarm_ep]),
+        ros_session=client_config([ros_ep]),
+        scenario=load_scenario(scenario) if scenario else None,
+    )
+    node, stop = HwNode(config), threading.Event()
+    thread = threading.Thread(target=node.run, args=(stop,), daemon=True)
+    thread.start()
+    return node, stop, thread
+
+
+def test_join_tokens_clamp_and_watchdog_in_process() -> None:
+    """The adapter answers world/join only for its robot, declares alive/hw/0 and alive/world/0,
+    forwards commands clamped and, 0.5 s after the last one, sends a zero."""
+    swarm_ep, ros_ep = endpoint(), endpoint()
+    keys = Keys()
+    with (
+        open_session(router_config([swarm_ep])) as sw,
+        open_session(router_config([ros_ep])) as ros,
+    ):
+        got: list[tuple[float, float, float]] = []
+
+        def on_cmd(sample: zenoh.Sample) -> None:
+            v, w = velocity_from_cdr(sample.payload.to_bytes(), "twist_stamped")
+            got.append((time.monotonic(), v, w))
+
+        ros.declare_subscriber(CMD_KEY, on_cmd)
+        node, stop, thread = _in_process_adapter(swarm_ep=swarm_ep, ros_ep=ros_ep, scenario="brake")
+        try:
+            deadline = time.monotonic() + 10
+            alive: list[str] = []
+            while time.monotonic() < deadline and len(alive) < 2:
+                alive = _alive(sw, keys)
+                time.sleep(0.1)
+            assert alive == [keys.alive("hw", 0), keys.alive("world", 0)]
+
+            def ask(want: int | None) -> list[Assignment]:
+                req = JoinRequest(want_id=want, name="test").encode()
+                return [
+                    Assignment.decode(r.ok.payload.to_bytes())
+                    for r in sw.get(keys.join, payload=req, timeout=1.0)
+                    if r.ok is not None
+                ]
+
+            assert ask(1) == []  # another robot's: silent
+            (a,) = ask(0)
+            assert a.ok and a.id == 0 and a.clock == "realtime" and a.t0_s == pytest.approx(1.0)
+            assert a.scenario["robots"][0]["start"] == {"x_m": -2.0, "y_m": 0.0, "theta_rad": 0.0}
+            assert a.scenario["mode"] == "brake"
+            (b,) = ask(0)  # claimed and not yet driven: refused
+            assert not b.ok and "driven" in b.error
+            assert ask(None) == []
+
+            pub = sw.declare_publisher(keys.cmd_vel(0))
+            time.sleep(0.3)
+            for i in range(25):
+                pub.put(Cmd(t_s=0.02 * i, tick=i, v_mps=1.0, omega_radps=-4.0).encode())
+                time.sleep(0.02)
+            t_last = time.monotonic()
+            time.sleep(0.8)
+            assert len(got) >= 20
+            sent = [g for g in got if g[0] <= t_last + 0.05]
+            assert all((v, w) == (0.22, -2.84) for _, v, w in sent)  # clamped to the Burger
+            stops = [g for g in got if g[0] > t_last + 0.05]
+            assert [(v, w) for _, v, w in stops] == [(0.0, 0.0)]
+            delay_s = stops[0][0] - sent[-1][0]
+            print(f"\nin-process watchdog: zero {delay_s * 1e3:.1f} ms after the last command")
+            assert 0.4 < delay_s < 0.5
+            assert node.counters["watchdog_stops"] == 1 and node.counters["cmds"] == 25
+        finally:
+            stop.set()
+            thread.join(5.0)
+        assert not thread.is_alive()
+
+
+def test_without_a_scenario_the_adapter_serves_no_join() -> None:
+    swarm_ep, ros_ep = endpoint(), endpoint()
+    keys = Keys()
+    with open_session(router_config([swarm_ep])) as sw, open_session(router_config([ros_ep])):
+        _, stop, thread = _in_process_adapter(swarm_ep=swarm_ep, ros_ep=ros_ep, scenario=None)
+        try:
+            deadline = time.monotonic() + 10
+            alive: list[str] = []
+            while time.monotonic() < deadline and not alive:
+                alive = _alive(sw, keys)
+                time.sleep(0.1)
+            assert alive == [keys.alive("hw", 0)]
+            req = JoinRequest(want_id=0, name="test").encode()
+            assert [r for r in sw.get(keys.join, payload=req, timeout=0.5) if r.ok] == []
+        finally:
+            stop.set()
+            thread.join(5.0)
+
+
+def test_odom_and_scan_reach_the_swarm_keys() -> None:
+    """CDR /odom and /scan from a ROS-side session come out as our Odom and Scan."""
+    swarm_ep, ros_ep = endpoint(), endpoint()
+    keys = Keys()
+    ts = mapping.jazzy_typestore()
+    t = ts.types
+    with (
+        open_session(router_config([swarm_ep])) as sw,
+        open_session(router_config([ros_ep])) as ros,
+    ):
+        odoms: list[Odom] = []
+        scans: list[Scan] = []
+        sw.declare_subscriber(
+            keys.odom(0), lambda s: odoms.append(Odom.decode(s.payload.to_bytes()))
+        )
+        sw.declare_subscriber(
+            keys.scan(0), lambda s: scans.append(Scan.decode(s.payload.to_bytes()))
+        )
+        node, stop, thread = _in_process_adapter(swarm_ep=swarm_ep, ros_ep=ros_ep, scenario="brake")
+        try:
+            time.sleep(1.0)
+            hdr = t["std_msgs/msg/Header"](
+                stamp=t["builtin_interfaces/msg/Time"](sec=1000, nanosec=0), frame_id="x"
+            )
+            scan = t["sensor_msgs/msg/LaserScan"](
+                header=hdr, angle_min=0.0, angle_max=math.pi, angle_increment=math.pi / 2,
+                time_increment=0.0, scan_time=0.0, range_min=0.0, range_max=3.5,
+                ranges=np.float32([1.0, np.nan, 0.0]), intensities=np.zeros(0, np.float32),
+            )  # fmt: skip
+            ros.put(SCAN_KEY, bytes(ts.serialize_cdr(scan, "sensor_msgs/msg/LaserScan")),
+                    attachment=_attachment(1, bytes(16)))  # fmt: skip
+            ros.put(ODOM_KEY, b"\x00\x01\x00\x00garbage", attachment=_attachment(1, bytes(16)))
+            deadline = time.monotonic() + 5
+            while time.monotonic() < deadline and not scans:
+                time.sleep(0.05)
+        finally:
+            stop.set()
+            thread.join(5.0)
+        assert len(scans) == 1 and odoms == []
+        np.testing.assert_array_equal(scans[0].ranges_m, np.float32([1.0, np.inf, np.inf]))
+        assert node.counters["decode_errors"] == 1 and node.counters["scans"] == 1
+
+
+def test_rclpy_backend_without_ros_exits_2() -> None:
+    run = subprocess.run(
+        [sys.executable, "-m", "hw_adapter", "--backend", "rclpy", "--id", "0"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        env=ENV,
+        check=False,
+    )
+    assert run.returncode == 2
+    assert "rclpy backend needs ROS 2" in run.stderr and "--backend rmw_zenoh" in run.stderr
+
+
+def test_bad_arguments_exit_2() -> None:
+    run = subprocess.run(
+        [sys.executable, "-m", "hw_adapter", "--id", "3", "--scenario", "brake"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        env=ENV,
+        check=False,
+    )
+    assert run.returncode == 2 and "robot index 3" in run.stderr
+
+
+if __name__ == "__main__":
+    sys.exit(_robot_main(sys.argv[1:]))
