@@ -42,7 +42,12 @@ class DecodeError(ValueError):
     """A payload is not a valid message; the message says which field is wrong."""
 
 
+_MISSING: Any = object()
+
+
 def _number(kind: str, key: str, value: Any, *, nullable: bool) -> float:
+    if value is _MISSING:
+        raise DecodeError(f"{kind}.{key}: missing")
     if value is None and nullable:
         return math.nan
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -127,11 +132,18 @@ class Message:
             raise DecodeError(f"{kind}.schema: expected {SCHEMA}, got {obj.get('schema')!r}")
         kwargs: dict[str, Any] = {}
         for name, ann, cols in cls._fields():
-            if name not in obj:
-                raise DecodeError(f"{kind}.{name}: missing")
-            value = obj[name]
+            value = obj.get(name, _MISSING)
             if ann == "float":
-                kwargs[name] = _number(kind, name, value, nullable=False)
+                # Fast path for the common case, a finite float (inf − inf and NaN − NaN are NaN).
+                if type(value) is float and value - value == 0.0:
+                    kwargs[name] = value
+                else:
+                    kwargs[name] = _number(kind, name, value, nullable=False)
+                continue
+            if value is _MISSING:
+                raise DecodeError(f"{kind}.{name}: missing")
+            if ann == "int" and type(value) is int and 0 <= value < 2**63:
+                kwargs[name] = value
             elif ann == "float | None":
                 kwargs[name] = _number(kind, name, value, nullable=True)
             elif ann == "int":
