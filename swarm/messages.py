@@ -2,7 +2,7 @@
 
 Every message is a frozen dataclass whose field annotations are its wire schema:
 
-* ``float``         a finite number                      (``float | None``: NaN travels as nil)
+* ``float``         a finite number        (``float | None``: or None; a NaN is sent as nil)
 * ``int``           an integer in [0, 2⁶³)           (``int | None``: or nil)
 * ``str``, ``bool`` as is;  ``dict``: a map (the resolved scenario in an Assignment)
 * ``np.ndarray``    raw little-endian float32 bytes; ``field(metadata={"cols": k})`` gives the
@@ -45,11 +45,11 @@ class DecodeError(ValueError):
 _MISSING: Any = object()
 
 
-def _number(kind: str, key: str, value: Any, *, nullable: bool) -> float:
+def _number(kind: str, key: str, value: Any, *, nullable: bool) -> Any:
     if value is _MISSING:
         raise DecodeError(f"{kind}.{key}: missing")
     if value is None and nullable:
-        return math.nan
+        return None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise DecodeError(f"{kind}.{key}: expected a number, got {type(value).__name__}")
     value = float(value)

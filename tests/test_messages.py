@@ -1,0 +1,200 @@
+"""Codecs: every message round-trips; every malformed payload is a DecodeError, nothing else."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+
+import msgpack
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from swarm.messages import (
+    MAX_ARRAY_VALUES,
+    Assignment,
+    Clock,
+    Cmd,
+    DecodeError,
+    Event,
+    JoinRequest,
+    Message,
+    Odom,
+    Peer,
+    Scan,
+    Telemetry,
+    Truth,
+)
+
+SAMPLES: list[Message] = [
+    Odom(t_s=1.5, tick=75, x_m=-1.0, y_m=2.0, theta_rad=0.3, v_mps=0.2, omega_radps=-0.1),
+    Cmd(t_s=1.5, tick=75, v_mps=0.2, omega_radps=1.0),
+    Scan(
+        t_s=0.1,
+        tick=5,
+        angle_min_rad=0.0,
+        angle_increment_rad=2 * math.pi / 360,
+        range_min_m=0.12,
+        range_max_m=3.5,
+        ranges_m=np.where(np.arange(360) % 7 == 0, np.inf, 1.25).astype(np.float32),
+    ),
+    Peer(
+        t_s=1.0,
+        tick=50,
+        id=3,
+        x_m=0.5,
+        y_m=-0.5,
+        vx_mps=0.1,
+        vy_mps=0.0,
+        ax_mps2=0.0,
+        ay_mps2=0.2,
+        radius_m=0.15,
+    ),
+    Telemetry(
+        t_s=1.0,
+        tick=50,
+        id=3,
+        mode="state",
+        v_mps=0.2,
+        omega_radps=0.1,
+        qp_status=1,
+        qp_us=None,
+        control_us=80.0,
+        min_h=0.4,
+        n_constraints=4,
+        n_active=1,
+        z_track=np.array([0.1, 0.0]),
+        z_safe=np.array([0.05, 0.02]),
+        estimates=np.zeros((2, 3)),
+    ),
+    Truth(
+        t_s=1.0,
+        tick=50,
+        pose=np.ones((4, 3)),
+        velocity=np.zeros((4, 2)),
+        obstacles=np.zeros((0, 3)),
+    ),
+    Clock(t_s=1.0, tick=50, realtime=False),
+    Event(t_s=1.0, tick=50, type="agent_left", robot=2, detail=""),
+    Event(t_s=1.0, tick=50, type="run_started", robot=None, detail="5 robots"),
+    JoinRequest(want_id=None, name="agent-auto", rejoin=False),
+    JoinRequest(want_id=4, name="agent-4", rejoin=True),
+    Assignment(
+        ok=True, id=1, error="", scenario={"name": "x", "robots": []}, clock="lockstep", t0_s=0.0
+    ),
+]
+
+
+def _same(a: Message, b: Message) -> bool:
+    for f in a.__dataclass_fields__:
+        x, y = getattr(a, f), getattr(b, f)
+        if isinstance(x, np.ndarray):
+            if not np.array_equal(np.asarray(x, dtype=np.float32), y):
+                return False
+        elif isinstance(x, float) and math.isnan(x):
+            if not math.isnan(y):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+@pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).__name__)
+def test_round_trip(msg: Message) -> None:
+    assert _same(msg, type(msg).decode(msg.encode()))
+
+
+@pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).__name__)
+def test_every_field_is_required_and_typed(msg: Message) -> None:
+    obj = msgpack.unpackb(msg.encode())
+    for key in [k for k in obj if k != "schema"]:
+        missing = {k: v for k, v in obj.items() if k != key}
+        with pytest.raises(DecodeError, match=key):
+            type(msg).decode(msgpack.packb(missing))
+        wrong = {**obj, key: [1, 2]}  # a list is never a valid field value
+        with pytest.raises(DecodeError, match=key):
+            type(msg).decode(msgpack.packb(wrong))
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, "1.0", True, None])
+def test_non_finite_or_mistyped_numbers_are_rejected(bad: object) -> None:
+    obj = msgpack.unpackb(SAMPLES[0].encode())
+    with pytest.raises(DecodeError, match="x_m"):
+        Odom.decode(msgpack.packb({**obj, "x_m": bad}))
+
+
+def test_schema_and_shape_checks() -> None:
+    obj = msgpack.unpackb(SAMPLES[2].encode())
+    with pytest.raises(DecodeError, match="schema"):
+        Scan.decode(msgpack.packb({**obj, "schema": 2}))
+    with pytest.raises(DecodeError, match="fit in 2π"):  # beam count disagrees with angles
+        Scan.decode(msgpack.packb({**obj, "angle_increment_rad": 0.1}))
+    with pytest.raises(DecodeError, match="float32"):
+        Scan.decode(msgpack.packb({**obj, "ranges_m": b"\x00\x00\x00"}))
+    with pytest.raises(DecodeError, match="exceed"):
+        Scan.decode(msgpack.packb({**obj, "ranges_m": b"\x00" * 4 * (MAX_ARRAY_VALUES + 1)}))
+    nan_ranges = np.full(360, np.nan, dtype="<f4").tobytes()
+    with pytest.raises(DecodeError, match="NaN"):
+        Scan.decode(msgpack.packb({**obj, "ranges_m": nan_ranges}))
+    with pytest.raises(DecodeError, match="map"):
+        Odom.decode(msgpack.packb([1, 2, 3]))
+    with pytest.raises(DecodeError, match="msgpack"):
+        Odom.decode(b"\xc1")
+    with pytest.raises(DecodeError, match="qp_status"):
+        Telemetry.decode(msgpack.packb({**msgpack.unpackb(SAMPLES[4].encode()), "qp_status": 9}))
+
+
+@settings(max_examples=2000)
+@given(st.binary(max_size=512))
+def test_random_bytes_only_ever_raise_decode_error(payload: bytes) -> None:
+    for cls in (Odom, Cmd, Scan, Peer, Telemetry, Truth, Clock, Event, JoinRequest, Assignment):
+        with contextlib.suppress(DecodeError):
+            cls.decode(payload)
+
+
+_values = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(2**63), 2**64 - 1),
+    st.floats(),
+    st.text(max_size=8),
+    st.binary(max_size=64),
+    st.lists(st.integers(-(2**63), 2**64 - 1), max_size=3),
+)
+
+
+@settings(max_examples=2000)
+@given(
+    st.dictionaries(
+        st.sampled_from(
+            [
+                "schema",
+                "t_s",
+                "tick",
+                "x_m",
+                "y_m",
+                "theta_rad",
+                "v_mps",
+                "omega_radps",
+                "ranges_m",
+                "id",
+                "radius_m",
+            ]
+        ),
+        _values,
+    )
+)
+def test_wrong_shaped_msgpack_only_ever_raises_decode_error(obj: dict) -> None:
+    payload = msgpack.packb({**obj, "schema": obj.get("schema", 1)})
+    for cls in (Odom, Cmd, Scan, Peer):
+        try:
+            msg = cls.decode(payload)
+        except DecodeError:
+            continue
+        # Anything accepted is fully valid: finite numbers, non-negative ticks.
+        assert all(
+            math.isfinite(getattr(msg, f))
+            for f in msg.__dataclass_fields__
+            if isinstance(getattr(msg, f), float)
+        )
