@@ -49,11 +49,31 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--realtime", action="store_true", help="wall-clock ticks (default: lockstep)")
     run.add_argument(
+        "--dashboard",
+        action="store_true",
+        help="start the rerun dashboard beside the swarm (Zenoh transport); its sinks are "
+        "--save, --spawn and --serve-web (default: --save RUN_DIR/dashboard.rrd)",
+    )
+    run.add_argument(
+        "--save",
+        type=Path,
+        default=None,
+        metavar="FILE.rrd",
+        help="with --dashboard: save the recording to this file",
+    )
+    run.add_argument("--spawn", action="store_true", help="with --dashboard: native viewer")
+    run.add_argument(
+        "--serve-web",
+        action="store_true",
+        help="with --dashboard: serve the web viewer (prints the URL)",
+    )
+    run.add_argument(
         "--out", type=Path, default=None, help="run folder (default: runs/<scenario>-<UTC time>)"
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
 
     from agent.node import add_agent_arguments
+    from dashboards.node import add_dashboard_arguments
     from hw_adapter.node import add_hw_arguments
     from swarm.router import add_router_arguments
     from world.node import add_world_arguments
@@ -62,6 +82,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_agent_arguments(sub.add_parser("agent", help="one robot's agent node"))
     add_router_arguments(sub.add_parser("router", help="an embedded Zenoh router"))
     add_hw_arguments(sub.add_parser("hw", help="hardware adapter: one real TurtleBot over ROS 2"))
+    add_dashboard_arguments(
+        sub.add_parser("dashboard", help="live rerun view of a running swarm (read-only)")
+    )
 
     report = sub.add_parser("report", help="(re)write summary.json, plots and report.md")
     report.add_argument("run_dir", type=Path)
@@ -138,6 +161,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     connect=args.connect,
                     realtime=args.realtime,
                     on_progress=on_progress,
+                    dashboard=_dashboard_sinks(args, out),
                 )
                 if status != 0:
                     console.print(
@@ -154,6 +178,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print_summary(summary, Console())
     console.print(f"run folder: [bold]{out}[/] (report.md, summary.json, plots)")
     return 0
+
+
+def _dashboard_sinks(args: argparse.Namespace, run_dir: Path) -> list[str] | None:
+    """The `swarm dashboard` sink arguments for ``swarm run --dashboard ...`` (None: none)."""
+    if not args.dashboard:
+        return None
+    sinks = ["--spawn"] if args.spawn else []
+    sinks += ["--serve-web"] if args.serve_web else []
+    if args.save is not None or not sinks:
+        sinks += ["--save", str((args.save or run_dir / "dashboard.rrd").resolve())]
+    return sinks
 
 
 def _interrupt(signum: int, frame: object) -> None:
@@ -207,6 +242,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from agent.node import run_from_args as run_agent
 
         return run_agent(args)
+    if args.command == "dashboard":
+        from dashboards.node import run_from_args as run_dashboard
+
+        return run_dashboard(args)
     if args.command == "hw":
         from hw_adapter.node import run_from_args as run_hw
 

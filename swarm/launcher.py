@@ -30,6 +30,7 @@ from swarm.session import client_config, open_session
 from world.episode import Progress, min_pair_distance
 
 GRACE_S = 2.0
+DASHBOARD_LINGER_S = 0.5
 
 
 def free_tcp_port() -> int:
@@ -92,8 +93,10 @@ def run_zenoh(
     realtime: bool = False,
     keys: Keys | None = None,
     on_progress: Callable[[Progress], None] | None = None,
+    dashboard: list[str] | None = None,
 ) -> int:
-    """Run the swarm over Zenoh; returns the world's exit status."""
+    """Run the swarm over Zenoh; returns the world's exit status. ``dashboard``: the sink
+    arguments of a `swarm dashboard` to start beside it (None: no dashboard)."""
     keys = keys or Keys()
     endpoint = connect or f"tcp/127.0.0.1:{free_tcp_port()}"
     swarm = Swarm(run_dir)
@@ -101,6 +104,11 @@ def run_zenoh(
     try:
         if connect is None:
             swarm.spawn("router", ["-m", "swarm", "router", "--listen", endpoint])
+        if dashboard is not None:  # before the world, so that it sees tick 0
+            swarm.spawn(
+                "dashboard",
+                ["-m", "dashboards", "--scenario", str(scenario_file), *common, *dashboard],
+            )
         world = swarm.spawn(
             "world",
             [
@@ -122,7 +130,11 @@ def run_zenoh(
     finally:
         world_first = [c for c in swarm.children if c.name == "world"]
         swarm.stop(world_first)  # the world first: it writes the end of the record
-        swarm.stop([c for c in swarm.children if c.name != "world"])
+        swarm.stop([c for c in swarm.children if c.name not in ("world", "dashboard")])
+        dash = [c for c in swarm.children if c.name == "dashboard"]
+        if dash:
+            time.sleep(DASHBOARD_LINGER_S)  # let it take in the last messages
+            swarm.stop(dash)
 
 
 def _watch(

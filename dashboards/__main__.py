@@ -1,0 +1,5 @@
+import sys
+
+from dashboards.node import main
+
+sys.exit(main())

@@ -1,0 +1,490 @@
+"""The live rerun dashboard as a Zenoh node (``swarm dashboard``, ``python -m dashboards``).
+
+A read-only sink (STYLE point 11): it declares subscribers only — ``world/truth``,
+``robot/*/telemetry``, ``robot/*/scan``, ``world/events`` — and never a publisher, a queryable
+or a ``world/join`` query (joining would claim a robot). The scenario, which the view needs for
+goals, radii and limits, comes from ``--scenario`` (a shipped name or a .toml path, e.g. a run
+folder's ``scenario.toml``).
+
+Zenoh callbacks only decode and put messages into a bounded queue; when it is full the oldest
+message is dropped and counted, so memory stays bounded and a slow viewer never slows the swarm.
+One main loop drains the queue into :class:`dashboards.rerun_view.SwarmView`, which batches
+rows and sends them every ``--flush-period-s`` (0.1 s with a live viewer, 1 s with only a
+file). A scan is logged once the Truth of its tick has arrived (scans and truth travel on
+different keys, so Zenoh does not order them), with that tick's pose as world_from_body.
+
+Sinks, any combination: ``--spawn`` (the native viewer), ``--serve-web`` (a gRPC server plus
+the bundled web viewer; the URL a browser must open is printed), ``--save FILE.rrd``. It stops
+on SIGTERM/SIGINT or after ``--duration-s``: closes the Zenoh session, logs what is still
+queued, flushes the recording and prints a one-line summary (frames logged per robot, drops).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import shutil
+import signal
+import sys
+import threading
+import time
+import urllib.parse
+from collections import OrderedDict, deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import zenoh
+
+from swarm.keys import Keys
+from swarm.messages import DecodeError, Event, Message, Scan, Telemetry, Truth
+from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
+from swarm.session import (
+    DEFAULT_CONNECT_TIMEOUT_MS,
+    DEFAULT_ENDPOINT,
+    EXIT_NO_ROUTER,
+    SessionConfig,
+    SessionError,
+    client_config,
+    open_session,
+)
+
+if TYPE_CHECKING:
+    import rerun as rr
+
+    from dashboards.rerun_view import SwarmView
+
+log = logging.getLogger("dashboard")
+EXIT_BAD_INPUT = 2
+APPLICATION_ID = "safeswarm"
+KINDS = ("truth", "telemetry", "scan", "event")
+POSE_HISTORY_TICKS = 256  # Truth poses kept to place late-matched scans
+# How often buffered rows are sent: a live viewer's update rate; with only a file, rarer
+# flushes make fewer, larger chunks (each chunk costs ~1 kB in the .rrd and in its footer).
+LIVE_FLUSH_PERIOD_S = 0.1
+FILE_FLUSH_PERIOD_S = 1.0
+FLUSH_TIMEOUT_S = 10.0  # longest wait at exit for the sinks to take the last rows
+
+
+@dataclass(frozen=True)
+class DashboardConfig:
+    scenario: Scenario
+    session: SessionConfig
+    keys: Keys = field(default_factory=Keys)
+    spawn: bool = False  # start the native viewer and stream to it
+    viewer_port: int = 9876  # the spawned viewer's gRPC port
+    serve_web: bool = False  # host a gRPC server and the web viewer
+    web_port: int = 9090
+    grpc_port: int = 9877
+    web_host: str = "127.0.0.1"  # the host name a browser uses to reach this machine
+    save: Path | None = None  # write the recording to this .rrd
+    server_memory_limit: str = "256MB"  # gRPC server buffer (late viewers get this much)
+    duration_s: float | None = None  # stop after this much wall time
+    queue_size: int = 10_000  # messages held between the Zenoh threads and the main loop
+    flush_period_s: float | None = None  # None: LIVE_FLUSH_PERIOD_S with a viewer, else FILE_…
+
+    @property
+    def flush_every_s(self) -> float:
+        if self.flush_period_s is not None:
+            return self.flush_period_s
+        return LIVE_FLUSH_PERIOD_S if self.spawn or self.serve_web else FILE_FLUSH_PERIOD_S
+
+    def __post_init__(self) -> None:
+        if not (self.spawn or self.serve_web or self.save is not None):
+            raise ValueError("choose at least one sink: --spawn, --serve-web or --save FILE.rrd")
+        if self.queue_size < 1:
+            raise ValueError(f"queue size must be ≥ 1, got {self.queue_size}")
+        if self.duration_s is not None and not self.duration_s > 0:
+            raise ValueError(f"--duration-s must be > 0, got {self.duration_s}")
+        if self.flush_period_s is not None and not 0 < self.flush_period_s <= 10:
+            raise ValueError(f"--flush-period-s must be in (0, 10], got {self.flush_period_s}")
+        if self.spawn and self.serve_web and self.viewer_port == self.grpc_port:
+            raise ValueError(f"--viewer-port and --grpc-port are both {self.grpc_port}")
+
+
+class DropOldestQueue:
+    """A bounded FIFO of (kind, robot id, message); full → the oldest goes, counted by kind."""
+
+    def __init__(self, maxlen: int) -> None:
+        self._items: deque[tuple[str, int | None, Message]] = deque()
+        self._maxlen = maxlen
+        self._cond = threading.Condition()
+        self.dropped = dict.fromkeys(KINDS, 0)
+
+    def put(self, kind: str, robot: int | None, msg: Message) -> None:
+        with self._cond:
+            if len(self._items) >= self._maxlen:
+                old_kind, _, _ = self._items.popleft()
+                self.dropped[old_kind] += 1
+            self._items.append((kind, robot, msg))
+            self._cond.notify()
+
+    def drain(self, timeout_s: float) -> list[tuple[str, int | None, Message]]:
+        """Everything queued, waiting at most ``timeout_s`` for the first item."""
+        with self._cond:
+            if not self._items:
+                self._cond.wait(timeout_s)
+            items = list(self._items)
+            self._items.clear()
+        return items
+
+
+class ScanMatcher:
+    """Pairs each scan with the Truth pose of its tick (at most one pending scan per robot)."""
+
+    def __init__(self, view: SwarmView) -> None:
+        self.view = view
+        self._poses: OrderedDict[int, np.ndarray] = OrderedDict()  # tick → (N, 3)
+        self._pending: dict[int, Scan] = {}
+        self.unplaced = 0  # scans never logged: no Truth at all
+
+    def on_truth(self, truth: Truth) -> None:
+        if truth.pose.shape != (self.view.n, 3):
+            return
+        self._poses[truth.tick] = np.asarray(truth.pose, dtype=np.float64)
+        self._poses.move_to_end(truth.tick)
+        while len(self._poses) > POSE_HISTORY_TICKS:
+            self._poses.popitem(last=False)
+        for rid, scan in list(self._pending.items()):
+            if scan.tick <= truth.tick:
+                del self._pending[rid]
+                self._place(rid, scan)
+
+    def on_scan(self, robot: int, scan: Scan) -> None:
+        if scan.tick in self._poses:
+            self._place(robot, scan)
+            return
+        older = self._pending.pop(robot, None)
+        if older is not None:  # its Truth never came: the latest pose is the best we have
+            self._place(robot, older)
+        self._pending[robot] = scan
+
+    def _place(self, robot: int, scan: Scan) -> None:
+        poses = self._poses.get(scan.tick)
+        if poses is None and self._poses:
+            poses = next(reversed(self._poses.values()))
+        if poses is None or not 0 <= robot < len(poses):
+            self.unplaced += 1
+            return
+        self.view.on_scan(robot, scan, poses[robot])
+
+    def flush(self) -> None:
+        for rid, scan in list(self._pending.items()):
+            self._place(rid, scan)
+        self._pending.clear()
+
+
+def _rerun_executable() -> str | None:
+    """The viewer binary beside this interpreter (a venv not on PATH), else from PATH."""
+    beside = Path(sys.executable).parent / "rerun"
+    return str(beside) if beside.is_file() else shutil.which("rerun")
+
+
+class DashboardNode:
+    def __init__(self, config: DashboardConfig) -> None:
+        self.cfg = config
+        self.keys = config.keys
+        self.declared: list[str] = []  # every key expression this node subscribed to
+        self.queue = DropOldestQueue(config.queue_size)
+        self.decode_errors = 0
+        self.missed_ticks = 0  # Truth ticks that never arrived (a gap in the sequence)
+        self._last_truth_tick = -1
+        self._lock = threading.Lock()
+        self._bad_logged: dict[str, float] = {}
+        self.web_url: str | None = None
+
+    # --- callbacks (Zenoh threads): decode and queue, nothing else ----------------------------
+    def _subscriber(
+        self, kind: str, decode: Callable[[bytes], Message]
+    ) -> Callable[[zenoh.Sample], None]:
+        def on_sample(sample: zenoh.Sample) -> None:
+            key = str(sample.key_expr)
+            try:
+                msg = decode(sample.payload.to_bytes())
+            except DecodeError as exc:
+                self._count_bad(key, str(exc))
+                return
+            robot = self.keys.robot_id_of(key)
+            if kind == "truth" and isinstance(msg, Truth):
+                with self._lock:
+                    if msg.tick > self._last_truth_tick + 1 and self._last_truth_tick >= 0:
+                        self.missed_ticks += msg.tick - self._last_truth_tick - 1
+                    self._last_truth_tick = msg.tick
+            if kind == "scan" and robot is None:
+                self._count_bad(key, "no robot id in the key")
+                return
+            self.queue.put(kind, robot, msg)
+
+        return on_sample
+
+    def _count_bad(self, key: str, why: str) -> None:
+        with self._lock:
+            self.decode_errors += 1
+            now = time.monotonic()
+            if now - self._bad_logged.get(key, -math.inf) < 1.0:
+                return
+            self._bad_logged[key] = now
+        log.warning("%s: dropped a bad message: %s", key, why)
+
+    # --- rerun ---------------------------------------------------------------------------------
+    def _attach_sinks(self, rec: rr.RecordingStream, blueprint: Any) -> None:
+        import rerun as rr
+
+        cfg = self.cfg
+        sinks: list[Any] = []
+        if cfg.spawn:
+            rr.spawn(
+                port=cfg.viewer_port,
+                connect=False,  # connected below, through set_sinks, beside the other sinks
+                server_memory_limit=cfg.server_memory_limit,
+                executable_path=_rerun_executable(),
+                recording=rec,
+            )
+            sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{cfg.viewer_port}/proxy"))
+        if cfg.serve_web:
+            sinks.append(
+                rr.GrpcServerSink(port=cfg.grpc_port, server_memory_limit=cfg.server_memory_limit)
+            )
+        if cfg.save is not None:
+            cfg.save.parent.mkdir(parents=True, exist_ok=True)
+            sinks.append(rr.FileSink(cfg.save))
+        rec.set_sinks(*sinks, default_blueprint=blueprint)
+        rec.send_blueprint(blueprint)
+        rec.send_recording_name(cfg.scenario.name)
+        if cfg.serve_web:
+            grpc_url = f"rerun+http://{cfg.web_host}:{cfg.grpc_port}/proxy"
+            rr.serve_web_viewer(web_port=cfg.web_port, open_browser=False, connect_to=grpc_url)
+            self.web_url = (
+                f"http://{cfg.web_host}:{cfg.web_port}/?url={urllib.parse.quote(grpc_url, safe='')}"
+            )
+            print(f"dashboard: open {self.web_url}", flush=True)
+        if cfg.save is not None:
+            log.info("recording to %s", cfg.save)
+
+    # --- main loop -----------------------------------------------------------------------------
+    def run(self, stop: threading.Event | None = None) -> dict[str, Any]:
+        """Run until ``stop`` is set or the duration is over; return the summary."""
+        stop = stop or threading.Event()
+        cfg, k = self.cfg, self.keys
+        wall0 = time.monotonic()
+        # rerun-sdk is the optional extra ``dashboards``: imported here, not with this module,
+        # so that ``swarm`` can build its parser (add_dashboard_arguments) without it.
+        import rerun as rr
+
+        from dashboards.rerun_view import SwarmView
+
+        rec = rr.RecordingStream(APPLICATION_ID)
+        view = SwarmView(scenario_to_dict(cfg.scenario), rec)
+        self._attach_sinks(rec, view.blueprint())
+        view.log_static()
+        matcher = ScanMatcher(view)
+        warned_shape = False
+        try:
+            with open_session(cfg.session) as session:
+                for kind, key, cls in (
+                    ("truth", k.truth, Truth),
+                    ("telemetry", k.robot("*", "telemetry"), Telemetry),
+                    ("scan", k.robot("*", "scan"), Scan),
+                    ("event", k.events, Event),
+                ):
+                    self.declared.append(key)
+                    session.declare_subscriber(key, self._subscriber(kind, cls.decode))
+                log.info("%s", json.dumps({"event": "subscriptions", "keys": self.declared}))
+                deadline = math.inf if cfg.duration_s is None else wall0 + cfg.duration_s
+                period_s = cfg.flush_every_s
+                next_flush = time.monotonic() + period_s
+                while not stop.is_set() and (now := time.monotonic()) < deadline:
+                    for item in self.queue.drain(max(0.0, min(0.1, next_flush - now))):
+                        warned_shape |= self._dispatch(view, matcher, item, warned=warned_shape)
+                    if (now := time.monotonic()) >= next_flush:
+                        view.flush()
+                        next_flush = now + period_s
+            # The session is closed: no callback runs any more; log what is still queued.
+            for item in self.queue.drain(0.0):
+                self._dispatch(view, matcher, item, warned=True)
+            matcher.flush()
+        finally:
+            view.flush()
+            # Bounded: a viewer that never came up (or went away) must not hold the exit.
+            try:
+                rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
+            except RuntimeError as exc:  # the SDK's "flush timed out"
+                log.error("the recording's sinks did not take every row: %s", exc)
+            rec.disconnect()
+        summary = {
+            "frames_logged": {str(i): n for i, n in enumerate(view.frames_logged)},
+            "dropped": dict(self.queue.dropped),
+            "dropped_total": sum(self.queue.dropped.values()),
+            "missed_ticks": self.missed_ticks,
+            "refused": view.frames_dropped,
+            "unplaced_scans": matcher.unplaced,
+            "decode_errors": self.decode_errors,
+            "wall_time_s": round(time.monotonic() - wall0, 3),
+        }
+        return summary
+
+    def _dispatch(
+        self,
+        view: SwarmView,
+        matcher: ScanMatcher,
+        item: tuple[str, int | None, Message],
+        *,
+        warned: bool,
+    ) -> bool:
+        """Hand one queued message to the view; True once a robot-count mismatch was warned."""
+        _kind, robot, msg = item
+        if isinstance(msg, Truth):
+            if msg.pose.shape[0] != view.n and not warned:
+                log.warning(
+                    "world/truth has %d robots but the scenario has %d: is --scenario the one "
+                    "the world runs? (such frames are refused)",
+                    msg.pose.shape[0],
+                    view.n,
+                )
+                warned = True
+            view.on_truth(msg)
+            matcher.on_truth(msg)
+        elif isinstance(msg, Telemetry):
+            if robot is not None and robot != msg.id:
+                view.frames_dropped += 1
+            else:
+                view.on_telemetry(msg)
+        elif isinstance(msg, Scan) and robot is not None:
+            matcher.on_scan(robot, msg)
+        elif isinstance(msg, Event):
+            log.info(
+                "event %s%s%s",
+                msg.type,
+                "" if msg.robot is None else f" robot {msg.robot}",
+                f": {msg.detail}" if msg.detail else "",
+            )
+            view.on_event(msg)
+        return warned
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="swarm dashboard", description=__doc__.splitlines()[0])
+    add_dashboard_arguments(p)
+    return p
+
+
+def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--scenario",
+        required=True,
+        help="the scenario the world runs: a shipped name or a .toml path (e.g. RUN/scenario.toml)",
+    )
+    p.add_argument("--n", type=int, default=None, help="override the number of robots")
+    p.add_argument("--mode", default=None, help="override the controller mode")
+    p.add_argument("--seed", type=int, default=None, help="override the random seed")
+    p.add_argument(
+        "--connect",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help=f"router endpoint (repeatable; default {DEFAULT_ENDPOINT})",
+    )
+    p.add_argument(
+        "--connect-timeout-ms",
+        type=int,
+        default=DEFAULT_CONNECT_TIMEOUT_MS,
+        help="how long to wait for the router before giving up (exit 3)",
+    )
+    p.add_argument("--namespace", default="swarm", help="key expression namespace")
+    sinks = p.add_argument_group("sinks (any combination, at least one)")
+    sinks.add_argument("--spawn", action="store_true", help="start the native rerun viewer")
+    sinks.add_argument("--viewer-port", type=int, default=9876, help="the spawned viewer's port")
+    sinks.add_argument(
+        "--serve-web", action="store_true", help="serve the web viewer (prints the URL to open)"
+    )
+    sinks.add_argument("--web-port", type=int, default=9090, help="web viewer HTTP port")
+    sinks.add_argument("--grpc-port", type=int, default=9877, help="gRPC port of the web viewer")
+    sinks.add_argument(
+        "--web-host",
+        default="127.0.0.1",
+        help="host name a browser uses to reach this machine (in the printed URL)",
+    )
+    sinks.add_argument("--save", type=Path, default=None, metavar="FILE.rrd", help="write a .rrd")
+    p.add_argument(
+        "--server-memory-limit",
+        default="256MB",
+        help="gRPC server buffer for late viewers, e.g. 256MB or 10%% (oldest data goes first)",
+    )
+    p.add_argument(
+        "--duration-s", type=float, default=None, help="stop after this many seconds of wall time"
+    )
+    p.add_argument(
+        "--queue-size", type=int, default=10_000, help="messages buffered before the oldest drop"
+    )
+    p.add_argument(
+        "--flush-period-s",
+        type=float,
+        default=None,
+        help=f"how often rows are sent (default {LIVE_FLUSH_PERIOD_S} s with a viewer, "
+        f"{FILE_FLUSH_PERIOD_S} s with only --save)",
+    )
+
+
+def run_from_args(args: argparse.Namespace) -> int:
+    logging.basicConfig(
+        level=logging.INFO, format="%(asctime)s dashboard %(levelname)s %(message)s"
+    )
+    try:
+        scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
+        config = DashboardConfig(
+            scenario=scenario,
+            session=client_config(
+                args.connect or [DEFAULT_ENDPOINT], timeout_ms=args.connect_timeout_ms
+            ),
+            keys=Keys(args.namespace),
+            spawn=args.spawn,
+            viewer_port=args.viewer_port,
+            serve_web=args.serve_web,
+            web_port=args.web_port,
+            grpc_port=args.grpc_port,
+            web_host=args.web_host,
+            save=args.save,
+            server_memory_limit=args.server_memory_limit,
+            duration_s=args.duration_s,
+            queue_size=args.queue_size,
+            flush_period_s=args.flush_period_s,
+        )
+    except (ScenarioError, FileNotFoundError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: object) -> None:
+        stop.set()  # a clean stop: close Zenoh, log what is queued, flush the recording
+        signal.signal(signum, signal.SIG_DFL)  # a second signal does not wait for that
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    node = DashboardNode(config)
+    try:
+        summary = node.run(stop)
+    except SessionError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_NO_ROUTER
+    except ModuleNotFoundError as exc:
+        if exc.name != "rerun":
+            raise
+        print(
+            "error: the dashboard needs rerun-sdk: pip install 'safeswarm[dashboards]'",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
+    print(f"dashboard summary {json.dumps(summary)}", flush=True)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_from_args(build_parser().parse_args(argv))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
