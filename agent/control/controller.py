@@ -157,8 +157,31 @@ class Controller:
         elif mode == "vision":
             rows = 2 + self.config.max_neighbors + self.config.vision_static_points + 4
             self._qp = DenseQp(n_rows=rows, plugin=qp_plugin)
+            self._warm_up_perception()
         elif mode == "brake":
             self._qp = DenseQp(n_rows=2 + self.config.brake_sectors, plugin=qp_plugin)
+
+    def _warm_up_perception(self) -> None:
+        """Run perception once on an empty scan: its compiled kernels load (or compile, the
+        first time on a machine) here, at start-up, not inside the first control tick."""
+        empty = Scan(
+            t_s=0.0,
+            tick=0,
+            angle_min_rad=0.0,
+            angle_increment_rad=2 * math.pi / 360,
+            range_min_m=0.12,
+            range_max_m=3.5,
+            ranges_m=np.full(360, np.inf, dtype=np.float32),
+        )
+        odom = Odom(t_s=0.0, tick=0, x_m=0.0, y_m=0.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0)
+        warm, _ = perception_update(perception_initial_state(), empty, odom, self.perception)
+        predict_discs(
+            warm,
+            0.0,
+            ego_radius_m=self.robot.radius_m,
+            safety_margin_m=self.robot.safety_margin_m,
+            config=self.perception,
+        )
 
     def initial_state(self) -> AgentState:
         return AgentState()
