@@ -18,7 +18,6 @@ import argparse
 import json
 import logging
 import queue
-import signal
 import sys
 import threading
 import time
@@ -33,6 +32,7 @@ from agent.control.controller import AgentState, Controller, Observation
 from agent.telemetry import telemetry_message
 from swarm.keys import Keys
 from swarm.messages import Assignment, DecodeError, JoinRequest, Odom, Peer, Scan
+from swarm.proc import sigterm_as_interrupt
 from swarm.scenario import ScenarioError, parse_scenario
 from swarm.session import EXIT_NO_ROUTER, SessionConfig, SessionError, open_session
 
@@ -336,7 +336,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         keys=Keys(args.namespace),
         join_timeout_s=args.join_timeout_s,
     )
-    signal.signal(signal.SIGTERM, _raise_exit)
+    sigterm_as_interrupt()
     try:
         return AgentNode(config).run()
     except SessionError as exc:
@@ -351,10 +351,6 @@ def run_from_args(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     return run_from_args(build_parser().parse_args(argv))
-
-
-def _raise_exit(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":  # pragma: no cover

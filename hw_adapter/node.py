@@ -71,6 +71,7 @@ from hw_adapter.rmw_zenoh import (
 )
 from swarm.keys import Keys
 from swarm.messages import Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
+from swarm.proc import RateLimitedLog
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import EXIT_NO_ROUTER, SessionConfig, SessionError, open_session
 
@@ -138,19 +139,6 @@ class RosTransport(Protocol):
     def describe(self) -> dict[str, Any]: ...
 
 
-class RateLimitedLog:
-    """Log a problem once per key per second (DESIGN.md: dropped, counted, logged)."""
-
-    def __init__(self) -> None:
-        self._last: dict[str, float] = {}
-
-    def warn(self, key: str, msg: str) -> None:
-        now = time.monotonic()
-        if now - self._last.get(key, -math.inf) >= 1.0:
-            self._last[key] = now
-            log.warning("%s: %s", key, msg)
-
-
 class HwNode:
     def __init__(self, config: HwNodeConfig) -> None:
         self.cfg = config
@@ -174,7 +162,7 @@ class HwNode:
         self._claimed_mono = -math.inf
         self._pub_scan: Any = None
         self._pub_odom: Any = None
-        self._bad = RateLimitedLog()
+        self._bad = RateLimitedLog(log)
 
     # --- ROS → swarm (backend threads) --------------------------------------------------------
     def on_ros_scan(self, msg: Any, *, receive_ns: int) -> None:

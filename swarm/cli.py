@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 import tomli_w
+
+from swarm.proc import sigterm_as_interrupt
 
 EXIT_BAD_INPUT = 2
 
@@ -118,7 +119,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from world.episode import Progress as RunProgress
 
     console = Console(stderr=True)
-    signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM ends the run like Ctrl-C does
+    sigterm_as_interrupt()  # SIGTERM ends the run like Ctrl-C does
     try:
         scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
     except (ScenarioError, FileNotFoundError) as exc:
@@ -189,10 +190,6 @@ def _dashboard_sinks(args: argparse.Namespace, run_dir: Path) -> list[str] | Non
     if args.save is not None or not sinks:
         sinks += ["--save", str((args.save or run_dir / "dashboard.rrd").resolve())]
     return sinks
-
-
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
 
 
 def _cmd_report(args: argparse.Namespace) -> int:

@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import logging
 import math
-import signal
 import sys
 import threading
 import time
@@ -40,6 +39,7 @@ from swarm.messages import (
     JoinRequest,
     Telemetry,
 )
+from swarm.proc import RateLimitedLog, sigterm_as_interrupt
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import EXIT_NO_ROUTER, SessionConfig, SessionError, open_session
 from world.episode import Episode
@@ -63,19 +63,6 @@ class WorldNodeConfig:
     publish_truth: bool = True
 
 
-class RateLimitedLog:
-    """Log a bad message once per key per second (DESIGN.md: dropped, counted, logged)."""
-
-    def __init__(self) -> None:
-        self._last: dict[str, float] = {}
-
-    def warn(self, key: str, msg: str) -> None:
-        now = time.monotonic()
-        if now - self._last.get(key, -math.inf) >= 1.0:
-            self._last[key] = now
-            log.warning("%s: %s", key, msg)
-
-
 class WorldNode:
     def __init__(self, config: WorldNodeConfig) -> None:
         self.cfg = config
@@ -96,7 +83,7 @@ class WorldNode:
         self._odom_wall = 0.0
         self._latency_us: list[float] = []
         self._late = 0
-        self._bad = RateLimitedLog()
+        self._bad = RateLimitedLog(log)
 
     # --- callbacks (Zenoh threads) ------------------------------------------------------------
     def _on_cmd(self, sample: zenoh.Sample) -> None:
@@ -432,7 +419,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         lockstep_timeout_s=args.lockstep_timeout_s,
         publish_truth=not args.no_truth,
     )
-    signal.signal(signal.SIGTERM, _raise_exit)
+    sigterm_as_interrupt()
     try:
         return WorldNode(config).run()
     except SessionError as exc:
@@ -440,7 +427,3 @@ def run_from_args(args: argparse.Namespace) -> int:
         return EXIT_NO_ROUTER
     except KeyboardInterrupt:
         return 130
-
-
-def _raise_exit(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
