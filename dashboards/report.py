@@ -13,8 +13,11 @@ from world.record import read_record
 REPORT_FILE = "report.md"
 
 
-def write_report(run_dir: Path, *, wall_time_s: float | None = None) -> dict[str, Any]:
-    """Read ``run_dir``'s record, write its summary, plots and report; return the summary."""
+def write_report(
+    run_dir: Path, *, wall_time_s: float | None = None, animation: bool = False
+) -> dict[str, Any]:
+    """Read ``run_dir``'s record, write its summary, plots (and, with ``animation``,
+    ``animation.gif``) and report.md; return the summary."""
     record = read_record(run_dir)
     summary = summarize(record, wall_time_s=wall_time_s)
     write_summary(summary, run_dir / SUMMARY_FILE)
@@ -31,6 +34,11 @@ def write_report(run_dir: Path, *, wall_time_s: float | None = None) -> dict[str
         *(f"| {k} | {format_value(v)} |" for k, v in summary.items()),
         "",
     ]
+    if animation:
+        from dashboards.animation import write_animation
+
+        gif = write_animation(record, run_dir)
+        lines += ["## animation", "", f"![animation]({gif.name})", ""]
     for path in plots:
         lines += [f"## {path.stem}", "", f"![{path.stem}]({path.name})", ""]
     (run_dir / REPORT_FILE).write_text("\n".join(lines), encoding="utf-8")

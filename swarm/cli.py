@@ -72,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=None, help="run folder (default: runs/<scenario>-<UTC time>)"
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument(
+        "--animation", action="store_true", help="also write animation.gif (10–40 s more)"
+    )
 
     from agent.node import add_agent_arguments
     from dashboards.node import add_dashboard_arguments
@@ -87,8 +90,17 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_parser("dashboard", help="live rerun view of a running swarm (read-only)")
     )
 
-    report = sub.add_parser("report", help="(re)write summary.json, plots and report.md")
+    report = sub.add_parser(
+        "report", help="(re)write summary.json, plots, animation.gif and report.md"
+    )
     report.add_argument("run_dir", type=Path)
+    report.add_argument("--no-animation", action="store_true", help="skip animation.gif")
+
+    from dashboards.replay import add_replay_arguments
+
+    add_replay_arguments(
+        sub.add_parser("replay", help="replay a run folder into rerun (.rrd, viewer)")
+    )
 
     scen = sub.add_parser("scenarios", help="list the shipped scenarios")
     scen.set_defaults(command="scenarios")
@@ -175,7 +187,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             console.print("[yellow]interrupted: writing the summary of what ran[/]")
             write_report(out, wall_time_s=time.perf_counter() - wall0)
             return 130
-    summary = write_report(out, wall_time_s=time.perf_counter() - wall0)
+    summary = write_report(out, wall_time_s=time.perf_counter() - wall0, animation=args.animation)
     print_summary(summary, Console())
     console.print(f"run folder: [bold]{out}[/] (report.md, summary.json, plots)")
     return 0
@@ -199,7 +211,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from dashboards.summary_table import print_summary
 
     try:
-        summary = write_report(args.run_dir)
+        summary = write_report(args.run_dir, animation=not args.no_animation)
     except (FileNotFoundError, ValueError) as exc:
         Console(stderr=True).print(f"[bold red]error:[/] {exc}")
         return EXIT_BAD_INPUT
@@ -239,6 +251,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from agent.node import run_from_args as run_agent
 
         return run_agent(args)
+    if args.command == "replay":
+        from dashboards.replay import run_from_args as run_replay
+
+        return run_replay(args)
     if args.command == "dashboard":
         from dashboards.node import run_from_args as run_dashboard
 
