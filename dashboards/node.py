@@ -184,6 +184,53 @@ def _rerun_executable() -> str | None:
     return str(beside) if beside.is_file() else shutil.which("rerun")
 
 
+def attach_sinks(
+    rec: rr.RecordingStream,
+    blueprint: Any,
+    *,
+    name: str,
+    spawn: bool,
+    serve_web: bool,
+    save: Path | None,
+    viewer_port: int,
+    grpc_port: int,
+    web_port: int,
+    web_host: str,
+    server_memory_limit: str,
+) -> str | None:
+    """Send ``rec`` to every requested sink at once (native viewer, gRPC server + bundled web
+    viewer, .rrd file); shared by the live dashboard and ``swarm replay``. Returns the URL a
+    browser must open when serving the web viewer, else None.
+
+    ``rr.serve_grpc`` would replace the other sinks, so the gRPC server is a ``GrpcServerSink``
+    beside them, and the spawned viewer is connected through ``set_sinks`` too.
+    """
+    import rerun as rr
+
+    sinks: list[Any] = []
+    if spawn:
+        rr.spawn(
+            port=viewer_port,
+            connect=False,  # connected below, through set_sinks, beside the other sinks
+            server_memory_limit=server_memory_limit,
+            executable_path=_rerun_executable(),
+            recording=rec,
+        )
+        sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{viewer_port}/proxy"))
+    if serve_web:
+        sinks.append(rr.GrpcServerSink(port=grpc_port, server_memory_limit=server_memory_limit))
+    if save is not None:
+        save.parent.mkdir(parents=True, exist_ok=True)
+        sinks.append(rr.FileSink(save))
+    rec.set_sinks(*sinks, default_blueprint=blueprint)
+    rec.send_recording_name(name)
+    if not serve_web:
+        return None
+    grpc_url = f"rerun+http://{web_host}:{grpc_port}/proxy"
+    rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=grpc_url)
+    return f"http://{web_host}:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}"
+
+
 class DashboardNode:
     def __init__(self, config: DashboardConfig) -> None:
         self.cfg = config
@@ -232,35 +279,22 @@ class DashboardNode:
 
     # --- rerun ---------------------------------------------------------------------------------
     def _attach_sinks(self, rec: rr.RecordingStream, blueprint: Any) -> None:
-        import rerun as rr
-
         cfg = self.cfg
-        sinks: list[Any] = []
-        if cfg.spawn:
-            rr.spawn(
-                port=cfg.viewer_port,
-                connect=False,  # connected below, through set_sinks, beside the other sinks
-                server_memory_limit=cfg.server_memory_limit,
-                executable_path=_rerun_executable(),
-                recording=rec,
-            )
-            sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{cfg.viewer_port}/proxy"))
-        if cfg.serve_web:
-            sinks.append(
-                rr.GrpcServerSink(port=cfg.grpc_port, server_memory_limit=cfg.server_memory_limit)
-            )
-        if cfg.save is not None:
-            cfg.save.parent.mkdir(parents=True, exist_ok=True)
-            sinks.append(rr.FileSink(cfg.save))
-        rec.set_sinks(*sinks, default_blueprint=blueprint)
+        self.web_url = attach_sinks(
+            rec,
+            blueprint,
+            name=cfg.scenario.name,
+            spawn=cfg.spawn,
+            serve_web=cfg.serve_web,
+            save=cfg.save,
+            viewer_port=cfg.viewer_port,
+            grpc_port=cfg.grpc_port,
+            web_port=cfg.web_port,
+            web_host=cfg.web_host,
+            server_memory_limit=cfg.server_memory_limit,
+        )
         rec.send_blueprint(blueprint)
-        rec.send_recording_name(cfg.scenario.name)
-        if cfg.serve_web:
-            grpc_url = f"rerun+http://{cfg.web_host}:{cfg.grpc_port}/proxy"
-            rr.serve_web_viewer(web_port=cfg.web_port, open_browser=False, connect_to=grpc_url)
-            self.web_url = (
-                f"http://{cfg.web_host}:{cfg.web_port}/?url={urllib.parse.quote(grpc_url, safe='')}"
-            )
+        if self.web_url is not None:
             print(f"dashboard: open {self.web_url}", flush=True)
         if cfg.save is not None:
             log.info("recording to %s", cfg.save)

@@ -25,7 +25,6 @@ import logging
 import signal
 import sys
 import threading
-import urllib.parse
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -212,45 +211,6 @@ def add_replay_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _rerun_executable() -> str | None:
-    import shutil
-
-    beside = Path(sys.executable).parent / "rerun"
-    return str(beside) if beside.is_file() else shutil.which("rerun")
-
-
-def _attach_sinks(
-    rec: rr.RecordingStream, args: argparse.Namespace, blueprint: Any, name: str
-) -> str | None:
-    """The live dashboard's sink set-up (DashboardNode._attach_sinks); returns the web URL."""
-    import rerun as rr
-
-    sinks: list[Any] = []
-    if args.spawn:
-        rr.spawn(
-            port=args.viewer_port,
-            connect=False,
-            server_memory_limit=args.server_memory_limit,
-            executable_path=_rerun_executable(),
-            recording=rec,
-        )
-        sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{args.viewer_port}/proxy"))
-    if args.serve_web:
-        sinks.append(
-            rr.GrpcServerSink(port=args.grpc_port, server_memory_limit=args.server_memory_limit)
-        )
-    if args.save is not None:
-        args.save.parent.mkdir(parents=True, exist_ok=True)
-        sinks.append(rr.FileSink(args.save))
-    rec.set_sinks(*sinks, default_blueprint=blueprint)
-    rec.send_recording_name(name)
-    if not args.serve_web:
-        return None
-    grpc_url = f"rerun+http://{args.web_host}:{args.grpc_port}/proxy"
-    rr.serve_web_viewer(web_port=args.web_port, open_browser=False, connect_to=grpc_url)
-    return f"http://{args.web_host}:{args.web_port}/?url={urllib.parse.quote(grpc_url, safe='')}"
-
-
 def run_from_args(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s replay %(levelname)s %(message)s")
     if not (args.spawn or args.serve_web or args.save is not None):
@@ -267,6 +227,7 @@ def run_from_args(args: argparse.Namespace) -> int:
     try:
         import rerun as rr
 
+        from dashboards.node import attach_sinks
         from dashboards.rerun_view import SwarmView
     except ModuleNotFoundError as exc:
         if exc.name != "rerun":
@@ -276,7 +237,19 @@ def run_from_args(args: argparse.Namespace) -> int:
     rec = rr.RecordingStream(APPLICATION_ID)
     blueprint = SwarmView(record.scenario, rec).blueprint()
     name = f"{record.scenario.get('name', 'run')} (replay of {Path(args.run_dir).name})"
-    url = _attach_sinks(rec, args, blueprint, name)
+    url = attach_sinks(
+        rec,
+        blueprint,
+        name=name,
+        spawn=args.spawn,
+        serve_web=args.serve_web,
+        save=args.save,
+        viewer_port=args.viewer_port,
+        grpc_port=args.grpc_port,
+        web_port=args.web_port,
+        web_host=args.web_host,
+        server_memory_limit=args.server_memory_limit,
+    )
     rec.send_blueprint(blueprint)
     replay_record(record, rec)
     message = _message(record, Path(args.run_dir))
