@@ -18,7 +18,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
 
-import matplotlib
 import numpy as np
 from matplotlib.animation import PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -26,6 +25,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
+from dashboards.plots import robot_colors
 from swarm.scenario import parse_scenario
 from world.record import Record
 
@@ -34,15 +34,6 @@ FIGSIZE_IN = (6.0, 6.0)
 DPI = 60
 TRAIL_S = 5.0  # trail length in simulated seconds; older points fade out
 PAD_M = 0.3  # view margin around everything drawn
-
-
-def _robot_colors(n_robots: int) -> list[Any]:
-    """The report plots' colours: tab10 up to 10 robots, else spread over turbo."""
-    if n_robots <= 10:
-        cmap = matplotlib.colormaps["tab10"]
-        return [cmap(i) for i in range(n_robots)]
-    cmap = matplotlib.colormaps["turbo"]
-    return [cmap(x) for x in np.linspace(0.05, 0.95, n_robots)]
 
 
 def frame_ticks(record: Record, fps: float, max_seconds: float | None = None) -> np.ndarray:
@@ -102,7 +93,7 @@ def write_animation(
     n = record.n_robots
     radius_m = scenario.robot.radius_m
     margin_m = radius_m + 0.5 * scenario.robot.safety_margin_m
-    colors = _robot_colors(n)
+    colors = robot_colors(n)
     rgba = np.array([tuple(c)[:3] for c in colors], dtype=np.float64)
     dt_s = float(record.header["dt_s"])
     trail_ticks = max(2, round(TRAIL_S / dt_s))

@@ -37,7 +37,8 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
-def _robot_colors(n_robots: int) -> list[Any]:
+def robot_colors(n_robots: int) -> list[Any]:
+    """One colour per robot: tab10 up to the legend limit, else spread over turbo."""
     if n_robots <= _LEGEND_MAX_ROBOTS:
         cmap = matplotlib.colormaps["tab10"]
         return [cmap(i) for i in range(n_robots)]
@@ -98,7 +99,7 @@ def _plot_xy(record: Record, path: Path) -> Path:
     scenario = record.scenario
     radius_m = float(scenario["robot"]["radius_m"])
     n_robots = record.n_robots
-    colors = _robot_colors(n_robots)
+    colors = robot_colors(n_robots)
     fig = _figure()
     ax = fig.add_subplot()
     handles: list[Any] = []
@@ -164,7 +165,7 @@ def _plot_xy(record: Record, path: Path) -> Path:
 
 
 def _plot_states(record: Record, path: Path) -> Path:
-    colors = _robot_colors(record.n_robots)
+    colors = robot_colors(record.n_robots)
     with_legend = record.n_robots <= _LEGEND_MAX_ROBOTS
     fig = _figure()
     axes = fig.subplots(4, 1, sharex=True)
@@ -187,7 +188,7 @@ def _plot_states(record: Record, path: Path) -> Path:
 
 def _plot_inputs(record: Record, path: Path) -> Path:
     robot = record.scenario["robot"]
-    colors = _robot_colors(record.n_robots)
+    colors = robot_colors(record.n_robots)
     with_legend = record.n_robots <= _LEGEND_MAX_ROBOTS
     fig = _figure()
     axes = fig.subplots(2, 1, sharex=True)
@@ -212,7 +213,7 @@ def _plot_inputs(record: Record, path: Path) -> Path:
 
 
 def _plot_barrier(record: Record, path: Path) -> Path:
-    colors = _robot_colors(record.n_robots)
+    colors = robot_colors(record.n_robots)
     with_legend = record.n_robots <= _LEGEND_MAX_ROBOTS
     fig = _figure()
     ax = fig.add_subplot()
