@@ -6,7 +6,11 @@ Every message is a frozen dataclass whose field annotations are its wire schema:
 * ``int``           an integer in [0, 2⁶³)           (``int | None``: or nil)
 * ``str``, ``bool`` as is;  ``dict``: a map (the resolved scenario in an Assignment)
 * ``np.ndarray``    raw little-endian float32 bytes; ``field(metadata={"cols": k})`` gives the
-                    decoded shape (n, k), ``{"cols": 0}`` a flat vector
+                    decoded shape (n, k), ``{"cols": 0}`` a flat vector; every value finite
+                    unless ``{"inf_ok": True}`` (a scan's "no return"; NaN is never accepted)
+
+The schema version must be the integer 1 (not ``true``, not ``1.0``); fields a decoder does not
+know are ignored (a newer sender may add fields, DESIGN.md: add fields, don't rename).
 
 Every decoder validates types, shapes, finiteness and ranges and raises :class:`DecodeError`
 (never anything else) on bad input, so a node can drop and count a bad message without crashing
@@ -17,6 +21,7 @@ cross to hardware (Odom, Scan, Cmd, Peer) have exactly the fields DESIGN.md fixe
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from enum import IntEnum
 from typing import Any, ClassVar, TypeVar
@@ -36,6 +41,9 @@ class QpStatus(IntEnum):
     OK = 1  # the QP solved and its solution passed the feasibility check
     INFEASIBLE = 2  # the QP had no solution or the solver failed: braking fallback applied
     NO_COMMAND = 3  # the world received no command for this tick (robot stopped)
+
+
+_QP_STATUSES = frozenset(int(s) for s in QpStatus)
 
 
 class DecodeError(ValueError):
@@ -66,7 +74,7 @@ def _integer(kind: str, key: str, value: Any) -> int:
     return value
 
 
-def _array(kind: str, key: str, value: Any, cols: int) -> np.ndarray:
+def _array(kind: str, key: str, value: Any, cols: int, *, inf_ok: bool) -> np.ndarray:
     if not isinstance(value, bytes):
         raise DecodeError(f"{kind}.{key}: expected float32 bytes, got {type(value).__name__}")
     if len(value) % 4:
@@ -75,6 +83,8 @@ def _array(kind: str, key: str, value: Any, cols: int) -> np.ndarray:
     if n > MAX_ARRAY_VALUES:
         raise DecodeError(f"{kind}.{key}: {n} values exceed the limit of {MAX_ARRAY_VALUES}")
     a = np.frombuffer(value, dtype="<f4")
+    if not inf_ok and not np.isfinite(a).all():
+        raise DecodeError(f"{kind}.{key}: NaN or infinite value")
     if cols:
         if n % cols:
             raise DecodeError(f"{kind}.{key}: {n} values are not rows of {cols}")
@@ -82,39 +92,71 @@ def _array(kind: str, key: str, value: Any, cols: int) -> np.ndarray:
     return a
 
 
+def _checked_int(kind: str, key: str, value: Any) -> int:
+    if value is _MISSING:
+        raise DecodeError(f"{kind}.{key}: missing")
+    return _integer(kind, key, value)
+
+
+def _missing(kind: str, key: str) -> None:
+    raise DecodeError(f"{kind}.{key}: missing")
+
+
+def _wrong_type(kind: str, key: str, ann: str, value: Any) -> None:
+    if value is _MISSING:
+        _missing(kind, key)
+    if ann == "dict" and isinstance(value, dict):  # never: msgpack maps decode to dict
+        return
+    raise DecodeError(f"{kind}.{key}: expected {ann}, got {type(value).__name__}")
+
+
+def _f32_bytes(value: Any) -> bytes:
+    return np.ascontiguousarray(value, dtype="<f4").tobytes()
+
+
+def _nan_to_nil(value: float | None) -> float | None:
+    return None if value is None or math.isnan(value) else value
+
+
+def _int_or_nil(value: int | None) -> int | None:
+    """An int on the wire (an IntEnum such as QpStatus goes as its value)."""
+    return None if value is None else int(value)
+
+
+_unpackb = msgpack.unpackb
+
 M = TypeVar("M", bound="Message")
 
 
 class Message:
     """Base of every wire message: generic, validated msgpack encode/decode."""
 
-    _codec: ClassVar[list[tuple[str, str, int]]]  # (field name, annotation, cols)
+    _codec: ClassVar[list[tuple[str, str, int, bool]]]  # (field name, annotation, cols, inf_ok)
+    _compiled: ClassVar[tuple[Callable[[Any], bytes], Callable[[dict[str, Any]], Any]]]
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
         cls._codec = []
 
     @classmethod
-    def _fields(cls) -> list[tuple[str, str, int]]:
+    def _fields(cls) -> list[tuple[str, str, int, bool]]:
         if not cls._codec:
             cls._codec = [
-                (f.name, str(f.type), int(f.metadata.get("cols", 0)))
+                (
+                    f.name,
+                    str(f.type),
+                    int(f.metadata.get("cols", 0)),
+                    bool(f.metadata.get("inf_ok", False)),
+                )
                 for f in fields(cls)  # type: ignore[arg-type]
             ]
         return cls._codec
 
     def encode(self) -> bytes:
-        out: dict[str, Any] = {"schema": SCHEMA}
-        for name, ann, _ in self._fields():
-            value = getattr(self, name)
-            if ann == "np.ndarray":
-                value = np.ascontiguousarray(value, dtype="<f4").tobytes()
-            elif ann == "float | None" and value is not None and math.isnan(value):
-                value = None
-            elif isinstance(value, IntEnum):
-                value = int(value)
-            out[name] = value
-        return msgpack.packb(out, use_bin_type=True)
+        codec = type(self).__dict__.get("_compiled")
+        if codec is None:
+            codec = type(self)._compile()
+        return codec[0](self)
 
     @classmethod
     def decode(cls: type[M], payload: bytes | bytearray | memoryview) -> M:
@@ -123,45 +165,89 @@ class Message:
         if len(raw) > MAX_PAYLOAD_BYTES:
             raise DecodeError(f"{kind}: payload of {len(raw)} bytes exceeds {MAX_PAYLOAD_BYTES}")
         try:
-            obj = msgpack.unpackb(raw, raw=False, strict_map_key=True)
+            obj = _unpackb(raw, raw=False, strict_map_key=True)
         except Exception as exc:  # msgpack raises many types; all mean "not msgpack"
             raise DecodeError(f"{kind}: not a msgpack payload ({type(exc).__name__})") from None
-        if not isinstance(obj, dict):
+        if type(obj) is not dict:
             raise DecodeError(f"{kind}: expected a map, got {type(obj).__name__}")
-        if obj.get("schema") != SCHEMA:
-            raise DecodeError(f"{kind}.schema: expected {SCHEMA}, got {obj.get('schema')!r}")
-        kwargs: dict[str, Any] = {}
-        for name, ann, cols in cls._fields():
-            value = obj.get(name, _MISSING)
-            if ann == "float":
-                # Fast path for the common case, a finite float (inf − inf and NaN − NaN are NaN).
-                if type(value) is float and value - value == 0.0:
-                    kwargs[name] = value
-                else:
-                    kwargs[name] = _number(kind, name, value, nullable=False)
-                continue
-            if value is _MISSING:
-                raise DecodeError(f"{kind}.{name}: missing")
-            if ann == "int" and type(value) is int and 0 <= value < 2**63:
-                kwargs[name] = value
-            elif ann == "float | None":
-                kwargs[name] = _number(kind, name, value, nullable=True)
-            elif ann == "int":
-                kwargs[name] = _integer(kind, name, value)
-            elif ann == "int | None":
-                kwargs[name] = None if value is None else _integer(kind, name, value)
-            elif ann == "np.ndarray":
-                kwargs[name] = _array(kind, name, value, cols)
-            elif ann in ("str", "bool", "dict"):
-                expected = {"str": str, "bool": bool, "dict": dict}[ann]
-                if not isinstance(value, expected):
-                    raise DecodeError(f"{kind}.{name}: expected {ann}, got {type(value).__name__}")
-                kwargs[name] = value
-            else:  # pragma: no cover - a programming error in a message definition
-                raise TypeError(f"{kind}.{name}: unsupported annotation {ann!r}")
-        msg = cls(**kwargs)
+        schema = obj.get("schema")
+        if type(schema) is not int or schema != SCHEMA:  # True == 1 and 1.0 == 1 in Python
+            raise DecodeError(f"{kind}.schema: expected {SCHEMA}, got {schema!r}")
+        codec = cls.__dict__.get("_compiled")
+        if codec is None:
+            codec = cls._compile()
+        msg = codec[1](obj)
         msg.check()
         return msg
+
+    @classmethod
+    def _compile(cls) -> tuple[Callable[[Any], bytes], Callable[[dict[str, Any]], Any]]:
+        """Generate this message's encoder and decoder from its schema, once per class.
+
+        A loop over the schema interpreted on every call costs ~1 µs per field, more than
+        msgpack itself; the generated functions are straight-line code (the way ``dataclasses``
+        generates ``__init__``), with the finite-float fast path inlined and the validating
+        helpers above called only for values off that path. The decoded dataclass is filled
+        through its ``__dict__`` (a frozen dataclass's ``__init__`` pays ``object.__setattr__``
+        per field), then :meth:`check` runs as before.
+        """
+        kind = cls.__name__
+        enc = [f"def encode(self):\n    return _packb({{'schema': {SCHEMA}"]
+        dec = ["def decode(obj):", "    get = obj.get", "    d = {}"]
+        for name, ann, cols, inf_ok in cls._fields():
+            a = f"self.{name}"
+            if ann == "np.ndarray":
+                enc.append(f", {name!r}: _f32({a})")
+            elif ann == "float | None":
+                enc.append(f", {name!r}: _nan_to_nil({a})")
+            elif ann in ("int", "int | None"):
+                enc.append(f", {name!r}: _int_or_nil({a})")
+            else:
+                enc.append(f", {name!r}: {a}")
+            dec.append(f"    v = get({name!r}, _MISSING)")
+            if ann == "float":
+                dec.append("    if type(v) is not float or v - v != 0.0:")
+                dec.append(f"        v = _number({kind!r}, {name!r}, v, nullable=False)")
+            elif ann == "float | None":
+                dec.append("    if v is _MISSING or type(v) is not float or v - v != 0.0:")
+                dec.append(f"        v = _number({kind!r}, {name!r}, v, nullable=True)")
+            elif ann == "int":
+                dec.append("    if type(v) is not int or not 0 <= v < 9223372036854775808:")
+                dec.append(f"        v = _checked_int({kind!r}, {name!r}, v)")
+            elif ann == "int | None":
+                dec.append("    if v is not None and type(v) is not int:")
+                dec.append(f"        v = _checked_int({kind!r}, {name!r}, v)")
+                dec.append("    elif v is not None and not 0 <= v < 9223372036854775808:")
+                dec.append(f"        v = _checked_int({kind!r}, {name!r}, v)")
+            elif ann == "np.ndarray":
+                dec.append(f"    if v is _MISSING: _missing({kind!r}, {name!r})")
+                dec.append(f"    v = _array({kind!r}, {name!r}, v, {cols}, inf_ok={inf_ok})")
+            elif ann in ("str", "bool", "dict"):
+                dec.append(f"    if type(v) is not {ann}:")
+                dec.append(f"        _wrong_type({kind!r}, {name!r}, {ann!r}, v)")
+            else:  # pragma: no cover - a programming error in a message definition
+                raise TypeError(f"{kind}.{name}: unsupported annotation {ann!r}")
+            dec.append(f"    d[{name!r}] = v")
+        enc.append("}, use_bin_type=True)")
+        dec += ["    msg = _new(cls)", "    msg.__dict__.update(d)", "    return msg"]
+        namespace: dict[str, Any] = {
+            "_packb": msgpack.packb,
+            "_f32": _f32_bytes,
+            "_nan_to_nil": _nan_to_nil,
+            "_int_or_nil": _int_or_nil,
+            "_number": _number,
+            "_checked_int": _checked_int,
+            "_array": _array,
+            "_missing": _missing,
+            "_wrong_type": _wrong_type,
+            "_MISSING": _MISSING,
+            "_new": object.__new__,
+            "cls": cls,
+        }
+        exec("".join(enc) + "\n" + "\n".join(dec), namespace)  # generated from our own schema only
+        codec = (namespace["encode"], namespace["decode"])
+        cls._compiled = codec
+        return codec
 
     def check(self) -> None:
         """Cross-field validation after decoding; raise DecodeError."""
@@ -204,7 +290,8 @@ class Scan(Message):
     angle_increment_rad: float
     range_min_m: float
     range_max_m: float
-    ranges_m: np.ndarray  # (beams,) float32; read-only when decoded
+    # (beams,) float32, inf = no return; read-only when decoded
+    ranges_m: np.ndarray = field(metadata={"inf_ok": True})
 
     def check(self) -> None:
         r = self.ranges_m
@@ -265,7 +352,7 @@ class Telemetry(Message):
     estimates: np.ndarray = field(metadata={"cols": 3})  # (K, 3) x_m, y_m, radius_m (vision)
 
     def check(self) -> None:
-        if self.qp_status not in set(QpStatus):
+        if self.qp_status not in _QP_STATUSES:
             raise DecodeError(f"Telemetry.qp_status: unknown status {self.qp_status}")
         if self.z_track.shape != (2,) or self.z_safe.shape != (2,):
             raise DecodeError("Telemetry.z_track/z_safe: expected 2 values each")
@@ -280,6 +367,12 @@ class Truth(Message):
     pose: np.ndarray = field(metadata={"cols": 3})  # (N, 3) x_m, y_m, theta_rad
     velocity: np.ndarray = field(metadata={"cols": 2})  # (N, 2) v_mps, omega_radps
     obstacles: np.ndarray = field(metadata={"cols": 3})  # (M, 3) x_m, y_m, radius_m
+
+    def check(self) -> None:
+        if len(self.pose) != len(self.velocity):
+            raise DecodeError(
+                f"Truth.pose/velocity: {len(self.pose)} poses but {len(self.velocity)} velocities"
+            )
 
 
 @dataclass(frozen=True)
