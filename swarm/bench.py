@@ -169,3 +169,332 @@ def bench_perception(*, samples: int = 2000, robots_in_view: int = 10) -> dict[s
         "targets": {"scan_to_command_p50_us": 300.0},
         "met": bool(step["p50"] <= 300.0),
     }
+
+
+def random_scenario_table(
+    *, n: int, mode: str = "state", seed: int = 0, area_per_robot_m2: float = 2.25
+) -> dict[str, Any]:
+    """A scenario table with ``n`` robots drawn in a square sized for a constant density
+    (``area_per_robot_m2``; the default puts ~17 others inside a 3.5 m LIDAR range)."""
+    half = 0.5 * math.sqrt(n * area_per_robot_m2)
+    return {
+        "name": f"random{n}",
+        "mode": mode,
+        "duration_s": 60.0,
+        "seed": seed,
+        "layout": {
+            "kind": "random",
+            "n": n,
+            "area_min_m": [-half, -half],
+            "area_max_m": [half, half],
+            "min_spacing_m": 0.8,
+        },
+    }
+
+
+def bench_world(
+    *, sizes: tuple[int, ...] = (10, 50, 100, 200), ticks: int = 250
+) -> list[dict[str, Any]]:
+    """One world tick for N robots: dynamics, odometry encoded for every robot and, on LIDAR
+    ticks (10 Hz of 50 Hz), a 360-beam scan per robot cast against every robot encoded too.
+
+    ``tick_us`` is the mean over ``ticks`` consecutive ticks (LIDAR cost amortized the way the
+    world pays it); ``realtime_factor`` = control period / tick_us.
+    """
+    from swarm.scenario import parse_scenario
+    from world.sim import WorldModel
+
+    rows = []
+    for n in sizes:
+        scenario = parse_scenario(random_scenario_table(n=n), source=f"bench world N={n}")
+        world = WorldModel(scenario)
+        rng = np.random.default_rng(0)
+        state = world.initial_state()
+        # Every robot driving a gentle arc: poses change, so no tick repeats the previous one.
+        commands = np.column_stack((np.full(n, 0.15), np.linspace(-0.5, 0.5, n)))
+        per_tick: list[int] = []
+        lidar: list[int] = []
+        for _ in range(ticks + 10):
+            t0 = time.perf_counter_ns()
+            state = world.step(state, commands)
+            for i in range(n):
+                world.odom(state, i).encode()
+            t1 = time.perf_counter_ns()
+            if world.is_lidar_tick(state.tick):
+                for scan in world.scans(state, rng):
+                    scan.encode()
+                lidar.append(time.perf_counter_ns() - t1)
+            per_tick.append(time.perf_counter_ns() - t0)
+        per_tick, lidar = per_tick[10:], lidar[2:]
+        tick_us = float(np.mean(per_tick)) * 1e-3
+        period_us = 1e6 / scenario.timing.control_hz
+        rows.append(
+            {
+                "robots": n,
+                "tick_us": round(tick_us, 1),
+                "tick_p50_us": percentiles_us(per_tick)["p50"],
+                "lidar_tick_us": round(float(np.mean(lidar)) * 1e-3, 1),
+                "realtime_factor": round(period_us / tick_us, 2),
+                "beams": scenario.lidar.beams,
+            }
+        )
+    return rows
+
+
+def crossing_table(*, per_stream: int = 3, spacing_m: float = 0.8) -> dict[str, Any]:
+    """Two perpendicular streams of robots crossing through the origin (east- and northbound)."""
+    offsets = [spacing_m * (i - (per_stream - 1) / 2) for i in range(per_stream)]
+    robots = [
+        {"start": {"x_m": -3.0, "y_m": o, "theta_rad": 0.0}, "goal": {"x_m": 3.0, "y_m": o}}
+        for o in offsets
+    ] + [
+        {
+            "start": {"x_m": o, "y_m": -3.0, "theta_rad": math.pi / 2},
+            "goal": {"x_m": o, "y_m": 3.0},
+        }
+        for o in offsets
+    ]
+    return {
+        "name": f"crossing{2 * per_stream}",
+        "mode": "state",
+        "duration_s": 90.0,
+        "seed": 0,
+        "layout": {"kind": "explicit"},
+        "robots": robots,
+    }
+
+
+def quality_suite(*, quick: bool = False) -> list[tuple[str, dict[str, Any] | str, bool]]:
+    """(label, scenario table or shipped name, peers needed) of the quality benchmark: exact
+    circles of 2–20 robots (offset 0), random start/goal sets from seeds, a crossing, the
+    head-on swap, and the vision scenarios (mode vision only: the baselines read peers)."""
+    from swarm.loadbench import circle_table
+
+    sizes = (2, 5) if quick else (2, 3, 4, 6, 8, 12, 16, 20)
+    seeds = (0,) if quick else (0, 1, 2, 3)
+    suite: list[tuple[str, dict[str, Any] | str, bool]] = [
+        (f"circle{n}", circle_table(n=n, seconds=90.0), True) for n in sizes
+    ]
+    suite += [
+        (f"random8-seed{s}", {**random_scenario_table(n=8, seed=s), "name": f"random8s{s}"}, True)
+        for s in seeds
+    ]
+    suite += [("crossing6", crossing_table(), True), ("headon", "headon", True)]
+    suite += [("vision", "vision", False)] + ([] if quick else [("vision8", "vision8", False)])
+    return suite
+
+
+def bench_quality(
+    *,
+    modes: tuple[str, ...] = ("state", "robotarium", "orca"),
+    quick: bool = False,
+    only: list[str] | None = None,
+    on_progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Every scenario (or those labelled in ``only``) of :func:`quality_suite` with every
+    controller (in-process, lockstep: the same trajectories as over Zenoh), summarized as the
+    run summary does."""
+    import tempfile
+    from pathlib import Path
+
+    from swarm.runner import run_inprocess
+    from swarm.scenario import MODES, parse_scenario
+    from world.metrics import summarize
+    from world.record import read_record
+
+    unknown = [m for m in modes if m not in MODES]
+    if unknown:
+        raise ValueError(f"unknown controller mode(s) {unknown} (available: {MODES})")
+    suite = quality_suite(quick=quick)
+    if only is not None:
+        labels = {label for label, _, _ in suite}
+        missing = sorted(set(only) - labels)
+        if missing:
+            raise ValueError(f"no suite entry {missing} (the suite: {sorted(labels)})")
+        suite = [entry for entry in suite if entry[0] in only]
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="swarm-quality-") as tmp:
+        for label, source, peers in suite:
+            for mode in modes if peers else ("vision",):
+                if isinstance(source, str):
+                    scenario = load_scenario(source, mode=mode)
+                else:
+                    scenario = parse_scenario({**source, "mode": mode}, source=label)
+                out = Path(tmp) / f"{label}-{mode}"
+                t0 = time.perf_counter()
+                run_inprocess(scenario, out)
+                s = summarize(read_record(out))
+                row = {
+                    "scenario": label,
+                    "mode": mode,
+                    "robots": s["robots"],
+                    "collisions": s["collisions"],
+                    "min_separation_m": s["min_separation_m"],
+                    "reached": s["reached"],
+                    "deadlocks": s["deadlocks"],
+                    "makespan_s": s["makespan_s"],
+                    "limit_violations": s["limit_violations"],
+                    "qp_failures": s["qp_failures"],
+                    "wall_s": round(time.perf_counter() - t0, 1),
+                }
+                rows.append(row)
+                if on_progress is not None:
+                    on_progress(
+                        f"{label:16s} {mode:10s} collisions {row['collisions']} "
+                        f"reached {row['reached']}/{row['robots']} makespan {row['makespan_s']}"
+                    )
+    return {"benchmark": "quality", "rows": rows, **_quality_verdict(rows)}
+
+
+def _quality_verdict(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Targets: mode state collision- and deadlock-free everywhere; its makespan no worse
+    than the robotarium baseline's wherever that baseline brought every robot home."""
+    ours = [r for r in rows if r["mode"] == "state"]
+    base = {r["scenario"]: r for r in rows if r["mode"] == "robotarium"}
+    slower = []
+    for r in ours:
+        b = base.get(r["scenario"])
+        if b is None or b["reached"] < b["robots"] or b["makespan_s"] is None:
+            continue  # no finished baseline run to compare with
+        if r["makespan_s"] is None or r["makespan_s"] > b["makespan_s"]:
+            slower.append(r["scenario"])
+    safe = all(r["collisions"] == 0 and r["deadlocks"] == 0 for r in ours)
+    compared = sum(1 for r in ours if r["scenario"] in base)
+    return {
+        "state_collision_free_and_deadlock_free": safe,
+        "scenarios_compared_with_robotarium": compared,
+        "state_slower_than_robotarium_on": slower,
+        "met": bool(ours) and safe and not slower,
+    }
+
+
+# --- command line (``swarm bench ...``) ---------------------------------------------------------
+def add_bench_arguments(bench: Any) -> None:
+    """The ``swarm bench`` subcommands (``bench`` is its argparse parser)."""
+    from pathlib import Path
+
+    bsub = bench.add_subparsers(dest="bench", required=True)
+
+    def sub(name: str, help_: str) -> Any:
+        p = bsub.add_parser(name, help=help_)
+        p.add_argument("--json", action="store_true", help="print JSON only (no table)")
+        p.add_argument("--out", type=Path, default=None, help="also write the JSON to this file")
+        return p
+
+    ctl = sub("control", "per-agent control step and QP call vs the naive lab way")
+    ctl.add_argument("--samples", type=int, default=20000)
+    ctl.add_argument("--naive-samples", type=int, default=300)
+    ctl.add_argument("--neighbours", type=int, default=4)
+    per = sub("perception", "scan-to-command time of mode vision")
+    per.add_argument("--samples", type=int, default=2000)
+    per.add_argument("--robots-in-view", type=int, default=10)
+    wld = sub("world", "one world tick (dynamics + 360-beam LIDAR) for N robots")
+    wld.add_argument("--robots", type=int, nargs="+", default=[10, 50, 100, 200])
+    wld.add_argument("--ticks", type=int, default=250, help="ticks measured per N")
+    e2e = sub("e2e", "world → agent → world latency over Zenoh with N agent processes")
+    e2e.add_argument("--agents", type=int, nargs="+", default=[5, 10, 20])
+    e2e.add_argument("--seconds", type=float, default=20.0, help="sim seconds per run")
+    scl = sub("scale", "the most agent processes run in realtime with < 1 %% late commands")
+    scl.add_argument("--start", type=int, default=8)
+    scl.add_argument("--step", type=int, default=8)
+    scl.add_argument("--max", type=int, default=48)
+    scl.add_argument("--seconds", type=float, default=30.0, help="sim seconds per run")
+    lod = sub("load", "N agent processes in realtime: late share, latency, CPU and memory")
+    lod.add_argument("--agents", type=int, default=32)
+    lod.add_argument("--seconds", type=float, default=60.0)
+    lod.add_argument("--mode", default="state")
+    qua = sub("quality", "scenario suite × controllers: collisions, separation, makespan")
+    qua.add_argument("--modes", nargs="+", default=None, help="default: state robotarium orca")
+    qua.add_argument("--quick", action="store_true", help="a short suite (CI)")
+    qua.add_argument(
+        "--only", nargs="+", default=None, metavar="LABEL", help="run only these suite entries"
+    )
+
+
+def run_bench(args: Any) -> int:
+    import sys
+
+    try:
+        return _run_bench(args)
+    except ValueError as exc:  # a bad size, mode or suite entry: nothing has run yet
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run_bench(args: Any) -> int:
+    import json
+    import sys
+
+    from swarm.loadbench import run_realtime
+
+    def say(line: str) -> None:
+        if not args.json:
+            print(line, file=sys.stderr, flush=True)
+
+    result: Any
+    if args.bench == "control":
+        result = bench_control(
+            samples=args.samples, naive_samples=args.naive_samples, neighbours=args.neighbours
+        )
+    elif args.bench == "perception":
+        result = bench_perception(samples=args.samples, robots_in_view=args.robots_in_view)
+    elif args.bench == "world":
+        rows = bench_world(sizes=tuple(args.robots), ticks=args.ticks)
+        result = {"benchmark": "world", "rows": rows}
+        at100 = [r for r in rows if r["robots"] == 100]
+        if at100:
+            result["targets"] = {"realtime_factor_at_100": 5.0}
+            result["met"] = bool(at100[0]["realtime_factor"] >= 5.0)
+    elif args.bench == "e2e":
+        runs = [run_realtime(n=n, seconds=args.seconds, on_progress=say) for n in args.agents]
+        result = {"benchmark": "e2e", "rows": runs}
+        at20 = [r for r in runs if r["agents"] == 20 and r["e2e_latency_us"]]
+        if at20:
+            result["targets"] = {"e2e_p50_us_at_20": 1000.0}
+            result["met"] = bool(at20[0]["e2e_latency_us"]["p50"] <= 1000.0)
+    elif args.bench == "scale":
+        result = bench_scale(
+            start=args.start, step=args.step, maximum=args.max, seconds=args.seconds, say=say
+        )
+    elif args.bench == "load":
+        result = {
+            "benchmark": "load",
+            **run_realtime(n=args.agents, seconds=args.seconds, mode=args.mode, on_progress=say),
+        }
+        result["targets"] = {"collisions": 0, "late_command_share_max": 0.01}
+        result["met"] = result.pop("ok")
+    else:  # quality
+        modes = tuple(args.modes) if args.modes else ("state", "robotarium", "orca")
+        result = bench_quality(modes=modes, quick=args.quick, only=args.only, on_progress=say)
+    text = json.dumps(result, indent=None if args.json else 2)
+    print(text)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(result, indent=2) + "\n")
+    return 0
+
+
+def bench_scale(
+    *, start: int, step: int, maximum: int, seconds: float, say: Callable[[str], None]
+) -> dict[str, Any]:
+    """Grow the swarm by ``step`` agent processes until a realtime run misses the target
+    (a collision or ≥ 1 % late commands); the largest N that met it is the result."""
+    from swarm.loadbench import run_realtime
+
+    runs, best = [], 0
+    n = start
+    while n <= maximum:
+        r = run_realtime(n=n, seconds=seconds, on_progress=say)
+        runs.append(r)
+        say(f"N={n}: late share {r['late_command_share']}, collisions {r['collisions']}")
+        if not r["ok"]:
+            break
+        best = n
+        n += step
+    return {
+        "benchmark": "scale",
+        "largest_realtime_agents": best,
+        "rows": runs,
+        "targets": {"largest_realtime_agents_min": 32},
+        "met": best >= 32,
+    }

@@ -1,0 +1,188 @@
+"""Realtime swarms as benchmarks: ``swarm bench e2e | scale | load``.
+
+Each measurement is one real run: the embedded router, the world in realtime (50 Hz) and N agent
+processes over Zenoh (:func:`swarm.launcher.run_zenoh`), on the ``circle`` layout scaled to N
+robots (radius grown so neighbours start ≥ 0.78 m apart). While it runs, every child process is
+sampled from ``/proc`` once a second (CPU time, peak resident memory); the run's own summary
+gives collisions, the late-command share and the world's e2e latency (odom published → the
+matching cmd_vel received).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tempfile
+import time
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from swarm.scenario import Scenario, parse_scenario, scenario_path
+from world.metrics import load_summary
+
+SPACING_M = 0.785  # neighbour spacing on the start circle (the 5-robot circle's at N = 20)
+LATE_TARGET = 0.01  # < 1 % of commanded ticks late
+_CLK_TCK = os.sysconf("SC_CLK_TCK")
+_PAGE_KIB = 1  # VmHWM is reported in kB already
+
+
+def circle_table(*, n: int, seconds: float, mode: str = "state") -> dict[str, Any]:
+    """The shipped circle scenario with ``n`` robots, lasting ``seconds`` of sim time."""
+    table = tomllib.loads(scenario_path("circle").read_text())
+    table["name"] = f"circle{n}"
+    table["mode"] = mode
+    table["duration_s"] = float(seconds)
+    table["layout"]["n"] = n
+    table["layout"]["radius_m"] = max(2.5, n * SPACING_M / (2.0 * math.pi))
+    # A short benchmark run still needs a deadlock window that fits in it.
+    table.setdefault("goal", {})["deadlock_window_s"] = min(10.0, float(seconds))
+    return table
+
+
+@dataclass
+class ProcStats:
+    """CPU and peak memory of one child process, from /proc (Linux)."""
+
+    name: str
+    cpu_s: float = 0.0
+    peak_rss_mib: float = 0.0
+    first_cpu_s: float | None = None  # at the first sample: start-up (imports, JIT) excluded
+    first_t_s: float = 0.0
+    last_t_s: float = 0.0
+
+    def steady_cpu_share(self) -> float:
+        """CPU share of one core between the first and the last sample."""
+        span = self.last_t_s - self.first_t_s
+        if self.first_cpu_s is None or span <= 0:
+            return math.nan
+        return (self.cpu_s - self.first_cpu_s) / span
+
+
+@dataclass
+class ChildSampler:
+    """Samples every direct child of this process: call :meth:`sample` now and then."""
+
+    period_s: float = 1.0
+    stats: dict[int, ProcStats] = field(default_factory=dict)
+    _next: float = 0.0
+
+    def sample(self, *, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now < self._next:
+            return
+        self._next = now + self.period_s
+        me = os.getpid()
+        for entry in os.scandir("/proc"):
+            if not entry.name.isdigit():
+                continue
+            try:
+                stat = Path(entry.path, "stat").read_text()
+                # comm may hold spaces and parentheses: split after the last ')'
+                fields_ = stat[stat.rindex(")") + 2 :].split()
+                if int(fields_[1]) != me:
+                    continue
+                cpu_s = (int(fields_[11]) + int(fields_[12])) / _CLK_TCK
+                status = Path(entry.path, "status").read_text()
+                hwm = re.search(r"VmHWM:\s+(\d+) kB", status)
+                cmdline = Path(entry.path, "cmdline").read_bytes().split(b"\0")
+            except (OSError, ValueError):
+                continue  # exited between the listing and the read
+            pid = int(entry.name)
+            st = self.stats.setdefault(pid, ProcStats(_role(cmdline)))
+            st.cpu_s = max(st.cpu_s, cpu_s)
+            if st.first_cpu_s is None:
+                st.first_cpu_s, st.first_t_s = cpu_s, now
+            st.last_t_s = now
+            if hwm:
+                st.peak_rss_mib = max(st.peak_rss_mib, int(hwm.group(1)) * _PAGE_KIB / 1024.0)
+
+    def by_role(self) -> dict[str, dict[str, float]]:
+        """Per role (router, world, agent): processes, steady CPU share of one core (from the
+        first sample, taken once the world ticks, to the last), CPU seconds in all (start-up
+        included) and peak MiB — for the agents, the mean and max over the agent processes."""
+        out: dict[str, dict[str, float]] = {}
+        for role in ("router", "world", "agent", "dashboard"):
+            group = [s for s in self.stats.values() if s.name == role]
+            if not group:
+                continue
+            cpu = [s.steady_cpu_share() for s in group]
+            mem = [s.peak_rss_mib for s in group]
+            out[role] = {
+                "processes": len(group),
+                "cpu_share_mean": round(sum(cpu) / len(cpu), 4),
+                "cpu_share_max": round(max(cpu), 4),
+                "cpu_s_total_mean": round(sum(s.cpu_s for s in group) / len(group), 2),
+                "peak_rss_mib_mean": round(sum(mem) / len(mem), 1),
+                "peak_rss_mib_max": round(max(mem), 1),
+            }
+        return out
+
+
+def _role(cmdline: list[bytes]) -> str:
+    args = [a.decode(errors="replace") for a in cmdline]
+    if "-m" in args and args.index("-m") + 1 < len(args):
+        module = args[args.index("-m") + 1]
+        if module == "swarm" and "router" in args:
+            return "router"
+        return {"agent": "agent", "world": "world", "dashboards": "dashboard"}.get(module, module)
+    return "other"
+
+
+def run_realtime(
+    *,
+    n: int,
+    seconds: float,
+    mode: str = "state",
+    out_dir: Path | None = None,
+    on_progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """One realtime run of ``n`` agent processes for ``seconds``; its figures as a dict."""
+    from swarm.launcher import run_zenoh
+
+    table = circle_table(n=n, seconds=seconds, mode=mode)
+    scenario: Scenario = parse_scenario(table, source=f"circle{n}")
+    run_dir = out_dir or Path(tempfile.mkdtemp(prefix=f"swarm-bench-{n}-"))
+    run_dir.mkdir(parents=True, exist_ok=True)
+    scenario_file = run_dir / "scenario.toml"
+    scenario_file.write_text(tomli_w.dumps(table))
+    sampler = ChildSampler()
+
+    def progress(p: Any) -> None:
+        sampler.sample()
+        if on_progress is not None:
+            on_progress(f"N={n}: t={p.t_s:5.1f}/{seconds:.0f} s, reached {p.reached}/{n}")
+
+    status = run_zenoh(scenario, scenario_file, run_dir, realtime=True, on_progress=progress)
+    from world.metrics import summarize, write_summary
+    from world.record import read_record
+
+    summary = summarize(read_record(run_dir))
+    write_summary(summary, run_dir / "summary.json")
+    summary = load_summary(run_dir / "summary.json")
+    late = summary.get("late_command_share")
+    return {
+        "agents": n,
+        "mode": mode,
+        "seconds": seconds,
+        "world_status": status,
+        "collisions": summary["collisions"],
+        "min_separation_m": summary["min_separation_m"],
+        "reached": summary["reached"],
+        "late_commands": summary.get("late_commands"),
+        "late_command_share": late,
+        "watchdog_stops": summary.get("watchdog_stops"),
+        "e2e_latency_us": summary.get("e2e_latency_us"),
+        "processes": sampler.by_role(),
+        "cpus": os.cpu_count(),
+        "run_dir": str(run_dir),
+        "ok": status == 0
+        and summary["collisions"] == 0
+        and late is not None
+        and late < LATE_TARGET,
+    }

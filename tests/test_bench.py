@@ -1,0 +1,86 @@
+"""Every ``swarm bench`` subcommand runs from the command line and writes its JSON (bounded
+sizes here: the full benchmarks are for docs/BENCHMARKS.md, never timed in a test)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.integration.procs import ENV
+
+pytestmark = pytest.mark.timeout(300)
+
+
+def bench(tmp_path: Path, *args: str) -> dict:
+    out = tmp_path / f"{args[0]}.json"
+    r = subprocess.run(
+        [sys.executable, "-m", "swarm", "bench", *args, "--json", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=280,
+        env=ENV,
+        check=False,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    printed = json.loads(r.stdout)
+    assert json.loads(out.read_text()) == printed
+    return printed
+
+
+def test_bench_control_and_perception(tmp_path: Path) -> None:
+    ctl = bench(tmp_path, "control", "--samples", "300", "--naive-samples", "3")
+    assert ctl["control_step_us"]["p50"] > 0 and ctl["naive_step_us"]["p50"] > 0
+    assert ctl["ratio"] == pytest.approx(
+        ctl["naive_step_us"]["p50"] / ctl["control_step_us"]["p50"]
+    )
+    per = bench(tmp_path, "perception", "--samples", "30", "--robots-in-view", "4")
+    assert per["tracks"] == 4  # every robot of the ring in view is tracked
+    assert per["scan_to_command_us"]["p50"] > 0
+
+
+def test_bench_world_rows_per_size(tmp_path: Path) -> None:
+    r = bench(tmp_path, "world", "--robots", "10", "100", "--ticks", "20")
+    assert [row["robots"] for row in r["rows"]] == [10, 100]
+    for row in r["rows"]:
+        assert row["tick_us"] > 0 and row["lidar_tick_us"] > 0
+        assert row["realtime_factor"] == pytest.approx(20_000.0 / row["tick_us"], rel=0.01)
+    assert isinstance(r["met"], bool)  # judged at N = 100
+
+
+def test_bench_quality_one_entry_per_mode(tmp_path: Path) -> None:
+    r = bench(tmp_path, "quality", "--quick", "--only", "headon", "--modes", "state")
+    (row,) = r["rows"]
+    assert row["scenario"] == "headon" and row["mode"] == "state"
+    assert row["collisions"] == 0 and row["reached"] == 2 and row["deadlocks"] == 0
+
+
+def test_bench_quality_rejects_an_unknown_entry(tmp_path: Path) -> None:
+    r = subprocess.run(
+        [sys.executable, "-m", "swarm", "bench", "quality", "--only", "nope", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=ENV,
+        check=False,
+    )
+    assert r.returncode == 2 and "nope" in r.stderr
+
+
+def test_bench_load_e2e_and_scale_over_zenoh(tmp_path: Path) -> None:
+    """Real processes: a 3-agent realtime swarm for a few seconds, as each subcommand runs it."""
+    load = bench(tmp_path, "load", "--agents", "3", "--seconds", "6")
+    assert load["agents"] == 3 and load["collisions"] == 0
+    assert load["processes"]["agent"]["processes"] == 3
+    assert load["processes"]["agent"]["peak_rss_mib_max"] > 20  # a Python with numpy and zenoh
+    assert load["e2e_latency_us"]["samples"] > 0
+    e2e = bench(tmp_path, "e2e", "--agents", "2", "--seconds", "4")
+    assert [row["agents"] for row in e2e["rows"]] == [2]
+    assert e2e["rows"][0]["e2e_latency_us"]["p50"] > 0
+    scale = bench(tmp_path, "scale", "--start", "2", "--step", "2", "--max", "2", "--seconds", "4")
+    assert [row["agents"] for row in scale["rows"]] == [2]
+    assert scale["largest_realtime_agents"] in (0, 2)
+    assert scale["largest_realtime_agents"] == (2 if scale["rows"][0]["ok"] else 0)
