@@ -1,0 +1,304 @@
+"""docker-compose.yml: its wiring, its validity for Compose, and its command lines run as local
+processes without Docker (the router replaced by the embedded Python router on loopback)."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+import time
+import tomllib
+import urllib.request
+from collections.abc import Mapping
+from importlib.metadata import version
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from swarm.cli import build_parser
+from swarm.launcher import free_tcp_port
+from swarm.scenario import load_scenario
+from swarm.session import client_config, open_session
+from tests.integration.procs import ENV, Proc, endpoint, processes
+from world.metrics import summarize
+from world.record import read_record
+
+ROOT = Path(__file__).resolve().parents[1]
+COMPOSE = ROOT / "docker-compose.yml"
+LOCAL = ROOT / "docker-compose.local.yml"
+HEALTHCHECK = ROOT / "docker" / "healthcheck.py"
+ROUTER_EP = "tcp/router:7447"  # what every client connects to inside the compose network
+CLIENTS = ("world", "agent", "dashboard")
+
+# Compose's variable syntax: $$ (a literal $), ${VAR}, ${VAR:-default} (unset or empty),
+# ${VAR-default} (unset only) and $VAR.
+_VAR = re.compile(r"\$(?:(\$)|\{([A-Za-z_]\w*)(?:(:?-)([^}]*))?\}|([A-Za-z_]\w*))")
+
+
+def interpolate(value: Any, env: Mapping[str, str]) -> Any:
+    """Substitute variables in every string of a loaded compose document, as Compose does."""
+    if isinstance(value, str):
+
+        def sub(m: re.Match[str]) -> str:
+            if m.group(1):
+                return "$"
+            name, op, default = m.group(2) or m.group(5), m.group(3), m.group(4)
+            got = env.get(name)
+            if (op == ":-" and not got) or (op == "-" and got is None):
+                return default
+            return got or ""
+
+        return _VAR.sub(sub, value)
+    if isinstance(value, list):
+        return [interpolate(v, env) for v in value]
+    if isinstance(value, dict):
+        return {k: interpolate(v, env) for k, v in value.items()}
+    return value
+
+
+def load_compose(*files: Path, env: Mapping[str, str] | None = None) -> dict[str, Any]:
+    """The services of these compose files, later files overriding earlier ones key by key
+    (enough for our override: scalars and lists replace, mappings merge), interpolated."""
+    services: dict[str, dict[str, Any]] = {}
+    for f in files or (COMPOSE,):
+        doc = yaml.safe_load(f.read_text())
+        for name, spec in doc["services"].items():
+            merged = services.setdefault(name, {})
+            for key, value in spec.items():
+                if isinstance(value, dict) and isinstance(merged.get(key), dict):
+                    merged[key] = {**merged[key], **value}
+                else:
+                    merged[key] = value
+    return interpolate(services, env or {})
+
+
+def _flag(cmd: list[str], name: str) -> str:
+    assert name in cmd, f"{name} missing from {cmd}"
+    return cmd[cmd.index(name) + 1]
+
+
+def _environment(spec: Mapping[str, Any]) -> dict[str, str]:
+    env = spec.get("environment") or {}
+    if isinstance(env, list):  # the KEY=VALUE list form
+        env = dict(item.split("=", 1) for item in env)
+    return {k: str(v) for k, v in env.items()}
+
+
+# --- (a) the file itself ----------------------------------------------------------------------
+def test_services_ports_replicas_and_pinned_router() -> None:
+    s = load_compose()
+    assert set(s) == {"router", "world", "agent", "dashboard"}
+    for name, spec in s.items():
+        assert spec["init"] is True, name  # Python as PID 1 would ignore SIGTERM
+        assert spec["healthcheck"]["test"][0] in ("CMD", "CMD-SHELL"), name
+        assert spec.get("restart") in ("on-failure", "unless-stopped", "always"), name
+
+    # The router: the zenohd release of the Python package we pin, on 7447, no multicast.
+    pinned = version("eclipse-zenoh")
+    pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert f"eclipse-zenoh=={pinned}" in pyproject["project"]["dependencies"]
+    router = s["router"]
+    assert router["image"] == f"eclipse/zenoh:{pinned}"
+    assert _flag(router["command"], "--listen") == "tcp/0.0.0.0:7447"
+    assert "--no-multicast-scouting" in router["command"]
+    assert "7447:7447" in router["ports"]
+
+    # Every client connects to the router, with a timeout that waits for it to come up.
+    for name in CLIENTS:
+        cmd = s[name]["command"]
+        assert cmd[0] == "swarm", name
+        assert _flag(cmd, "--connect") == ROUTER_EP, name
+        assert int(_flag(cmd, "--connect-timeout-ms")) >= 10_000, name
+        build_parser().parse_args(cmd[1:])  # the flags exist (argparse exits otherwise)
+        assert s[name]["image"] == s["world"]["image"]
+    world, agent, dash = (s[n]["command"] for n in CLIENTS)
+    assert world[:3] == ["swarm", "world", "circle"] and "--realtime" in world
+    assert agent[:2] == ["swarm", "agent"] and _flag(agent, "--id") == "auto"
+
+    # One agent per robot by default, and the world waits for exactly those.
+    replicas = int(s["agent"]["deploy"]["replicas"])
+    assert replicas == len(load_scenario("circle").robots) == 5
+    assert int(_flag(world, "--wait-for")) == replicas
+
+    # The dashboard serves the web viewer on published ports, the same numbers inside and out.
+    assert dash[:2] == ["swarm", "dashboard"] and "--serve-web" in dash
+    assert _flag(dash, "--scenario") == "circle"
+    web, grpc = _flag(dash, "--web-port"), _flag(dash, "--grpc-port")
+    assert s["dashboard"]["ports"] == [f"{web}:{web}", f"{grpc}:{grpc}"]
+    assert (web, grpc) == ("9090", "9877")
+
+
+def test_environment_variables_drive_the_deployment() -> None:
+    s = load_compose(env={"SCENARIO": "circle10", "AGENTS": "10", "ROUTER": "tcp/lab-pc:7447"})
+    assert int(s["agent"]["deploy"]["replicas"]) == 10
+    assert _flag(s["world"]["command"], "--wait-for") == "10"
+    assert s["world"]["command"][2] == "circle10"
+    assert _flag(s["dashboard"]["command"], "--scenario") == "circle10"
+    for name in CLIENTS:
+        assert _flag(s[name]["command"], "--connect") == "tcp/lab-pc:7447"
+    s = load_compose(env={"DASHBOARD_WEB_PORT": "8080", "DASHBOARD_GRPC_PORT": "8081"})
+    assert s["dashboard"]["ports"] == ["8080:8080", "8081:8081"]
+    assert s["dashboard"]["healthcheck"]["test"][-4:] == [
+        *("--listening", "8080"),
+        *("--listening", "8081"),
+    ]
+
+
+def test_local_override_runs_our_router() -> None:
+    s = load_compose(COMPOSE, LOCAL)
+    router = s["router"]
+    assert router["image"] == s["world"]["image"]
+    assert router["command"] == ["swarm", "router", "--listen", "tcp/0.0.0.0:7447"]
+    build_parser().parse_args(router["command"][1:])
+    assert router["healthcheck"]["test"] == ["CMD", "swarm-healthcheck", "--listening", "7447"]
+    assert router["init"] is True and "7447:7447" in router["ports"]
+
+
+def test_world_gives_up_on_a_missing_router_after_its_connect_timeout(tmp_path: Path) -> None:
+    """--connect-timeout-ms, which the compose world uses to wait for the router, is honoured."""
+    t0 = time.monotonic()
+    r = subprocess.run(
+        [
+            *(sys.executable, "-m", "swarm", "world", "circle", "--realtime"),
+            *("--connect", endpoint(), "--connect-timeout-ms", "1000"),
+            *("--out", str(tmp_path / "run")),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=ENV,
+        check=False,
+    )
+    assert r.returncode == 3, r.stderr
+    assert "cannot open a Zenoh client session" in r.stderr
+    assert time.monotonic() - t0 < 15  # 1 s of timeout + start-up on a loaded machine
+
+
+# --- (b) Compose's own validation -------------------------------------------------------------
+@pytest.mark.skipif(shutil.which("docker-compose") is None, reason="docker-compose not installed")
+@pytest.mark.parametrize("files", [(COMPOSE,), (COMPOSE, LOCAL)], ids=["base", "local"])
+def test_docker_compose_config(files: tuple[Path, ...]) -> None:
+    clean = {k: v for k, v in ENV.items() if k not in ("SCENARIO", "AGENTS", "ROUTER")}
+    args = ["docker-compose", *(a for f in files for a in ("-f", str(f))), "config"]
+    r = subprocess.run([*args, "-q"], capture_output=True, text=True, env=clean, check=False)
+    assert r.returncode == 0, r.stderr
+    # Compose's interpolation agrees with ours, types included.
+    r = subprocess.run(
+        args, capture_output=True, text=True, env={**clean, "AGENTS": "3"}, check=True
+    )
+    resolved = yaml.safe_load(r.stdout)["services"]
+    ours = load_compose(*files, env={"AGENTS": "3"})
+    assert resolved["agent"]["deploy"]["replicas"] == 3
+    for name in ours:
+        assert resolved[name]["command"] == ours[name]["command"], name
+        assert resolved[name]["healthcheck"]["test"] == ours[name]["healthcheck"]["test"], name
+
+
+# --- the healthcheck script -------------------------------------------------------------------
+def _healthcheck(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, str(HEALTHCHECK), *args],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        env=ENV,
+        check=False,
+    )
+
+
+def test_healthcheck_reads_the_socket_table(tmp_path: Path) -> None:
+    ep = endpoint()
+    port = int(ep.rsplit(":", 1)[1])
+    with processes(tmp_path) as procs:
+        router = Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path)
+        procs.append(router)
+        router.wait_log("listening on")
+        assert _healthcheck("--listening", str(port)).returncode == 0
+        r = _healthcheck("--connected", ep)
+        assert r.returncode == 1 and f"no established TCP connection to port {port}" in r.stderr
+        with open_session(client_config([ep])):
+            assert _healthcheck("--connected", ep, "--listening", str(port)).returncode == 0
+    r = _healthcheck("--listening", str(free_tcp_port()))
+    assert r.returncode == 1 and "nothing listens on TCP port" in r.stderr
+    assert _healthcheck("--connected", "router").returncode == 2  # not proto/host:port
+
+
+# --- (c) the compose topology as local processes ----------------------------------------------
+def _argv(cmd: list[str]) -> list[str]:
+    """A container command as arguments of this interpreter (the image's PATH has ``swarm`` and
+    ``swarm-healthcheck``; here they are ``python -m swarm`` and docker/healthcheck.py)."""
+    if cmd[0] == "swarm":
+        return ["-m", "swarm", *cmd[1:]]
+    if cmd[0] == "swarm-healthcheck":
+        return [str(HEALTHCHECK), *cmd[1:]]
+    raise AssertionError(f"not one of our commands: {cmd}")
+
+
+@pytest.mark.timeout(300)
+def test_compose_topology_runs_the_scenario_without_docker(tmp_path: Path) -> None:
+    """Each service's command with its environment, replicas as processes, the router replaced
+    by ``swarm router`` on loopback: the swarm completes circle collision-free."""
+    web, grpc = free_tcp_port(), free_tcp_port()
+    s = load_compose(env={"DASHBOARD_WEB_PORT": str(web), "DASHBOARD_GRPC_PORT": str(grpc)})
+    ep = endpoint()
+
+    def local(cmd: list[str]) -> list[str]:
+        return [a.replace(ROUTER_EP, ep) for a in cmd]
+
+    replicas = int(s["agent"]["deploy"]["replicas"])
+    with processes(tmp_path) as procs:
+
+        def start(name: str, service: str) -> Proc:
+            spec = s[service]
+            assert ROUTER_EP in spec["command"], service
+            env = {**ENV, **_environment(spec)}
+            p = Proc(name, _argv(local(spec["command"])), tmp_path, env=env, cwd=tmp_path)
+            procs.append(p)
+            return p
+
+        router = Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path)
+        procs.append(router)
+        dashboard = start("dashboard", "dashboard")
+        world = start("world", "world")
+        agents = [start(f"agent.{i + 1}", "agent") for i in range(replicas)]
+        world.wait_log("run_started", timeout_s=150)
+        dashboard.wait_log(f"dashboard: open http://localhost:{web}/?url=", timeout_s=60)
+        # The healthchecks people's containers run, on the same processes.
+        for service in CLIENTS:
+            test = s[service]["healthcheck"]["test"]
+            assert test[0] == "CMD", service
+            r = subprocess.run(
+                [sys.executable, *_argv(local(test[1:]))],
+                capture_output=True,
+                text=True,
+                timeout=30,
+                env=ENV,
+                check=False,
+            )
+            assert r.returncode == 0, f"{service}: {r.stderr}"
+        with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10) as page:
+            assert page.status == 200  # the web viewer is served on its (published) port
+        assert world.popen.wait(timeout=180) == 0, world.log()[-3000:]
+        for a in agents:
+            assert a.popen.poll() is None, f"{a.name} exited:\n{a.log()[-3000:]}"
+        time.sleep(0.5)  # let the dashboard take in the last ticks
+        assert dashboard.stop() == 0, dashboard.log()[-3000:]
+    ids = set()
+    for a in agents:
+        m = re.search(r"driving robot (\d+) of circle", a.log())
+        assert m, a.log()[-3000:]
+        ids.add(int(m.group(1)))
+    assert ids == set(range(replicas))  # ids came from world/join, one robot each
+
+    (run,) = (tmp_path / "runs").glob("circle-world-*")  # the world's default run folder
+    summary = summarize(read_record(run))
+    assert summary["transport"] == "zenoh-realtime"
+    assert (summary["collisions"], summary["reached"]) == (0, replicas), summary
+    assert summary["min_separation_m"] > 2 * load_scenario("circle").robot.radius_m
+    line = next(x for x in dashboard.log().splitlines() if x.startswith("dashboard summary "))
+    frames = json.loads(line[len("dashboard summary ") :])["frames_logged"]
+    assert len(frames) == replicas and min(frames.values()) > 0
