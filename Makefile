@@ -1,4 +1,5 @@
 # Two commands on a fresh machine: `make demo` (the main job) and `make test` (the tests).
+# `make docs` builds the documentation site into site/ (`.venv/bin/mkdocs serve` to browse it live).
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -7,10 +8,10 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dashboards,ros,dev]'
+	$(BIN)/python -m pip install --quiet -e '.[dashboards,ros,dev,docs]'
 	touch $(STAMP)
 
-.PHONY: venv demo test lint
+.PHONY: venv demo test lint docs
 venv: $(STAMP)
 
 demo: $(STAMP)
@@ -21,6 +22,10 @@ test: $(STAMP)
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -q
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet --site-dir /tmp/safeswarm-site
 
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check . && $(BIN)/mypy
+
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict

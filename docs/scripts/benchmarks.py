@@ -1,0 +1,381 @@
+"""Run every ``swarm bench`` subcommand once and write docs/BENCHMARKS.md from the results.
+
+    .venv/bin/python docs/scripts/benchmarks.py            # everything (~25 min on 2 cores)
+    .venv/bin/python docs/scripts/benchmarks.py --render   # re-render from docs/bench/*.json
+
+Each benchmark's JSON is kept in ``docs/bench/NAME.json`` (exactly what ``swarm bench NAME
+--json`` prints), the plots in ``docs/img/bench/``. Run it on a quiet machine: the realtime
+benchmarks (e2e, scale, load) share the CPU with whatever else runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+ROOT = Path(__file__).resolve().parents[2]
+DATA = ROOT / "docs" / "bench"
+IMG = ROOT / "docs" / "img" / "bench"
+PAGE = ROOT / "docs" / "BENCHMARKS.md"
+
+# name → the command line after `swarm bench` (the commands the page quotes)
+RUNS: dict[str, list[str]] = {
+    "control": ["control"],
+    "perception": ["perception"],
+    "world": ["world"],
+    "e2e": ["e2e", "--agents", "5", "10", "20"],
+    "load": ["load", "--agents", "32", "--seconds", "60"],
+    "load-vision": ["load", "--agents", "32", "--seconds", "60", "--mode", "vision"],
+    "scale": ["scale"],
+    "quality": ["quality"],
+}
+
+
+def run_all(names: list[str]) -> None:
+    DATA.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        args = RUNS[name]
+        t0 = time.monotonic()
+        print(f"swarm bench {' '.join(args)} ...", file=sys.stderr, flush=True)
+        subprocess.run(
+            [sys.executable, "-m", "swarm", "bench", *args, "--out", str(DATA / f"{name}.json")],
+            check=True,
+            cwd=ROOT,
+            stdout=subprocess.DEVNULL,
+        )
+        print(f"  {time.monotonic() - t0:.0f} s", file=sys.stderr)
+    (DATA / "machine.json").write_text(json.dumps(machine(), indent=2) + "\n")
+
+
+def machine() -> dict[str, Any]:
+    cpu = "unknown"
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("model name"):
+            cpu = line.split(":", 1)[1].strip()
+            break
+    import os
+
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "memory_gib": round(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30, 1),
+        "python": platform.python_version(),
+        "os": platform.platform(),
+        "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
+    }
+
+
+def load(name: str) -> Any:
+    path = DATA / f"{name}.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def fmt(x: Any, digits: int = 1) -> str:
+    if x is None:
+        return "—"
+    if isinstance(x, float):
+        return f"{x:.{digits}f}"
+    return str(x)
+
+
+def table(header: list[str], rows: list[list[Any]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += [
+        "| " + " | ".join(fmt(v) if not isinstance(v, str) else v for v in r) + " |" for r in rows
+    ]
+    return "\n".join(lines)
+
+
+def plot_world(world: dict[str, Any]) -> str:
+    rows = world["rows"]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    n = [r["robots"] for r in rows]
+    ax.plot(
+        n, [r["tick_us"] * 1e-3 for r in rows], "o-", label="world tick (mean, LIDAR amortized)"
+    )
+    ax.plot(n, [r["lidar_tick_us"] * 1e-3 for r in rows], "s--", label="LIDAR tick (360 beams × N)")
+    ax.axhline(20.0, color="grey", lw=0.8, ls=":", label="50 Hz period")
+    ax.axhline(4.0, color="red", lw=0.8, ls=":", label="real-time factor 5")
+    ax.set_xlabel("robots N")
+    ax.set_ylabel("ms")
+    ax.set_title("world tick cost vs N")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    out = IMG / "world_tick.png"
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out.name
+
+
+def plot_quality(quality: dict[str, Any]) -> str:
+    rows = quality["rows"]
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    modes = list(dict.fromkeys(r["mode"] for r in rows))
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    width = 0.8 / max(1, len(modes))
+    for k, mode in enumerate(modes):
+        by = {r["scenario"]: r for r in rows if r["mode"] == mode}
+        xs = [i + (k - (len(modes) - 1) / 2) * width for i in range(len(scenarios))]
+        mk = [
+            by[s]["makespan_s"] if s in by and by[s]["makespan_s"] is not None else 0.0
+            for s in scenarios
+        ]
+        sep = [
+            by[s]["min_separation_m"] if s in by and by[s]["min_separation_m"] is not None else 0.0
+            for s in scenarios
+        ]
+        a1.bar(xs, mk, width, label=mode)
+        a2.bar(xs, sep, width, label=mode)
+    a1.set_ylabel("makespan s\n(0: not every robot arrived)")
+    a2.set_ylabel("min separation m")
+    a2.axhline(0.30, color="red", lw=0.8, ls=":", label="contact (2r)")
+    a2.set_xticks(range(len(scenarios)))
+    a2.set_xticklabels(scenarios, rotation=45, ha="right", fontsize=8)
+    a1.legend(fontsize=8)
+    a2.legend(fontsize=8)
+    a1.set_title("quality suite: makespan and min separation per controller")
+    for a in (a1, a2):
+        a.grid(alpha=0.3, axis="y")
+    out = IMG / "quality.png"
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out.name
+
+
+def render() -> None:
+    IMG.mkdir(parents=True, exist_ok=True)
+    m = load("machine") or {}
+    parts = [
+        "# Benchmarks",
+        "",
+        "Numbers of ONE run of `.venv/bin/python docs/scripts/benchmarks.py` "
+        f"on {m.get('cpu', '?')} ({m.get('cores', '?')} cores, {m.get('memory_gib', '?')} GiB, "
+        f"Python {m.get('python', '?')}, {m.get('date_utc', '?')} UTC), a shared machine: "
+        "medians and ratios are measured within one run, never across runs. Every command below "
+        "prints the JSON that `docs/bench/NAME.json` holds.",
+        "",
+    ]
+    ctl = load("control")
+    if ctl:
+        parts += [
+            "## Control step — `swarm bench control`",
+            "",
+            table(
+                ["", "p50 µs", "p99 µs"],
+                [
+                    [
+                        "control step (tracking + CBF-QP, 4 neighbours)",
+                        ctl["control_step_us"]["p50"],
+                        ctl["control_step_us"]["p99"],
+                    ],
+                    [
+                        "its QP call (CasADi, daqp)",
+                        ctl["qp_solve_us"]["p50"],
+                        ctl["qp_solve_us"]["p99"],
+                    ],
+                    [
+                        "naive lab way (Opti rebuilt, ipopt)",
+                        ctl["naive_step_us"]["p50"],
+                        ctl["naive_step_us"]["p99"],
+                    ],
+                ],
+            ),
+            "",
+            f"Ratio naive / ours at p50: **{ctl['ratio']:.0f}×** "
+            "(target ≥ 50×; step p50 target ≤ 100 µs: "
+            f"{'met' if ctl['met'] else 'NOT met'}).",
+            "",
+        ]
+    per = load("perception")
+    if per:
+        parts += [
+            "## Perception — `swarm bench perception`",
+            "",
+            f"Scan-to-command in mode vision ({per['robots_in_view']} robots in view, "
+            f"{per['beams']} beams): p50 {per['scan_to_command_us']['p50']:.0f} µs, "
+            f"p99 {per['scan_to_command_us']['p99']:.0f} µs (target p50 ≤ 300 µs: "
+            f"{'met' if per['met'] else 'NOT met'}).",
+            "",
+        ]
+    world = load("world")
+    if world:
+        img = plot_world(world)
+        parts += [
+            "## World tick — `swarm bench world`",
+            "",
+            table(
+                ["robots", "tick µs (mean)", "LIDAR tick µs", "real-time factor at 50 Hz"],
+                [
+                    [r["robots"], r["tick_us"], r["lidar_tick_us"], r["realtime_factor"]]
+                    for r in world["rows"]
+                ],
+            ),
+            "",
+            "Target: real-time factor ≥ 5 at 100 robots — "
+            f"{'met' if world.get('met') else 'NOT met'}. The caster culls by range "
+            "(each beam is tested only against discs within LIDAR range).",
+            "",
+            f"![world tick vs N](img/bench/{img})",
+            "",
+        ]
+    e2e = load("e2e")
+    if e2e:
+        parts += [
+            "## End-to-end latency over Zenoh — `swarm bench e2e --agents 5 10 20`",
+            "",
+            "World publishes odom → the matching cmd_vel arrives at the world; realtime, 50 Hz, "
+            "one process per agent, mode state.",
+            "",
+            table(
+                [
+                    "agents",
+                    "e2e p50 µs",
+                    "e2e p99 µs",
+                    "late share",
+                    "collisions",
+                    "agent CPU (share of a core)",
+                ],
+                [
+                    [
+                        r["agents"],
+                        (r["e2e_latency_us"] or {}).get("p50"),
+                        (r["e2e_latency_us"] or {}).get("p99"),
+                        fmt(r["late_command_share"], 4),
+                        r["collisions"],
+                        fmt(r["processes"].get("agent", {}).get("cpu_share_mean"), 3),
+                    ]
+                    for r in e2e["rows"]
+                ],
+            ),
+            "",
+        ]
+    for name, title in (("load", "mode state"), ("load-vision", "mode vision")):
+        lo = load(name)
+        if not lo:
+            continue
+        procs = lo["processes"]
+        parts += [
+            f"## Load, {title} — `swarm bench {' '.join(RUNS[name])}`",
+            "",
+            f"{lo['agents']} agent processes, {lo['seconds']:.0f} s realtime at 50 Hz: "
+            f"collisions {lo['collisions']}, late-command share {fmt(lo['late_command_share'], 4)} "
+            f"(target < 1 %: {'met' if lo['met'] else 'NOT met'}), e2e p50 "
+            f"{fmt((lo['e2e_latency_us'] or {}).get('p50'), 0)} µs / p99 "
+            f"{fmt((lo['e2e_latency_us'] or {}).get('p99'), 0)} µs.",
+            "",
+            table(
+                [
+                    "process",
+                    "count",
+                    "CPU share of a core (mean / max)",
+                    "peak RSS MiB (mean / max)",
+                ],
+                [
+                    [
+                        role,
+                        p["processes"],
+                        f"{p['cpu_share_mean']:.3f} / {p['cpu_share_max']:.3f}",
+                        f"{p['peak_rss_mib_mean']:.0f} / {p['peak_rss_mib_max']:.0f}",
+                    ]
+                    for role, p in procs.items()
+                ],
+            ),
+            "",
+        ]
+    sc = load("scale")
+    if sc:
+        parts += [
+            "## Scale — `swarm bench scale`",
+            "",
+            f"Largest swarm run in realtime with < 1 % late commands and no collision: "
+            f"**{sc['largest_realtime_agents']} agent processes** (target ≥ 32: "
+            f"{'met' if sc['met'] else 'NOT met'}).",
+            "",
+            table(
+                ["agents", "late share", "collisions", "e2e p50 µs"],
+                [
+                    [
+                        r["agents"],
+                        fmt(r["late_command_share"], 4),
+                        r["collisions"],
+                        (r["e2e_latency_us"] or {}).get("p50"),
+                    ]
+                    for r in sc["rows"]
+                ],
+            ),
+            "",
+        ]
+    q = load("quality")
+    if q:
+        img = plot_quality(q)
+        parts += [
+            "## Quality — `swarm bench quality`",
+            "",
+            "In-process lockstep runs (bit-identical to Zenoh lockstep runs). `state` is ours; "
+            "`robotarium` and `orca` are the baselines, implemented from their papers "
+            "(agent/control/baselines).",
+            "",
+            table(
+                [
+                    "scenario",
+                    "mode",
+                    "collisions",
+                    "min sep m",
+                    "reached",
+                    "deadlocks",
+                    "makespan s",
+                    "limit viol.",
+                ],
+                [
+                    [
+                        r["scenario"],
+                        r["mode"],
+                        r["collisions"],
+                        fmt(r["min_separation_m"], 3),
+                        f"{r['reached']}/{r['robots']}",
+                        r["deadlocks"],
+                        r["makespan_s"],
+                        r["limit_violations"],
+                    ]
+                    for r in q["rows"]
+                ],
+            ),
+            "",
+            f"Mode state collision- and deadlock-free on every scenario: "
+            f"{q['state_collision_free_and_deadlock_free']}; "
+            "slower than the robotarium baseline on: "
+            f"{', '.join(q['state_slower_than_robotarium_on']) or 'none'} "
+            f"({q['scenarios_compared_with_robotarium']} scenarios where the baseline finished).",
+            "",
+            f"![quality suite](img/bench/{img})",
+            "",
+        ]
+    PAGE.write_text("\n".join(parts))
+    print(f"wrote {PAGE}", file=sys.stderr)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--render", action="store_true", help="only re-render from docs/bench/*.json")
+    p.add_argument("--only", nargs="+", choices=sorted(RUNS), default=None)
+    args = p.parse_args()
+    if not args.render:
+        run_all(args.only or list(RUNS))
+    render()
+
+
+if __name__ == "__main__":
+    main()
