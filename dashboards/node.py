@@ -44,13 +44,12 @@ from swarm.keys import Keys
 from swarm.messages import DecodeError, Event, Message, Scan, Telemetry, Truth
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import (
-    DEFAULT_CONNECT_TIMEOUT_MS,
-    DEFAULT_ENDPOINT,
     EXIT_NO_ROUTER,
     SessionConfig,
     SessionError,
-    client_config,
+    add_session_arguments,
     open_session,
+    session_from_args,
 )
 
 if TYPE_CHECKING:
@@ -415,20 +414,7 @@ def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--n", type=int, default=None, help="override the number of robots")
     p.add_argument("--mode", default=None, help="override the controller mode")
     p.add_argument("--seed", type=int, default=None, help="override the random seed")
-    p.add_argument(
-        "--connect",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help=f"router endpoint (repeatable; default {DEFAULT_ENDPOINT})",
-    )
-    p.add_argument(
-        "--connect-timeout-ms",
-        type=int,
-        default=DEFAULT_CONNECT_TIMEOUT_MS,
-        help="how long to wait for the router before giving up (exit 3)",
-    )
-    p.add_argument("--namespace", default="swarm", help="key expression namespace")
+    add_session_arguments(p)
     sinks = p.add_argument_group("sinks (any combination, at least one)")
     sinks.add_argument("--spawn", action="store_true", help="start the native rerun viewer")
     sinks.add_argument("--viewer-port", type=int, default=9876, help="the spawned viewer's port")
@@ -471,9 +457,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
         config = DashboardConfig(
             scenario=scenario,
-            session=client_config(
-                args.connect or [DEFAULT_ENDPOINT], timeout_ms=args.connect_timeout_ms
-            ),
+            session=session_from_args(args),
             keys=Keys(args.namespace),
             spawn=args.spawn,
             viewer_port=args.viewer_port,

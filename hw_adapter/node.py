@@ -73,7 +73,14 @@ from swarm.keys import Keys
 from swarm.messages import Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
 from swarm.proc import RateLimitedLog
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
-from swarm.session import EXIT_NO_ROUTER, SessionConfig, SessionError, open_session
+from swarm.session import (
+    EXIT_NO_ROUTER,
+    SessionConfig,
+    SessionError,
+    add_session_arguments,
+    open_session,
+    session_from_args,
+)
 
 log = logging.getLogger("hw_adapter")
 EXIT_BAD_INPUT = 2
@@ -514,13 +521,7 @@ def build_parser() -> argparse.ArgumentParser:
 def add_hw_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--id", type=int, required=True, help="robot id K (keys robot/K/...)")
     p.add_argument("--backend", choices=BACKENDS, default="rmw_zenoh")
-    p.add_argument(
-        "--connect",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help="the swarm's Zenoh router (default tcp/127.0.0.1:7447)",
-    )
+    add_session_arguments(p)  # the swarm's router: --connect, credentials, TLS
     p.add_argument(
         "--ros-connect",
         action="append",
@@ -534,8 +535,6 @@ def add_hw_arguments(p: argparse.ArgumentParser) -> None:
         default="client",
         help="rmw_zenoh backend: Zenoh mode towards the robot (client: all through its router)",
     )
-    p.add_argument("--connect-timeout-ms", type=int, default=10_000)
-    p.add_argument("--namespace", default="swarm", help="swarm key expression namespace")
     p.add_argument("--ros-namespace", default="/", help="ROS namespace NS: /NS/scan, ...")
     p.add_argument(
         "--domain-id",
@@ -627,11 +626,7 @@ def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
     timeout = args.connect_timeout_ms
     return HwNodeConfig(
         robot_id=args.id,
-        swarm_session=SessionConfig(
-            mode="client",
-            connect=tuple(args.connect or ["tcp/127.0.0.1:7447"]),
-            connect_timeout_ms=timeout,
-        ),
+        swarm_session=session_from_args(args),
         ros_session=SessionConfig(
             mode=args.ros_mode,
             connect=tuple(args.ros_connect or ["tcp/127.0.0.1:7447"]),

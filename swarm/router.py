@@ -1,4 +1,10 @@
-"""The embedded Zenoh router (``swarm router``): a Python session in ``router`` mode."""
+"""The embedded Zenoh router (``swarm router``): a Python session in ``router`` mode.
+
+``--config FILE`` loads a Zenoh configuration file first (``swarm acl`` writes one with the
+access control and the user dictionary; file paths in it are relative to its folder);
+``--acl DIR`` is ``--config DIR/router.json5``. ``--listen`` replaces the file's endpoints;
+``--tls-cert/--tls-key`` (and ``--tls-ca --mtls``) serve ``tls/`` endpoints.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +12,21 @@ import argparse
 import logging
 import signal
 import threading
+from pathlib import Path
 
-from swarm.session import open_session, router_config
+from swarm.acl import ROUTER_CONFIG_FILE
+from swarm.session import (
+    DEFAULT_ENDPOINT,
+    EXIT_NO_ROUTER,
+    SessionConfig,
+    SessionError,
+    TlsConfig,
+    file_endpoints,
+    open_session,
+)
 
 log = logging.getLogger("router")
+EXIT_BAD_INPUT = 2
 
 
 def add_router_arguments(p: argparse.ArgumentParser) -> None:
@@ -18,18 +35,68 @@ def add_router_arguments(p: argparse.ArgumentParser) -> None:
         action="append",
         default=None,
         metavar="ENDPOINT",
-        help="endpoint(s) to listen on (default tcp/127.0.0.1:7447)",
+        help=f"endpoint(s) to listen on (default: the config file's, else {DEFAULT_ENDPOINT})",
     )
+    src = p.add_mutually_exclusive_group()
+    src.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a Zenoh configuration file loaded first (e.g. the router.json5 of `swarm acl`)",
+    )
+    src.add_argument(
+        "--acl",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help=f"a `swarm acl` folder: --config DIR/{ROUTER_CONFIG_FILE}",
+    )
+    p.add_argument("--tls-cert", type=Path, default=None, metavar="PEM", help="for tls/ endpoints")
+    p.add_argument("--tls-key", type=Path, default=None, metavar="PEM", help="its private key")
+    p.add_argument("--tls-ca", type=Path, default=None, metavar="PEM", help="CA of client certs")
+    p.add_argument(
+        "--mtls", action="store_true", help="accept only clients with a certificate from --tls-ca"
+    )
+
+
+def config_from_args(args: argparse.Namespace) -> SessionConfig:
+    """The router's session; ValueError or SessionError on bad input."""
+    base = args.config or (args.acl / ROUTER_CONFIG_FILE if args.acl else None)
+    if base is not None and not base.is_file():
+        raise ValueError(f"{base}: no such file")
+    listen = args.listen or (file_endpoints(base, "listen") if base else []) or [DEFAULT_ENDPOINT]
+    tls = None
+    if args.tls_cert or args.tls_key or args.tls_ca or args.mtls:
+        tls = TlsConfig(
+            root_ca=args.tls_ca,
+            certificate=args.tls_cert,
+            private_key=args.tls_key,
+            mutual=args.mtls,
+        )
+    return SessionConfig(mode="router", listen=tuple(listen), connect=(), tls=tls, base_file=base)
 
 
 def run_from_args(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s router %(levelname)s %(message)s")
-    listen = args.listen or ["tcp/127.0.0.1:7447"]
+    try:
+        config = config_from_args(args)
+    except (ValueError, SessionError) as exc:
+        log.error("%s", exc)
+        return EXIT_BAD_INPUT
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
-    with open_session(router_config(listen)):
-        log.info("listening on %s", ", ".join(listen))
-        while not stop.wait(0.5):
-            pass
+    try:
+        with open_session(config):
+            log.info(
+                "listening on %s%s",
+                ", ".join(config.listen),
+                f" (configuration {config.base_file})" if config.base_file else "",
+            )
+            while not stop.wait(0.5):
+                pass
+    except SessionError as exc:
+        log.error("%s", exc)
+        return EXIT_NO_ROUTER
     return 0

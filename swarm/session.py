@@ -8,23 +8,82 @@
 
 Multicast scouting is off by default everywhere (explicit endpoints only); every session is
 opened with :func:`open_session` and closed by its ``with`` block.
+
+Security (README, Security): a session may authenticate with a user name and password
+(``transport/auth/usrpwd``; ``swarm acl`` makes one per process and the router's access
+control) and use TLS endpoints (``tls/HOST:PORT``; ``swarm certs`` makes a test CA and
+certificates). Every node takes the same flags for all of this, added once by
+:func:`add_session_arguments` and read by :func:`session_from_args`.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import zenoh
+
+from swarm.keys import DEFAULT_NAMESPACE
 
 EXIT_NO_ROUTER = 3
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 DEFAULT_CONNECT_TIMEOUT_MS = 10_000
+# A client that loses its router (restarted, or a link down past the lease) reconnects by
+# itself: it retries after 100 ms, the wait doubling up to 500 ms, so it is back within 0.5 s
+# of the router listening again (Zenoh's default, 1 s doubling up to 4 s, took 2.7 s here).
+CLIENT_RETRY = "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2}"
 
 
 class SessionError(RuntimeError):
     """A Zenoh session could not be opened (e.g. the router cannot be reached)."""
+
+
+# Paths in a Zenoh configuration file that name other files: ``swarm router --config FILE``
+# resolves them relative to FILE's folder (zenohd would take them relative to its cwd).
+_FILE_KEYS = (
+    "transport/auth/usrpwd/dictionary_file",
+    "transport/link/tls/root_ca_certificate",
+    "transport/link/tls/listen_certificate",
+    "transport/link/tls/listen_private_key",
+    "transport/link/tls/connect_certificate",
+    "transport/link/tls/connect_private_key",
+)
+
+
+@dataclass(frozen=True)
+class TlsConfig:
+    """PEM files for ``tls/HOST:PORT`` endpoints (``swarm certs`` makes a test set)."""
+
+    root_ca: Path | None = None  # the CA that signed the other side's certificate
+    certificate: Path | None = None  # ours: a listener's is required, a client's is for mTLS
+    private_key: Path | None = None  # the key of ``certificate``
+    # A listener: accept only clients with a certificate signed by root_ca (a client presents
+    # its certificate whenever it has one).
+    mutual: bool = False
+
+    def __post_init__(self) -> None:
+        if (self.certificate is None) != (self.private_key is None):
+            raise ValueError("TLS: a certificate needs its private key and the other way round")
+        if self.mutual and self.root_ca is None:
+            raise ValueError("TLS: mutual authentication needs the CA of the client certificates")
+
+    def insert_into(self, conf: zenoh.Config, *, listening: bool, connecting: bool) -> None:
+        tls = "transport/link/tls/"
+        if self.root_ca is not None:
+            conf.insert_json5(tls + "root_ca_certificate", json.dumps(str(self.root_ca)))
+        if self.certificate is not None and self.private_key is not None:
+            for side, used in (("listen", listening), ("connect", connecting)):
+                if used:
+                    conf.insert_json5(f"{tls}{side}_certificate", json.dumps(str(self.certificate)))
+                    conf.insert_json5(f"{tls}{side}_private_key", json.dumps(str(self.private_key)))
+        # Zenoh presents a client certificate only with enable_mtls (which, on a listener,
+        # also demands one from every client).
+        presents = connecting and self.certificate is not None
+        if listening or presents:
+            conf.insert_json5(tls + "enable_mtls", json.dumps(self.mutual or presents))
 
 
 @dataclass(frozen=True)
@@ -35,25 +94,61 @@ class SessionConfig:
     connect_timeout_ms: int = DEFAULT_CONNECT_TIMEOUT_MS
     multicast_scouting: bool = False
     extra: dict[str, str] = field(default_factory=dict)  # json5 path → json5 value
+    user: str | None = None  # transport/auth/usrpwd: this process's user name (swarm acl) ...
+    password: str | None = None  # ... and password
+    tls: TlsConfig | None = None  # certificates for tls/ endpoints
+    # A Zenoh configuration file loaded first (swarm router --config: the ACL and the user
+    # dictionary); its endpoints are kept unless `listen`/`connect` are given.
+    base_file: Path | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in ("router", "client", "peer"):
             raise ValueError(f"session mode {self.mode!r} is not router, client or peer")
+        if (self.user is None) != (self.password is None):
+            raise ValueError("a Zenoh user name needs its password and the other way round")
         for ep in (*self.connect, *self.listen):
             if "/" not in ep:
                 raise ValueError(f"endpoint {ep!r} is not of the form proto/host:port")
 
     def to_zenoh(self) -> zenoh.Config:
-        conf = zenoh.Config()
+        conf = zenoh.Config() if self.base_file is None else _load_file(self.base_file)
         conf.insert_json5("mode", json.dumps(self.mode))
         conf.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
-        conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
-        conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        if self.listen or self.base_file is None:
+            conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        if self.connect or self.base_file is None:
+            conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        if self.user is not None:
+            conf.insert_json5("transport/auth/usrpwd/user", json.dumps(self.user))
+            conf.insert_json5("transport/auth/usrpwd/password", json.dumps(self.password))
+        if self.tls is not None:
+            self.tls.insert_into(conf, listening=bool(self.listen), connecting=bool(self.connect))
         if self.mode != "router":
             conf.insert_json5("connect/timeout_ms", json.dumps(self.connect_timeout_ms))
+        if self.mode == "client":
+            conf.insert_json5("connect/retry", CLIENT_RETRY)
         for path, value in self.extra.items():
             conf.insert_json5(path, value)
         return conf
+
+
+def _load_file(path: Path) -> zenoh.Config:
+    """A Zenoh configuration file, its file paths made relative to its own folder."""
+    try:
+        conf = zenoh.Config.from_file(str(path))
+    except zenoh.ZError as exc:
+        why = str(exc).split(" at ")[0]
+        raise SessionError(f"{path}: not a Zenoh configuration ({why})") from None
+    for key in _FILE_KEYS:
+        value = json.loads(conf.get_json(key))
+        if isinstance(value, str) and not Path(value).is_absolute():
+            conf.insert_json5(key, json.dumps(str(path.parent.resolve() / value)))
+    return conf
+
+
+def file_endpoints(path: Path, which: str) -> list[str]:
+    """The ``listen`` or ``connect`` endpoints of a Zenoh configuration file."""
+    return list(json.loads(_load_file(path).get_json(f"{which}/endpoints")) or [])
 
 
 def router_config(listen: Sequence[str]) -> SessionConfig:
@@ -79,3 +174,97 @@ def open_session(config: SessionConfig) -> zenoh.Session:
         raise SessionError(
             f"cannot open a Zenoh {config.mode} session ({where}): {str(exc).split(' at ')[0]}"
         ) from None
+
+
+# --- the flags every node shares -----------------------------------------------------------------
+
+
+def _credentials_file(value: str) -> tuple[str, str]:
+    from swarm.acl import read_credentials  # the format is the ACL module's
+
+    try:
+        return read_credentials(Path(value))
+    except (OSError, ValueError) as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _existing_file(value: str) -> Path:
+    path = Path(value)
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f"{value}: no such file")
+    return path
+
+
+def add_session_arguments(p: argparse.ArgumentParser, *, listen: bool = False) -> None:
+    """The Zenoh flags of a node: endpoints, namespace, credentials, TLS (once, for all nodes).
+
+    ``listen``: the node may also listen as a router itself (``--listen``; the world does)."""
+    g = p.add_argument_group("Zenoh session")
+    g.add_argument(
+        "--connect",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help=f"router endpoint, repeatable (default {DEFAULT_ENDPOINT}; tls/HOST:PORT: TLS)",
+    )
+    if listen:
+        g.add_argument(
+            "--listen",
+            action="append",
+            default=None,
+            metavar="ENDPOINT",
+            help="listen as a router on these endpoints (no separate router needed)",
+        )
+    g.add_argument(
+        "--connect-timeout-ms",
+        type=int,
+        default=DEFAULT_CONNECT_TIMEOUT_MS,
+        help="how long to wait for the router before giving up (exit 3)",
+    )
+    g.add_argument("--namespace", default=DEFAULT_NAMESPACE, help="key expression namespace")
+    g.add_argument(
+        "--credentials",
+        type=_credentials_file,
+        default=None,
+        metavar="FILE",
+        help="user name and password from a file written by `swarm acl` (e.g. agent-0.json)",
+    )
+    g.add_argument("--user", default=None, help="Zenoh user name (with --password)")
+    g.add_argument(
+        "--password", default=None, help="Zenoh password (visible to ps: prefer --credentials)"
+    )
+    g.add_argument(
+        "--tls-ca", type=_existing_file, default=None, metavar="PEM", help="CA of the router"
+    )
+    g.add_argument(
+        "--tls-cert",
+        type=_existing_file,
+        default=None,
+        metavar="PEM",
+        help="this node's certificate (mutual TLS, with --tls-key)",
+    )
+    g.add_argument(
+        "--tls-key", type=_existing_file, default=None, metavar="PEM", help="its private key"
+    )
+
+
+def session_from_args(args: argparse.Namespace) -> SessionConfig:
+    """The SessionConfig of :func:`add_session_arguments`' flags: a client of ``--connect``
+    (default :data:`DEFAULT_ENDPOINT`), or a router if ``--listen`` is given. Raises
+    ValueError on inconsistent flags (a user without a password, a certificate without key)."""
+    user, password = args.credentials or (None, None)
+    user = args.user if args.user is not None else user
+    password = args.password if args.password is not None else password
+    tls = None
+    if args.tls_ca or args.tls_cert or args.tls_key:
+        tls = TlsConfig(root_ca=args.tls_ca, certificate=args.tls_cert, private_key=args.tls_key)
+    listen = tuple(getattr(args, "listen", None) or ())
+    return SessionConfig(
+        mode="router" if listen else "client",
+        connect=tuple(args.connect or (() if listen else (DEFAULT_ENDPOINT,))),
+        listen=listen,
+        connect_timeout_ms=args.connect_timeout_ms,
+        user=user,
+        password=password,
+        tls=tls,
+    )

@@ -1,0 +1,374 @@
+"""Zenoh access control for one swarm (``swarm acl SCENARIO --out DIR``): who may say what.
+
+Every process authenticates to the router with its own user name and password (Zenoh's
+``transport/auth/usrpwd``) and the router's ``access_control`` section allows each user exactly
+the wire contract of its role (DESIGN.md, Processes); everything else is denied:
+
+=============  =====================================================  ==========================
+subject        may send (ingress at the router)                       may receive (egress)
+=============  =====================================================  ==========================
+``agent-K``    put ``robot/K/{cmd_vel,peer,telemetry}``; its token    ``robot/K/{scan,odom}``,
+               ``alive/agent/K``; query ``world/join``; subscribe     every ``peer``,
+               to what it may receive, and to ``alive/world/*``       ``world/{clock,events}``;
+                                                                      join replies; world tokens
+``world``      put every ``scan``/``odom``, ``world/{truth,clock,     every ``cmd_vel`` and
+               events}``; serve and reply ``world/join``; its token   ``telemetry``; join queries;
+               ``alive/world/*``; subscribe to what it may receive    agent tokens
+``hw-K``       the world's part for robot K only: put ``robot/K/      ``robot/K/cmd_vel``; join
+               {scan,odom}``, serve ``world/join``, tokens            queries; agent K's token
+               ``alive/hw/K`` and ``alive/world/*``
+``dashboard``  subscribe only (no put, no query, no token)            ``world/{truth,events}``,
+                                                                      every ``telemetry`` and
+                                                                      ``scan``
+=============  =====================================================  ==========================
+
+A rule is checked twice: when the message enters the router from its sender (ingress) and when it
+leaves towards each receiver (egress), so agent 1 can neither put on ``robot/2/cmd_vel`` nor be
+sent ``robot/2/scan`` even if it managed to declare the subscriber. Zenoh 1.10's message types:
+``put``, ``delete``, ``declare_subscriber``, ``query``, ``declare_queryable``, ``reply``,
+``liveliness_token``, ``declare_liveliness_subscriber``, ``liveliness_query``; the grants below
+use only what the nodes do (measured on 1.10.2: a liveliness subscriber with history needs no
+``liveliness_query``; a declared publisher sends nothing until an egress ``declare_subscriber``
+tells it of a matching subscriber, see :func:`with_listeners`).
+
+A client without valid credentials is refused at the handshake (its session does not open).
+
+Everything here is pure (builds dicts) but :func:`write_acl`, which writes the files, and the
+``swarm acl`` command at the end. Every key expression comes from :class:`swarm.keys.Keys`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import secrets
+import sys
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from swarm.keys import DEFAULT_NAMESPACE, Keys
+
+DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
+WORLD = "world"
+DASHBOARD = "dashboard"
+ROUTER_CONFIG_FILE = "router.json5"
+DICTIONARY_FILE = "credentials.txt"  # the router's user:password list
+MESSAGES = (
+    "put",
+    "delete",
+    "declare_subscriber",
+    "query",
+    "declare_queryable",
+    "reply",
+    "liveliness_token",
+    "declare_liveliness_subscriber",
+    "liveliness_query",
+)
+
+
+def agent_user(robot_id: int) -> str:
+    return f"agent-{robot_id}"
+
+
+def hw_user(robot_id: int) -> str:
+    return f"hw-{robot_id}"
+
+
+@dataclass(frozen=True)
+class Grant:
+    """What one subject (a user name) may do: per direction, message type → key expressions."""
+
+    user: str
+    ingress: Mapping[str, tuple[str, ...]] = field(default_factory=dict)  # the user sends
+    egress: Mapping[str, tuple[str, ...]] = field(default_factory=dict)  # the user is sent
+
+    def __post_init__(self) -> None:
+        if not self.user or ":" in self.user or not self.user.isascii():
+            raise ValueError(f"user name {self.user!r}: ASCII, non-empty, no ':'")
+        for kind in (*self.ingress, *self.egress):
+            if kind not in MESSAGES:
+                raise ValueError(f"{self.user}: unknown Zenoh ACL message type {kind!r}")
+
+
+def _subscribed(receive: Sequence[str]) -> dict[str, tuple[str, ...]]:
+    """Egress part of a subscriber: the data it may be sent."""
+    return {"put": tuple(receive)}
+
+
+def agent_grant(keys: Keys, robot_id: int) -> Grant:
+    k = robot_id
+    receive = (keys.scan(k), keys.odom(k), keys.robot("*", "peer"), keys.clock, keys.events)
+    return Grant(
+        user=agent_user(k),
+        ingress={
+            "put": (keys.cmd_vel(k), keys.peer(k), keys.telemetry(k)),
+            "declare_subscriber": receive,
+            "query": (keys.join,),
+            "liveliness_token": (keys.alive("agent", k),),
+            "declare_liveliness_subscriber": (keys.alive("world", "*"),),
+        },
+        egress={
+            **_subscribed(receive),
+            "reply": (keys.join,),
+            "liveliness_token": (keys.alive("world", "*"),),
+        },
+    )
+
+
+def world_grant(keys: Keys) -> Grant:
+    sensors = (keys.robot("*", "scan"), keys.robot("*", "odom"))
+    receive = (keys.robot("*", "cmd_vel"), keys.robot("*", "telemetry"))
+    return Grant(
+        user=WORLD,
+        ingress={
+            "put": (*sensors, keys.truth, keys.clock, keys.events),
+            "declare_subscriber": receive,
+            "declare_queryable": (keys.join,),
+            "reply": (keys.join,),
+            "liveliness_token": (keys.alive("world", "*"),),
+            "declare_liveliness_subscriber": (keys.alive("agent", "*"),),
+        },
+        egress={
+            **_subscribed(receive),
+            "query": (keys.join,),
+            "liveliness_token": (keys.alive("agent", "*"),),
+        },
+    )
+
+
+def hw_grant(keys: Keys, robot_id: int) -> Grant:
+    """The hardware adapter of robot K: the world's part for that robot only."""
+    k = robot_id
+    return Grant(
+        user=hw_user(k),
+        ingress={
+            "put": (keys.scan(k), keys.odom(k)),
+            "declare_subscriber": (keys.cmd_vel(k),),
+            "declare_queryable": (keys.join,),
+            "reply": (keys.join,),
+            "liveliness_token": (keys.alive("hw", k), keys.alive("world", "*")),
+            "declare_liveliness_subscriber": (keys.alive("agent", k),),
+        },
+        egress={
+            **_subscribed((keys.cmd_vel(k),)),
+            "query": (keys.join,),
+            "liveliness_token": (keys.alive("agent", k),),
+        },
+    )
+
+
+def dashboard_grant(keys: Keys) -> Grant:
+    """Read-only: subscribers and nothing else."""
+    receive = (keys.truth, keys.events, keys.robot("*", "telemetry"), keys.robot("*", "scan"))
+    return Grant(
+        user=DASHBOARD, ingress={"declare_subscriber": receive}, egress=_subscribed(receive)
+    )
+
+
+def swarm_grants(keys: Keys, n_robots: int, *, hardware: bool = True) -> list[Grant]:
+    """Every subject of a swarm of ``n_robots``: agents, the world, a dashboard and (if
+    ``hardware``) one hardware adapter per robot."""
+    if n_robots < 1:
+        raise ValueError(f"a swarm needs at least one robot, got {n_robots}")
+    grants = [agent_grant(keys, k) for k in range(n_robots)]
+    grants += [world_grant(keys), dashboard_grant(keys)]
+    if hardware:
+        grants += [hw_grant(keys, k) for k in range(n_robots)]
+    return with_listeners(grants)
+
+
+def intersects(a: str, b: str) -> bool:
+    """Whether two key expressions with whole-chunk ``*`` wildcards (ours) share a key."""
+    ca, cb = a.split("/"), b.split("/")
+    return len(ca) == len(cb) and all(x == y or "*" in (x, y) for x, y in zip(ca, cb, strict=True))
+
+
+def with_listeners(grants: Sequence[Grant]) -> list[Grant]:
+    """Each grant plus the subscriber declarations its publishers must be told about.
+
+    A Zenoh publisher sends only once the router has told it of a matching subscriber: that
+    declaration (e.g. the world's ``robot/*/cmd_vel``) leaves the router towards the
+    publisher as an egress ``declare_subscriber``, which must be allowed on the subscriber's
+    own key expression. Only declarations flow, not data: agent K still may put nothing but
+    its own keys."""
+    subscribed = [k for g in grants for k in g.ingress.get("declare_subscriber", ())]
+    out = []
+    for g in grants:
+        puts = g.ingress.get("put", ())
+        heard = tuple(dict.fromkeys(s for s in subscribed if any(intersects(s, p) for p in puts)))
+        out.append(
+            Grant(
+                g.user, g.ingress, {**g.egress, "declare_subscriber": heard} if heard else g.egress
+            )
+        )
+    return out
+
+
+# --- the Zenoh configuration ------------------------------------------------------------------
+
+
+def access_control(grants: Iterable[Grant]) -> dict[str, Any]:
+    """The router's ``access_control`` section: one subject and one policy per user, one rule
+    per (user, direction, message type); anything no rule allows is denied."""
+    rules: list[dict[str, Any]] = []
+    subjects: list[dict[str, Any]] = []
+    policies: list[dict[str, Any]] = []
+    for g in grants:
+        ids = []
+        for flow, table in (("ingress", g.ingress), ("egress", g.egress)):
+            for message, key_exprs in table.items():
+                rule_id = f"{g.user} {flow} {message}"
+                ids.append(rule_id)
+                rules.append(
+                    {
+                        "id": rule_id,
+                        "permission": "allow",
+                        "flows": [flow],
+                        "messages": [message],
+                        "key_exprs": list(key_exprs),
+                    }
+                )
+        subjects.append({"id": g.user, "usernames": [g.user]})
+        policies.append({"id": g.user, "rules": ids, "subjects": [g.user]})
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subjects,
+        "policies": policies,
+    }
+
+
+def router_config(
+    grants: Iterable[Grant],
+    *,
+    listen: Sequence[str],
+    dictionary_file: str = DICTIONARY_FILE,
+) -> dict[str, Any]:
+    """A whole Zenoh router configuration: ``listen`` endpoints, multicast scouting off, the
+    user/password dictionary (a path relative to the configuration file's folder is resolved
+    by ``swarm router --config``) and the access control."""
+    return {
+        "mode": "router",
+        "listen": {"endpoints": list(listen)},
+        "scouting": {"multicast": {"enabled": False}},
+        "transport": {"auth": {"usrpwd": {"dictionary_file": dictionary_file}}},
+        "access_control": access_control(grants),
+    }
+
+
+def new_password() -> str:
+    """A random password (URL-safe characters: never a ':', which the dictionary uses)."""
+    return secrets.token_urlsafe(24)
+
+
+def passwords(users: Iterable[str], *, make: Callable[[], str] = new_password) -> dict[str, str]:
+    out = {u: make() for u in users}
+    for user, password in out.items():
+        if ":" in password or "\n" in password or not password:
+            raise ValueError(f"{user}: a password must be non-empty, without ':' or newline")
+    return out
+
+
+def dictionary(credentials: Mapping[str, str]) -> str:
+    """The router's ``dictionary_file``: one ``user:password`` per line."""
+    return "".join(f"{user}:{password}\n" for user, password in credentials.items())
+
+
+def client_credentials(user: str, password: str) -> dict[str, Any]:
+    """A subject's credentials file: a Zenoh configuration fragment (any Zenoh client can load
+    it with ``-c``; our nodes read it with ``--credentials FILE``)."""
+    return {"transport": {"auth": {"usrpwd": {"user": user, "password": password}}}}
+
+
+def read_credentials(path: Path) -> tuple[str, str]:
+    """(user, password) from a credentials file written by :func:`write_acl`."""
+    try:
+        usrpwd = json.loads(path.read_text())["transport"]["auth"]["usrpwd"]
+        user, password = usrpwd["user"], usrpwd["password"]
+    except (KeyError, TypeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not a credentials file ({exc})") from None
+    if not (isinstance(user, str) and isinstance(password, str)):
+        raise ValueError(f"{path}: user and password must be strings")
+    return user, password
+
+
+# --- files (the only I/O here) -----------------------------------------------------------------
+
+
+def _write_private(path: Path, text: str) -> None:
+    """Write ``text`` to a file only its owner can read (0600 from creation, never wider)."""
+    path.unlink(missing_ok=True)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+
+
+def write_acl(
+    out_dir: Path,
+    grants: Sequence[Grant],
+    *,
+    listen: Sequence[str],
+    make_password: Callable[[], str] = new_password,
+) -> dict[str, Path]:
+    """Write ``router.json5``, ``credentials.txt`` (the router's dictionary) and one
+    ``USER.json`` credentials file per subject, all mode 0600; returns name → path."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    creds = passwords([g.user for g in grants], make=make_password)
+    written = {
+        "router": out_dir / ROUTER_CONFIG_FILE,
+        "dictionary": out_dir / DICTIONARY_FILE,
+    }
+    config = router_config(grants, listen=listen, dictionary_file=DICTIONARY_FILE)
+    _write_private(written["router"], json.dumps(config, indent=2) + "\n")
+    _write_private(written["dictionary"], dictionary(creds))
+    for user, password in creds.items():
+        path = out_dir / f"{user}.json"
+        _write_private(path, json.dumps(client_credentials(user, password), indent=2) + "\n")
+        written[user] = path
+    return written
+
+
+# --- swarm acl ---------------------------------------------------------------------------------
+
+
+def add_acl_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="a shipped scenario name or a .toml path (gives N robots)")
+    p.add_argument("--n", type=int, default=None, help="override the number of robots")
+    p.add_argument("--out", type=Path, required=True, help="folder for the files (created)")
+    p.add_argument(
+        "--listen",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help=f"the router's endpoints in {ROUTER_CONFIG_FILE} (default {DEFAULT_LISTEN})",
+    )
+    p.add_argument("--namespace", default=DEFAULT_NAMESPACE, help="key expression namespace")
+    p.add_argument(
+        "--no-hw", action="store_true", help="no hw-K subjects (simulation only: world only)"
+    )
+
+
+def run_acl_from_args(args: argparse.Namespace) -> int:
+    from swarm.scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario, n=args.n)
+        keys = Keys(args.namespace)
+    except (ScenarioError, FileNotFoundError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    grants = swarm_grants(keys, len(scenario.robots), hardware=not args.no_hw)
+    written = write_acl(args.out, grants, listen=args.listen or [DEFAULT_LISTEN])
+    print(f"{len(grants)} subjects for {len(scenario.robots)} robots of {scenario.name}:")
+    for name, path in written.items():
+        print(f"  {name:12s} {path}")
+    print(
+        f"run: swarm router --acl {args.out}; every node with --credentials "
+        f"{args.out}/USER.json (e.g. swarm agent --id 0 --credentials "
+        f"{args.out}/{agent_user(0)}.json)"
+    )
+    return 0

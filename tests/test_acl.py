@@ -1,0 +1,247 @@
+"""The access-control configuration, the credentials files and the shared session flags (pure;
+the real router is exercised in tests/integration/test_acl.py and test_tls.py)."""
+
+from __future__ import annotations
+
+import json
+import stat
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from swarm import acl
+from swarm.cli import build_parser, main
+from swarm.keys import Keys
+from swarm.router import config_from_args
+from swarm.session import SessionConfig, TlsConfig, session_from_args
+
+KEYS = Keys()
+N = 4
+
+
+@pytest.fixture(scope="module")
+def grants() -> dict[str, acl.Grant]:
+    return {g.user: g for g in acl.swarm_grants(KEYS, N)}
+
+
+def _all(grants: dict[str, acl.Grant], flow: str, message: str) -> dict[str, set[str]]:
+    return {u: set(getattr(g, flow).get(message, ())) for u, g in grants.items()}
+
+
+def test_an_agent_publishes_only_its_own_keys(grants: dict[str, acl.Grant]) -> None:
+    for k in range(N):
+        g = grants[acl.agent_user(k)]
+        assert set(g.ingress["put"]) == {KEYS.cmd_vel(k), KEYS.peer(k), KEYS.telemetry(k)}
+        assert set(g.ingress["liveliness_token"]) == {KEYS.alive("agent", k)}
+        assert set(g.ingress["query"]) == {KEYS.join}
+        assert "declare_queryable" not in g.ingress and "reply" not in g.ingress
+
+
+def test_an_agent_reads_only_its_own_sensors_every_peer_and_the_clock(
+    grants: dict[str, acl.Grant],
+) -> None:
+    for k in range(N):
+        g = grants[acl.agent_user(k)]
+        readable = {KEYS.scan(k), KEYS.odom(k), KEYS.robot("*", "peer"), KEYS.clock, KEYS.events}
+        assert set(g.ingress["declare_subscriber"]) == readable
+        assert set(g.egress["put"]) == readable
+        assert KEYS.truth not in g.egress["put"]
+
+
+def test_only_the_world_or_a_hardware_adapter_publishes_sensors_truth_and_serves_join(
+    grants: dict[str, acl.Grant],
+) -> None:
+    world_only = {KEYS.truth, KEYS.clock, KEYS.events, KEYS.robot("*", "scan")}
+    world_only |= {KEYS.robot("*", "odom")} | {KEYS.scan(k) for k in range(N)}
+    world_only |= {KEYS.odom(k) for k in range(N)}
+    for user, puts in _all(grants, "ingress", "put").items():
+        if user != acl.WORLD and not user.startswith("hw-"):
+            assert not puts & world_only, user
+    for message in ("declare_queryable", "reply"):
+        servers = {u for u, keys in _all(grants, "ingress", message).items() if keys}
+        assert servers == {acl.WORLD} | {acl.hw_user(k) for k in range(N)}
+    for k in range(N):  # a hardware adapter is the world of its own robot only
+        hw = grants[acl.hw_user(k)]
+        assert set(hw.ingress["put"]) == {KEYS.scan(k), KEYS.odom(k)}
+        assert set(hw.egress["put"]) == {KEYS.cmd_vel(k)}
+
+
+def test_dashboards_are_read_only(grants: dict[str, acl.Grant]) -> None:
+    g = grants[acl.DASHBOARD]
+    assert set(g.ingress) == {"declare_subscriber"}
+    assert set(g.ingress["declare_subscriber"]) == {
+        KEYS.truth,
+        KEYS.events,
+        KEYS.robot("*", "telemetry"),
+        KEYS.robot("*", "scan"),
+    }
+
+
+def test_publishers_are_told_of_the_subscribers_they_feed(grants: dict[str, acl.Grant]) -> None:
+    """A declared publisher sends only once told of a matching subscriber (egress
+    declare_subscriber): the world's wildcard cmd_vel subscriber reaches each agent."""
+    agent = grants[acl.agent_user(1)].egress["declare_subscriber"]
+    assert KEYS.robot("*", "cmd_vel") in agent and KEYS.robot("*", "peer") in agent
+    assert KEYS.robot("*", "telemetry") in agent
+    world = grants[acl.WORLD].egress["declare_subscriber"]
+    assert {KEYS.scan(0), KEYS.odom(3), KEYS.truth, KEYS.robot("*", "scan")} <= set(world)
+    assert "declare_subscriber" not in grants[acl.DASHBOARD].egress  # it publishes nothing
+
+
+def test_intersects() -> None:
+    assert acl.intersects("a/*/c", "a/b/c") and acl.intersects("a/b/c", "a/*/c")
+    assert not acl.intersects("a/*/c", "a/b/d") and not acl.intersects("a/b", "a/b/c")
+
+
+def test_the_config_is_valid_zenoh_and_denies_by_default(grants: dict[str, acl.Grant]) -> None:
+    section = acl.access_control(grants.values())
+    assert section["enabled"] and section["default_permission"] == "deny"
+    assert all(r["permission"] == "allow" for r in section["rules"])
+    ids = [r["id"] for r in section["rules"]]
+    assert len(ids) == len(set(ids))
+    zenoh.Config().insert_json5("access_control", json.dumps(section))  # Zenoh's own schema
+
+
+def test_every_key_comes_from_the_namespace() -> None:
+    keys = Keys("lab/a")
+    section = acl.access_control(acl.swarm_grants(keys, 2))
+    for rule in section["rules"]:
+        assert all(k.startswith("lab/a/") for k in rule["key_exprs"]), rule
+
+
+def test_bad_grants_are_refused() -> None:
+    with pytest.raises(ValueError, match="message type"):
+        acl.Grant("x", ingress={"publish": ("a",)})
+    with pytest.raises(ValueError, match="user name"):
+        acl.Grant("a:b")
+    with pytest.raises(ValueError, match="at least one"):
+        acl.swarm_grants(KEYS, 0)
+
+
+def test_write_acl_files(tmp_path: Path) -> None:
+    grants = acl.swarm_grants(KEYS, 2, hardware=False)
+    written = acl.write_acl(tmp_path, grants, listen=["tcp/127.0.0.1:7999"])
+    users = {"agent-0", "agent-1", "world", "dashboard"}
+    assert set(written) == {"router", "dictionary"} | users
+    for path in written.values():
+        assert stat.S_IMODE(path.stat().st_mode) == 0o600
+    lines = (tmp_path / acl.DICTIONARY_FILE).read_text().splitlines()
+    creds = dict(line.split(":") for line in lines)
+    assert set(creds) == users
+    assert len(set(creds.values())) == len(users) and min(map(len, creds.values())) >= 32
+    for user in users:
+        assert acl.read_credentials(written[user]) == (user, creds[user])
+        zenoh.Config.from_file(str(written[user]))  # a Zenoh client configuration fragment
+    conf = SessionConfig(mode="router", listen=(), connect=(), base_file=written["router"])
+    z = conf.to_zenoh()
+    dictionary = json.loads(z.get_json("transport/auth/usrpwd/dictionary_file"))
+    assert Path(dictionary) == (tmp_path / acl.DICTIONARY_FILE).resolve()  # relative to the file
+    assert json.loads(z.get_json("listen/endpoints")) == ["tcp/127.0.0.1:7999"]
+    assert json.loads(z.get_json("access_control/enabled"))
+
+
+def test_read_credentials_rejects_other_files(tmp_path: Path) -> None:
+    bad = tmp_path / "x.json"
+    bad.write_text('{"user": "a"}')
+    with pytest.raises(ValueError, match="not a credentials file"):
+        acl.read_credentials(bad)
+
+
+def test_swarm_acl_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["acl", "headon", "--out", str(tmp_path / "a"), "--no-hw"]) == 0
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == [
+        "agent-0.json",
+        "agent-1.json",
+        "credentials.txt",
+        "dashboard.json",
+        "router.json5",
+        "world.json",
+    ]
+    assert main(["acl", "no-such-scenario", "--out", str(tmp_path / "b")]) == 2
+
+
+# --- the session flags every node shares --------------------------------------------------------
+
+
+@pytest.fixture
+def creds(tmp_path: Path) -> Path:
+    written = acl.write_acl(tmp_path, [acl.agent_grant(KEYS, 0)], listen=["tcp/127.0.0.1:1"])
+    return written["agent-0"]
+
+
+@pytest.mark.parametrize(
+    "node", [["agent"], ["world", "headon"], ["dashboard", "--scenario", "headon"], ["hw"]]
+)
+def test_every_node_takes_the_same_session_flags(node: list[str], creds: Path) -> None:
+    extra = ["--id", "0"] if node == ["hw"] else []
+    flags = ["--connect", "tls/127.0.0.1:9", "--credentials", str(creds), "--tls-ca", str(creds)]
+    args = build_parser().parse_args([*node, *extra, *flags, "--namespace", "lab"])
+    s = session_from_args(args)
+    user, password = acl.read_credentials(creds)
+    assert (s.mode, s.connect, s.user, s.password) == (
+        "client",
+        ("tls/127.0.0.1:9",),
+        user,
+        password,
+    )
+    assert s.tls == TlsConfig(root_ca=creds)
+    assert args.namespace == "lab"
+    z = s.to_zenoh()
+    assert json.loads(z.get_json("transport/auth/usrpwd/user")) == user
+    assert json.loads(z.get_json("transport/link/tls/root_ca_certificate")) == str(creds)
+
+
+def test_session_flag_defaults_and_overrides(creds: Path) -> None:
+    parse = build_parser().parse_args
+    s = session_from_args(parse(["agent"]))
+    assert (s.mode, s.connect, s.user, s.tls) == ("client", ("tcp/127.0.0.1:7447",), None, None)
+    s = session_from_args(parse(["agent", "--credentials", str(creds), "--user", "other"]))
+    assert s.user == "other" and s.password == acl.read_credentials(creds)[1]
+    s = session_from_args(parse(["world", "headon", "--listen", "tcp/127.0.0.1:9"]))
+    assert (s.mode, s.listen, s.connect) == ("router", ("tcp/127.0.0.1:9",), ())
+    with pytest.raises(ValueError, match="password"):
+        session_from_args(parse(["agent", "--user", "u"]))
+    with pytest.raises(ValueError, match="private key"):
+        session_from_args(parse(["agent", "--tls-cert", str(creds)]))
+
+
+def test_a_bad_credentials_file_is_a_usage_error(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    for path in (bad, tmp_path / "missing.json"):
+        with pytest.raises(SystemExit) as exit_info:
+            build_parser().parse_args(["agent", "--credentials", str(path)])
+        assert exit_info.value.code == 2
+
+
+def test_tls_config_keys(tmp_path: Path) -> None:
+    pem = tmp_path / "x.pem"
+    tls = TlsConfig(root_ca=pem, certificate=pem, private_key=pem, mutual=True)
+    router = SessionConfig(mode="router", listen=("tls/127.0.0.1:9",), connect=(), tls=tls)
+    z = json.loads(router.to_zenoh().get_json("transport/link/tls"))
+    assert (z["listen_certificate"], z["enable_mtls"], z["connect_certificate"]) == (
+        str(pem),
+        True,
+        None,
+    )
+    client = SessionConfig(connect=("tls/127.0.0.1:9",), tls=TlsConfig(root_ca=pem))
+    z = json.loads(client.to_zenoh().get_json("transport/link/tls"))
+    assert (z["root_ca_certificate"], z["connect_certificate"], z["enable_mtls"]) == (
+        str(pem),
+        None,
+        None,
+    )
+    with pytest.raises(ValueError, match="CA"):
+        TlsConfig(mutual=True)
+
+
+def test_router_acl_dir_and_listen_override(tmp_path: Path) -> None:
+    acl.write_acl(tmp_path, [acl.dashboard_grant(KEYS)], listen=["tcp/127.0.0.1:7998"])
+    parse = build_parser().parse_args
+    c = config_from_args(parse(["router", "--acl", str(tmp_path)]))
+    assert c.base_file == tmp_path / acl.ROUTER_CONFIG_FILE and c.listen == ("tcp/127.0.0.1:7998",)
+    c = config_from_args(parse(["router", "--acl", str(tmp_path), "--listen", "tcp/127.0.0.1:1"]))
+    assert c.listen == ("tcp/127.0.0.1:1",)
+    with pytest.raises(ValueError, match="no such file"):
+        config_from_args(parse(["router", "--acl", str(tmp_path / "nope")]))
