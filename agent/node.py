@@ -10,6 +10,12 @@ logged at start.
 
 It commands only while the world's liveliness token is present, and when a world (re)appears
 after being away it joins again for the same robot.
+
+Stale input (realtime): it plans from its odometry predicted to the time its command takes
+effect — forward by the command in flight and by the odometry's age, read from the sample's
+Zenoh timestamp (stamped by the router that forwarded it; :func:`predict_in_flight`). With
+``--inject-loss``/``--inject-delay-ms`` (:mod:`swarm.faults`) every incoming sample (odom,
+scan, peer) goes through a fault injector first.
 """
 
 from __future__ import annotations
@@ -31,11 +37,26 @@ import zenoh
 from agent.build import build_controller
 from agent.control.controller import AgentState, Controller, Observation
 from agent.telemetry import telemetry_message
+from swarm.faults import (
+    FaultConfig,
+    FaultConfigError,
+    FaultInjector,
+    SampleBuffer,
+    add_fault_arguments,
+    fault_config_from_args,
+)
 from swarm.keys import Keys
 from swarm.messages import Assignment, DecodeError, JoinRequest, Odom, Peer, Scan
-from swarm.proc import sigterm_as_interrupt
+from swarm.proc import RateLimitedLog, sigterm_as_interrupt
 from swarm.scenario import ScenarioError, parse_scenario
-from swarm.session import EXIT_NO_ROUTER, SessionConfig, SessionError, open_session
+from swarm.session import (
+    EXIT_NO_ROUTER,
+    SessionConfig,
+    SessionError,
+    add_session_arguments,
+    open_session,
+    session_from_args,
+)
 from world.dynamics import integrate_unicycle  # pure kinematics, shared with the simulator
 
 log = logging.getLogger("agent")
@@ -43,6 +64,10 @@ EXIT_REFUSED = 4
 PEER_WAIT_S = 0.5  # lockstep: longest wait for a neighbour's Peer of the previous tick
 PEER_POLL_S = 0.0002  # lockstep: poll period while waiting for a straggler's Peer
 PEER_QUEUE = 4096  # Peer messages buffered between two steps (N neighbours × a few ticks)
+SCAN_QUEUE = 4  # scans kept between two steps (the latest wins)
+# Realtime: odometry is predicted forward by its age, at most this far (older data means a
+# stalled link or clocks that disagree, and is logged): a bound on a skewed clock's harm.
+MAX_ODOM_AGE_S = 0.25
 
 
 class JoinRefusedError(RuntimeError):
@@ -56,6 +81,7 @@ class AgentNodeConfig:
     name: str = "agent"
     keys: Keys = field(default_factory=Keys)
     join_timeout_s: float = 30.0
+    faults: FaultConfig = field(default_factory=FaultConfig)  # injected on the receive path
 
 
 class AgentNode:
@@ -64,7 +90,9 @@ class AgentNode:
         self.keys = config.keys
         self.declared: list[str] = []  # every key expression this node subscribed to
         self.decode_errors = 0
-        self._odom: queue.Queue[Odom] = queue.Queue()
+        self._odom: queue.Queue[tuple[Odom, float | None]] = queue.Queue()  # (odom, stamp)
+        self._faults = FaultInjector(config.faults) if config.faults.active else None
+        self._stale = RateLimitedLog(log)
         self._scan_rx: Any = None
         self._peer_rx: Any = None
         self._peers: dict[int, tuple[Peer | None, Peer]] = {}  # id → (previous, latest)
@@ -106,8 +134,11 @@ class AgentNode:
         return session.declare_subscriber(key, handler)
 
     def _decoder(
-        self, decode: Callable[[bytes], Any], store: Callable[[Any], None]
+        self, decode: Callable[[bytes], Any], store: Callable[[Any], None], *, stamped: bool = False
     ) -> Callable[[zenoh.Sample], None]:
+        """A callback that decodes and stores a message — with ``stamped``, the pair (message,
+        the sample's Zenoh timestamp in UNIX seconds or None) — and drops a bad one."""
+
         def on_sample(sample: zenoh.Sample) -> None:
             try:
                 msg = decode(sample.payload.to_bytes())
@@ -116,9 +147,27 @@ class AgentNode:
                     self.decode_errors += 1
                 log.debug("dropped %s: %s", sample.key_expr, exc)
                 return
-            store(msg)
+            if stamped:
+                ts = sample.timestamp
+                store((msg, None if ts is None else ts.get_time_as_ntp64().as_secs_f64()))
+            else:
+                store(msg)
 
         return on_sample
+
+    def _odom_age_s(self, stamp_s: float | None) -> float:
+        """How old odometry is by its Zenoh timestamp (the wall clocks of the stamping router
+        and of this host: NTP-synchronized in a deployment, one clock in tests); 0 unstamped."""
+        if stamp_s is None:
+            return 0.0
+        age_s = time.time() - stamp_s
+        if age_s > MAX_ODOM_AGE_S:
+            self._stale.warn(
+                "odom",
+                f"{age_s:.3f} s old (a stalled link, or clocks not synchronized): "
+                f"predicted {MAX_ODOM_AGE_S} s ahead only",
+            )
+        return min(max(age_s, 0.0), MAX_ODOM_AGE_S)
 
     # --- channels drained by the main loop -----------------------------------------------------
     # Scans and peers are not delivered through Python callbacks: with N neighbours a callback
@@ -196,17 +245,25 @@ class AgentNode:
                 scenario.mode,
                 assignment.clock,
             )
-            self._subscribe(session, k.odom(rid), self._decoder(Odom.decode, self._odom.put))
-            self._scan_rx = self._subscribe(session, k.scan(rid), zenoh.handlers.RingChannel(4))
+            on_odom = self._decoder(Odom.decode, self._odom.put, stamped=True)
+            if self._faults is not None:
+                on_odom = self._faults.wrap(on_odom)
+            self._subscribe(session, k.odom(rid), on_odom)
+            self._scan_rx = self._channel(session, k.scan(rid), SCAN_QUEUE, ring=True)
             if scenario.mode == "state":
-                self._peer_rx = self._subscribe(
-                    session, k.robot("*", "peer"), zenoh.handlers.FifoChannel(PEER_QUEUE)
-                )
+                self._peer_rx = self._channel(session, k.robot("*", "peer"), PEER_QUEUE)
             session.liveliness().declare_subscriber(
                 k.alive("world", "*"), self._on_world_token, history=True
             )
+            # Lockstep needs every message (BLOCK: no drop on a busy link). In realtime the
+            # latest message wins, and BLOCK would let one unreachable subscriber hold up its
+            # publishers through the router: with a neighbour's link cut, this agent's Peer
+            # puts blocked after ~3.5 s and the watchdog stopped its robot too.
+            lockstep_clock = assignment.clock == "lockstep"
             opts: dict[str, Any] = {
-                "congestion_control": zenoh.CongestionControl.BLOCK,
+                "congestion_control": zenoh.CongestionControl.BLOCK
+                if lockstep_clock
+                else zenoh.CongestionControl.DROP,
                 "reliability": zenoh.Reliability.RELIABLE,
             }
             pub_cmd = session.declare_publisher(k.cmd_vel(rid), **opts)
@@ -216,6 +273,8 @@ class AgentNode:
                 "%s", json.dumps({"event": "subscriptions", "robot": rid, "keys": self.declared})
             )
             token = session.liveliness().declare_token(k.alive("agent", rid))
+            if self._faults is not None:
+                log.warning("injecting faults on the receive path: %s", self.cfg.faults.describe())
             try:
                 self._loop(
                     stop,
@@ -230,7 +289,26 @@ class AgentNode:
                 )
             finally:
                 token.undeclare()
+                if self._faults is not None:
+                    self._faults.close()
+                    log.warning(
+                        "injected faults dropped %d of %d samples",
+                        self._faults.dropped,
+                        self._faults.received,
+                    )
         return 0
+
+    def _channel(
+        self, session: zenoh.Session, key: str, capacity: int, *, ring: bool = False
+    ) -> Any:
+        """A subscriber whose samples wait in a channel for the main loop (see below); behind
+        the fault injector, in a buffer that the injector fills."""
+        if self._faults is not None:
+            buffer = SampleBuffer(capacity)
+            self._subscribe(session, key, self._faults.wrap(buffer.put))
+            return buffer
+        handler = zenoh.handlers.RingChannel if ring else zenoh.handlers.FifoChannel
+        return self._subscribe(session, key, handler(capacity))
 
     def _loop(
         self,
@@ -258,12 +336,12 @@ class AgentNode:
                 state, last_tick, last_scan_tick = controller.initial_state(), -1, -1
                 in_flight = None
             try:
-                odom = self._odom.get(timeout=0.2)
+                odom, stamp_s = self._odom.get(timeout=0.2)
             except queue.Empty:
                 continue
             while True:  # latest odometry wins (realtime); lockstep has one pending at most
                 try:
-                    odom = self._odom.get_nowait()
+                    odom, stamp_s = self._odom.get_nowait()
                 except queue.Empty:
                     break
             if not self._world_alive.is_set():
@@ -279,13 +357,20 @@ class AgentNode:
             peers = self._peers_before(odom.tick, wait_s=peer_wait_s)
             fresh_scan = scan if scan is not None and scan.tick != last_scan_tick else None
             if not lockstep and in_flight is not None:
-                odom = predict_in_flight(odom, in_flight, controller.dt_s)
+                ahead_s = controller.dt_s + self._odom_age_s(stamp_s)
+                odom = predict_in_flight(odom, in_flight, ahead_s)
             obs = Observation(odom=odom, scan=fresh_scan, peers=[q for q in peers if q.id != rid])
             t0 = time.perf_counter_ns()
             cmd, state, diag = controller.step(state, obs)
             control_us = (time.perf_counter_ns() - t0) * 1e-3
             if fresh_scan is not None:
                 last_scan_tick = fresh_scan.tick
+            # The command first: it is what the world waits for (e2e latency); the neighbours'
+            # Peer next; telemetry, read by no robot, last.
+            last_cmd = cmd.encode()
+            pub_cmd.put(last_cmd)
+            in_flight = (cmd.v_mps, cmd.omega_radps)
+            last_tick = odom.tick
             if mode == "state":
                 pub_peer.put(controller.peer_message(odom, state).encode())
             pub_tel.put(
@@ -293,14 +378,11 @@ class AgentNode:
                     robot_id=rid, mode=mode, cmd=cmd, diag=diag, control_us=control_us
                 ).encode()
             )
-            last_cmd = cmd.encode()
-            pub_cmd.put(last_cmd)
-            in_flight = (cmd.v_mps, cmd.omega_radps)
-            last_tick = odom.tick
 
 
 def predict_in_flight(odom: Odom, cmd: tuple[float, float], dt_s: float) -> Odom:
-    """The odometry one control period ahead under the command already sent.
+    """The odometry ``dt_s`` ahead under the command already sent: one control period, plus
+    the odometry's age.
 
     In realtime a command reaches the world after the tick it was computed for has begun, so it
     acts one tick late while the previous one still drives the robot. Planning from the state
@@ -308,6 +390,11 @@ def predict_in_flight(odom: Odom, cmd: tuple[float, float], dt_s: float) -> Odom
     delay (replayed on a recorded 20-robot jam: with a one-tick delay the pair closed to
     0.290 m planning from the measured state and held 0.317 m planning from this one). Lockstep
     does not need it: there a command acts exactly on its own tick.
+
+    Late odometry (delayed on the network, or waiting while the agent was busy) shows the robot
+    where it was: the commands sent since have kept it moving, so it is advanced by its age as
+    well, and its time with it — the neighbours' Peer messages are then predicted to that same
+    time, which keeps the whole picture current rather than uniformly late.
     """
     v, w = cmd
     pose = integrate_unicycle(
@@ -332,22 +419,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def add_agent_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--id", default="auto", help="robot id to drive, or 'auto' for any free one")
-    p.add_argument(
-        "--connect",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help="router endpoint (default tcp/127.0.0.1:7447)",
-    )
-    p.add_argument(
-        "--connect-timeout-ms",
-        type=int,
-        default=10_000,
-        help="how long to wait for the router before giving up (exit 3)",
-    )
-    p.add_argument("--namespace", default="swarm", help="key expression namespace")
+    add_session_arguments(p)
     p.add_argument("--name", default=None, help="a name for the world's log")
     p.add_argument("--join-timeout-s", type=float, default=30.0)
+    add_fault_arguments(p)
 
 
 def run_from_args(args: argparse.Namespace) -> int:
@@ -359,16 +434,19 @@ def run_from_args(args: argparse.Namespace) -> int:
     else:
         print(f"error: --id must be a robot id or 'auto', got {args.id!r}", file=sys.stderr)
         return 2
+    try:
+        faults = fault_config_from_args(args)
+        session = session_from_args(args)
+    except (FaultConfigError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     config = AgentNodeConfig(
-        session=SessionConfig(
-            mode="client",
-            connect=tuple(args.connect or ["tcp/127.0.0.1:7447"]),
-            connect_timeout_ms=args.connect_timeout_ms,
-        ),
+        session=session,
         want_id=want,
         name=args.name or f"agent-{want if want is not None else 'auto'}",
         keys=Keys(args.namespace),
         join_timeout_s=args.join_timeout_s,
+        faults=faults,
     )
     sigterm_as_interrupt()
     try:

@@ -41,8 +41,17 @@ from swarm.messages import (
 )
 from swarm.proc import RateLimitedLog, sigterm_as_interrupt
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
-from swarm.session import EXIT_NO_ROUTER, SessionConfig, SessionError, open_session
+from swarm.session import (
+    EXIT_NO_ROUTER,
+    SessionConfig,
+    SessionError,
+    add_session_arguments,
+    open_session,
+    session_from_args,
+)
 from world.episode import Episode
+from world.metrics import summarize, write_summary
+from world.record import read_record
 
 log = logging.getLogger("world")
 EXIT_BAD_INPUT = 2
@@ -215,8 +224,12 @@ class WorldNode:
         k, n = self.keys, self.episode.n
         with open_session(self.cfg.session) as session:
             self._session = session
+            # Realtime: latest wins, and a robot whose link is cut must not hold up the others'
+            # sensors through the router (BLOCK would); lockstep needs every message.
             opts: dict[str, Any] = {
-                "congestion_control": zenoh.CongestionControl.BLOCK,
+                "congestion_control": zenoh.CongestionControl.DROP
+                if self.cfg.realtime
+                else zenoh.CongestionControl.BLOCK,
                 "reliability": zenoh.Reliability.RELIABLE,
             }
             self._pub_odom = [session.declare_publisher(k.odom(i), **opts) for i in range(n)]
@@ -336,6 +349,10 @@ class WorldNode:
                 "samples": int(lat.size),
             }
         self.episode.close(extra=extra)
+        # The run summary beside the record, so a world started on its own (compose, a
+        # second terminal) leaves the same summary.json as `swarm run` (which rewrites it).
+        out = self.episode.out_dir
+        write_summary(summarize(read_record(out)), out / "summary.json")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -357,21 +374,7 @@ def add_world_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="agents to wait for before tick 0 (default: all robots in lockstep, 0 in realtime)",
     )
-    p.add_argument(
-        "--connect",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help="router endpoint(s) to connect to as a client",
-    )
-    p.add_argument(
-        "--listen",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help="listen as a router on these endpoints (no separate router needed)",
-    )
-    p.add_argument("--namespace", default="swarm", help="key expression namespace")
+    add_session_arguments(p, listen=True)
     p.add_argument("--watchdog-s", type=float, default=0.5, help="realtime command watchdog")
     p.add_argument(
         "--lockstep-timeout-s",
@@ -391,17 +394,10 @@ def run_from_args(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s world %(levelname)s %(message)s")
     try:
         scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
-    except (ScenarioError, FileNotFoundError) as exc:
+        session = session_from_args(args)  # a router with --listen, else a client
+    except (ScenarioError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    if args.listen:
-        session = SessionConfig(
-            mode="router", listen=tuple(args.listen), connect=tuple(args.connect or ())
-        )
-    else:
-        session = SessionConfig(
-            mode="client", connect=tuple(args.connect or ["tcp/127.0.0.1:7447"])
-        )
     wait_for = (
         args.wait_for
         if args.wait_for is not None

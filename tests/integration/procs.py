@@ -2,18 +2,22 @@
 
 from __future__ import annotations
 
+import datetime
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
 from swarm.launcher import free_tcp_port
 
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+# The logging prefix every node writes ("%(asctime)s"): local wall time to the millisecond.
+_ASCTIME = re.compile(r"^(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3}) ")
 
 
 def endpoint() -> str:
@@ -21,21 +25,37 @@ def endpoint() -> str:
 
 
 class Proc:
-    def __init__(self, name: str, args: list[str], log_dir: Path) -> None:
+    """``python ARGS`` in its own session, logging to ``log_dir/NAME.log``; ``env`` (default
+    :data:`ENV`) and ``cwd`` (default: this process's) as for :class:`subprocess.Popen`;
+    ``prefix`` runs it under a wrapper that execs it (``ip netns exec NS``), so that the pid and
+    the signals are still Python's."""
+
+    def __init__(
+        self,
+        name: str,
+        args: list[str],
+        log_dir: Path,
+        *,
+        env: Mapping[str, str] | None = None,
+        cwd: Path | None = None,
+        prefix: Sequence[str] = (),
+    ) -> None:
         self.name = name
         self.log_path = log_dir / f"{name}.log"
         self._log = self.log_path.open("wb")
         self.popen = subprocess.Popen(
-            [sys.executable, *args],
+            [*prefix, sys.executable, *args],
             stdout=self._log,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
-            env=ENV,
+            env=ENV if env is None else dict(env),
+            cwd=cwd,
             start_new_session=True,
         )
 
     def log(self) -> str:
-        self._log.flush()
+        if not self._log.closed:  # readable after stop(), too
+            self._log.flush()
         return self.log_path.read_text(errors="replace")
 
     def wait_log(self, text: str, timeout_s: float = 30.0) -> None:
@@ -50,6 +70,18 @@ class Proc:
                 raise AssertionError(f"{self.name} did not log {text!r}:\n{self.log()[-3000:]}")
             time.sleep(0.05)
 
+    def log_times(self, pattern: str) -> list[float]:
+        """UNIX wall times of the log lines matching the regular expression ``pattern``, read
+        from their logging timestamps (millisecond resolution), in log order."""
+        found = re.compile(pattern)
+        out = []
+        for line in self.log().splitlines():
+            stamp = _ASCTIME.match(line)
+            if stamp and found.search(line):
+                when = datetime.datetime.strptime(stamp.group(1), "%Y-%m-%d %H:%M:%S,%f")
+                out.append(when.timestamp())  # naive local time, as logging wrote it
+        return out
+
     def signal(self, sig: int) -> None:
         if self.popen.poll() is None:
             self.popen.send_signal(sig)
@@ -57,6 +89,7 @@ class Proc:
     def stop(self, timeout_s: float = 5.0) -> int:
         if self.popen.poll() is None:
             self.popen.send_signal(signal.SIGTERM)
+            self.popen.send_signal(signal.SIGCONT)  # a frozen (SIGSTOP) process, too
             try:
                 self.popen.wait(timeout=timeout_s)
             except subprocess.TimeoutExpired:

@@ -1,4 +1,7 @@
-"""The swarm over real Zenoh between real processes on loopback (multicast scouting off)."""
+"""The swarm over real Zenoh between real processes on loopback (multicast scouting off).
+
+Faults — agents killed or frozen, the world or the router restarted, loss and delay, a
+network partition — are in tests/faults/ (marker ``faults``)."""
 
 from __future__ import annotations
 
@@ -17,7 +20,7 @@ import zenoh
 from swarm.keys import Keys
 from swarm.session import client_config, open_session
 from tests.integration.procs import ENV, Proc, endpoint, processes
-from world.metrics import load_summary, summarize
+from world.metrics import load_summary
 from world.record import read_record
 
 pytestmark = pytest.mark.timeout(240)
@@ -129,26 +132,6 @@ def test_client_without_router_fails_clearly(tmp_path: Path) -> None:
     assert elapsed < 15  # 1 s connect timeout + interpreter start-up on a loaded machine
 
 
-def _realtime_world(
-    tmp_path: Path, ep: str, *, name: str, scenario: str = "headon", extra: tuple[str, ...] = ()
-) -> Proc:
-    return Proc(
-        name,
-        [
-            "-m",
-            "world",
-            scenario,
-            "--realtime",
-            "--connect",
-            ep,
-            "--out",
-            str(tmp_path / name),
-            *extra,
-        ],
-        tmp_path,
-    )
-
-
 def test_spawned_agent_joins_a_running_realtime_world(tmp_path: Path) -> None:
     ep = endpoint()
     with processes(tmp_path) as procs:
@@ -169,67 +152,6 @@ def test_spawned_agent_joins_a_running_realtime_world(tmp_path: Path) -> None:
     assert moved[0] > 0.3  # the joined agent drove robot 0 for ~4 s
     assert moved[1] == 0.0  # nobody drives robot 1: it never moves
     assert any(e["type"] == "agent_joined" and e["robot"] == 0 for e in record.events)
-
-
-def test_killed_agent_stops_its_robot_and_others_carry_on(tmp_path: Path) -> None:
-    ep = endpoint()
-    with processes(tmp_path) as procs:
-        procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
-        world = _realtime_world(tmp_path, ep, name="run", extra=("--wait-for", "2"))
-        procs.append(world)
-        agents = [
-            Proc(f"agent{i}", ["-m", "agent", "--connect", ep, "--id", str(i)], tmp_path)
-            for i in range(2)
-        ]
-        procs.extend(agents)
-        world.wait_log("run_started")
-        time.sleep(4.0)
-        agents[1].signal(signal.SIGKILL)
-        assert world.popen.wait(timeout=120) == 0, world.log()[-3000:]
-    record = read_record(tmp_path / "run")
-    left = [e for e in record.events if e["type"] == "agent_left" and e["robot"] == 1]
-    assert left, record.events
-    # The last tick commanded by agent 1, then the first tick its robot stands still:
-    commanded = np.flatnonzero(np.isfinite(record.cmd[:, 1, 0]))
-    last = commanded[-1]
-    stopped = np.flatnonzero(record.applied[last + 1 :, 1, 0] == 0.0)
-    assert stopped.size and record.t_s[last + 1 + stopped[0]] - record.t_s[last] <= 0.5
-    assert np.all(record.applied[last + 1 + stopped[0] :, 1] == 0.0)  # and stays stopped
-    summary = summarize(record)
-    assert summary["collisions"] == 0
-    goal0 = np.array([2.0, 0.0])
-    assert np.linalg.norm(record.pose[-1, 0, :2] - goal0) <= 0.05  # robot 0 still got home
-
-
-def test_restarted_world_is_picked_up_by_running_agents(tmp_path: Path) -> None:
-    ep = endpoint()
-    with processes(tmp_path) as procs:
-        procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
-        first = _realtime_world(tmp_path, ep, name="first", extra=("--wait-for", "2"))
-        procs.append(first)
-        agents = [
-            Proc(f"agent{i}", ["-m", "agent", "--connect", ep, "--id", str(i)], tmp_path)
-            for i in range(2)
-        ]
-        procs.extend(agents)
-        first.wait_log("run_started")
-        time.sleep(2.0)
-        first.signal(signal.SIGKILL)
-        first.popen.wait()
-        for a in agents:
-            a.wait_log("world is gone")
-        time.sleep(1.0)
-        assert all(a.popen.poll() is None for a in agents)  # agents keep running
-        second = _realtime_world(tmp_path, ep, name="second", extra=("--wait-for", "2"))
-        procs.append(second)
-        second.wait_log("run_started", timeout_s=60)
-        time.sleep(3.0)
-        second.stop()
-    record = read_record(tmp_path / "second")
-    # Both robots are commanded again by the same agent processes in the new world.
-    assert np.isfinite(record.cmd[-20:, :, 0]).all()
-    moved = np.linalg.norm(record.pose[-1, :, :2] - record.pose[0, :, :2], axis=1)
-    assert (moved > 0.2).all()
 
 
 def _garbage(session: zenoh.Session, rng: np.random.Generator) -> None:
