@@ -2,38 +2,101 @@
 
 Robots to scale (a disc with a heading line, and the safety circle of radius r + margin/2: two
 circles touch exactly where the pair barrier is zero), goals, obstacles, the arena, fading
-trails, and the current minimum centre separation and sim time in a corner. Frames are the
-record's ticks subsampled to the frame rate: one frame every ``step = max(1, round(1 / (fps ·
-dt_s)))`` ticks, so a record of T ticks gives ``ceil(T / step)`` frames, each shown ``1 / fps`` s.
+trails, and the current minimum centre separation and sim time in a corner; optionally the
+LIDAR returns of one robot (``lidar_of``). Frames are the record's ticks subsampled to the frame
+rate: one frame every ``step = max(1, round(1 / (fps · dt_s)))`` ticks, so a record of T ticks
+gives ``ceil(T / step)`` frames, each shown ``1 / fps`` s.
 
-Sized to stay small: at 10 fps, 6 × 6 in at 60 dpi (360 × 360 px), a 60 s run of 10 robots is a
-few MB. Drawn on a :class:`matplotlib.figure.Figure` with its own Agg canvas (no pyplot, no global
-state), written with matplotlib's :class:`~matplotlib.animation.PillowWriter`.
+Sized to stay small: at 10 fps, 6 × 6 in at 60 dpi (360 × 360 px), a 60 s run of 10 robots
+moving all the time is 3.7 MB (tests/test_animation.py). Drawn on a
+:class:`matplotlib.figure.Figure` with its own Agg canvas (no pyplot, no global state), written
+through matplotlib's movie-writer interface by a writer that works as its PillowWriter does, but
+blits and quantizes each frame as it is grabbed (:class:`_PaletteGifWriter`).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
-from matplotlib.animation import PillowWriter
+from matplotlib.animation import AbstractMovieWriter
+from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
+from PIL import Image
 
 from dashboards.plots import robot_colors
-from swarm.scenario import parse_scenario
+from swarm.scenario import Scenario, parse_scenario
+from world.lidar import body_to_world, cast_scans, scan_points_body
+from world.obstacles import obstacle_radii
 from world.record import Record
+from world.sim import WorldModel
 
 ANIMATION_FILE = "animation.gif"
 FIGSIZE_IN = (6.0, 6.0)
 DPI = 60
 TRAIL_S = 5.0  # trail length in simulated seconds; older points fade out
+TRAIL_BANDS = 10  # a trail is drawn as this many polylines of rising opacity (not per segment)
 PAD_M = 0.3  # view margin around everything drawn
+LIDAR_COLOR = "magenta"  # no robot colour (tab10, turbo) is near it
+GIF_COLORS = 256
+
+
+class _PaletteGifWriter(AbstractMovieWriter):
+    """matplotlib's PillowWriter (the same GIF encoder), made ~5× faster in two ways:
+
+    * blitting: the figure is drawn once without its ``animated`` artists (frame, title, goals,
+      arena) and each frame restores that background and draws only the animated artists on
+      it, in zorder, instead of a full ``savefig``. The one visible difference: a goal marker
+      is drawn under a robot passing over it, not above;
+    * each frame becomes a palette image as it is grabbed (Pillow's fast octree, no dithering;
+      ~2 ms) instead of all frames being median-cut when the GIF is saved (~25 ms a frame),
+      and it waits in memory at one byte a pixel instead of three. Frames are opaque.
+    """
+
+    def __init__(self, *, fps: int, animated: Sequence[Artist]) -> None:
+        super().__init__(fps=fps)
+        self._animated = sorted(animated, key=lambda a: a.get_zorder())
+
+    def setup(self, fig: Figure, outfile: str | Path, dpi: float | None = None) -> None:
+        super().setup(fig, outfile, dpi=dpi)
+        canvas = fig.canvas
+        if not isinstance(canvas, FigureCanvasAgg):
+            raise TypeError("the animation's figure must be on an Agg canvas")
+        self._canvas = canvas
+        for artist in self._animated:
+            artist.set_animated(True)  # left out of canvas.draw(): drawn per frame below
+        canvas.draw()
+        self._background = canvas.copy_from_bbox(fig.bbox)
+        self._palette_frames: list[Image.Image] = []
+
+    def grab_frame(self, **savefig_kwargs: Any) -> None:
+        del savefig_kwargs  # the figure is never saved whole: see the class docstring
+        self._canvas.restore_region(self._background)
+        for artist in self._animated:
+            self.fig.draw_artist(artist)
+        rgb = np.asarray(self._canvas.buffer_rgba())[..., :3]
+        self._palette_frames.append(
+            Image.fromarray(rgb).quantize(
+                GIF_COLORS, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE
+            )
+        )
+
+    def finish(self) -> None:
+        first, *rest = self._palette_frames
+        first.save(
+            self.outfile,
+            save_all=True,
+            append_images=rest,
+            duration=round(1000 / self.fps),
+            loop=0,
+        )
 
 
 def frame_ticks(record: Record, fps: float, max_seconds: float | None = None) -> np.ndarray:
@@ -65,6 +128,50 @@ def _view_box(record: Record, scenario: Any) -> tuple[float, float, float, float
     return (cx - half, cx + half, cy - half, cy + half)
 
 
+class _LidarOf:
+    """The LIDAR returns of one robot, ray-cast again from the recorded ground truth.
+
+    The record stores no scans, so they are cast anew with the scenario's sensor model from the
+    recorded poses and obstacle centres, noise-free (the run's noise draws are not recorded):
+    what robot ``robot`` could see at that tick, not bit for bit what it was sent."""
+
+    def __init__(self, scenario: Scenario, record: Record, robot: int) -> None:
+        if not 0 <= robot < record.n_robots:
+            raise ValueError(
+                f"lidar_of: robot {robot} is not in this run (robots 0 … {record.n_robots - 1})"
+            )
+        world = WorldModel(scenario)
+        self._model = world.lidar
+        self._robot = robot
+        self._record = record
+        n = record.n_robots
+        self._radii_m = np.concatenate(
+            [np.full(n, scenario.robot.radius_m), obstacle_radii(world.obstacles)]
+        )
+        # Robot `robot`'s own body is the only disc it does not see (its pose is row 0 below).
+        self._owner = np.full(len(self._radii_m), -1)
+        self._owner[robot] = 0
+        self._arena = (world.arena_min_m, world.arena_max_m)
+
+    def points_world(self, k: int) -> np.ndarray:
+        """(K, 2) world-frame returns of the robot at record index ``k``."""
+        pose = self._record.pose[k, self._robot]
+        if not np.isfinite(pose).all():
+            return np.zeros((0, 2))
+        centers = np.vstack([self._record.pose[k, :, :2], self._record.obstacles[k]])
+        ok = np.isfinite(centers).all(axis=1)
+        ranges = cast_scans(
+            self._model,
+            poses=pose[None],
+            circle_centers_m=centers[ok],
+            circle_radii_m=self._radii_m[ok],
+            owner=self._owner[ok],
+            arena_min_m=self._arena[0],
+            arena_max_m=self._arena[1],
+        )[0]
+        return body_to_world(scan_points_body(ranges, self._model), pose)
+
+
 def write_animation(
     record: Record,
     path: Path,
@@ -77,10 +184,10 @@ def write_animation(
     """Write the animation of ``record`` to ``path`` (a ``.gif``, or a run folder: then
     ``path/animation.gif``); returns the file written.
 
-    ``lidar_of``: accepted for the report's interface, but nothing is drawn — the record does
-    not store scans. ``max_seconds`` limits the animation to the first that many simulated
-    seconds. ``on_frame(i, n)`` is called after each frame (progress)."""
-    del lidar_of  # the record holds no scans (see the docstring)
+    ``lidar_of``: also draw the LIDAR returns of that robot (ray-cast again from the recorded
+    poses, noise-free: the record stores no scans; ValueError if no such robot).
+    ``max_seconds`` limits the animation to the first that many simulated seconds.
+    ``on_frame(i, n)`` is called after each frame (progress)."""
     path = Path(path)
     if path.is_dir():
         path = path / ANIMATION_FILE
@@ -90,6 +197,7 @@ def write_animation(
     if len(frames) == 0:
         raise ValueError("the record holds no tick: nothing to animate")
     scenario = parse_scenario(record.scenario, source="record header")
+    lidar = None if lidar_of is None else _LidarOf(scenario, record, lidar_of)
     n = record.n_robots
     radius_m = scenario.robot.radius_m
     margin_m = radius_m + 0.5 * scenario.robot.safety_margin_m
@@ -109,7 +217,8 @@ def write_animation(
     ax.set_yticks([])
     name = record.scenario.get("name", "run")
     mode = record.scenario.get("mode", "?")
-    ax.set_title(f"{name} [{mode}, {n} robots]", fontsize=9, pad=2)
+    lidar_title = "" if lidar_of is None else f", LIDAR of robot {lidar_of}"
+    ax.set_title(f"{name} [{mode}, {n} robots{lidar_title}]", fontsize=9, pad=2)
 
     if scenario.arena is not None:
         lo = np.asarray(scenario.arena.min_m)
@@ -124,7 +233,7 @@ def write_animation(
         ax.add_patch(patch)
         obstacle_patches.append(patch)
 
-    trails = LineCollection([], linewidths=1.2, capstyle="round")
+    trails = LineCollection([], linewidths=1.5, capstyle="round", joinstyle="round")
     ax.add_collection(trails)
     margins: list[Circle] = []
     bodies: list[Circle] = []
@@ -139,6 +248,10 @@ def write_animation(
         ax.add_patch(bodies[-1])
     headings = LineCollection([], colors="k", linewidths=1.2)
     ax.add_collection(headings)
+    # LIDAR of one robot: a faint ray to every return, and the return itself.
+    lidar_rays = LineCollection([], colors=LIDAR_COLOR, linewidths=0.5, alpha=0.25)
+    ax.add_collection(lidar_rays)
+    lidar_dots = ax.scatter(np.zeros(0), np.zeros(0), s=5.0, color=LIDAR_COLOR, linewidths=0)
     text = ax.text(
         0.02,
         0.98,
@@ -154,23 +267,23 @@ def write_animation(
 
     def draw(k: int) -> None:
         pose = record.pose[k]
-        # Trails: segments of the last trail_ticks ticks, alpha rising with recency.
+        # Trails: the last trail_ticks ticks in TRAIL_BANDS polylines, alpha rising with recency
+        # (one path per band instead of one per segment: the same picture, a fraction of the
+        # drawing time).
         lo = max(0, k - trail_ticks)
-        seg_list, seg_colors = [], []
-        if k > lo:
-            xy = record.pose[lo : k + 1, :, :2]  # (L, N, 2)
-            age = (k - np.arange(lo, k)) / trail_ticks  # per segment, 0 = newest
-            alpha = np.clip(1.0 - age, 0.05, 1.0) * 0.9
+        edges = np.unique(np.linspace(lo, k, TRAIL_BANDS + 1).round().astype(int))
+        polylines, band_colors = [], []
+        for a, b in itertools.pairwise(edges.tolist()):
+            alpha = max(0.1, 1.0 - (k - b) / trail_ticks)
             for i in range(n):
-                segs = np.stack([xy[:-1, i], xy[1:, i]], axis=1)  # (L-1, 2, 2)
-                ok = np.isfinite(segs).all(axis=(1, 2))
-                seg_list.append(segs[ok])
-                seg_colors.append(np.column_stack([np.tile(rgba[i], (ok.sum(), 1)), alpha[ok]]))
-        if seg_list:
-            trails.set_segments(list(np.concatenate(seg_list)))
-            trails.set_color(cast(Any, np.concatenate(seg_colors)))
-        else:
-            trails.set_segments([])
+                xy = record.pose[a : b + 1, i, :2]
+                xy = xy[np.isfinite(xy).all(axis=1)]
+                if len(xy) >= 2:
+                    polylines.append(xy)
+                    band_colors.append((*rgba[i], alpha))
+        trails.set_segments(polylines)
+        if polylines:
+            trails.set_color(band_colors)
         tips = []
         for i in range(n):
             x, y, th = (float(v) for v in pose[i])
@@ -185,6 +298,11 @@ def write_animation(
         for j, patch in enumerate(obstacle_patches):
             if record.obstacles.shape[1] > j:
                 patch.set_center(tuple(record.obstacles[k, j]))
+        if lidar is not None and lidar_of is not None:
+            hits = lidar.points_world(k)
+            lidar_dots.set_offsets(hits)
+            origin = record.pose[k, lidar_of, :2]
+            lidar_rays.set_segments([np.array([origin, h]) for h in hits])
         xy_now = pose[:, :2]
         if n >= 2:
             d = np.linalg.norm(xy_now[:, None] - xy_now[None, :], axis=-1)
@@ -195,7 +313,17 @@ def write_animation(
         text.set_text(f"t = {float(record.t_s[k]):6.2f} s{partial}\n{sep_text}")
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    writer = PillowWriter(fps=fps)
+    animated: list[Artist] = [
+        *obstacle_patches,
+        trails,
+        *margins,
+        *bodies,
+        headings,
+        lidar_rays,
+        lidar_dots,
+        text,
+    ]
+    writer = _PaletteGifWriter(fps=fps, animated=animated)
     with writer.saving(fig, str(path), DPI):
         for idx, k in enumerate(frames):
             draw(int(k))

@@ -14,11 +14,18 @@ REPORT_FILE = "report.md"
 
 
 def write_report(
-    run_dir: Path, *, wall_time_s: float | None = None, animation: bool = False
+    run_dir: Path,
+    *,
+    wall_time_s: float | None = None,
+    animation: bool = False,
+    lidar_of: int | None = None,
 ) -> dict[str, Any]:
     """Read ``run_dir``'s record, write its summary, plots (and, with ``animation``,
-    ``animation.gif``) and report.md; return the summary."""
+    ``animation.gif``, with the LIDAR returns of robot ``lidar_of`` when given) and report.md;
+    return the summary. ValueError when ``lidar_of`` is not a robot of the run."""
     record = read_record(run_dir)
+    if lidar_of is not None and not 0 <= lidar_of < record.n_robots:
+        raise ValueError(f"lidar of robot {lidar_of}: the run has robots 0 … {record.n_robots - 1}")
     summary = summarize(record, wall_time_s=wall_time_s)
     write_summary(summary, run_dir / SUMMARY_FILE)
     plots = write_plots(record, run_dir)
@@ -37,7 +44,7 @@ def write_report(
     if animation:
         from dashboards.animation import write_animation
 
-        gif = write_animation(record, run_dir)
+        gif = write_animation(record, run_dir, lidar_of=lidar_of)
         lines += ["## animation", "", f"![animation]({gif.name})", ""]
     for path in plots:
         lines += [f"## {path.stem}", "", f"![{path.stem}]({path.name})", ""]

@@ -186,6 +186,11 @@ def read_record(run_dir_or_file: Path) -> Record:
         if not complete or item is None:
             truncated = True
             break
+        if not isinstance(item, dict):
+            raise ValueError(
+                f"{path}: item {len(ticks) + len(events)} is a {type(item).__name__}, "
+                "not a record item (not a run record)"
+            )
         kind = item.get("kind")
         if kind == "header":
             header = item
