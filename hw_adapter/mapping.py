@@ -44,7 +44,6 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-from rosbags.typesys import Stores, get_typestore
 
 from swarm.messages import Cmd, Odom, Scan
 
@@ -68,7 +67,16 @@ class MappingError(ValueError):
 
 @functools.cache
 def jazzy_typestore() -> Any:
-    """The rosbags typestore of ROS 2 Jazzy's message definitions (built once, immutable)."""
+    """The rosbags typestore of ROS 2 Jazzy's message definitions (built once, immutable).
+
+    Imported here, not with the module: ``swarm`` builds its parser (``swarm hw``) without the
+    ``ros`` extra installed; only a command that maps ROS messages needs rosbags."""
+    try:
+        from rosbags.typesys import Stores, get_typestore
+    except ModuleNotFoundError as exc:
+        raise ModuleNotFoundError(
+            "the hardware adapter needs rosbags: pip install 'safeswarm[ros]'", name=exc.name
+        ) from None
     return get_typestore(Stores.ROS2_JAZZY)
 
 

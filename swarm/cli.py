@@ -1,4 +1,4 @@
-"""The front door: ``swarm run | report | bench ...``.
+"""The front door: ``swarm run | report | compare | bench ...``.
 
 Exit status: 0 success, 1 a run finished but failed its safety checks is NOT an error (the
 summary says so), 2 bad input (scenario or arguments), 130 interrupted.
@@ -50,6 +50,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--realtime", action="store_true", help="wall-clock ticks (default: lockstep)")
     run.add_argument(
+        "--acl",
+        action="store_true",
+        help="the embedded router enforces access control: each process gets its own "
+        "credentials (RUN_DIR/acl, written by the same code as `swarm acl`)",
+    )
+    run.add_argument(
         "--dashboard",
         action="store_true",
         help="start the rerun dashboard beside the swarm (Zenoh transport); its sinks are "
@@ -95,6 +101,28 @@ def build_parser() -> argparse.ArgumentParser:
     )
     report.add_argument("run_dir", type=Path)
     report.add_argument("--no-animation", action="store_true", help="skip animation.gif")
+    report.add_argument(
+        "--lidar-of",
+        type=int,
+        default=None,
+        metavar="K",
+        help="draw robot K's LIDAR returns in animation.gif (ray-cast from the recorded poses)",
+    )
+
+    compare = sub.add_parser(
+        "compare", help="runs side by side: one summary table and one plot over time"
+    )
+    compare.add_argument(
+        "run_dirs", type=Path, nargs="+", metavar="RUN_DIR", help="run folders (of swarm run)"
+    )
+    compare.add_argument(
+        "--out",
+        type=Path,
+        default=Path("compare.png"),
+        metavar="FILE.png",
+        help="the plot: min separation and robots reached over time (default: ./compare.png)",
+    )
+    compare.add_argument("--json", action="store_true", help="print the table as JSON only")
 
     from dashboards.replay import add_replay_arguments
 
@@ -102,20 +130,20 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_parser("replay", help="replay a run folder into rerun (.rrd, viewer)")
     )
 
+    from swarm.acl import add_acl_arguments
+    from swarm.certs import add_certs_arguments
+
+    add_acl_arguments(
+        sub.add_parser("acl", help="router access control and per-process credentials")
+    )
+    add_certs_arguments(sub.add_parser("certs", help="a private CA and TLS certificates (test)"))
+
     scen = sub.add_parser("scenarios", help="list the shipped scenarios")
     scen.set_defaults(command="scenarios")
 
-    bench = sub.add_parser("bench", help="benchmarks (JSON out)")
-    bsub = bench.add_subparsers(dest="bench", required=True)
-    ctl = bsub.add_parser("control", help="per-agent control step and QP call vs the naive lab way")
-    ctl.add_argument("--json", action="store_true", help="print JSON only")
-    ctl.add_argument("--samples", type=int, default=20000)
-    ctl.add_argument("--naive-samples", type=int, default=300)
-    ctl.add_argument("--neighbours", type=int, default=4)
-    per = bsub.add_parser("perception", help="scan-to-command time of mode vision")
-    per.add_argument("--json", action="store_true", help="print JSON only")
-    per.add_argument("--samples", type=int, default=2000)
-    per.add_argument("--robots-in-view", type=int, default=10)
+    from swarm.bench import add_bench_arguments
+
+    add_bench_arguments(sub.add_parser("bench", help="benchmarks (JSON out)"))
     return parser
 
 
@@ -132,6 +160,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     console = Console(stderr=True)
     sigterm_as_interrupt()  # SIGTERM ends the run like Ctrl-C does
+    if args.acl and (args.connect is not None or args.transport != "zenoh"):
+        console.print(
+            "[bold red]error:[/] --acl configures the embedded router: not with --connect "
+            "(configure that router with `swarm acl`) or --transport inprocess"
+        )
+        return EXIT_BAD_INPUT
     try:
         scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
     except (ScenarioError, FileNotFoundError) as exc:
@@ -175,6 +209,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     realtime=args.realtime,
                     on_progress=on_progress,
                     dashboard=_dashboard_sinks(args, out),
+                    acl=args.acl,
                 )
                 if status != 0:
                     console.print(
@@ -211,28 +246,52 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from dashboards.summary_table import print_summary
 
     try:
-        summary = write_report(args.run_dir, animation=not args.no_animation)
+        summary = write_report(
+            args.run_dir, animation=not args.no_animation, lidar_of=args.lidar_of
+        )
     except (FileNotFoundError, ValueError) as exc:
         Console(stderr=True).print(f"[bold red]error:[/] {exc}")
         return EXIT_BAD_INPUT
     print_summary(summary, Console())
+    if summary["partial"]:
+        Console().print(
+            f"[yellow]partial record[/]: the run did not end cleanly; reported up to "
+            f"t = {summary['sim_time_s']:.2f} s ({summary['ticks']} ticks)"
+        )
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.text import Text
+
+    from dashboards.compare import (
+        NotARunError,
+        compare_json,
+        compare_table,
+        load_runs,
+        write_compare_plot,
+    )
+
+    try:
+        runs = load_runs(args.run_dirs)
+    except NotARunError as exc:
+        Console(stderr=True, soft_wrap=True).print(Text.assemble(("error: ", "bold red"), str(exc)))
+        return EXIT_BAD_INPUT
+    plot = write_compare_plot(runs, args.out)
+    if args.json:
+        print(json.dumps(compare_json(runs, plot_path=plot)))
+    else:
+        console = Console()
+        console.print(compare_table(runs))
+        console.print(Text(f"plot written to {plot}"))
     return 0
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from swarm.bench import bench_control, bench_perception
+    from swarm.bench import run_bench
 
-    if args.bench == "perception":
-        result = bench_perception(samples=args.samples, robots_in_view=args.robots_in_view)
-    else:
-        result = bench_control(
-            samples=args.samples, naive_samples=args.naive_samples, neighbours=args.neighbours
-        )
-    if args.json:
-        print(json.dumps(result))
-    else:
-        print(json.dumps(result, indent=2))
-    return 0
+    return run_bench(args)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -241,6 +300,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _cmd_run(args)
     if args.command == "report":
         return _cmd_report(args)
+    if args.command == "compare":
+        return _cmd_compare(args)
     if args.command == "bench":
         return _cmd_bench(args)
     if args.command == "world":
@@ -267,6 +328,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         from swarm.router import run_from_args as run_router
 
         return run_router(args)
+    if args.command == "acl":
+        from swarm.acl import run_acl_from_args
+
+        return run_acl_from_args(args)
+    if args.command == "certs":
+        from swarm.certs import run_certs_from_args
+
+        return run_certs_from_args(args)
     if args.command == "scenarios":
         from swarm.scenario import shipped_scenarios
 

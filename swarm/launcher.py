@@ -17,16 +17,19 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import IO
 
 import numpy as np
 
+from swarm.acl import DASHBOARD as DASHBOARD_USER
+from swarm.acl import WORLD as WORLD_USER
+from swarm.acl import agent_user, read_credentials, swarm_grants, write_acl
 from swarm.keys import Keys
 from swarm.messages import DecodeError, Truth
 from swarm.scenario import Scenario
-from swarm.session import client_config, open_session
+from swarm.session import SessionConfig, client_config, open_session
 from world.episode import Progress, min_pair_distance
 
 GRACE_S = 2.0
@@ -94,20 +97,34 @@ def run_zenoh(
     keys: Keys | None = None,
     on_progress: Callable[[Progress], None] | None = None,
     dashboard: list[str] | None = None,
+    acl: bool = False,
 ) -> int:
     """Run the swarm over Zenoh; returns the world's exit status. ``dashboard``: the sink
-    arguments of a `swarm dashboard` to start beside it (None: no dashboard)."""
+    arguments of a `swarm dashboard` to start beside it (None: no dashboard). ``acl``: the
+    embedded router enforces `swarm acl`'s access control (written to RUN_DIR/acl) and every
+    process connects with its own credentials."""
     keys = keys or Keys()
     endpoint = connect or f"tcp/127.0.0.1:{free_tcp_port()}"
     swarm = Swarm(run_dir)
     common = ["--connect", endpoint, "--namespace", keys.ns]
+    creds = _write_acl(run_dir / "acl", keys, len(scenario.robots), endpoint) if acl else {}
+
+    def login(user: str) -> list[str]:
+        return ["--credentials", str(creds[user])] if acl else []
+
     try:
         if connect is None:
-            swarm.spawn("router", ["-m", "swarm", "router", "--listen", endpoint])
+            router = ["-m", "swarm", "router", "--listen", endpoint]
+            swarm.spawn("router", [*router, *(["--acl", str(run_dir / "acl")] if acl else [])])
         if dashboard is not None:  # before the world, so that it sees tick 0
             swarm.spawn(
                 "dashboard",
-                ["-m", "dashboards", "--scenario", str(scenario_file), *common, *dashboard],
+                [
+                    *("-m", "dashboards", "--scenario", str(scenario_file)),
+                    *common,
+                    *login(DASHBOARD_USER),
+                    *dashboard,
+                ],
             )
         world = swarm.spawn(
             "world",
@@ -118,14 +135,24 @@ def run_zenoh(
                 "--out",
                 str(run_dir),
                 *common,
+                *login(WORLD_USER),
                 *(["--realtime", "--wait-for", str(len(scenario.robots))] if realtime else []),
             ],
         )
         for i in range(len(scenario.robots)):
             swarm.spawn(
-                f"agent{i}", ["-m", "agent", "--id", str(i), "--name", f"agent{i}", *common]
+                f"agent{i}",
+                [
+                    *("-m", "agent", "--id", str(i), "--name", f"agent{i}"),
+                    *common,
+                    *login(agent_user(i)),
+                ],
             )
-        _watch(scenario, world, endpoint, keys, on_progress)
+        watcher = client_config([endpoint])
+        if acl:  # the progress bar reads world/truth, as a dashboard does
+            user, password = read_credentials(creds[DASHBOARD_USER])
+            watcher = replace(watcher, user=user, password=password)
+        _watch(scenario, world, watcher, keys, on_progress)
         return world.proc.wait()
     finally:
         world_first = [c for c in swarm.children if c.name == "world"]
@@ -137,10 +164,15 @@ def run_zenoh(
             swarm.stop(dash)
 
 
+def _write_acl(out: Path, keys: Keys, n_robots: int, endpoint: str) -> dict[str, Path]:
+    grants = swarm_grants(keys, n_robots, hardware=False)
+    return write_acl(out, grants, listen=[endpoint])
+
+
 def _watch(
     scenario: Scenario,
     world: Child,
-    endpoint: str,
+    session_config: SessionConfig,
     keys: Keys,
     on_progress: Callable[[Progress], None] | None,
 ) -> None:
@@ -168,7 +200,7 @@ def _watch(
             reached = int((np.linalg.norm(xy - goals, axis=1) <= tol).sum())
             latest["p"] = Progress(t.tick, n_ticks, t.t_s, reached, min_sep[0])
 
-    with open_session(client_config([endpoint])) as session:
+    with open_session(session_config) as session:
         session.declare_subscriber(keys.truth, on_truth)
         while world.proc.poll() is None:
             time.sleep(0.2)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
+import sys
 import tomllib
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -29,10 +30,23 @@ import numpy as np
 
 from agent.control.config import ConfigError, ControlConfig
 
-MODES = ("tracking", "state", "vision", "brake")  # controller modes an agent can run
+# Controller modes an agent can run (agent.control.controller.CONTROLLER_MODES; the last two are
+# baselines from the literature, for comparison only).
+MODES = ("tracking", "state", "vision", "brake", "robotarium", "orca")
 LAYOUT_KINDS = ("circle", "random", "explicit")
 
-SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"  # shipped scenarios
+
+def _shipped_dir() -> Path:
+    """The shipped scenarios: the repository's ``scenarios/`` in a checkout (or an editable
+    install), else where a wheel puts them (``[tool.setuptools.data-files]`` in pyproject.toml:
+    ``<prefix>/share/safeswarm/scenarios``)."""
+    checkout = Path(__file__).resolve().parents[1] / "scenarios"
+    if checkout.is_dir():
+        return checkout
+    return Path(sys.prefix) / "share" / "safeswarm" / "scenarios"
+
+
+SCENARIO_DIR = _shipped_dir()
 MAX_ROBOTS = 500
 COORD_LIMIT_M = 1000.0  # |x|, |y| bound on every position: catches mm-for-m slips
 ANGLE_LIMIT_RAD = 2.0 * math.pi  # |θ| bound on every angle given in a file

@@ -51,6 +51,7 @@ class Episode:
         self.state: WorldState = self.world.initial_state()
         self.goals = np.array([p.goal_m for p in scenario.robots], dtype=np.float64)
         out_dir.mkdir(parents=True, exist_ok=True)
+        self.out_dir = out_dir
         self.writer = RecordWriter(out_dir / RECORD_FILE)
         self.writer.header(
             scenario=scenario_to_dict(scenario),
