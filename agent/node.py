@@ -3,10 +3,11 @@
 decode → pure step (:class:`agent.control.controller.Controller`) → encode/publish, nothing
 else. The agent asks ``world/join`` for a robot (``--id auto``) or claims one (``--id K``); the
 reply carries the scenario, so the agent needs no files. It subscribes to ITS OWN ``scan`` and
-``odom`` only — and, in mode ``state``, to every robot's ``peer`` — and publishes its
-``cmd_vel``, ``peer`` (mode ``state``) and ``telemetry``. Decentralization is a property of
-this wiring: the key expressions it declares are recorded in :attr:`AgentNode.declared` and
-logged at start.
+``odom`` only — and, in the modes that read neighbours (``state`` and the baselines
+``robotarium``, ``orca``: :func:`agent.control.controller.uses_peers`), to every robot's
+``peer`` — and publishes its ``cmd_vel``, ``peer`` (those modes) and ``telemetry``.
+Decentralization is a property of this wiring: the key expressions it declares are recorded
+in :attr:`AgentNode.declared` and logged at start.
 
 It commands only while the world's liveliness token is present, and when a world (re)appears
 after being away it joins again for the same robot.
@@ -35,7 +36,7 @@ import numpy as np
 import zenoh
 
 from agent.build import build_controller
-from agent.control.controller import AgentState, Controller, Observation
+from agent.control.controller import AgentState, Controller, Observation, uses_peers
 from agent.telemetry import telemetry_message
 from swarm.faults import (
     FaultConfig,
@@ -250,7 +251,7 @@ class AgentNode:
                 on_odom = self._faults.wrap(on_odom)
             self._subscribe(session, k.odom(rid), on_odom)
             self._scan_rx = self._channel(session, k.scan(rid), SCAN_QUEUE, ring=True)
-            if scenario.mode == "state":
+            if uses_peers(scenario.mode):
                 self._peer_rx = self._channel(session, k.robot("*", "peer"), PEER_QUEUE)
             session.liveliness().declare_subscriber(
                 k.alive("world", "*"), self._on_world_token, history=True
@@ -371,7 +372,7 @@ class AgentNode:
             pub_cmd.put(last_cmd)
             in_flight = (cmd.v_mps, cmd.omega_radps)
             last_tick = odom.tick
-            if mode == "state":
+            if uses_peers(mode):
                 pub_peer.put(controller.peer_message(odom, state).encode())
             pub_tel.put(
                 telemetry_message(

@@ -32,3 +32,18 @@ class RateLimitedLog:
         if now - self._last.get(key, -math.inf) >= self._period_s:
             self._last[key] = now
             self._log.warning("%s: %s", key, msg)
+
+
+# Python hands the GIL from a busy thread to a waiting one only every switch interval (5 ms by
+# default). A node's Zenoh callbacks run on Zenoh's threads and need the GIL: with the default,
+# a command arriving while the world's loop publishes waited up to 5 ms, which was most of the
+# measured odom → cmd_vel latency. 0.2 ms keeps that wait well under a millisecond for the cost
+# of more frequent (cheap) GIL hand-offs.
+REALTIME_SWITCH_INTERVAL_S = 0.0002
+
+
+def realtime_gil() -> None:
+    """Shorten the GIL switch interval in a realtime node (see above)."""
+    import sys
+
+    sys.setswitchinterval(REALTIME_SWITCH_INTERVAL_S)

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from agent.build import build_controller
-from agent.control.controller import Observation
+from agent.control.controller import Observation, uses_peers
 from agent.telemetry import telemetry_message
 from swarm.messages import Cmd, Odom, Peer, Scan, Telemetry
 from swarm.scenario import Scenario
@@ -35,7 +35,7 @@ def run_inprocess(
     controllers = [build_controller(scenario, i) for i in range(n)]
     agent_states = [c.initial_state() for c in controllers]
     uses_scan = scenario.mode in ("vision", "brake")
-    uses_peers = scenario.mode == "state"
+    with_peers = uses_peers(scenario.mode)
     peers: list[bytes] = []
     try:
         running = True
@@ -58,7 +58,7 @@ def run_inprocess(
                     robot_id=i, mode=scenario.mode, cmd=cmd, diag=diag, control_us=control_us
                 )
                 telemetry[i] = Telemetry.decode(tel.encode())
-                if uses_peers:
+                if with_peers:
                     new_peers.append(ctrl.peer_message(odom, agent_states[i]).encode())
             peers = new_peers
             running = episode.advance(cmds, telemetry)

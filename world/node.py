@@ -39,7 +39,7 @@ from swarm.messages import (
     JoinRequest,
     Telemetry,
 )
-from swarm.proc import RateLimitedLog, sigterm_as_interrupt
+from swarm.proc import RateLimitedLog, realtime_gil, sigterm_as_interrupt
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import (
     EXIT_NO_ROUTER,
@@ -392,6 +392,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def run_from_args(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s world %(levelname)s %(message)s")
+    realtime_gil()
     try:
         scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
         session = session_from_args(args)  # a router with --listen, else a client

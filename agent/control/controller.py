@@ -11,15 +11,21 @@ w = A(q̃)⁻¹ z → v integrated from w₁, ω = w₂ → actuator limits → 
                 the actuator bounds as rows.
 * ``brake``     the relative-degree-one CBF-QP over u = (v, ω) (lab 2.1) on the closest scan
                 point of each angular sector: ḣ ≥ −γ h along the unicycle, h = ‖p − o‖² − D².
+* ``robotarium``, ``orca``  baselines from the literature, for comparison only
+                (agent/control/baselines/): no trajectory and no z; a single-integrator velocity
+                of the point ahead of the robot, from its neighbours' ``Peer`` messages, mapped
+                to (v, ω) by the near-identity diffeomorphism.
 
 The CasADi QP is built once in ``__init__`` and called every tick. An infeasible or failed solve
 is never silent: it returns the braking fallback, is counted in the state and flagged in the
-diagnostics. Nothing here reads a clock except the QP's solve-time diagnostic.
+diagnostics. Nothing here reads a clock except the solve-time diagnostics (the QP's; ORCA's
+linear programs').
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
@@ -32,6 +38,18 @@ from agent.control.barriers import (
     recovery_bound,
     responsibility_share,
     wall_rows,
+)
+from agent.control.baselines.orca import OrcaConfig, orca_step
+from agent.control.baselines.robotarium import BarrierCertificate, RobotariumConfig
+from agent.control.baselines.unicycle import (
+    Neighbour,
+    braking_command,
+    go_to_goal,
+    projected_point,
+    saturate,
+    si_to_unicycle,
+    unicycle_to_si,
+    velocity_box,
 )
 from agent.control.config import ControlConfig
 from agent.control.perception import (
@@ -58,16 +76,26 @@ from agent.control.trajectory import Trajectory
 from swarm.messages import Cmd, Odom, Peer, QpStatus, Scan
 
 Vec2 = tuple[float, float]
-CONTROLLER_MODES = ("tracking", "state", "vision", "brake")
+CONTROLLER_MODES = ("tracking", "state", "vision", "brake", "robotarium", "orca")
+BASELINE_MODES = ("robotarium", "orca")  # from the literature, for comparison only
+PEER_MODES = ("state", "robotarium", "orca")  # read the neighbours' Peer messages
 MAX_PERIOD_S = 0.25  # longest interval one command is integrated over (see Controller.period)
 ACTIVE_TOL = 1e-6  # a row counts as active when its slack is below this (units of the row)
 _EMPTY2 = np.zeros((0, 2))
 
 
+def uses_peers(mode: str) -> bool:
+    """Whether an agent in ``mode`` reads its neighbours' ``Peer`` messages — and so must
+    subscribe to them and publish its own (:meth:`Controller.peer_message`) every tick."""
+    if mode not in CONTROLLER_MODES:
+        raise ValueError(f"mode {mode!r} has no controller (available: {CONTROLLER_MODES})")
+    return mode in PEER_MODES
+
+
 @dataclass(frozen=True)
 class Observation:
     """What the robot knows at one tick: its own odometry, its own latest scan (if one arrived
-    this tick) and, in mode ``state``, its neighbours' ``Peer`` messages."""
+    this tick) and, in the modes of :func:`uses_peers`, its neighbours' ``Peer`` messages."""
 
     odom: Odom
     scan: Scan | None = None
@@ -88,6 +116,7 @@ class AgentState:
             t_s,
             self.perception,
             self.rejected_scans,
+            self.lp_relaxations,
         )
 
     scan_points_world: np.ndarray = field(default_factory=lambda: _EMPTY2)  # (K, 2) last scan
@@ -97,6 +126,7 @@ class AgentState:
     last_t_s: float | None = None  # sim time of the previous step (its odometry stamp)
     perception: PerceptionState = field(default_factory=perception_initial_state)  # vision
     rejected_scans: int = 0  # scans perception refused (counted, never acted on)
+    lp_relaxations: int = 0  # mode orca: ticks the 3-D program chose u (half-planes conflicted)
 
 
 @dataclass(frozen=True)
@@ -133,6 +163,8 @@ class Controller:
         arena_min_m: Sequence[float] | None = None,
         arena_max_m: Sequence[float] | None = None,
         qp_plugin: str = "daqp",
+        robotarium: RobotariumConfig | None = None,
+        orca: OrcaConfig | None = None,
     ) -> None:
         if mode not in CONTROLLER_MODES:
             raise ValueError(f"mode {mode!r} has no controller (available: {CONTROLLER_MODES})")
@@ -160,6 +192,17 @@ class Controller:
             self._warm_up_perception()
         elif mode == "brake":
             self._qp = DenseQp(n_rows=2 + self.config.brake_sectors, plugin=qp_plugin)
+        self.robotarium = robotarium or RobotariumConfig()
+        self.orca = orca or OrcaConfig()
+        self._certificate: BarrierCertificate | None = None
+        self._is_baseline = mode in BASELINE_MODES
+        baseline = self.orca if mode == "orca" else self.robotarium
+        self._projection_m = baseline.projection_distance_m
+        self._goal_gain_per_s = baseline.goal_gain_per_s
+        if mode == "robotarium":
+            self._certificate = BarrierCertificate(
+                config=self.robotarium, max_neighbors=self.config.max_neighbors, plugin=qp_plugin
+            )
 
     def _warm_up_perception(self) -> None:
         """Run perception once on an empty scan: its compiled kernels load (or compile, the
@@ -201,6 +244,8 @@ class Controller:
         return min(max(elapsed, self.dt_s), MAX_PERIOD_S) if elapsed > 0 else self.dt_s
 
     def step(self, state: AgentState, obs: Observation) -> tuple[Cmd, AgentState, Diagnostics]:
+        if self._is_baseline:
+            return self._step_baseline(state, obs.odom, obs.peers)
         odom = obs.odom
         dt = self.period(state, odom)
         theta, v = odom.theta_rad, odom.v_mps
@@ -411,6 +456,110 @@ class Controller:
         near.sort(key=lambda item: item[0])
         return [d for _, d in near[: self.config.max_neighbors]]
 
+    # --- modes robotarium and orca: the baselines ----------------------------------------------
+    def _step_baseline(
+        self, state: AgentState, odom: Odom, peers: Sequence[Peer]
+    ) -> tuple[Cmd, AgentState, Diagnostics]:
+        """One step of a baseline: the velocity u of p_l = p + l e from the method (the
+        certificate QP, or ORCA's linear programs) within the realizable box, then (v, ω) by the
+        near-identity map. An infeasible step brakes and is counted."""
+        rob, lim = self.robot, self.robot.limits
+        dt = self.period(state, odom)
+        theta, v = odom.theta_rad, odom.v_mps
+        proj_m, traj = self._projection_m, self.trajectory
+        p = (odom.x_m, odom.y_m)
+        p_l = projected_point(x_m=p[0], y_m=p[1], theta_rad=theta, distance_m=proj_m)
+        u_now = unicycle_to_si(
+            v_mps=v, omega_radps=odom.omega_radps, theta_rad=theta, distance_m=proj_m
+        )
+        u_nom: Vec2 = (0.0, 0.0)
+        if odom.t_s >= traj.t0_s:  # the same start time and cruise speed as the trajectory's
+            u_nom = go_to_goal(
+                p=p,
+                goal=traj.goal_m,
+                gain_per_s=self._goal_gain_per_s,
+                speed_max_mps=self.config.speed_fraction * lim.v_max_mps,
+            )
+        box = velocity_box(v_mps=v, dt_s=dt, limits=lim, distance_m=proj_m)
+        neighbours = self._baseline_neighbours(odom, peers)
+        clearance = rob.radius_m + rob.safety_margin_m + proj_m
+        relaxations = state.lp_relaxations
+        if self._certificate is not None:
+            cert = self._certificate.solve(
+                theta_rad=theta,
+                p_l=p_l,
+                u_now=u_now,
+                u_nom=u_nom,
+                box=box,
+                neighbours=neighbours,
+                arena=self.arena,
+                wall_clearance_m=clearance,
+            )
+            ok, u, min_h = cert.ok, cert.u, cert.min_h
+            n_rows, n_active, solve_us = cert.n_rows, cert.n_active, cert.solve_us
+        else:
+            t0 = time.perf_counter_ns()
+            orca = orca_step(
+                config=self.orca,
+                theta_rad=theta,
+                p_l=p_l,
+                u_now=u_now,
+                u_pref=u_nom,
+                box=box,
+                neighbours=neighbours,
+                arena=self.arena,
+                wall_clearance_m=clearance,
+                speed_max_mps=lim.v_max_mps,
+                dt_s=dt,
+            )
+            solve_us = (time.perf_counter_ns() - t0) * 1e-3
+            ok, u, min_h = orca.feasible, orca.u, orca.min_h
+            n_rows, n_active = orca.n_rows, orca.n_active
+            relaxations += int(orca.relaxed)
+        failures = state.qp_failures
+        if ok:
+            v_cmd, w_cmd = saturate(*si_to_unicycle(u, theta_rad=theta, distance_m=proj_m), lim)
+            status = QpStatus.OK
+        else:
+            v_cmd, w_cmd = braking_command(v_mps=v, dt_s=dt, limits=lim)
+            status, n_active = QpStatus.INFEASIBLE, 0
+            failures += 1
+        # Telemetry's z: the along-track accelerations the nominal and the command stand for.
+        c, s = math.cos(theta), math.sin(theta)
+        a_nom = (c * u_nom[0] + s * u_nom[1] - v) / dt
+        a_cmd = (v_cmd - v) / dt
+        z_applied = (a_cmd * c, a_cmd * s)
+        diag = Diagnostics(
+            status, solve_us, min_h, n_rows, n_active, (a_nom * c, a_nom * s), z_applied, (0.0, 0.0)
+        )
+        new_state = replace(
+            state.advanced(z_applied=z_applied, qp_failures=failures, t_s=odom.t_s),
+            lp_relaxations=relaxations,
+        )
+        return Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=v_cmd, omega_radps=w_cmd), new_state, diag
+
+    def _baseline_neighbours(self, odom: Odom, peers: Sequence[Peer]) -> list[Neighbour]:
+        """The neighbours a baseline respects: as :meth:`_neighbours` (predicted to now at
+        constant velocity, within the sensing radius, the closest ``max_neighbors``), a silent
+        one standing and not cooperating."""
+        me, t, cfg = self.robot, odom.t_s, self.config
+        r2_max = cfg.sensing_radius_m**2
+        near: list[tuple[float, Neighbour]] = []
+        for q in peers:
+            if q.id == me.robot_id:
+                continue
+            age = t - q.t_s
+            vx, vy, cooperative = q.vx_mps, q.vy_mps, True
+            if age > cfg.peer_timeout_s:
+                age, vx, vy, cooperative = cfg.peer_timeout_s, 0.0, 0.0, False
+            x, y = q.x_m + q.vx_mps * age, q.y_m + q.vy_mps * age
+            d2 = (x - odom.x_m) ** 2 + (y - odom.y_m) ** 2
+            if d2 <= r2_max:
+                dist = me.radius_m + q.radius_m + me.safety_margin_m
+                near.append((d2, Neighbour(x, y, vx, vy, dist, cooperative)))
+        near.sort(key=lambda item: item[0])
+        return [q for _, q in near[: cfg.max_neighbors]]
+
     # --- mode brake: first-order CBF-QP over u = (v, ω) --------------------------------------
     def _step_brake(
         self, state: AgentState, odom: Odom, *, z_track: Vec2, dt: float
@@ -512,7 +661,7 @@ class Controller:
         return cmd, state.advanced(z_applied=z, qp_failures=state.qp_failures, t_s=odom.t_s), diag
 
     def peer_message(self, odom: Odom, state: AgentState) -> Peer:
-        """What this robot publishes for its neighbours (mode ``state``)."""
+        """What this robot publishes for its neighbours (the modes of :func:`uses_peers`)."""
         c, s = math.cos(odom.theta_rad), math.sin(odom.theta_rad)
         return Peer(
             t_s=odom.t_s,
