@@ -90,6 +90,7 @@ nav:
       - Watch the dashboard: guides/dashboard.md
       - Drive a real TurtleBot3: guides/turtlebot.md
       - Benchmark: guides/benchmark.md
+  - Benchmarks (one run): BENCHMARKS.md
   - Reference:
       - CLI: reference/cli.md
       - Wire contract: reference/wire.md

@@ -2,10 +2,11 @@
 
 decode → pure step (:class:`agent.control.controller.Controller`) → encode/publish, nothing
 else. The agent asks ``world/join`` for a robot (``--id auto``) or claims one (``--id K``); the
-reply carries the scenario, so the agent needs no files. It subscribes to ITS OWN ``scan`` and
-``odom`` only — and, in the modes that read neighbours (``state`` and the baselines
-``robotarium``, ``orca``: :func:`agent.control.controller.uses_peers`), to every robot's
-``peer`` — and publishes its ``cmd_vel``, ``peer`` (those modes) and ``telemetry``.
+reply carries the scenario, so the agent needs no files. It subscribes to ITS OWN ``odom`` and
+(modes vision, brake: :func:`~agent.control.controller.uses_scan`) ITS OWN ``scan`` only — and,
+in the modes that read neighbours (``state`` and the baselines ``robotarium``, ``orca``:
+:func:`~agent.control.controller.uses_peers`), to every robot's ``peer`` — and publishes its
+``cmd_vel``, ``peer`` (those modes) and ``telemetry``.
 Decentralization is a property of this wiring: the key expressions it declares are recorded
 in :attr:`AgentNode.declared` and logged at start.
 
@@ -36,7 +37,13 @@ import numpy as np
 import zenoh
 
 from agent.build import build_controller
-from agent.control.controller import AgentState, Controller, Observation, uses_peers
+from agent.control.controller import (
+    AgentState,
+    Controller,
+    Observation,
+    uses_peers,
+    uses_scan,
+)
 from agent.telemetry import telemetry_message
 from swarm.faults import (
     FaultConfig,
@@ -192,6 +199,8 @@ class AgentNode:
             self._peers[peer.id] = (None if held is None else held[1], peer)
 
     def _latest_scan(self) -> Scan | None:
+        if self._scan_rx is None:  # a mode that does not read scans
+            return None
         scans = self._take(self._scan_rx, Scan.decode)
         return scans[-1] if scans else None
 
@@ -250,7 +259,8 @@ class AgentNode:
             if self._faults is not None:
                 on_odom = self._faults.wrap(on_odom)
             self._subscribe(session, k.odom(rid), on_odom)
-            self._scan_rx = self._channel(session, k.scan(rid), SCAN_QUEUE, ring=True)
+            if uses_scan(scenario.mode):
+                self._scan_rx = self._channel(session, k.scan(rid), SCAN_QUEUE, ring=True)
             if uses_peers(scenario.mode):
                 self._peer_rx = self._channel(session, k.robot("*", "peer"), PEER_QUEUE)
             session.liveliness().declare_subscriber(

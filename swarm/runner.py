@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from agent.build import build_controller
-from agent.control.controller import Observation, uses_peers
+from agent.control.controller import Observation, uses_peers, uses_scan
 from agent.telemetry import telemetry_message
 from swarm.messages import Cmd, Odom, Peer, Scan, Telemetry
 from swarm.scenario import Scenario
@@ -34,13 +34,13 @@ def run_inprocess(
     n = episode.n
     controllers = [build_controller(scenario, i) for i in range(n)]
     agent_states = [c.initial_state() for c in controllers]
-    uses_scan = scenario.mode in ("vision", "brake")
+    with_scans = uses_scan(scenario.mode)
     with_peers = uses_peers(scenario.mode)
     peers: list[bytes] = []
     try:
         running = True
         while running:
-            odoms, scans = episode.sense(scans=uses_scan)
+            odoms, scans = episode.sense(scans=with_scans)
             peer_msgs = [Peer.decode(b) for b in peers]
             cmds = np.full((n, 2), np.nan)
             telemetry: list[Telemetry | None] = [None] * n

@@ -78,6 +78,7 @@ from swarm.messages import Cmd, Odom, Peer, QpStatus, Scan
 Vec2 = tuple[float, float]
 CONTROLLER_MODES = ("tracking", "state", "vision", "brake", "robotarium", "orca")
 BASELINE_MODES = ("robotarium", "orca")  # from the literature, for comparison only
+SCAN_MODES = ("vision", "brake")  # modes that read the robot's own scan
 PEER_MODES = ("state", "robotarium", "orca")  # read the neighbours' Peer messages
 MAX_PERIOD_S = 0.25  # longest interval one command is integrated over (see Controller.period)
 ACTIVE_TOL = 1e-6  # a row counts as active when its slack is below this (units of the row)
@@ -90,6 +91,14 @@ def uses_peers(mode: str) -> bool:
     if mode not in CONTROLLER_MODES:
         raise ValueError(f"mode {mode!r} has no controller (available: {CONTROLLER_MODES})")
     return mode in PEER_MODES
+
+
+def uses_scan(mode: str) -> bool:
+    """Whether an agent in ``mode`` reads its own LIDAR scan (vision, brake). The others do not
+    subscribe to it: a scan nobody subscribes to is never forwarded to them."""
+    if mode not in CONTROLLER_MODES:
+        raise ValueError(f"mode {mode!r} has no controller (available: {CONTROLLER_MODES})")
+    return mode in SCAN_MODES
 
 
 @dataclass(frozen=True)

@@ -75,7 +75,8 @@ def test_lockstep_over_zenoh_matches_inprocess(tmp_path: Path) -> None:
 
 def test_agents_subscribe_only_to_their_own_sensors(tmp_path: Path) -> None:
     """Decentralization is in the wiring: each agent's declared subscriptions are its own
-    scan and odom (and every peer in mode state); the run succeeds without world/truth."""
+    odom (its own scan in modes vision/brake) and, in mode state, every peer; the run succeeds
+    without world/truth."""
     ep = endpoint()
     with processes(tmp_path) as procs:
         procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
@@ -108,7 +109,7 @@ def test_agents_subscribe_only_to_their_own_sensors(tmp_path: Path) -> None:
         rid = KEYS.robot_id_of(keys[0])
         assert rid is not None
         ids.add(rid)
-        assert keys == [KEYS.odom(rid), KEYS.scan(rid), KEYS.robot("*", "peer")]
+        assert keys == [KEYS.odom(rid), KEYS.robot("*", "peer")]  # mode state reads no scan
         assert KEYS.truth not in keys
     assert ids == {0, 1}
     record = read_record(tmp_path / "run")
