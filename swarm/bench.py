@@ -352,14 +352,15 @@ def _quality_verdict(rows: list[dict[str, Any]]) -> dict[str, Any]:
     ours = [r for r in rows if r["mode"] == "state"]
     base = {r["scenario"]: r for r in rows if r["mode"] == "robotarium"}
     slower = []
+    compared = 0
     for r in ours:
         b = base.get(r["scenario"])
         if b is None or b["reached"] < b["robots"] or b["makespan_s"] is None:
             continue  # no finished baseline run to compare with
+        compared += 1
         if r["makespan_s"] is None or r["makespan_s"] > b["makespan_s"]:
             slower.append(r["scenario"])
     safe = all(r["collisions"] == 0 and r["deadlocks"] == 0 for r in ours)
-    compared = sum(1 for r in ours if r["scenario"] in base)
     return {
         "state_collision_free_and_deadlock_free": safe,
         "scenarios_compared_with_robotarium": compared,
@@ -394,11 +395,13 @@ def add_bench_arguments(bench: Any) -> None:
     e2e = sub("e2e", "world → agent → world latency over Zenoh with N agent processes")
     e2e.add_argument("--agents", type=int, nargs="+", default=[5, 10, 20])
     e2e.add_argument("--seconds", type=float, default=20.0, help="sim seconds per run")
+    e2e.add_argument("--mode", default="state", help="controller mode of every agent")
     scl = sub("scale", "the most agent processes run in realtime with < 1 %% late commands")
     scl.add_argument("--start", type=int, default=8)
     scl.add_argument("--step", type=int, default=8)
     scl.add_argument("--max", type=int, default=48)
     scl.add_argument("--seconds", type=float, default=30.0, help="sim seconds per run")
+    scl.add_argument("--mode", default="state", help="controller mode of every agent")
     lod = sub("load", "N agent processes in realtime: late share, latency, CPU and memory")
     lod.add_argument("--agents", type=int, default=32)
     lod.add_argument("--seconds", type=float, default=60.0)
@@ -446,7 +449,10 @@ def _run_bench(args: Any) -> int:
             result["targets"] = {"realtime_factor_at_100": 5.0}
             result["met"] = bool(at100[0]["realtime_factor"] >= 5.0)
     elif args.bench == "e2e":
-        runs = [run_realtime(n=n, seconds=args.seconds, on_progress=say) for n in args.agents]
+        runs = [
+            run_realtime(n=n, seconds=args.seconds, mode=args.mode, on_progress=say)
+            for n in args.agents
+        ]
         result = {"benchmark": "e2e", "rows": runs}
         at20 = [r for r in runs if r["agents"] == 20 and r["e2e_latency_us"]]
         if at20:
@@ -454,7 +460,12 @@ def _run_bench(args: Any) -> int:
             result["met"] = bool(at20[0]["e2e_latency_us"]["p50"] <= 1000.0)
     elif args.bench == "scale":
         result = bench_scale(
-            start=args.start, step=args.step, maximum=args.max, seconds=args.seconds, say=say
+            start=args.start,
+            step=args.step,
+            maximum=args.max,
+            seconds=args.seconds,
+            mode=args.mode,
+            say=say,
         )
     elif args.bench == "load":
         result = {
@@ -475,7 +486,13 @@ def _run_bench(args: Any) -> int:
 
 
 def bench_scale(
-    *, start: int, step: int, maximum: int, seconds: float, say: Callable[[str], None]
+    *,
+    start: int,
+    step: int,
+    maximum: int,
+    seconds: float,
+    mode: str = "state",
+    say: Callable[[str], None],
 ) -> dict[str, Any]:
     """Grow the swarm by ``step`` agent processes until a realtime run misses the target
     (a collision or ≥ 1 % late commands); the largest N that met it is the result."""
@@ -484,7 +501,7 @@ def bench_scale(
     runs, best = [], 0
     n = start
     while n <= maximum:
-        r = run_realtime(n=n, seconds=seconds, on_progress=say)
+        r = run_realtime(n=n, seconds=seconds, mode=mode, on_progress=say)
         runs.append(r)
         say(f"N={n}: late share {r['late_command_share']}, collisions {r['collisions']}")
         if not r["ok"]:
@@ -493,6 +510,7 @@ def bench_scale(
         n += step
     return {
         "benchmark": "scale",
+        "mode": mode,
         "largest_realtime_agents": best,
         "rows": runs,
         "targets": {"largest_realtime_agents_min": 32},

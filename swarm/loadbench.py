@@ -27,6 +27,7 @@ from swarm.scenario import Scenario, parse_scenario, scenario_path
 from world.metrics import load_summary
 
 SPACING_M = 0.785  # neighbour spacing on the start circle (the 5-robot circle's at N = 20)
+PROGRESS_PERIOD_S = 5.0  # one progress line per this much wall time
 LATE_TARGET = 0.01  # < 1 % of commanded ticks late
 _CLK_TCK = os.sysconf("SC_CLK_TCK")
 _PAGE_KIB = 1  # VmHWM is reported in kB already
@@ -153,9 +154,13 @@ def run_realtime(
     scenario_file.write_text(tomli_w.dumps(table))
     sampler = ChildSampler()
 
+    said = [-math.inf]
+
     def progress(p: Any) -> None:
         sampler.sample()
-        if on_progress is not None:
+        now = time.monotonic()
+        if on_progress is not None and now - said[0] >= PROGRESS_PERIOD_S:
+            said[0] = now
             on_progress(f"N={n}: t={p.t_s:5.1f}/{seconds:.0f} s, reached {p.reached}/{n}")
 
     status = run_zenoh(scenario, scenario_file, run_dir, realtime=True, on_progress=progress)
@@ -177,6 +182,7 @@ def run_realtime(
         "late_commands": summary.get("late_commands"),
         "late_command_share": late,
         "watchdog_stops": summary.get("watchdog_stops"),
+        "hold_stops": summary.get("hold_stops"),
         "e2e_latency_us": summary.get("e2e_latency_us"),
         "processes": sampler.by_role(),
         "cpus": os.cpu_count(),

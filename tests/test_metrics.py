@@ -52,6 +52,7 @@ SUMMARY_KEYS = [
     "qp_failures",
     "fallbacks",
     "watchdog_stops",
+    "hold_stops",
     "decode_errors",
     "dropped_messages",
     "e2e_latency_us",

@@ -63,6 +63,7 @@ class Episode:
         self.counters: dict[str, int] = {
             "fallbacks": 0,
             "watchdog_stops": 0,
+            "hold_stops": 0,
             "decode_errors": 0,
             "dropped_messages": 0,
         }

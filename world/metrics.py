@@ -314,6 +314,7 @@ def summarize(record: Record, *, wall_time_s: float | None = None) -> dict[str, 
         "qp_failures": qp_failures,
         "fallbacks": int(counters.get("fallbacks", qp_failures)),
         "watchdog_stops": int(counters.get("watchdog_stops", 0)),
+        "hold_stops": int(counters.get("hold_stops", 0)),
         "decode_errors": int(counters.get("decode_errors", 0)),
         "dropped_messages": int(counters.get("dropped_messages", 0)),
         # Transport measurements (Zenoh runs): odom published → matching cmd_vel received at

@@ -9,8 +9,10 @@ Clocks:
 * **lockstep** (default): tick k publishes scans then odometry stamped k, then waits — at most
   ``lockstep_timeout_s`` — for the command stamped k of every robot whose agent is alive, then
   integrates. Deterministic: the same scenario gives the trajectories of the in-process runner.
-* **realtime** (``--realtime``): ticks on the wall clock; the latest command wins; a robot whose
-  last command is older than ``watchdog_s`` is stopped, counted and logged.
+* **realtime** (``--realtime``): ticks on the wall clock; the latest command wins, applied for
+  at most ``hold_max_s`` (then the robot is held at rest until its agent answers again,
+  counted); a robot whose last command is older than ``watchdog_s`` is stopped, counted and
+  logged.
 """
 
 from __future__ import annotations
@@ -69,6 +71,11 @@ class WorldNodeConfig:
     start_timeout_s: float = 120.0
     lockstep_timeout_s: float = 5.0
     watchdog_s: float = 0.5
+    # Realtime: a command is applied for at most this long after it arrived; an agent that has
+    # not answered since (overloaded, or its link stalls) has its robot held at rest — counted
+    # as hold_stops — until a new command comes. The CBF-QP plans one control period ahead:
+    # applying its answer for half a second (up to the watchdog) is not what it certified.
+    hold_max_s: float = 0.1
     publish_truth: bool = True
 
 
@@ -322,12 +329,16 @@ class WorldNode:
             with self._cond:
                 for i in range(ep.n):
                     c = self._cmds[i]
-                    fresh = c is not None and now - self._cmd_wall[i] <= self.cfg.watchdog_s
+                    age_s = now - self._cmd_wall[i]
+                    fresh = c is not None and age_s <= self.cfg.watchdog_s
                     if fresh and c is not None:
-                        cmds[i] = (c.v_mps, c.omega_radps)
                         self._stopped.discard(i)
-                        if c.tick != tick:
-                            self._late += 1
+                        if age_s <= self.cfg.hold_max_s:
+                            cmds[i] = (c.v_mps, c.omega_radps)
+                            if c.tick != tick:  # applied, but answered for an earlier tick
+                                self._late += 1
+                        else:  # held too long: at rest until the agent answers again
+                            ep.counters["hold_stops"] += 1
                     elif c is not None and i not in self._stopped:
                         self._stopped.add(i)
                         ep.counters["watchdog_stops"] += 1
@@ -377,6 +388,12 @@ def add_world_arguments(p: argparse.ArgumentParser) -> None:
     add_session_arguments(p, listen=True)
     p.add_argument("--watchdog-s", type=float, default=0.5, help="realtime command watchdog")
     p.add_argument(
+        "--hold-max-s",
+        type=float,
+        default=0.1,
+        help="realtime: longest a command is applied before the robot is held at rest",
+    )
+    p.add_argument(
         "--lockstep-timeout-s",
         type=float,
         default=5.0,
@@ -413,6 +430,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         realtime=args.realtime,
         wait_for=wait_for,
         watchdog_s=args.watchdog_s,
+        hold_max_s=args.hold_max_s,
         lockstep_timeout_s=args.lockstep_timeout_s,
         publish_truth=not args.no_truth,
     )

@@ -37,7 +37,8 @@ RUNS: dict[str, list[str]] = {
     "e2e": ["e2e", "--agents", "5", "10", "20"],
     "load": ["load", "--agents", "32", "--seconds", "60"],
     "load-vision": ["load", "--agents", "32", "--seconds", "60", "--mode", "vision"],
-    "scale": ["scale"],
+    "scale": ["scale", "--start", "4", "--step", "4"],
+    "scale-vision": ["scale", "--mode", "vision"],
     "quality": ["quality"],
 }
 
@@ -295,10 +296,32 @@ def render() -> None:
             ),
             "",
         ]
-    sc = load("scale")
-    if sc:
+    if load("load") or load("scale"):
         parts += [
-            "## Scale — `swarm bench scale`",
+            "### Reading the realtime numbers",
+            "",
+            "Every agent is a Python process that handles, per 50 Hz tick, its odometry, its "
+            "command, its telemetry and (mode state) one Peer message from every neighbour; "
+            "on this machine that costs 1–1.4 ms of CPU per agent per tick (5–7 % of a core, "
+            "the agent rows above), almost all of it in message handling rather than in the "
+            "control step (~0.1 ms, `swarm bench control`). Two cores therefore carry about 16 "
+            "agents plus the world and the router at 50 Hz — the scale result in both modes. "
+            "All agents wake on the same tick and share the two cores, so the world's e2e "
+            "latency grows linearly with N (≈ 0.7 ms per agent) even when no command is late: "
+            "the ≤ 1 ms target at 20 agents would need ≤ 0.2 ms of CPU per agent per tick. "
+            "Past saturation (32 agents) the agents answer only a few times a second; the "
+            "world holds a robot at rest once its command is older than 0.1 s (`hold_stops`) "
+            "and stops it after 0.5 s (the watchdog), which keeps mode vision collision-free "
+            "but still let two robots of mode state touch (minimum separation below 2r): "
+            "their neighbours' Peer messages are then several hundred ms old.",
+            "",
+        ]
+    for name in ("scale", "scale-vision"):
+        sc = load(name)
+        if not sc:
+            continue
+        parts += [
+            f"## Scale, mode {sc.get('mode', 'state')} — `swarm bench {' '.join(RUNS[name])}`",
             "",
             f"Largest swarm run in realtime with < 1 % late commands and no collision: "
             f"**{sc['largest_realtime_agents']} agent processes** (target ≥ 32: "
@@ -361,6 +384,18 @@ def render() -> None:
             f"({q['scenarios_compared_with_robotarium']} scenarios where the baseline finished).",
             "",
             f"![quality suite](img/bench/{img})",
+            "",
+            "Both baselines deadlock on every exactly symmetric circle (the fact DESIGN.md "
+            "records); the robotarium certificate also on the head-on swap. Where the "
+            "robotarium baseline finishes (the random layouts, the crossing), mode state is "
+            "slower on two random layouts: its keep-right rule steers every robot on a "
+            "collision course to the right of its line of sight, which in asymmetric "
+            "encounters makes detours (random8-seed2: robot 1 drove 6.7 m for a 3.0 m "
+            "straight line) that the certificate, which only filters the straight-line "
+            "nominal, does not make. Applying the rule only to near-symmetric conflicts and "
+            "steering to the natural side otherwise made mode state faster than the baseline "
+            "on both layouts but deadlocked circle10 for tie-break thresholds below 0.4 m; "
+            "no threshold met both, so the shipped rule is unchanged.",
             "",
         ]
     PAGE.write_text("\n".join(parts))

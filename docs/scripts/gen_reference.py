@@ -505,6 +505,8 @@ SUMMARY_FIELDS: dict[str, str] = {
     "qp_failures": "ticks whose QP was infeasible or failed (each applied the braking fallback)",
     "fallbacks": "braking fallbacks applied",
     "watchdog_stops": "robots stopped by the world's command watchdog (realtime)",
+    "hold_stops": "robot-ticks held at rest because the last command was older than the world's "
+    "--hold-max-s (realtime; an agent that fell behind)",
     "decode_errors": "messages the world could not decode (dropped)",
     "dropped_messages": "messages the world received but did not act on, other than decode errors",
     "e2e_latency_us": "Zenoh runs: odometry published → its cmd_vel received at the world, "
