@@ -28,6 +28,7 @@ from swarm.acl import WORLD as WORLD_USER
 from swarm.acl import agent_user, read_credentials, swarm_grants, write_acl
 from swarm.keys import Keys
 from swarm.messages import DecodeError, Truth
+from swarm.proc import INTERRUPTED
 from swarm.scenario import Scenario
 from swarm.session import SessionConfig, client_config, open_session
 from world.episode import Progress, min_pair_distance
@@ -164,6 +165,11 @@ def run_zenoh(
             swarm.stop(dash)
 
 
+def _raise_if_interrupted() -> None:
+    if INTERRUPTED.is_set():  # the signal came, its KeyboardInterrupt did not reach us
+        raise KeyboardInterrupt
+
+
 def _write_acl(out: Path, keys: Keys, n_robots: int, endpoint: str) -> dict[str, Path]:
     grants = swarm_grants(keys, n_robots, hardware=False)
     return write_acl(out, grants, listen=[endpoint])
@@ -178,7 +184,9 @@ def _watch(
 ) -> None:
     """Wait for the world to exit, reporting progress from ``world/truth``."""
     if on_progress is None:
-        world.proc.wait()
+        while world.proc.poll() is None:
+            _raise_if_interrupted()
+            time.sleep(0.2)
         return
     goals = np.array([p.goal_m for p in scenario.robots])
     tol = scenario.goal.tolerance_m
@@ -203,6 +211,7 @@ def _watch(
     with open_session(session_config) as session:
         session.declare_subscriber(keys.truth, on_truth)
         while world.proc.poll() is None:
+            _raise_if_interrupted()
             time.sleep(0.2)
             with lock:
                 p = latest.get("p")

@@ -5,17 +5,25 @@ from __future__ import annotations
 import logging
 import math
 import signal
+import threading
 import time
+
+# Set by the handler below: a loop that polls it (the launcher's) still ends when the
+# KeyboardInterrupt itself was lost, e.g. raised while a library call swallowed it.
+INTERRUPTED = threading.Event()
 
 
 def sigterm_as_interrupt() -> None:
     """Make SIGTERM end the process like Ctrl-C: KeyboardInterrupt unwinds the ``with`` blocks,
     so every Zenoh session is closed and every record finished (Python as PID 1, or under a
-    launcher, would otherwise die without cleaning up)."""
+    launcher, would otherwise die without cleaning up). SIGINT goes through the same handler,
+    which also sets :data:`INTERRUPTED`."""
     signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, _interrupt)
 
 
 def _interrupt(signum: int, frame: object) -> None:
+    INTERRUPTED.set()
     raise KeyboardInterrupt
 
 

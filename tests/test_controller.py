@@ -401,3 +401,33 @@ def test_brake_without_obstacles_ahead_is_tracking(
         assert diag.n_active == 0
         assert cmd_b.v_mps == pytest.approx(cmd_t.v_mps, abs=1e-9)
         assert cmd_b.omega_radps == pytest.approx(cmd_t.omega_radps, abs=1e-9)
+
+
+def test_stale_peer_margin_is_zero_for_one_period_and_bounds_a_stop_or_a_swerve() -> None:
+    from agent.control.controller import stale_peer_margin_m
+
+    kw = {"period_s": DT, "speed_mps": 0.2, "accel_max_mps2": 1.0}
+    assert stale_peer_margin_m(age_s=DT, **kw) == 0.0  # lockstep: the nominal case
+    assert stale_peer_margin_m(age_s=DT * (1 + 1e-12), **kw) == 0.0  # tick-time rounding
+    # 0.4 s stale: stopped at once it is 0.2 · 0.38 = 7.6 cm behind the prediction; a full
+    # swerve at the acceleration limit moves it ½ · 1 · 0.38² = 7.2 cm: the larger one.
+    assert stale_peer_margin_m(age_s=0.4, **kw) == pytest.approx(0.2 * (0.4 - DT))
+    # standing still, only the acceleration term remains
+    assert stale_peer_margin_m(age_s=1.0, **{**kw, "speed_mps": 0.0}) == pytest.approx(
+        0.5 * (1.0 - DT) ** 2
+    )
+
+
+def test_an_old_peer_message_widens_the_pair_distance(headon: Controller) -> None:
+    """The same neighbour, predicted to the same place, seen through a fresh and a 0.4 s old
+    Peer: the old one counts as closer (smaller h) by the stale margin."""
+    odom, fresh = _head_on(headon, gap_m=1.2, v=0.2, v_peer=0.2)
+    fresh = _peer(1, odom.t_s - DT, fresh.x_m + 0.2 * DT, 0.0, -0.2, 0.0)
+    old = _peer(1, odom.t_s - 0.4, fresh.x_m + 0.2 * (0.4 - DT), 0.0, -0.2, 0.0)
+    state = headon.initial_state()
+    _, _, d_fresh = headon.step(state, Observation(odom=odom, peers=[fresh]))
+    _, _, d_old = headon.step(state, Observation(odom=odom, peers=[old]))
+    gap = 1.2
+    margin = 0.2 * (0.4 - DT)
+    assert d_fresh.min_h == pytest.approx(gap**2 - 0.35**2, abs=1e-9)
+    assert d_old.min_h == pytest.approx(gap**2 - (0.35 + margin) ** 2, abs=1e-9)

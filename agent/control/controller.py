@@ -93,6 +93,24 @@ def uses_peers(mode: str) -> bool:
     return mode in PEER_MODES
 
 
+def stale_peer_margin_m(
+    *, age_s: float, period_s: float, speed_mps: float, accel_max_mps2: float
+) -> float:
+    """How far a neighbour may be from where its Peer message, predicted at constant velocity,
+    puts it — added to the pair distance.
+
+    A Peer one control period old (lockstep, a swarm keeping up) needs nothing: the pairwise
+    condition is split half-and-half for exactly that. An older one (an overloaded or stalled
+    neighbour, answering only every few ticks) may have been stopped by the world meanwhile
+    (``hold_max_s``, the watchdog: off by at most speed · s) or have accelerated or turned
+    (at most ½ a_max s²), s = age − period.
+    """
+    s = age_s - period_s
+    if s <= 1e-9:  # one period (up to rounding of the tick times): the nominal case
+        return 0.0
+    return max(speed_mps * s, 0.5 * accel_max_mps2 * s * s)
+
+
 def uses_scan(mode: str) -> bool:
     """Whether an agent in ``mode`` reads its own LIDAR scan (vision, brake). The others do not
     subscribe to it: a scan nobody subscribes to is never forwarded to them."""
@@ -457,6 +475,12 @@ class Controller:
             d2 = (x - odom.x_m) ** 2 + (y - odom.y_m) ** 2
             if d2 <= r2_max:
                 dist = me.radius_m + q.radius_m + me.safety_margin_m
+                dist += stale_peer_margin_m(
+                    age_s=age,
+                    period_s=self.dt_s,
+                    speed_mps=math.hypot(q.vx_mps, q.vy_mps),
+                    accel_max_mps2=me.limits.accel_max_mps2,
+                )
                 share = responsibility_share(
                     ego_slow=ego_speed < slow_self, other_slow=math.hypot(vx, vy) < slow_peer
                 )
@@ -565,6 +589,12 @@ class Controller:
             d2 = (x - odom.x_m) ** 2 + (y - odom.y_m) ** 2
             if d2 <= r2_max:
                 dist = me.radius_m + q.radius_m + me.safety_margin_m
+                dist += stale_peer_margin_m(
+                    age_s=age,
+                    period_s=self.dt_s,
+                    speed_mps=math.hypot(q.vx_mps, q.vy_mps),
+                    accel_max_mps2=me.limits.accel_max_mps2,
+                )
                 near.append((d2, Neighbour(x, y, vx, vy, dist, cooperative)))
         near.sort(key=lambda item: item[0])
         return [q for _, q in near[: cfg.max_neighbors]]

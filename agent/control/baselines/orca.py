@@ -52,10 +52,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import NamedTuple
 
-from agent.control.baselines.unicycle import Arena, Neighbour, Vec2, VelocityBox, wall_distances
+from agent.control.baselines.unicycle import (
+    Arena,
+    Neighbour,
+    Vec2,
+    VelocityBox,
+    require_positive_fields,
+    wall_distances,
+)
 from agent.control.config import ConfigError
 
 EPS = 1e-12  # slack of the LPs' comparisons (m/s; the half-plane normals are unit vectors)
@@ -78,11 +85,7 @@ class OrcaConfig:
     goal_gain_per_s: float = 1.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-            if not (ok and math.isfinite(value) and value > 0):
-                raise ConfigError(f"orca.{f.name}: must be a finite number > 0, got {value!r}")
+        require_positive_fields(self, name="orca")
         if self.projection_distance_m > 0.5:
             raise ConfigError(
                 "orca.projection_distance_m: must be ≤ 0.5 (a point near the robot), got "

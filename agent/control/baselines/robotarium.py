@@ -60,10 +60,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import NamedTuple
 
-from agent.control.baselines.unicycle import Arena, Neighbour, Vec2, VelocityBox, wall_distances
+from agent.control.baselines.unicycle import (
+    Arena,
+    Neighbour,
+    Vec2,
+    VelocityBox,
+    require_positive_fields,
+    wall_distances,
+)
 from agent.control.config import ConfigError
 from agent.control.qp import DenseQp
 
@@ -81,13 +88,7 @@ class RobotariumConfig:
     goal_gain_per_s: float = 1.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-            if not (ok and math.isfinite(value) and value > 0):
-                raise ConfigError(
-                    f"robotarium.{f.name}: must be a finite number > 0, got {value!r}"
-                )
+        require_positive_fields(self, name="robotarium")
         if self.projection_distance_m > 0.5:
             raise ConfigError(
                 "robotarium.projection_distance_m: must be ≤ 0.5 (a point near the robot), got "

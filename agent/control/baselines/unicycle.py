@@ -28,8 +28,10 @@ most k·l = 0.05 m/s, which the saturation hides until the last 0.2 m.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from dataclasses import fields
+from typing import Any, NamedTuple
 
+from agent.control.config import ConfigError
 from agent.control.tracking import Limits
 
 Vec2 = tuple[float, float]
@@ -53,6 +55,16 @@ class VelocityBox(NamedTuple):
     forward_min_mps: float  # bounds on eᵀ u
     forward_max_mps: float
     lateral_max_mps: float  # bound on |e⊥ᵀ u|
+
+
+def require_positive_fields(config: Any, *, name: str) -> None:
+    """Every field of the dataclass ``config`` must be a finite number > 0 (ConfigError
+    naming ``name.field`` otherwise): the baselines' configs hold gains and lengths only."""
+    for f in fields(config):
+        value = getattr(config, f.name)
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not (ok and math.isfinite(value) and value > 0):
+            raise ConfigError(f"{name}.{f.name}: must be a finite number > 0, got {value!r}")
 
 
 def projected_point(*, x_m: float, y_m: float, theta_rad: float, distance_m: float) -> Vec2:
