@@ -251,14 +251,19 @@ def test_own_and_far_peers_are_ignored(headon: Controller) -> None:
 
 def test_silent_peer_is_predicted_no_further_than_the_timeout(headon: Controller) -> None:
     """A Peer 10 s old, last seen moving: a standing disc where it would be after
-    ``peer_timeout_s`` (its robot's watchdog stops it), not 10 s further along."""
+    ``peer_timeout_s`` (its robot's watchdog stops it), not 10 s further along — widened by
+    the stale-Peer margin, since it may have stopped anywhere on the way."""
+    from agent.control.controller import stale_peer_margin_m
+
     odom, _ = _head_on(headon, gap_m=1.0, v=0.2, v_peer=0.2)
     t, timeout = odom.t_s, headon.config.peer_timeout_s
     old = _peer(1, t - 10.0, odom.x_m + 2.0, 0.0, -0.1, 0.0)
     _, _, diag = headon.step(headon.initial_state(), Observation(odom=odom, peers=[old]))
     gap = 2.0 - 0.1 * timeout
+    margin = stale_peer_margin_m(age_s=timeout, period_s=DT, speed_mps=0.1, accel_max_mps2=1.0)
+    assert margin == pytest.approx(0.5 * (timeout - DT) ** 2)  # the swerve bound dominates
     assert diag.n_constraints == 1
-    assert diag.min_h == pytest.approx(gap**2 - 0.35**2, abs=1e-12)
+    assert diag.min_h == pytest.approx(gap**2 - (0.35 + margin) ** 2, abs=1e-12)
 
 
 coord = st.floats(min_value=-3.0, max_value=3.0)
