@@ -28,6 +28,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -117,6 +118,17 @@ def uses_scan(mode: str) -> bool:
     if mode not in CONTROLLER_MODES:
         raise ValueError(f"mode {mode!r} has no controller (available: {CONTROLLER_MODES})")
     return mode in SCAN_MODES
+
+
+class _PredictedPeer(NamedTuple):
+    """A neighbour's Peer predicted to now (:meth:`Controller._predicted_peers`)."""
+
+    d2: float  # squared distance from the ego, m²
+    x_m: float
+    y_m: float
+    distance_m: float  # the pair distance, stale-Peer margin included
+    silent: bool  # older than peer_timeout_s: its robot stands
+    peer: Peer
 
 
 @dataclass(frozen=True)
@@ -452,25 +464,21 @@ class Controller:
         k = min(traj.cruise_mps, traj.cruise_mps * dist) / dist
         return dx * k, dy * k
 
-    def _neighbours(self, odom: Odom, peers: Sequence[Peer]) -> list[Disc]:
-        """Neighbour discs predicted to the current time (constant velocity), closest first,
-        within the sensing radius, at most ``max_neighbors``, each with its responsibility
-        share (:func:`agent.control.barriers.responsibility_share`)."""
-        me, t = self.robot, odom.t_s
-        r2_max = self.config.sensing_radius_m**2
-        slow_self = self.config.slow_mps
-        slow_peer = slow_self + me.limits.accel_max_mps2 * self.dt_s + SLOW_GAP_MPS
-        ego_speed = abs(odom.v_mps)
-        near: list[tuple[float, Disc]] = []
+    def _predicted_peers(self, odom: Odom, peers: Sequence[Peer]) -> list[_PredictedPeer]:
+        """Every neighbour within the sensing radius, predicted to now at constant velocity,
+        closest first, at most ``max_neighbors``, with its pair distance (the stale-Peer
+        margin included). A silent one (older than ``peer_timeout_s``: the world's watchdog
+        has stopped its robot) is predicted no further than the timeout and stands."""
+        me, t, cfg = self.robot, odom.t_s, self.config
+        r2_max = cfg.sensing_radius_m**2
+        near: list[_PredictedPeer] = []
         for q in peers:
             if q.id == me.robot_id:
                 continue
             age = t - q.t_s
-            vx, vy, ax, ay = q.vx_mps, q.vy_mps, q.ax_mps2, q.ay_mps2
-            if age > self.config.peer_timeout_s:
-                # Silent neighbour (agent gone, link cut): the world's watchdog has stopped its
-                # robot; predict it no further and treat it as a standing disc.
-                age, vx, vy, ax, ay = self.config.peer_timeout_s, 0.0, 0.0, 0.0, 0.0
+            silent = age > cfg.peer_timeout_s
+            if silent:
+                age = cfg.peer_timeout_s
             x, y = q.x_m + q.vx_mps * age, q.y_m + q.vy_mps * age
             d2 = (x - odom.x_m) ** 2 + (y - odom.y_m) ** 2
             if d2 <= r2_max:
@@ -481,13 +489,25 @@ class Controller:
                     speed_mps=math.hypot(q.vx_mps, q.vy_mps),
                     accel_max_mps2=me.limits.accel_max_mps2,
                 )
-                share = responsibility_share(
-                    ego_slow=ego_speed < slow_self, other_slow=math.hypot(vx, vy) < slow_peer
-                )
-                disc = Disc(x, y, vx, vy, ax, ay, dist, share)
-                near.append((d2, disc))
-        near.sort(key=lambda item: item[0])
-        return [d for _, d in near[: self.config.max_neighbors]]
+                near.append(_PredictedPeer(d2, x, y, dist, silent, q))
+        near.sort(key=lambda item: item.d2)
+        return near[: cfg.max_neighbors]
+
+    def _neighbours(self, odom: Odom, peers: Sequence[Peer]) -> list[Disc]:
+        """Neighbour discs (:meth:`_predicted_peers`), each with its responsibility share
+        (:func:`agent.control.barriers.responsibility_share`)."""
+        slow_self = self.config.slow_mps
+        slow_peer = slow_self + self.robot.limits.accel_max_mps2 * self.dt_s + SLOW_GAP_MPS
+        ego_speed = abs(odom.v_mps)
+        discs = []
+        for p in self._predicted_peers(odom, peers):
+            q = p.peer
+            vx, vy, ax, ay = (0.0,) * 4 if p.silent else (q.vx_mps, q.vy_mps, q.ax_mps2, q.ay_mps2)
+            share = responsibility_share(
+                ego_slow=ego_speed < slow_self, other_slow=math.hypot(vx, vy) < slow_peer
+            )
+            discs.append(Disc(p.x_m, p.y_m, vx, vy, ax, ay, p.distance_m, share))
+        return discs
 
     # --- modes robotarium and orca: the baselines ----------------------------------------------
     def _step_baseline(
@@ -572,32 +592,13 @@ class Controller:
         return Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=v_cmd, omega_radps=w_cmd), new_state, diag
 
     def _baseline_neighbours(self, odom: Odom, peers: Sequence[Peer]) -> list[Neighbour]:
-        """The neighbours a baseline respects: as :meth:`_neighbours` (predicted to now at
-        constant velocity, within the sensing radius, the closest ``max_neighbors``), a silent
-        one standing and not cooperating."""
-        me, t, cfg = self.robot, odom.t_s, self.config
-        r2_max = cfg.sensing_radius_m**2
-        near: list[tuple[float, Neighbour]] = []
-        for q in peers:
-            if q.id == me.robot_id:
-                continue
-            age = t - q.t_s
-            vx, vy, cooperative = q.vx_mps, q.vy_mps, True
-            if age > cfg.peer_timeout_s:
-                age, vx, vy, cooperative = cfg.peer_timeout_s, 0.0, 0.0, False
-            x, y = q.x_m + q.vx_mps * age, q.y_m + q.vy_mps * age
-            d2 = (x - odom.x_m) ** 2 + (y - odom.y_m) ** 2
-            if d2 <= r2_max:
-                dist = me.radius_m + q.radius_m + me.safety_margin_m
-                dist += stale_peer_margin_m(
-                    age_s=age,
-                    period_s=self.dt_s,
-                    speed_mps=math.hypot(q.vx_mps, q.vy_mps),
-                    accel_max_mps2=me.limits.accel_max_mps2,
-                )
-                near.append((d2, Neighbour(x, y, vx, vy, dist, cooperative)))
-        near.sort(key=lambda item: item[0])
-        return [q for _, q in near[: cfg.max_neighbors]]
+        """The neighbours a baseline respects (:meth:`_predicted_peers`), a silent one
+        standing and not cooperating."""
+        out = []
+        for p in self._predicted_peers(odom, peers):
+            vx, vy = (0.0, 0.0) if p.silent else (p.peer.vx_mps, p.peer.vy_mps)
+            out.append(Neighbour(p.x_m, p.y_m, vx, vy, p.distance_m, not p.silent))
+        return out
 
     # --- mode brake: first-order CBF-QP over u = (v, ω) --------------------------------------
     def _step_brake(

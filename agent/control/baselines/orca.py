@@ -60,10 +60,9 @@ from agent.control.baselines.unicycle import (
     Neighbour,
     Vec2,
     VelocityBox,
-    require_positive_fields,
+    check_baseline_config,
     wall_distances,
 )
-from agent.control.config import ConfigError
 
 EPS = 1e-12  # slack of the LPs' comparisons (m/s; the half-plane normals are unit vectors)
 ACTIVE_TOL = 1e-6  # a half-plane counts as active when the solution is within this of its edge
@@ -85,12 +84,7 @@ class OrcaConfig:
     goal_gain_per_s: float = 1.0
 
     def __post_init__(self) -> None:
-        require_positive_fields(self, name="orca")
-        if self.projection_distance_m > 0.5:
-            raise ConfigError(
-                "orca.projection_distance_m: must be ≤ 0.5 (a point near the robot), got "
-                f"{self.projection_distance_m}"
-            )
+        check_baseline_config(self, name="orca")
 
 
 class HalfPlane(NamedTuple):

@@ -68,10 +68,9 @@ from agent.control.baselines.unicycle import (
     Neighbour,
     Vec2,
     VelocityBox,
-    require_positive_fields,
+    check_baseline_config,
     wall_distances,
 )
-from agent.control.config import ConfigError
 from agent.control.qp import DenseQp
 
 ACTIVE_TOL = 1e-6  # a row counts as active when its slack is below this (m²/s)
@@ -88,12 +87,7 @@ class RobotariumConfig:
     goal_gain_per_s: float = 1.0
 
     def __post_init__(self) -> None:
-        require_positive_fields(self, name="robotarium")
-        if self.projection_distance_m > 0.5:
-            raise ConfigError(
-                "robotarium.projection_distance_m: must be ≤ 0.5 (a point near the robot), got "
-                f"{self.projection_distance_m}"
-            )
+        check_baseline_config(self, name="robotarium")
 
 
 class BarrierRow(NamedTuple):

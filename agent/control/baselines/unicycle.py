@@ -57,14 +57,23 @@ class VelocityBox(NamedTuple):
     lateral_max_mps: float  # bound on |e⊥ᵀ u|
 
 
-def require_positive_fields(config: Any, *, name: str) -> None:
-    """Every field of the dataclass ``config`` must be a finite number > 0 (ConfigError
-    naming ``name.field`` otherwise): the baselines' configs hold gains and lengths only."""
+MAX_PROJECTION_DISTANCE_M = 0.5  # the controlled point must stay near the robot
+
+
+def check_baseline_config(config: Any, *, name: str) -> None:
+    """A baseline's config (a dataclass of gains and lengths, with ``projection_distance_m``):
+    every field a finite number > 0 and the projection distance at most
+    :data:`MAX_PROJECTION_DISTANCE_M`; ConfigError naming ``name.field`` otherwise."""
     for f in fields(config):
         value = getattr(config, f.name)
         ok = isinstance(value, (int, float)) and not isinstance(value, bool)
         if not (ok and math.isfinite(value) and value > 0):
             raise ConfigError(f"{name}.{f.name}: must be a finite number > 0, got {value!r}")
+    if config.projection_distance_m > MAX_PROJECTION_DISTANCE_M:
+        raise ConfigError(
+            f"{name}.projection_distance_m: must be ≤ {MAX_PROJECTION_DISTANCE_M} (a point near "
+            f"the robot), got {config.projection_distance_m}"
+        )
 
 
 def projected_point(*, x_m: float, y_m: float, theta_rad: float, distance_m: float) -> Vec2:
