@@ -11,13 +11,14 @@ decoders accept; any other exception is a finding.
 from __future__ import annotations
 
 import math
-import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import atheris
+
+from tests.fuzz.harness import fuzz
 
 with atheris.instrument_imports():
     from hw_adapter import mapping
@@ -73,11 +74,7 @@ def _seed_corpus() -> str:
 
 
 def main() -> None:
-    argv = list(sys.argv)
-    if not any(not a.startswith("-") for a in argv[1:]):
-        argv.append(_seed_corpus())
-    atheris.Setup(argv, test_one_input)
-    atheris.Fuzz()
+    fuzz(test_one_input, _seed_corpus)
 
 
 if __name__ == "__main__":

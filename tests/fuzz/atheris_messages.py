@@ -11,11 +11,12 @@ tests/test_messages.py's samples seed one in a temporary folder.
 
 from __future__ import annotations
 
-import sys
 import tempfile
 from pathlib import Path
 
 import atheris
+
+from tests.fuzz.harness import fuzz
 
 with atheris.instrument_imports():
     from swarm.messages import (
@@ -68,11 +69,7 @@ def _seed_corpus() -> str:
 
 
 def main() -> None:
-    argv = list(sys.argv)
-    if not any(not a.startswith("-") for a in argv[1:]):
-        argv.append(_seed_corpus())
-    atheris.Setup(argv, test_one_input)
-    atheris.Fuzz()
+    fuzz(test_one_input, _seed_corpus)
 
 
 if __name__ == "__main__":
