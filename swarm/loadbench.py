@@ -164,12 +164,13 @@ def run_realtime(
             on_progress(f"N={n}: t={p.t_s:5.1f}/{seconds:.0f} s, reached {p.reached}/{n}")
 
     status = run_zenoh(scenario, scenario_file, run_dir, realtime=True, on_progress=progress)
-    from world.metrics import summarize, write_summary
-    from world.record import read_record
+    summary_file = run_dir / "summary.json"
+    if not summary_file.exists():  # the world died before writing its summary: from the record
+        from world.metrics import summarize, write_summary
+        from world.record import read_record
 
-    summary = summarize(read_record(run_dir))
-    write_summary(summary, run_dir / "summary.json")
-    summary = load_summary(run_dir / "summary.json")
+        write_summary(summarize(read_record(run_dir)), summary_file)
+    summary = load_summary(summary_file)
     late = summary.get("late_command_share")
     return {
         "agents": n,
