@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import queue
 import sys
 import threading
@@ -33,7 +34,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
 import zenoh
 
 from agent.build import build_controller
@@ -65,7 +65,7 @@ from swarm.session import (
     open_session,
     session_from_args,
 )
-from world.dynamics import integrate_unicycle  # pure kinematics, shared with the simulator
+from world.dynamics import integrate_pose  # pure kinematics, shared with the simulator
 
 log = logging.getLogger("agent")
 EXIT_REFUSED = 4
@@ -73,6 +73,9 @@ PEER_WAIT_S = 0.5  # lockstep: longest wait for a neighbour's Peer of the previo
 PEER_POLL_S = 0.0002  # lockstep: poll period while waiting for a straggler's Peer
 PEER_QUEUE = 4096  # Peer messages buffered between two steps (N neighbours × a few ticks)
 SCAN_QUEUE = 4  # scans kept between two steps (the latest wins)
+# Realtime: a step's Peer and telemetry are published at this fraction of the control period
+# after the tick began (PhasedOutbox), the same moment for every agent.
+PUBLISH_PHASE = 0.5
 # Realtime: odometry is predicted forward by its age, at most this far (older data means a
 # stalled link or clocks that disagree, and is logged): a bound on a skewed clock's harm.
 MAX_ODOM_AGE_S = 0.25
@@ -80,6 +83,39 @@ MAX_ODOM_AGE_S = 0.25
 
 class JoinRefusedError(RuntimeError):
     pass
+
+
+@dataclass
+class PhasedOutbox:
+    """Messages of one step held until a common phase of the control period (realtime).
+
+    Every agent's Peer goes to every other agent: N² deliveries a tick. Published as each agent
+    finishes its step they reach a subscriber one by one, and each one wakes its Zenoh worker;
+    published at the same moment by everyone (``due`` is the tick's start, from the odometry's
+    Zenoh timestamp, plus a fixed phase) they arrive together and are read in a few batches. On
+    this machine 20 processes exchanging messages this way cost 11.7 µs per message received
+    against 44.4 µs when they published at spread-out moments. Nothing is fresher either way:
+    a neighbour reads Peers when its next tick begins, after the phase. The command is not held
+    (the world waits for it), and the messages go out at once if the next odometry comes first.
+    """
+
+    pending: list[tuple[Any, bytes]] = field(default_factory=list)  # (publisher, payload)
+    due: float = math.inf  # time.monotonic() at which they go
+
+    def hold(self, due: float, messages: list[tuple[Any, bytes]]) -> None:
+        self.flush()
+        self.pending, self.due = messages, due
+
+    def wait_s(self, now: float, longest_s: float) -> float:
+        """How long the loop may block before the held messages are due."""
+        return min(longest_s, max(0.0, self.due - now)) if self.pending else longest_s
+
+    def flush(self, now: float = math.inf) -> None:
+        """Publish what is held if it is due by ``now`` (by default: whatever is held)."""
+        if self.pending and now >= self.due:
+            for publisher, payload in self.pending:
+                publisher.put(payload)
+            self.pending, self.due = [], math.inf
 
 
 @dataclass(frozen=True)
@@ -260,7 +296,7 @@ class AgentNode:
                 on_odom = self._faults.wrap(on_odom)
             self._subscribe(session, k.odom(rid), on_odom)
             if uses_scan(scenario.mode):
-                self._scan_rx = self._channel(session, k.scan(rid), SCAN_QUEUE, ring=True)
+                self._scan_rx = self._channel(session, k.scan(rid), SCAN_QUEUE)
             if uses_peers(scenario.mode):
                 self._peer_rx = self._channel(session, k.robot("*", "peer"), PEER_QUEUE)
             session.liveliness().declare_subscriber(
@@ -309,17 +345,18 @@ class AgentNode:
                     )
         return 0
 
-    def _channel(
-        self, session: zenoh.Session, key: str, capacity: int, *, ring: bool = False
-    ) -> Any:
+    def _channel(self, session: zenoh.Session, key: str, capacity: int) -> Any:
         """A subscriber whose samples wait in a channel for the main loop (see below); behind
-        the fault injector, in a buffer that the injector fills."""
+        the fault injector, in a buffer that the injector fills.
+
+        A ring: when full it drops the oldest sample. A FIFO would block Zenoh's worker when
+        full — the one thread that also delivers odometry (swarm.session.COMPACT_RUNTIME) —
+        and a flood of Peer messages would then stall the loop that drains them."""
         if self._faults is not None:
             buffer = SampleBuffer(capacity)
             self._subscribe(session, key, self._faults.wrap(buffer.put))
             return buffer
-        handler = zenoh.handlers.RingChannel if ring else zenoh.handlers.FifoChannel
-        return self._subscribe(session, key, handler(capacity))
+        return self._subscribe(session, key, zenoh.handlers.RingChannel(capacity))
 
     def _loop(
         self,
@@ -340,6 +377,7 @@ class AgentNode:
         last_scan_tick = -1
         last_cmd = b""
         in_flight: tuple[float, float] | None = None  # the last command sent (realtime)
+        outbox = PhasedOutbox()
         while not stop.is_set():
             if self._rejoin.is_set():  # a new world: claim our robot again, start afresh
                 self._rejoin.clear()
@@ -347,9 +385,11 @@ class AgentNode:
                 state, last_tick, last_scan_tick = controller.initial_state(), -1, -1
                 in_flight = None
             try:
-                odom, stamp_s = self._odom.get(timeout=0.2)
+                odom, stamp_s = self._odom.get(timeout=outbox.wait_s(time.monotonic(), 0.2))
             except queue.Empty:
+                outbox.flush(time.monotonic())
                 continue
+            outbox.flush()  # a new tick: nothing of the last one waits any longer
             while True:  # latest odometry wins (realtime); lockstep has one pending at most
                 try:
                     odom, stamp_s = self._odom.get_nowait()
@@ -367,9 +407,10 @@ class AgentNode:
             scan = self._latest_scan()
             peers = self._peers_before(odom.tick, wait_s=peer_wait_s)
             fresh_scan = scan if scan is not None and scan.tick != last_scan_tick else None
+            age_s = 0.0 if lockstep else self._odom_age_s(stamp_s)
+            tick_began = time.monotonic() - age_s
             if not lockstep and in_flight is not None:
-                ahead_s = controller.dt_s + self._odom_age_s(stamp_s)
-                odom = predict_in_flight(odom, in_flight, ahead_s)
+                odom = predict_in_flight(odom, in_flight, controller.dt_s + age_s)
             obs = Observation(odom=odom, scan=fresh_scan, peers=[q for q in peers if q.id != rid])
             t0 = time.perf_counter_ns()
             cmd, state, diag = controller.step(state, obs)
@@ -377,18 +418,23 @@ class AgentNode:
             if fresh_scan is not None:
                 last_scan_tick = fresh_scan.tick
             # The command first: it is what the world waits for (e2e latency); the neighbours'
-            # Peer next; telemetry, read by no robot, last.
+            # Peer next; telemetry, read by no robot, last. In realtime those two wait for the
+            # common publishing phase (PhasedOutbox); lockstep neighbours wait for the Peer.
             last_cmd = cmd.encode()
             pub_cmd.put(last_cmd)
             in_flight = (cmd.v_mps, cmd.omega_radps)
             last_tick = odom.tick
-            if uses_peers(mode):
-                pub_peer.put(controller.peer_message(odom, state).encode())
-            pub_tel.put(
-                telemetry_message(
-                    robot_id=rid, mode=mode, cmd=cmd, diag=diag, control_us=control_us
-                ).encode()
+            rest = (
+                []
+                if not uses_peers(mode)
+                else [(pub_peer, controller.peer_message(odom, state).encode())]
             )
+            tel = telemetry_message(
+                robot_id=rid, mode=mode, cmd=cmd, diag=diag, control_us=control_us
+            )
+            rest.append((pub_tel, tel.encode()))
+            outbox.hold(tick_began + (0.0 if lockstep else PUBLISH_PHASE * controller.dt_s), rest)
+            outbox.flush(time.monotonic())
 
 
 def predict_in_flight(odom: Odom, cmd: tuple[float, float], dt_s: float) -> Odom:
@@ -408,15 +454,13 @@ def predict_in_flight(odom: Odom, cmd: tuple[float, float], dt_s: float) -> Odom
     time, which keeps the whole picture current rather than uniformly late.
     """
     v, w = cmd
-    pose = integrate_unicycle(
-        np.array([[odom.x_m, odom.y_m, odom.theta_rad]]), np.array([v]), np.array([w]), dt_s
-    )[0]
+    x_m, y_m, theta_rad = integrate_pose((odom.x_m, odom.y_m, odom.theta_rad), v, w, dt_s)
     return Odom(
         t_s=odom.t_s + dt_s,
         tick=odom.tick,
-        x_m=float(pose[0]),
-        y_m=float(pose[1]),
-        theta_rad=float(pose[2]),
+        x_m=x_m,
+        y_m=y_m,
+        theta_rad=theta_rad,
         v_mps=v,
         omega_radps=w,
     )

@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from swarm.messages import Cmd, Odom, Scan
+from world.dynamics import wrap_angle  # one angle convention, (−π, π], for the whole project
 
 LASER_SCAN = "sensor_msgs/msg/LaserScan"
 ODOMETRY = "nav_msgs/msg/Odometry"
@@ -137,12 +138,6 @@ class MappingState:
 
 
 # --- small helpers ---------------------------------------------------------------------------
-
-
-def wrap_angle(a: float) -> float:
-    """``a`` wrapped to (−π, π]."""
-    w = math.remainder(a, TWO_PI)
-    return math.pi if w == -math.pi else w
 
 
 def yaw_from_quaternion(*, x: float, y: float, z: float, w: float) -> float:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +36,19 @@ DEFAULT_CONNECT_TIMEOUT_MS = 10_000
 # itself: it retries after 100 ms, the wait doubling up to 500 ms, so it is back within 0.5 s
 # of the router listening again (Zenoh's default, 1 s doubling up to 4 s, took 2.7 s here).
 CLIENT_RETRY = "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2}"
+
+
+# Zenoh's async runtime, by default six threads per process (rx ×2, tx, app, acceptor, net).
+# Our nodes are small processes, many per host (a swarm of agent processes on two cores): each
+# message then wakes a thread of its own, and the wake-ups cost more than the message. Handing
+# rx, net and the acceptor over to one app thread (tx keeps its own, so a callback waiting for
+# the GIL never holds up a put) cut the receive cost of a spread-out Peer stream from 51 to
+# 32 µs per message here, and 20 realtime agents went from 7.2 % to 0.7 % late commands
+# (docs/BENCHMARKS.md). Set ZENOH_RUNTIME yourself to override it (Zenoh's own variable, RON).
+RUNTIME_ENV = "ZENOH_RUNTIME"
+COMPACT_RUNTIME = (
+    "(rx: (handover: app), net: (handover: app), acc: (handover: app), app: (worker_threads: 1))"
+)
 
 
 class SessionError(RuntimeError):
@@ -166,7 +180,12 @@ def peer_config(*, listen: Sequence[str] = (), connect: Sequence[str] = ()) -> S
 
 
 def open_session(config: SessionConfig) -> zenoh.Session:
-    """Open a session; raise :class:`SessionError` naming the endpoints when it cannot."""
+    """Open a session; raise :class:`SessionError` naming the endpoints when it cannot.
+
+    The first session of a process starts Zenoh's runtime: with :data:`COMPACT_RUNTIME`
+    unless ``ZENOH_RUNTIME`` is set already (it is read once, at that moment).
+    """
+    os.environ.setdefault(RUNTIME_ENV, COMPACT_RUNTIME)
     try:
         return zenoh.open(config.to_zenoh())
     except zenoh.ZError as exc:

@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from world.dynamics import _SINC_SERIES_BELOW, integrate_unicycle, wrap_angle
+from world.dynamics import _SINC_SERIES_BELOW, integrate_pose, integrate_unicycle, wrap_angle
 
 EPS = np.finfo(np.float64).eps
 
@@ -267,3 +267,35 @@ def test_wrap_angle_is_in_range_and_same_direction(a: float) -> None:
     # Same direction: w − a is a multiple of 2π up to the rounding of a (ulp(1e4) ≈ 1.8e-12).
     turns = (w - a) / (2 * math.pi)
     assert abs(turns - round(turns)) <= 1e-12
+
+
+# --- the scalar paths (an agent's own prediction) ------------------------------------------
+
+
+@settings(max_examples=500)
+@given(
+    pose=st.tuples(st.floats(-50, 50), st.floats(-50, 50), st.floats(-10, 10)),
+    v=st.floats(-1, 1),
+    # ω near 0 exercises the sinc series: |ω·dt/2| below the switch-over at dt = 0.02 s
+    omega=st.one_of(st.floats(-5, 5), st.floats(-0.05, 0.05)),
+    dt=st.floats(0.0, 0.5),
+)
+def test_integrate_pose_is_integrate_unicycle_for_one_robot(
+    pose: tuple[float, float, float], v: float, omega: float, dt: float
+) -> None:
+    ref = integrate_unicycle(np.array([pose]), np.array([v]), np.array([omega]), dt)[0]
+    got = integrate_pose(pose, v, omega, dt)
+    # The same closed form; only libm vs numpy sin/cos rounding differ (a few ulp of ~50 m).
+    assert abs(got[0] - ref[0]) <= 1e-13 and abs(got[1] - ref[1]) <= 1e-13
+    assert float(angle_error(got[2], ref[2])) <= 1e-14
+    assert -math.pi < got[2] <= math.pi
+
+
+@settings(max_examples=500)
+@given(a=st.floats(-1e4, 1e4))
+def test_scalar_wrap_angle_is_the_array_one(a: float) -> None:
+    scalar = wrap_angle(a)
+    array = float(wrap_angle(np.array([a]))[0])
+    assert isinstance(scalar, float)
+    # Both in (−π, π] and the same direction; they may differ by rounding (~ulp of a).
+    assert float(angle_error(scalar, array)) <= 4e-12

@@ -51,6 +51,9 @@ def wrap_angle(a: float | np.ndarray) -> float | np.ndarray:
     A scalar gives a ``float``; an ``np.ndarray`` gives a float64 array of the same shape.
     The input must be finite (an infinite angle has no wrapped value).
     """
+    if isinstance(a, float | int):  # one angle: plain math, a twentieth of numpy's cost
+        w = math.remainder(a, TWO_PI)  # exact, and a itself when already in range
+        return math.pi if w == -math.pi else w
     angle = np.asarray(a, dtype=np.float64)
     wrapped = math.pi - np.mod(math.pi - angle, TWO_PI)
     # np.mod can round a tiny negative remainder up to exactly 2π, which would give −π.
@@ -69,6 +72,28 @@ def _sinc(u: np.ndarray) -> np.ndarray:
     small = np.abs(u) < _SINC_SERIES_BELOW
     exact = np.divide(np.sin(u), u, out=np.ones_like(u), where=~small)
     return np.where(small, series, exact)
+
+
+def integrate_pose(
+    pose: tuple[float, float, float], v_mps: float, omega_radps: float, dt_s: float
+) -> tuple[float, float, float]:
+    """One unicycle's (x_m, y_m, theta_rad) advanced by ``dt_s``: :func:`integrate_unicycle`'s
+    closed form in scalar math (an agent predicts its own pose every step; numpy on one row
+    costs ~40 µs there). Theta is wrapped to (−π, π]; inputs must be finite."""
+    x_m, y_m, theta_rad = pose
+    half_turn_rad = 0.5 * omega_radps * dt_s
+    if abs(half_turn_rad) < _SINC_SERIES_BELOW:
+        u_sq = half_turn_rad * half_turn_rad
+        sinc = 1.0 - u_sq / 6.0 * (1.0 - u_sq / 20.0)
+    else:
+        sinc = math.sin(half_turn_rad) / half_turn_rad
+    chord_m = v_mps * dt_s * sinc
+    heading_mid_rad = theta_rad + half_turn_rad
+    return (
+        x_m + chord_m * math.cos(heading_mid_rad),
+        y_m + chord_m * math.sin(heading_mid_rad),
+        wrap_angle(theta_rad + omega_radps * dt_s),
+    )
 
 
 def integrate_unicycle(

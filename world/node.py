@@ -57,6 +57,9 @@ from world.record import read_record
 
 log = logging.getLogger("world")
 EXIT_BAD_INPUT = 2
+# Telemetry buffered between two ticks (N agents × a few ticks); a ring drops the oldest when
+# full instead of blocking Zenoh's worker, which also delivers the commands.
+TELEMETRY_QUEUE = 8192
 CLAIM_TIMEOUT_S = 10.0  # a claimed robot whose agent never shows its token is freed again
 
 
@@ -93,6 +96,7 @@ class WorldNode:
         self._cmds: list[Cmd | None] = [None] * n
         self._cmd_wall: list[float] = [-math.inf] * n
         self._telemetry: list[Telemetry | None] = [None] * n
+        self._tel_rx: Any = None  # the telemetry channel, once the session is open
         self._live: set[int] = set()
         self._claims: dict[int, float] = {}  # robot id → wall time of the claim
         self._stopped: set[int] = set()  # robots currently stopped by the watchdog
@@ -120,17 +124,22 @@ class WorldNode:
                 self._latency_us.append((self._cmd_wall[rid] - self._odom_wall) * 1e6)
             self._cond.notify_all()
 
-    def _on_telemetry(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        rid = self.keys.robot_id_of(key)
-        try:
-            tel = Telemetry.decode(sample.payload.to_bytes())
-        except DecodeError as exc:
-            self._count_bad(key, str(exc))
-            return
-        if rid is not None and 0 <= rid < self.episode.n and tel.id == rid:
-            with self._cond:
+    def _latest_telemetry(self) -> list[Telemetry | None]:
+        """Each robot's latest telemetry, after draining what arrived since the last tick
+        (main thread). Telemetry waits in a Zenoh channel rather than a Python callback: with
+        N agents that is N fewer GIL hand-offs per tick, on the one Zenoh worker thread that
+        also delivers the commands (swarm.session.COMPACT_RUNTIME)."""
+        while self._tel_rx is not None and (sample := self._tel_rx.try_recv()) is not None:
+            key = str(sample.key_expr)
+            rid = self.keys.robot_id_of(key)
+            try:
+                tel = Telemetry.decode(sample.payload.to_bytes())
+            except DecodeError as exc:
+                self._count_bad(key, str(exc))
+                continue
+            if rid is not None and 0 <= rid < self.episode.n and tel.id == rid:
                 self._telemetry[rid] = tel
+        return list(self._telemetry)
 
     def _count_bad(self, key: str, why: str) -> None:
         with self._cond:
@@ -244,7 +253,9 @@ class WorldNode:
             self._pub_clock = session.declare_publisher(k.clock)
             self._pub_truth = session.declare_publisher(k.truth)
             session.declare_subscriber(k.robot("*", "cmd_vel"), self._on_cmd)
-            session.declare_subscriber(k.robot("*", "telemetry"), self._on_telemetry)
+            self._tel_rx = session.declare_subscriber(
+                k.robot("*", "telemetry"), zenoh.handlers.RingChannel(TELEMETRY_QUEUE)
+            )
             session.liveliness().declare_subscriber(
                 k.alive("agent", "*"), self._on_agent_token, history=True
             )
@@ -309,7 +320,7 @@ class WorldNode:
             c = self._cmds[i]
             if c is not None and c.tick == tick:
                 cmds[i] = (c.v_mps, c.omega_radps)
-        return cmds, list(self._telemetry)
+        return cmds, self._latest_telemetry()
 
     def _run_realtime(self) -> None:
         ep = self.episode
@@ -343,7 +354,7 @@ class WorldNode:
                         self._stopped.add(i)
                         ep.counters["watchdog_stops"] += 1
                         newly_stopped.append(i)
-                telemetry = list(self._telemetry)
+                telemetry = self._latest_telemetry()
             for i in newly_stopped:
                 self._publish_event(
                     "watchdog_stop", robot=i, detail=f"no command for {self.cfg.watchdog_s} s"
