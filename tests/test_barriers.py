@@ -26,6 +26,7 @@ from agent.control.barriers import (
     RECOVERY_FRACTION,
     Disc,
     Row,
+    contact_guard,
     gain_roots,
     initial_condition_ok,
     pair_barrier,
@@ -412,3 +413,64 @@ def test_complex_roots_let_h_go_negative() -> None:
         assert hs.min() < -0.5 * math.exp(-zeta_w * math.pi / w_d)
     # With real roots the same start stays positive.
     assert _rk4(h0=1.0, hd0=0.0, k1=2.0, k2=0.75, t_end=20.0, dt=0.01).min() > 0.0
+
+
+# --- the contact guard ---------------------------------------------------------------------
+
+
+def _row_from(p: tuple[float, float], disc_xy: tuple[float, float], h: float) -> Row:
+    """A row as pair_row builds it: a = 2 (p − disc), with the barrier value ``h``."""
+    return Row(2 * (p[0] - disc_xy[0]), 2 * (p[1] - disc_xy[1]), 0.0, h, 0.0)
+
+
+DV = 0.02  # accel_max · dt at 1 m/s² and 50 Hz
+
+
+@pytest.mark.parametrize(
+    ("disc", "h", "v_cmd", "v", "expected"),
+    [
+        ((0.3, 0.0), -0.01, 0.15, 0.12, 0.10),  # ahead, inside: forward braked by dv
+        ((0.3, 0.0), -0.01, 0.15, 0.01, 0.0),  # ... and not below rest
+        ((0.3, 0.0), -0.01, -0.05, 0.12, -0.05),  # backing away stays free
+        ((0.3, 0.0), 0.01, 0.15, 0.12, 0.15),  # ahead but outside the margin: untouched
+        ((-0.3, 0.0), -0.01, -0.15, -0.12, -0.10),  # behind, inside: reversing braked
+        ((-0.3, 0.0), -0.01, 0.15, 0.12, 0.15),  # ... driving away from it stays free
+        ((0.0, 0.3), -0.01, 0.15, 0.12, 0.15),  # beside: forward motion is tangential
+    ],
+)
+def test_contact_guard(
+    disc: tuple[float, float], h: float, v_cmd: float, v: float, expected: float
+) -> None:
+    row = _row_from((0.0, 0.0), disc, h)
+    got = contact_guard(v_cmd, heading=(1.0, 0.0), v_mps=v, rows=[row], dv=DV)
+    assert got == pytest.approx(expected, abs=1e-15)
+
+
+def test_contact_guard_between_two_intruded_discs_brings_the_robot_to_rest() -> None:
+    rows = [_row_from((0.0, 0.0), (0.3, 0.05), -0.01), _row_from((0.0, 0.0), (-0.3, 0.0), -0.01)]
+    v = 0.1
+    for _ in range(10):  # ten ticks: 0.1 → 0 by 0.02 a tick, then at rest
+        v = contact_guard(0.2, heading=(1.0, 0.0), v_mps=v, rows=rows, dv=DV)
+    assert v == 0.0
+    assert contact_guard(-0.2, heading=(1.0, 0.0), v_mps=0.0, rows=rows, dv=DV) == 0.0
+
+
+@settings(max_examples=300)
+@given(
+    theta=st.floats(-math.pi, math.pi),
+    v=st.floats(-0.22, 0.22),
+    v_cmd=st.floats(-0.22, 0.22),
+    disc=st.tuples(st.floats(-0.4, 0.4), st.floats(-0.4, 0.4)),
+)
+def test_contact_guard_never_lets_the_own_motion_close_an_intruded_pair(
+    theta: float, v: float, v_cmd: float, disc: tuple[float, float]
+) -> None:
+    """The distance rate due to the ego's motion, v · heading · (p − disc)/|p − disc|, is ≥ 0
+    after the guard — or the robot is braking towards rest by at least the full dv."""
+    assume(math.hypot(*disc) > 1e-3)
+    heading = (math.cos(theta), math.sin(theta))
+    row = _row_from((0.0, 0.0), disc, -0.01)
+    got = contact_guard(v_cmd, heading=heading, v_mps=v, rows=[row], dv=DV)
+    rate = got * (heading[0] * row.ax + heading[1] * row.ay)
+    assert rate >= 0.0 or abs(got) <= max(abs(v) - DV, 0.0) + 1e-15
+    assert abs(got) <= max(abs(v_cmd), abs(v))  # never speeds up

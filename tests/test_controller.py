@@ -436,3 +436,20 @@ def test_an_old_peer_message_widens_the_pair_distance(headon: Controller) -> Non
     margin = 0.2 * (0.4 - DT)
     assert d_fresh.min_h == pytest.approx(gap**2 - 0.35**2, abs=1e-9)
     assert d_old.min_h == pytest.approx(gap**2 - (0.35 + margin) ** 2, abs=1e-9)
+
+
+def test_inside_the_margin_the_robot_never_drives_towards_its_neighbour(headon: Controller) -> None:
+    """A neighbour 0.32 m ahead (inside the 0.35 m barrier distance: h < 0), standing, the ego
+    driving at it at 0.12 m/s: whatever the recovery rows allow, the forward speed is braked
+    by accel_max·dt a tick and never grows, and the reported acceleration (the Peer's) is the
+    braking one."""
+    t = 8.0
+    peer = _peer(1, t, 0.32, 0.0, 0.0, 0.0)
+    odom = _odom(t=t, x=0.0, y=0.0, theta=0.0, v=0.12)
+    state = headon.initial_state()
+    dv = headon.robot.limits.accel_max_mps2 * DT
+    cmd, new_state, diag = headon.step(state, Observation(odom=odom, peers=[peer]))
+    assert diag.min_h < 0.0
+    assert cmd.v_mps <= 0.12 - dv + 1e-12
+    assert new_state.z_applied[0] == pytest.approx((cmd.v_mps - 0.12) / DT, abs=1e-9)
+    _within_limits(headon, cmd.v_mps, cmd.omega_radps)

@@ -179,6 +179,38 @@ def recovery_bound(row: Row, achievable: float) -> float:
     return max(row.b_floor, min(row.b, RECOVERY_FRACTION * achievable))
 
 
+def contact_guard(
+    v_cmd: float, *, heading: Vec2, v_mps: float, rows: list[Row], dv: float
+) -> float:
+    """The forward speed command, limited so that the robot never drives towards a disc whose
+    margin it is inside (``h < 0``); it brakes by at most ``dv`` a tick to get there.
+
+    The QP's guarantee holds inside the safe set. Outside it the recovery rows only ask the
+    intrusion to stop deepening (:func:`recovery_bound`), through the double-integrator model
+    and the responsibility split — and a split relies on both robots judging "slow" alike,
+    which stale neighbour data (realtime, a loaded machine) can break: a 20-robot realtime jam
+    crept 1 mm a tick deeper into contact for a second, both QPs reporting OK. This guard
+    needs no model: the ego's own motion changes a distance at the rate
+    ``v · (heading · (p − disc)/|p − disc|)``, so inside a margin it keeps that rate ≥ 0 —
+    forward motion is braked to rest if it closes, reversing likewise — while turning in
+    place, and any motion away, stay free. Two guarded robots can then only close by the
+    distance it takes them to brake, at most v²/(2·a) (7 mm from 0.12 m/s at 1 m/s²).
+    """
+    forward_closes = backward_closes = False
+    for row in rows:
+        if row.h < 0.0:
+            along = heading[0] * row.ax + heading[1] * row.ay  # ∝ d(distance)/d(forward motion)
+            if along < 0.0:
+                forward_closes = True
+            elif along > 0.0:
+                backward_closes = True
+    if forward_closes:
+        v_cmd = min(v_cmd, max(0.0, v_mps - dv))
+    if backward_closes:
+        v_cmd = max(v_cmd, min(0.0, v_mps + dv))
+    return v_cmd
+
+
 WALL_NORMALS: tuple[Vec2, ...] = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
 
 

@@ -35,6 +35,7 @@ import numpy as np
 from agent.control.barriers import (
     SLOW_GAP_MPS,
     Disc,
+    contact_guard,
     pair_row,
     recovery_bound,
     responsibility_share,
@@ -412,9 +413,15 @@ class Controller:
             n_active = 0
             status = QpStatus.INFEASIBLE
             failures = state.qp_failures + 1
+        v_cmd, w_cmd = self._command(z, odom, dt, heading_hint=z_nom)
+        v_guarded = contact_guard(
+            v_cmd, heading=(c, s), v_mps=v, rows=barrier, dv=rob.limits.accel_max_mps2 * dt
+        )
+        if v_guarded != v_cmd:  # the acceleration that will really be applied, for the Peer
+            zt, zn = (v_guarded - v) / dt, -s * z[0] + c * z[1]
+            z, v_cmd = (zt * c - zn * s, zt * s + zn * c), v_guarded
         min_h = min((row.h for row in barrier), default=math.nan)
         diag = Diagnostics(status, res.solve_us, min_h, len(barrier), n_active, z_track, z, bias)
-        v_cmd, w_cmd = self._command(z, odom, dt, heading_hint=z_nom)
         new_state = state.advanced(z_applied=z, qp_failures=failures, t_s=odom.t_s)
         return Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=v_cmd, omega_radps=w_cmd), new_state, diag
 
