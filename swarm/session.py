@@ -40,14 +40,18 @@ CLIENT_RETRY = "{period_init_ms: 100, period_max_ms: 500, period_increase_factor
 
 # Zenoh's async runtime, by default six threads per process (rx ×2, tx, app, acceptor, net).
 # Our nodes are small processes, many per host (a swarm of agent processes on two cores): each
-# message then wakes a thread of its own, and the wake-ups cost more than the message. Handing
-# rx, net and the acceptor over to one app thread (tx keeps its own, so a callback waiting for
-# the GIL never holds up a put) cut the receive cost of a spread-out Peer stream from 51 to
-# 32 µs per message here, and 20 realtime agents went from 7.2 % to 0.7 % late commands
-# (docs/BENCHMARKS.md). Set ZENOH_RUNTIME yourself to override it (Zenoh's own variable, RON).
+# message then wakes a thread of its own, and the wake-ups cost more than the message. All of
+# them handed over to one app worker: a spread-out Peer stream cost 32 µs per message received
+# instead of 51 (rx alone handed over), and with tx handed over too 20 realtime agents went
+# from 1.3–1.7 % to 0.5 % late commands and the router used 21 % less CPU (two runs each,
+# docs/BENCHMARKS.md). A Python callback then runs on that worker; the puts of a node's main
+# thread release the GIL while they wait, so a callback waiting for the GIL never deadlocks
+# them (tests/faults, lockstep under BLOCK). Set ZENOH_RUNTIME yourself to override it (Zenoh's
+# own variable, RON syntax).
 RUNTIME_ENV = "ZENOH_RUNTIME"
 COMPACT_RUNTIME = (
-    "(rx: (handover: app), net: (handover: app), acc: (handover: app), app: (worker_threads: 1))"
+    "(rx: (handover: app), tx: (handover: app), net: (handover: app), acc: (handover: app),"
+    " app: (worker_threads: 1))"
 )
 
 

@@ -49,10 +49,8 @@ def test_a_node_starts_the_compact_runtime_by_default() -> None:
     got = _threads(None)
     assert got["env"] == COMPACT_RUNTIME
     zenoh_threads = _zenoh_threads(got["names"])
-    # rx, net and the acceptor run on the one app worker: no thread of their own.
-    assert "app-0" in zenoh_threads
-    assert not {n for n in zenoh_threads if n.split("-")[0] in {"rx", "net", "acc"}}
-    assert "app-1" not in zenoh_threads
+    # rx, tx, net and the acceptor run on the one app worker: no thread of their own.
+    assert zenoh_threads == {"app-0"}
 
 
 @pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="needs Linux /proc")
