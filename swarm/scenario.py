@@ -748,7 +748,8 @@ def _build_control(value: object) -> ControlConfig:
     for key, item in table.items():
         # ControlConfig's own checks accept bool as an int; a bool is never a number here.
         default = getattr(defaults, key, None)
-        if isinstance(item, bool) and isinstance(default, (int, float)):
+        number = isinstance(default, (int, float)) and not isinstance(default, bool)
+        if isinstance(item, bool) and number:
             raise ScenarioError(f"control.{key}", f"must be a number, got {_type_name(item)}")
     try:
         return ControlConfig.from_mapping(dict(table))

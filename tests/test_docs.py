@@ -310,7 +310,8 @@ def test_initial_condition_decides_the_sign_of_h_in_closed_loop(
     """barriers.md, "Checked in closed loop": two robots of the real controller cruising at each
     other from a gap d(0). Below d* the barrier is crossed, above it never; while the row is
     active h(t) follows the boundary solution A e^{−λ_min t} + B e^{−λ_max t}."""
-    run = ex.head_on_approach(gap_m=gap_m)
+    bare = dataclasses.replace(load_scenario("headon").control, contact_guard=False)  # bare QP
+    run = ex.head_on_approach(gap_m=gap_m, config=bare)
     meets = gap_m > _critical_gap(ex)
     assert meets == initial_condition_ok(run.h0, run.hdot0, k1_per_s=2.0, k2_per_s2=0.75)
     assert run.h[0] == pytest.approx(run.h0, abs=1e-12)
@@ -325,6 +326,29 @@ def test_initial_condition_decides_the_sign_of_h_in_closed_loop(
     early = run.t_s <= 3.0  # the row is active; later the robots creep at ~mm/s
     assert np.abs(run.h - predicted)[early].max() < 1e-2
     assert run.h.min() == pytest.approx(predicted.min(), abs=5e-3)
+
+
+@pytest.mark.parametrize("gap_m", [0.5, 0.6])
+def test_the_contact_guard_keeps_a_bad_start_out_of_contact(ex: ModuleType, gap_m: float) -> None:
+    """barriers.md, the last column: the starts that cross the barrier with the bare CBF-QP
+    (0.5 m: the bodies touch) stay out of contact with the default controller, the intrusion
+    bounded by the braking distance v²/2a = 0.176²/2 ≈ 15 mm per robot."""
+    base = load_scenario("headon")
+    bare = ex.head_on_approach(
+        gap_m=gap_m, config=dataclasses.replace(base.control, contact_guard=False)
+    )
+    guarded = ex.head_on_approach(gap_m=gap_m)
+
+    def closest(run: Any) -> float:
+        return float(np.linalg.norm(run.pose[:, 0, :2] - run.pose[:, 1, :2], axis=1).min())
+
+    dist = 2 * base.robot.radius_m + base.robot.safety_margin_m
+    assert bare.h.min() < 0.0 and guarded.h.min() < 0.0  # both entered the margin
+    assert guarded.h.min() > bare.h.min()  # ... the guarded pair less deeply
+    assert closest(guarded) > 2 * base.robot.radius_m  # no contact
+    cruise = base.control.speed_fraction * base.robot.v_max_mps
+    braking_m = cruise**2 / (2 * base.robot.accel_max_mps2)
+    assert closest(guarded) >= dist - 2 * braking_m - 1e-3  # 1 mm: the 20 ms sampling
 
 
 @pytest.fixture(scope="module")

@@ -189,6 +189,16 @@ def test_control_table_is_parsed_into_control_config(tmp_path: Path) -> None:
     assert scenario.control == ControlConfig(k1_per_s=3.0, max_neighbors=4)
 
 
+def test_contact_guard_is_a_boolean_switch(tmp_path: Path) -> None:
+    assert load_text(tmp_path, HEADER + CIRCLE).control.contact_guard is True
+    off = load_text(tmp_path, HEADER + CIRCLE + "[control]\ncontact_guard = false\n")
+    assert off.control.contact_guard is False
+    with pytest.raises(ScenarioError, match=r"control\.contact_guard"):
+        load_text(tmp_path, HEADER + CIRCLE + "[control]\ncontact_guard = 1\n")
+    with pytest.raises(ScenarioError, match=r"control\.k1_per_s"):  # a bool is still no number
+        load_text(tmp_path, HEADER + CIRCLE + "[control]\nk1_per_s = true\n")
+
+
 # --- layouts ------------------------------------------------------------------------------------
 
 

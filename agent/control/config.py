@@ -47,6 +47,9 @@ class ControlConfig:
     max_neighbors: int = 12  # QP rows for neighbours (the closest ones are kept)
     vision_static_points: int = 8  # mode vision: closest non-robot scan points as QP rows
     peer_timeout_s: float = 0.5  # a Peer older than this is a standing disc (its robot stopped)
+    # Inside a disc's margin (h < 0) never drive towards it (barriers.contact_guard). Off only
+    # to study the bare CBF-QP (docs/theory/barriers.md, the initial condition).
+    contact_guard: bool = True
     # --- braking CBF (mode brake, lab section 2.1) -----------------------------------------
     # γ in ḣ ≥ −γ h. The braking barrier treats scan points as static, so an obstacle closing at
     # v_o pushes the robot back until d² − D² = −2 d v_o / γ: with γ = 5 and D = r + margin =
@@ -64,6 +67,10 @@ class ControlConfig:
             for f in fields(self)
             if f.type in ("float", "int") and f.name not in ("trajectory",)
         ]
+        if not isinstance(self.contact_guard, bool):
+            raise ConfigError(
+                f"control.contact_guard: must be true or false, got {self.contact_guard!r}"
+            )
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):

@@ -75,7 +75,7 @@ from agent.control.tracking import (
     z_to_command,
 )
 from agent.control.trajectory import Trajectory
-from swarm.messages import Cmd, Odom, Peer, QpStatus, Scan
+from swarm.messages import Cmd, Odom, Peer, QpStatus, Scan, assemble
 
 Vec2 = tuple[float, float]
 CONTROLLER_MODES = ("tracking", "state", "vision", "brake", "robotarium", "orca")
@@ -95,6 +95,9 @@ def uses_peers(mode: str) -> bool:
     return mode in PEER_MODES
 
 
+STALE_AFTER_S = 1e-9  # a Peer older than one period by more than this is stale (rounding)
+
+
 def stale_peer_margin_m(
     *, age_s: float, period_s: float, speed_mps: float, accel_max_mps2: float
 ) -> float:
@@ -108,7 +111,7 @@ def stale_peer_margin_m(
     (at most ½ a_max s²), s = age − period.
     """
     s = age_s - period_s
-    if s <= 1e-9:  # one period (up to rounding of the tick times): the nominal case
+    if s <= STALE_AFTER_S:  # one period (up to rounding of the tick times): the nominal case
         return 0.0
     return max(speed_mps * s, 0.5 * accel_max_mps2 * s * s)
 
@@ -147,17 +150,12 @@ class AgentState:
     """The controller's explicit state between ticks."""
 
     def advanced(self, *, z_applied: Vec2, qp_failures: int, t_s: float) -> AgentState:
-        """The state after one step (hot path: cheaper than dataclasses.replace)."""
-        return AgentState(
-            self.scan_points_world,
-            z_applied,
-            qp_failures,
-            self.steps + 1,
-            t_s,
-            self.perception,
-            self.rejected_scans,
-            self.lp_relaxations,
-        )
+        """The state after one step. Hot path: a copy of this state's fields with four of them
+        changed, without the frozen ``__init__`` (0.8 µs against 2.9: swarm.messages.assemble)."""
+        fields_ = dict(self.__dict__)
+        fields_.update(z_applied=z_applied, qp_failures=qp_failures, steps=self.steps + 1)
+        fields_["last_t_s"] = t_s
+        return assemble(AgentState, fields_)
 
     scan_points_world: np.ndarray = field(default_factory=lambda: _EMPTY2)  # (K, 2) last scan
     z_applied: Vec2 = (0.0, 0.0)  # the z the last step applied (Peer accel)
@@ -169,8 +167,7 @@ class AgentState:
     lp_relaxations: int = 0  # mode orca: ticks the 3-D program chose u (half-planes conflicted)
 
 
-@dataclass(frozen=True)
-class Diagnostics:
+class Diagnostics(NamedTuple):  # a NamedTuple: built every step, 0.3 µs against a dataclass's 2.6
     qp_status: QpStatus
     qp_us: float  # NaN when no QP ran
     min_h: float  # smallest barrier value among the rows (NaN when none)
@@ -382,8 +379,11 @@ class Controller:
                 k2_per_s2=cfg.k2_per_s2,
             )
         rows = [(c, s, lo, hi), (-s, c, zn_lo, zn_hi)]
+        min_h = math.inf if barrier else math.nan
         for row in barrier:
             ax, ay, b, h, _ = row
+            if h < min_h:
+                min_h = h
             if h < 0.0:  # outside the safe set: bound the demand by the box's best a · z
                 at, an = ax * c + ay * s, -ax * s + ay * c
                 b = recovery_bound(
@@ -392,7 +392,7 @@ class Controller:
             rows.append((ax, ay, b, math.inf))
         qp.set_rows(rows)
         res = qp.solve()
-        if not res.ok and any(row.h < 0.0 for row in barrier):
+        if not res.ok and min_h < 0.0:
             # Jointly infeasible recovery (a robot pressed from several sides): fall back to the
             # weakest acceptable demand on the intruded rows — the intrusions stop deepening —
             # before giving up and braking. Everyone at rest satisfies it with z = 0, so a jam
@@ -414,16 +414,18 @@ class Controller:
             status = QpStatus.INFEASIBLE
             failures = state.qp_failures + 1
         v_cmd, w_cmd = self._command(z, odom, dt, heading_hint=z_nom)
-        v_guarded = contact_guard(
-            v_cmd, heading=(c, s), v_mps=v, rows=barrier, dv=rob.limits.accel_max_mps2 * dt
-        )
+        v_guarded = v_cmd
+        if min_h < 0.0 and cfg.contact_guard:  # inside a margin
+            v_guarded = contact_guard(
+                v_cmd, heading=(c, s), v_mps=v, rows=barrier, dv=rob.limits.accel_max_mps2 * dt
+            )
         if v_guarded != v_cmd:  # the acceleration that will really be applied, for the Peer
             zt, zn = (v_guarded - v) / dt, -s * z[0] + c * z[1]
             z, v_cmd = (zt * c - zn * s, zt * s + zn * c), v_guarded
-        min_h = min((row.h for row in barrier), default=math.nan)
         diag = Diagnostics(status, res.solve_us, min_h, len(barrier), n_active, z_track, z, bias)
         new_state = state.advanced(z_applied=z, qp_failures=failures, t_s=odom.t_s)
-        return Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=v_cmd, omega_radps=w_cmd), new_state, diag
+        values = {"t_s": odom.t_s, "tick": odom.tick, "v_mps": v_cmd, "omega_radps": w_cmd}
+        return assemble(Cmd, values), new_state, diag
 
     def _perceive(
         self, state: AgentState, odom: Odom, scan: Scan | None
@@ -490,12 +492,13 @@ class Controller:
             d2 = (x - odom.x_m) ** 2 + (y - odom.y_m) ** 2
             if d2 <= r2_max:
                 dist = me.radius_m + q.radius_m + me.safety_margin_m
-                dist += stale_peer_margin_m(
-                    age_s=age,
-                    period_s=self.dt_s,
-                    speed_mps=math.hypot(q.vx_mps, q.vy_mps),
-                    accel_max_mps2=me.limits.accel_max_mps2,
-                )
+                if age - self.dt_s > STALE_AFTER_S:  # else the margin is 0: skip the call
+                    dist += stale_peer_margin_m(
+                        age_s=age,
+                        period_s=self.dt_s,
+                        speed_mps=math.hypot(q.vx_mps, q.vy_mps),
+                        accel_max_mps2=me.limits.accel_max_mps2,
+                    )
                 near.append(_PredictedPeer(d2, x, y, dist, silent, q))
         near.sort(key=lambda item: item.d2)
         return near[: cfg.max_neighbors]

@@ -55,9 +55,10 @@ def keep_right_bias(
     """
     bx = by = 0.0
     w_max = 0.0
-    for disc in discs:
-        rx, ry = disc.x_m - p[0], disc.y_m - p[1]  # ego → neighbour
-        ux, uy = disc.vx_mps - v_pref[0], disc.vy_mps - v_pref[1]  # relative to preferred
+    px, py = p
+    for ox, oy, ovx, ovy, _, _, distance_m, _ in discs:  # unpacked: cheaper than attributes
+        rx, ry = ox - px, oy - py  # ego → neighbour
+        ux, uy = ovx - v_pref[0], ovy - v_pref[1]  # relative to preferred
         ru = rx * ux + ry * uy
         if ru >= 0.0:  # not closing
             continue
@@ -65,7 +66,7 @@ def keep_right_bias(
         uu = ux * ux + uy * uy
         if uu < 1e-12:
             uu = 1e-12
-        reach = disc.distance_m + clearance_m  # conflict radius
+        reach = distance_m + clearance_m  # conflict radius
         miss2 = rr - ru * ru / uu
         miss = math.sqrt(miss2) if miss2 > 0.0 else 0.0  # closest approach distance
         if miss >= reach:

@@ -77,6 +77,15 @@ def machine() -> dict[str, Any]:
     }
 
 
+def agent_ms(agents: int) -> str:
+    """CPU per agent per 50 Hz tick in the e2e row with ``agents`` agents, e.g. '1.2 ms'."""
+    e2e = load("e2e") or {"rows": []}
+    for r in e2e["rows"]:
+        if r["agents"] == agents and "agent" in r["processes"]:
+            return f"{r['processes']['agent']['cpu_share_mean'] * 20.0:.2f} ms"
+    return "?"
+
+
 def load(name: str) -> Any:
     path = DATA / f"{name}.json"
     return json.loads(path.read_text()) if path.exists() else None
@@ -301,19 +310,30 @@ def render() -> None:
             "### Reading the realtime numbers",
             "",
             "Every agent is a Python process that handles, per 50 Hz tick, its odometry, its "
-            "command, its telemetry and (mode state) one Peer message from every neighbour; "
-            "on this machine that costs 1–1.4 ms of CPU per agent per tick (5–7 % of a core, "
-            "the agent rows above), almost all of it in message handling rather than in the "
-            "control step (~0.1 ms, `swarm bench control`). Two cores therefore carry about 16 "
-            "agents plus the world and the router at 50 Hz — the scale result in both modes. "
-            "All agents wake on the same tick and share the two cores, so the world's e2e "
-            "latency grows linearly with N (≈ 0.7 ms per agent) even when no command is late: "
-            "the ≤ 1 ms target at 20 agents would need ≤ 0.2 ms of CPU per agent per tick. "
-            "Past saturation (32 agents) the agents answer only a few times a second; the "
-            "world holds a robot at rest once its command is older than 0.1 s (`hold_stops`) "
-            "and stops it after 0.5 s (the watchdog), which keeps mode vision collision-free "
-            "but still let two robots of mode state touch (minimum separation below 2r): "
-            "their neighbours' Peer messages are then several hundred ms old.",
+            "command, its telemetry and (mode state) one Peer message from every neighbour. "
+            f"At 20 agents that costs {agent_ms(20)} of CPU per agent per tick (the e2e table: "
+            "share of a core × 20 ms), most of it receiving and decoding the 19 Peers rather "
+            "than the control step (~0.1 ms, `swarm bench control`) — an N² term for the swarm.",
+            "",
+            "Two changes cut it (A/B on this machine, `swarm bench e2e --agents 20 --seconds 20`, "
+            "the previous and the new tree alternating, two runs each): Zenoh in every process "
+            "on one worker thread instead of six (`swarm.session.COMPACT_RUNTIME`: each message "
+            "no longer wakes a thread of its own), and every agent publishing its Peer and "
+            "telemetry at the same phase of the period (`agent.node.PhasedOutbox`: they arrive "
+            "together and are read in batches; 20 processes exchanging messages this way cost "
+            "11.7 µs of CPU per message received, 44.4 µs when they published at spread-out "
+            "moments). With both, 20 agents went from e2e p50 15.0 ms and 15–16 % late commands "
+            "to 9.7 ms and 0.5 %; agent CPU −15 %, router −21 %.",
+            "",
+            "What stays out of reach on two cores: all agents wake on the same tick, so the "
+            "median command waits for about half of everyone's work and the e2e p50 grows "
+            "≈ 0.5 ms per agent even when no command is late — ≤ 1 ms at 20 agents would need "
+            "≤ 0.1 ms of CPU per agent per tick, the control step alone. And 32 agents need "
+            "about 2.4 cores at 50 Hz: past saturation (the load tables) they answer every few "
+            "ticks, the world holds a robot at rest once its command is older than 0.1 s "
+            "(`hold_stops`), and inside a neighbour's safety margin an agent never drives "
+            "towards it (`agent.control.barriers.contact_guard`) — with that guard 32 agents of "
+            "mode state ran without contact; the run before it had two.",
             "",
         ]
     for name in ("scale", "scale-vision"):

@@ -17,6 +17,7 @@ import math
 import sys
 import tempfile
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import matplotlib
@@ -146,8 +147,11 @@ def fig_initial_condition() -> None:
     dist = 2 * base.robot.radius_m + base.robot.safety_margin_m
     d_star = ex.critical_gap_m(closing_speed_mps=2 * cruise, distance_m=dist, lam_per_s=lam_max)
     fig, (a, b) = plt.subplots(1, 2, figsize=(9.0, 3.4))
+    bare = replace(cfg, contact_guard=False)  # the CBF-QP alone: what the condition predicts
     for k, gap in enumerate((0.5, 0.6, 0.75, 0.9)):
-        run = ex.head_on_approach(gap_m=gap)
+        run = ex.head_on_approach(gap_m=gap, config=bare)
+        guarded = ex.head_on_approach(gap_m=gap)  # the default controller, contact guard on
+        guarded_gap = np.linalg.norm(guarded.pose[:, 0, :2] - guarded.pose[:, 1, :2], axis=1)
         pred = ex.boundary_solution(
             run.t_s, h0=run.h0, hdot0=run.hdot0, k1_per_s=cfg.k1_per_s, k2_per_s2=cfg.k2_per_s2
         )
@@ -160,7 +164,8 @@ def fig_initial_condition() -> None:
         print(
             f"  initial condition: gap {gap}: ḣ0 + λmax h0 = {run.hdot0 + lam_max * run.h0:+.3f},"
             f" min h {run.h.min():+.4f} m² (boundary ODE {pred.min():+.4f}),"
-            f" min distance {gap_t.min():.3f} m"
+            f" min distance {gap_t.min():.3f} m; with the contact guard min h"
+            f" {guarded.h.min():+.4f} m², min distance {guarded_gap.min():.3f} m"
         )
     a.axhline(0.0, color="k", lw=0.8)
     a.set_ylim(-0.08, 0.5)
