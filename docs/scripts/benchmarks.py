@@ -315,15 +315,16 @@ def render() -> None:
             "share of a core × 20 ms), most of it receiving and decoding the 19 Peers rather "
             "than the control step (~0.1 ms, `swarm bench control`) — an N² term for the swarm.",
             "",
-            "Two changes cut it (A/B on this machine, `swarm bench e2e --agents 20 --seconds 20`, "
-            "the previous and the new tree alternating, two runs each): Zenoh in every process "
-            "on one worker thread instead of six (`swarm.session.COMPACT_RUNTIME`: each message "
-            "no longer wakes a thread of its own), and every agent publishing its Peer and "
-            "telemetry at the same phase of the period (`agent.node.PhasedOutbox`: they arrive "
-            "together and are read in batches; 20 processes exchanging messages this way cost "
-            "11.7 µs of CPU per message received, 44.4 µs when they published at spread-out "
-            "moments). With both, 20 agents went from e2e p50 15.0 ms and 15–16 % late commands "
-            "to 9.7 ms and 0.5 %; agent CPU −15 %, router −21 %.",
+            "Two changes cut it, measured A/B on this machine (`swarm bench e2e --agents 20 "
+            "--seconds 20`, the previous and the new tree alternating, two runs each): every "
+            "agent publishing its Peer and telemetry at the same phase of the period "
+            "(`agent.node.PhasedOutbox`: they arrive together and are read in batches — 20 "
+            "processes exchanging messages this way cost 11.7 µs of CPU per message received, "
+            "44.4 µs when they published at spread-out moments) together with Zenoh's receive "
+            "path on one worker thread: e2e p50 15.0 → 9.8 ms, late commands 15–16 % → "
+            "1.4–1.5 %, agent CPU −11 %; then every Zenoh thread of a process on that one "
+            "worker (`swarm.session.COMPACT_RUNTIME`: a message no longer wakes a thread of its "
+            "own): 1.3–1.7 % → 0.5 % late, router CPU −21 %.",
             "",
             "What stays out of reach on two cores: all agents wake on the same tick, so the "
             "median command waits for about half of everyone's work and the e2e p50 grows "
