@@ -39,6 +39,7 @@ from swarm.messages import (
     DecodeError,
     Event,
     JoinRequest,
+    M,
     Telemetry,
 )
 from swarm.proc import RateLimitedLog, realtime_gil, sigterm_as_interrupt
@@ -106,17 +107,26 @@ class WorldNode:
         self._bad = RateLimitedLog(log)
 
     # --- callbacks (Zenoh threads) ------------------------------------------------------------
-    def _on_cmd(self, sample: zenoh.Sample) -> None:
+    def _robot_message(self, sample: zenoh.Sample, cls: type[M]) -> tuple[int, M] | None:
+        """(robot id, message) of a sample on a robot's key; None for a malformed payload or a
+        robot that does not exist, which is counted in ``decode_errors`` and logged."""
         key = str(sample.key_expr)
         rid = self.keys.robot_id_of(key)
         try:
-            cmd = Cmd.decode(sample.payload.to_bytes())
+            msg = cls.decode(sample.payload.to_bytes())
         except DecodeError as exc:
             self._count_bad(key, str(exc))
-            return
+            return None
         if rid is None or not 0 <= rid < self.episode.n:
             self._count_bad(key, "no such robot")
+            return None
+        return rid, msg
+
+    def _on_cmd(self, sample: zenoh.Sample) -> None:
+        got = self._robot_message(sample, Cmd)
+        if got is None:
             return
+        rid, cmd = got
         with self._cond:
             self._cmds[rid] = cmd
             self._cmd_wall[rid] = time.monotonic()
@@ -130,15 +140,14 @@ class WorldNode:
         N agents that is N fewer GIL hand-offs per tick, on the one Zenoh worker thread that
         also delivers the commands (swarm.session.COMPACT_RUNTIME)."""
         while self._tel_rx is not None and (sample := self._tel_rx.try_recv()) is not None:
-            key = str(sample.key_expr)
-            rid = self.keys.robot_id_of(key)
-            try:
-                tel = Telemetry.decode(sample.payload.to_bytes())
-            except DecodeError as exc:
-                self._count_bad(key, str(exc))
+            got = self._robot_message(sample, Telemetry)
+            if got is None:
                 continue
-            if rid is not None and 0 <= rid < self.episode.n and tel.id == rid:
+            rid, tel = got
+            if tel.id == rid:
                 self._telemetry[rid] = tel
+            else:
+                self._count_bad(str(sample.key_expr), f"telemetry of robot {tel.id}")
         return list(self._telemetry)
 
     def _count_bad(self, key: str, why: str) -> None:
