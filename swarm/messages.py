@@ -198,9 +198,9 @@ class Message:
         A loop over the schema interpreted on every call costs ~1 µs per field, more than
         msgpack itself; the generated functions are straight-line code (the way ``dataclasses``
         generates ``__init__``), with the finite-float fast path inlined and the validating
-        helpers above called only for values off that path. The decoded dataclass is filled
-        through its ``__dict__`` (a frozen dataclass's ``__init__`` pays ``object.__setattr__``
-        per field), then :meth:`check` runs as before.
+        helpers above called only for values off that path. The decoded dataclass is built by
+        :func:`assemble` (a frozen dataclass's ``__init__`` pays ``object.__setattr__`` per
+        field), then :meth:`check` runs as before.
         """
         kind = cls.__name__
         enc = [f"def encode(self):\n    return _packb({{'schema': {SCHEMA}"]
@@ -240,7 +240,7 @@ class Message:
                 raise TypeError(f"{kind}.{name}: unsupported annotation {ann!r}")
             dec.append(f"    d[{name!r}] = v")
         enc.append("}, use_bin_type=True)")
-        dec += ["    msg = _new(cls)", "    msg.__dict__.update(d)", "    return msg"]
+        dec += ["    return _assemble(cls, d)"]
         namespace: dict[str, Any] = {
             "_packb": msgpack.packb,
             "_f32": _f32_bytes,
@@ -252,7 +252,7 @@ class Message:
             "_missing": _missing,
             "_wrong_type": _wrong_type,
             "_MISSING": _MISSING,
-            "_new": object.__new__,
+            "_assemble": assemble,
             "cls": cls,
         }
         exec("".join(enc) + "\n" + "\n".join(dec), namespace)  # generated from our own schema only

@@ -44,9 +44,9 @@ CLIENT_RETRY = "{period_init_ms: 100, period_max_ms: 500, period_increase_factor
 # them handed over to one app worker: a spread-out Peer stream cost 32 µs per message received
 # instead of 51 (rx alone handed over), and with tx handed over too 20 realtime agents went
 # from 1.3–1.7 % to 0.5 % late commands and the router used 21 % less CPU (two runs each,
-# docs/BENCHMARKS.md). A Python callback then runs on that worker; the puts of a node's main
-# thread release the GIL while they wait, so a callback waiting for the GIL never deadlocks
-# them (tests/faults, lockstep under BLOCK). Set ZENOH_RUNTIME yourself to override it (Zenoh's
+# docs/BENCHMARKS.md). A Python callback then runs on that worker, beside the transmission of
+# the main thread's puts; lockstep under BLOCK congestion control and the whole fault suite run
+# with it (tests/integration, tests/faults). Set ZENOH_RUNTIME yourself to override it (Zenoh's
 # own variable, RON syntax).
 RUNTIME_ENV = "ZENOH_RUNTIME"
 COMPACT_RUNTIME = (

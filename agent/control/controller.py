@@ -69,6 +69,8 @@ from agent.control.tracking import (
     Limits,
     TrackingGains,
     clip_to_limits,
+    to_body,
+    to_world,
     tracking_accel,
     turn_in_place_rate,
     z_bounds,
@@ -153,8 +155,9 @@ class AgentState:
         """The state after one step. Hot path: a copy of this state's fields with four of them
         changed, without the frozen ``__init__`` (0.8 µs against 2.9: swarm.messages.assemble)."""
         fields_ = dict(self.__dict__)
-        fields_.update(z_applied=z_applied, qp_failures=qp_failures, steps=self.steps + 1)
-        fields_["last_t_s"] = t_s
+        fields_.update(
+            z_applied=z_applied, qp_failures=qp_failures, steps=self.steps + 1, last_t_s=t_s
+        )
         return assemble(AgentState, fields_)
 
     scan_points_world: np.ndarray = field(default_factory=lambda: _EMPTY2)  # (K, 2) last scan
@@ -420,8 +423,8 @@ class Controller:
                 v_cmd, heading=(c, s), v_mps=v, rows=barrier, dv=rob.limits.accel_max_mps2 * dt
             )
         if v_guarded != v_cmd:  # the acceleration that will really be applied, for the Peer
-            zt, zn = (v_guarded - v) / dt, -s * z[0] + c * z[1]
-            z, v_cmd = (zt * c - zn * s, zt * s + zn * c), v_guarded
+            z = to_world(((v_guarded - v) / dt, to_body(z, theta)[1]), theta)
+            v_cmd = v_guarded
         diag = Diagnostics(status, res.solve_us, min_h, len(barrier), n_active, z_track, z, bias)
         new_state = state.advanced(z_applied=z, qp_failures=failures, t_s=odom.t_s)
         values = {"t_s": odom.t_s, "tick": odom.tick, "v_mps": v_cmd, "omega_radps": w_cmd}
