@@ -76,6 +76,10 @@ SCAN_QUEUE = 4  # scans kept between two steps (the latest wins)
 # Realtime: a step's Peer and telemetry are published at this fraction of the control period
 # after the tick began (PhasedOutbox), the same moment for every agent.
 PUBLISH_PHASE = 0.5
+# Realtime: the neighbours' Peers (sent at PUBLISH_PHASE) are decoded at this fraction of the
+# period, while the agent would otherwise wait, so that the next tick's path from odometry to
+# command holds the step and the few Peers that came in later, not all of them.
+READ_PHASE = 0.75
 # Realtime: odometry is predicted forward by its age, at most this far (older data means a
 # stalled link or clocks that disagree, and is logged): a bound on a skewed clock's harm.
 MAX_ODOM_AGE_S = 0.25
@@ -87,7 +91,8 @@ class JoinRefusedError(RuntimeError):
 
 @dataclass
 class PhasedOutbox:
-    """Messages of one step held until a common phase of the control period (realtime).
+    """A step's messages held until a common phase of the control period, and the moment to
+    read the neighbours' (realtime).
 
     Every agent's Peer goes to every other agent: N² deliveries a tick. Published as each agent
     finishes its step they reach a subscriber one by one, and each one wakes its Zenoh worker;
@@ -97,18 +102,26 @@ class PhasedOutbox:
     against 44.4 µs when they published at spread-out moments. Nothing is fresher either way:
     a neighbour reads Peers when its next tick begins, after the phase. The command is not held
     (the world waits for it), and the messages go out at once if the next odometry comes first.
+
+    ``read_due`` is when the loop decodes the Peers that came in at that phase (``take_read``),
+    instead of when the next odometry arrives: the same work, off the path from odometry to
+    command (20 agents: e2e p50 9.6 → 7.8–8.1 ms, ``swarm bench e2e --agents 20``).
     """
 
     pending: list[tuple[Any, bytes]] = field(default_factory=list)  # (publisher, payload)
     due: float = math.inf  # time.monotonic() at which they go
+    read_due: float = math.inf  # time.monotonic() at which the neighbours' Peers are read
 
-    def hold(self, due: float, messages: list[tuple[Any, bytes]]) -> None:
+    def hold(
+        self, due: float, messages: list[tuple[Any, bytes]], *, read_due: float = math.inf
+    ) -> None:
         self.flush()
-        self.pending, self.due = messages, due
+        self.pending, self.due, self.read_due = messages, due, read_due
 
     def wait_s(self, now: float, longest_s: float) -> float:
-        """How long the loop may block before the held messages are due."""
-        return min(longest_s, max(0.0, self.due - now)) if self.pending else longest_s
+        """How long the loop may block before the held messages or the reading are due."""
+        first = min(self.due if self.pending else math.inf, self.read_due)
+        return min(longest_s, max(0.0, first - now))
 
     def flush(self, now: float = math.inf) -> None:
         """Publish what is held if it is due by ``now`` (by default: whatever is held)."""
@@ -116,6 +129,13 @@ class PhasedOutbox:
             for publisher, payload in self.pending:
                 publisher.put(payload)
             self.pending, self.due = [], math.inf
+
+    def take_read(self, now: float) -> bool:
+        """True once, when the reading is due by ``now``."""
+        if now >= self.read_due:
+            self.read_due = math.inf
+            return True
+        return False
 
 
 @dataclass(frozen=True)
@@ -387,7 +407,10 @@ class AgentNode:
             try:
                 odom, stamp_s = self._odom.get(timeout=outbox.wait_s(time.monotonic(), 0.2))
             except queue.Empty:
-                outbox.flush(time.monotonic())
+                now = time.monotonic()
+                outbox.flush(now)
+                if outbox.take_read(now):
+                    self._drain_peers()
                 continue
             outbox.flush()  # a new tick: nothing of the last one waits any longer
             while True:  # latest odometry wins (realtime); lockstep has one pending at most
@@ -433,7 +456,16 @@ class AgentNode:
                 robot_id=rid, mode=mode, cmd=cmd, diag=diag, control_us=control_us
             )
             rest.append((pub_tel, tel.encode()))
-            outbox.hold(tick_began + (0.0 if lockstep else PUBLISH_PHASE * controller.dt_s), rest)
+            if lockstep:
+                outbox.hold(tick_began, rest)
+            else:
+                outbox.hold(
+                    tick_began + PUBLISH_PHASE * controller.dt_s,
+                    rest,
+                    read_due=tick_began + READ_PHASE * controller.dt_s
+                    if self._peer_rx is not None
+                    else math.inf,
+                )
             outbox.flush(time.monotonic())
 
 

@@ -6,6 +6,7 @@ percentiles of many samples, and reported — never asserted in a timed unit tes
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections.abc import Callable
@@ -297,10 +298,7 @@ def bench_quality(
     import tempfile
     from pathlib import Path
 
-    from swarm.runner import run_inprocess
     from swarm.scenario import MODES, parse_scenario
-    from world.metrics import summarize
-    from world.record import read_record
 
     unknown = [m for m in modes if m not in MODES]
     if unknown:
@@ -320,23 +318,7 @@ def bench_quality(
                     scenario = load_scenario(source, mode=mode)
                 else:
                     scenario = parse_scenario({**source, "mode": mode}, source=label)
-                out = Path(tmp) / f"{label}-{mode}"
-                t0 = time.perf_counter()
-                run_inprocess(scenario, out)
-                s = summarize(read_record(out))
-                row = {
-                    "scenario": label,
-                    "mode": mode,
-                    "robots": s["robots"],
-                    "collisions": s["collisions"],
-                    "min_separation_m": s["min_separation_m"],
-                    "reached": s["reached"],
-                    "deadlocks": s["deadlocks"],
-                    "makespan_s": s["makespan_s"],
-                    "limit_violations": s["limit_violations"],
-                    "qp_failures": s["qp_failures"],
-                    "wall_s": round(time.perf_counter() - t0, 1),
-                }
+                row = _quality_row(label, scenario, Path(tmp) / f"{label}-{mode}")
                 rows.append(row)
                 if on_progress is not None:
                     on_progress(
@@ -344,6 +326,130 @@ def bench_quality(
                         f"reached {row['reached']}/{row['robots']} makespan {row['makespan_s']}"
                     )
     return {"benchmark": "quality", "rows": rows, **_quality_verdict(rows)}
+
+
+def _quality_row(label: str, scenario: Any, out: Any) -> dict[str, Any]:
+    """One in-process lockstep run of ``scenario`` into directory ``out``, summarized."""
+    from swarm.runner import run_inprocess
+    from world.metrics import summarize
+    from world.record import read_record
+
+    t0 = time.perf_counter()
+    run_inprocess(scenario, out)
+    s = summarize(read_record(out))
+    return {
+        "scenario": label,
+        "mode": scenario.mode,
+        "robots": s["robots"],
+        "collisions": s["collisions"],
+        "min_separation_m": s["min_separation_m"],
+        "reached": s["reached"],
+        "deadlocks": s["deadlocks"],
+        "makespan_s": s["makespan_s"],
+        "limit_violations": s["limit_violations"],
+        "qp_failures": s["qp_failures"],
+        "wall_s": round(time.perf_counter() - t0, 1),
+    }
+
+
+def _random_layout_row(job: tuple[int, int, str, dict[str, Any]]) -> dict[str, Any]:
+    """One random layout (``n`` robots, ``seed``) in one mode, with a ``[control]`` table (mode
+    state only): a worker of bench_makespan."""
+    import tempfile
+    from pathlib import Path
+
+    from swarm.scenario import parse_scenario
+
+    n, seed, mode, control = job
+    label = f"random{n}-seed{seed}"
+    table = {**random_scenario_table(n=n, seed=seed, mode=mode), "name": f"random{n}s{seed}"}
+    if control and mode == "state":
+        table["control"] = control
+    with tempfile.TemporaryDirectory(prefix="swarm-makespan-") as tmp:
+        return _quality_row(label, parse_scenario(table, source=label), Path(tmp))
+
+
+def bench_makespan(
+    *,
+    seeds: int = 32,
+    robots: int = 8,
+    jobs: int = 2,
+    control: dict[str, Any] | None = None,
+    on_progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Mode state against the robotarium baseline on ``seeds`` random layouts (seeds 0, 1, …;
+    the quality suite's random8 entries are the first four): per layout, the two makespans
+    and their ratio; over all, how often state is no slower and the distribution of the
+    ratio. A layout counts only where both brought every robot home without a collision;
+    a state run that did not is listed as a failure. Runs in ``jobs`` worker processes (the
+    runs are lockstep: the result does not depend on ``jobs``). ``control`` overrides fields of
+    mode state's ``[control]`` table (the baseline keeps its own defaults): a gain study."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    if seeds < 1 or robots < 2 or jobs < 1:
+        raise ValueError(f"need seeds ≥ 1, robots ≥ 2, jobs ≥ 1 (got {seeds}, {robots}, {jobs})")
+    from agent.control.config import ControlConfig
+
+    if control is not None and not isinstance(control, dict):
+        raise ValueError(f"--control: need a JSON object of [control] fields, got {control!r}")
+    ControlConfig.from_mapping(control or {})  # a bad field is rejected before any run
+    work = [
+        (robots, seed, mode, control or {})
+        for seed in range(seeds)
+        for mode in ("state", "robotarium")
+    ]
+    runs: dict[tuple[str, str], dict[str, Any]] = {}
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        for row in pool.map(_random_layout_row, work):
+            runs[(row["scenario"], row["mode"])] = row
+            if on_progress is not None:
+                on_progress(f"{row['scenario']:16s} {row['mode']:10s} {row['makespan_s']}")
+
+    def finished(r: dict[str, Any]) -> bool:
+        return r["collisions"] == 0 and r["reached"] == r["robots"] and r["makespan_s"] is not None
+
+    rows, ratios, failures = [], [], []
+    for seed in range(seeds):
+        label = f"random{robots}-seed{seed}"
+        ours, base = runs[(label, "state")], runs[(label, "robotarium")]
+        ratio = None
+        if not finished(ours):
+            failures.append(label)
+        elif finished(base):
+            ratio = ours["makespan_s"] / base["makespan_s"]
+            ratios.append(ratio)
+        rows.append(
+            {
+                "scenario": label,
+                "state_makespan_s": ours["makespan_s"],
+                "robotarium_makespan_s": base["makespan_s"],
+                "ratio": None if ratio is None else round(ratio, 4),
+                "state_min_separation_m": ours["min_separation_m"],
+                "state_deadlocks": ours["deadlocks"],
+                "state_collisions": ours["collisions"],
+            }
+        )
+    r = np.asarray(ratios)
+    return {
+        "benchmark": "makespan",
+        "robots": robots,
+        "seeds": seeds,
+        "control": control or {},
+        "rows": rows,
+        "state_failures": failures,
+        "compared": len(ratios),
+        "state_no_slower": int((r <= 1.0).sum()),
+        "ratio": None
+        if not len(r)
+        else {
+            "median": float(np.median(r)),
+            "mean": float(r.mean()),
+            "p90": float(np.percentile(r, 90)),
+            "max": float(r.max()),
+            "min": float(r.min()),
+        },
+    }
 
 
 def _quality_verdict(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -406,6 +512,17 @@ def add_bench_arguments(bench: Any) -> None:
     lod.add_argument("--agents", type=int, default=32)
     lod.add_argument("--seconds", type=float, default=60.0)
     lod.add_argument("--mode", default="state")
+    mks = sub("makespan", "mode state vs the robotarium baseline on many random layouts")
+    mks.add_argument("--seeds", type=int, default=32, help="random layouts (seeds 0, 1, …)")
+    mks.add_argument("--robots", type=int, default=8, help="robots per layout")
+    mks.add_argument("--jobs", type=int, default=2, help="worker processes")
+    mks.add_argument(
+        "--control",
+        type=json.loads,
+        default=None,
+        metavar="JSON",
+        help='mode state\'s [control] fields, e.g. \'{"k1_per_s": 3, "k2_per_s2": 2}\'',
+    )
     qua = sub("quality", "scenario suite × controllers: collisions, separation, makespan")
     qua.add_argument("--modes", nargs="+", default=None, help="default: state robotarium orca")
     qua.add_argument("--quick", action="store_true", help="a short suite (CI)")
@@ -425,7 +542,6 @@ def run_bench(args: Any) -> int:
 
 
 def _run_bench(args: Any) -> int:
-    import json
     import sys
 
     from swarm.loadbench import run_realtime
@@ -474,6 +590,14 @@ def _run_bench(args: Any) -> int:
         }
         result["targets"] = {"collisions": 0, "late_command_share_max": 0.01}
         result["met"] = result.pop("ok")
+    elif args.bench == "makespan":
+        result = bench_makespan(
+            seeds=args.seeds,
+            robots=args.robots,
+            jobs=args.jobs,
+            control=args.control,
+            on_progress=say,
+        )
     else:  # quality
         modes = tuple(args.modes) if args.modes else ("state", "robotarium", "orca")
         result = bench_quality(modes=modes, quick=args.quick, only=args.only, on_progress=say)

@@ -58,16 +58,40 @@ def test_bench_quality_one_entry_per_mode(tmp_path: Path) -> None:
     assert row["collisions"] == 0 and row["reached"] == 2 and row["deadlocks"] == 0
 
 
-def test_bench_quality_rejects_an_unknown_entry(tmp_path: Path) -> None:
+def test_bench_makespan_compares_each_layout_with_the_baseline(tmp_path: Path) -> None:
+    r = bench(tmp_path, "makespan", "--seeds", "1", "--jobs", "1")
+    (row,) = r["rows"]
+    assert row["scenario"] == "random8-seed0"  # the quality suite's first random layout
+    assert row["state_collisions"] == 0 and row["state_deadlocks"] == 0
+    assert row["ratio"] == pytest.approx(
+        row["state_makespan_s"] / row["robotarium_makespan_s"], abs=1e-4
+    )
+    assert r["compared"] == 1 and r["state_failures"] == []
+    assert r["state_no_slower"] == int(row["ratio"] <= 1.0)
+    assert r["ratio"]["median"] == pytest.approx(row["ratio"], abs=1e-4)
+
+
+def refused(*args: str) -> str:
+    """``swarm bench ARGS`` must exit 2 (bad input, nothing run); returns its stderr."""
     r = subprocess.run(
-        [sys.executable, "-m", "swarm", "bench", "quality", "--only", "nope", "--json"],
+        [sys.executable, "-m", "swarm", "bench", *args, "--json"],
         capture_output=True,
         text=True,
         timeout=60,
         env=ENV,
         check=False,
     )
-    assert r.returncode == 2 and "nope" in r.stderr
+    assert r.returncode == 2, r.stderr[-2000:]
+    return r.stderr
+
+
+def test_bench_makespan_rejects_bad_input() -> None:
+    assert "seeds" in refused("makespan", "--seeds", "0")
+    assert "control.k1_per_s" in refused("makespan", "--control", '{"k1_per_s": -1}')
+
+
+def test_bench_quality_rejects_an_unknown_entry() -> None:
+    assert "nope" in refused("quality", "--only", "nope")
 
 
 def test_bench_load_e2e_and_scale_over_zenoh(tmp_path: Path) -> None:

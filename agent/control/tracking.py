@@ -33,6 +33,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from world.dynamics import wrap_angle  # one angle convention, (−π, π], for the whole project
+
 Vec2 = tuple[float, float]
 
 
@@ -112,10 +114,6 @@ def clip_to_limits(z: Vec2, *, theta_rad: float, v_mps: float, dt_s: float, limi
     zt, zn = to_body(z, theta_rad)
     lo, hi, zn_max = z_bounds(v_mps=v_mps, dt_s=dt_s, limits=limits)
     return to_world((min(max(zt, lo), hi), min(max(zn, -zn_max), zn_max)), theta_rad)
-
-
-def wrap_angle(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def turn_in_place_rate(

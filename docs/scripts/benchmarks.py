@@ -40,6 +40,7 @@ RUNS: dict[str, list[str]] = {
     "scale": ["scale", "--start", "4", "--step", "4"],
     "scale-vision": ["scale", "--mode", "vision"],
     "quality": ["quality"],
+    "makespan": ["makespan", "--seeds", "32"],
 }
 
 
@@ -159,6 +160,47 @@ def plot_quality(quality: dict[str, Any]) -> str:
     for a in (a1, a2):
         a.grid(alpha=0.3, axis="y")
     out = IMG / "quality.png"
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out.name
+
+
+# `swarm bench makespan --seeds 32 --control ...` runs quoted on the page (measured on the
+# machine of docs/bench/machine.json; "circles": `swarm bench quality --modes state`).
+SWEEP = [
+    ["(shipped: k1 2, k2 0.75, keep-right 0.35 m/s², 5 s)", "23/31", "0.98", "1.67", "all pass"],
+    [
+        '`{"k1_per_s": 3, "k2_per_s2": 2, "keep_right_accel_mps2": 0.5}`',
+        "23/31",
+        "0.92",
+        "1.25",
+        "circle8 deadlocks",
+    ],
+    ['… and `"keep_right_horizon_s": 6`', "20/31", "0.98", "1.44", "all pass"],
+]
+
+
+def plot_makespan(mk: dict[str, Any]) -> str:
+    """Each layout's makespan ratio state / robotarium, sorted: below 1, state was faster."""
+    rows = sorted((r for r in mk["rows"] if r["ratio"] is not None), key=lambda r: r["ratio"])
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    ratios = [r["ratio"] for r in rows]
+    ax.bar(
+        range(len(rows)),
+        ratios,
+        color=["tab:blue" if x <= 1.0 else "tab:orange" for x in ratios],
+    )
+    ax.axhline(1.0, color="black", lw=0.8)
+    ax.set_xticks(range(len(rows)))
+    ax.set_xticklabels([r["scenario"].split("-")[1] for r in rows], rotation=90, fontsize=7)
+    ax.set_ylabel("makespan state / robotarium")
+    ax.set_title(
+        f"{mk['compared']} random layouts of {mk['robots']} robots: "
+        f"state no slower on {mk['state_no_slower']}"
+    )
+    ax.grid(alpha=0.3, axis="y")
+    out = IMG / "makespan.png"
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
@@ -324,7 +366,11 @@ def render() -> None:
             "path on one worker thread: e2e p50 15.0 → 9.8 ms, late commands 15–16 % → "
             "1.4–1.5 %, agent CPU −11 %; then every Zenoh thread of a process on that one "
             "worker (`swarm.session.COMPACT_RUNTIME`: a message no longer wakes a thread of its "
-            "own): 1.3–1.7 % → 0.5 % late, router CPU −21 %.",
+            "own): 1.3–1.7 % → 0.5 % late, router CPU −21 %. A third change moves the "
+            "decoding of the neighbours' Peers off the path from odometry to command: the "
+            "agent reads them at 0.75 of the period, when it would otherwise wait "
+            "(`PhasedOutbox.read_due`), so a tick's odometry finds only the step to do. Same "
+            "A/B: e2e p50 9.6 → 7.8–8.1 ms, late commands 146–276 → 105–141 of ~19 800.",
             "",
             "What stays out of reach on two cores: all agents wake on the same tick, so the "
             "median command waits for about half of everyone's work and the e2e p50 grows "
@@ -417,6 +463,54 @@ def render() -> None:
             "steering to the natural side otherwise made mode state faster than the baseline "
             "on both layouts but deadlocked circle10 for tie-break thresholds below 0.4 m; "
             "no threshold met both, so the shipped rule is unchanged.",
+            "",
+        ]
+    mk = load("makespan")
+    if mk and mk["ratio"]:
+        img = plot_makespan(mk)
+        ratio = mk["ratio"]
+        parts += [
+            "## Makespan against the robotarium baseline — `swarm bench makespan --seeds 32`",
+            "",
+            f"The quality suite holds four random layouts; this benchmark runs "
+            f"{mk['seeds']} (seeds 0 to {mk['seeds'] - 1}, the suite's four first), "
+            f"{mk['robots']} robots each, in mode state and with the robotarium baseline, "
+            "and compares the two makespans where both brought every robot home.",
+            "",
+            table(
+                ["compared", "state no slower", "median ratio", "mean", "p90", "worst", "best"],
+                [
+                    [
+                        mk["compared"],
+                        mk["state_no_slower"],
+                        fmt(ratio["median"], 3),
+                        fmt(ratio["mean"], 3),
+                        fmt(ratio["p90"], 3),
+                        fmt(ratio["max"], 3),
+                        fmt(ratio["min"], 3),
+                    ]
+                ],
+            ),
+            "",
+            f"Mode state failures (a collision, or a robot not home): "
+            f"{', '.join(mk['state_failures']) or 'none'}.",
+            "",
+            f"![makespan ratio per layout](img/bench/{img})",
+            "",
+            "Which controller finishes a given random layout first is close to chaotic: "
+            "small changes of the gains flip single layouts either way while the "
+            "distribution barely moves. The same benchmark with `--control` overriding "
+            "fields of the scenario's `[control]` table (one run each, seeds 0–31):",
+            "",
+            table(["`--control`", "state no slower", "mean ratio", "worst", "circles"], SWEEP),
+            "",
+            "Applying the keep-right rule only to neighbours travelling within 60° of "
+            "head-on (a change of the rule itself, not a field) removed the worst detours "
+            "but deadlocked every circle from 3 to 20 robots, so it is not in the tree.",
+            "",
+            "The target (no slower on *every* layout) is not met. The shipped gains keep "
+            "every exactly symmetric circle free of deadlock, which no configuration that "
+            "was faster on average did; the baselines deadlock on all of them.",
             "",
         ]
     PAGE.write_text("\n".join(parts))
