@@ -290,11 +290,12 @@ def bench_quality(
     modes: tuple[str, ...] = ("state", "robotarium", "orca"),
     quick: bool = False,
     only: list[str] | None = None,
+    control: dict[str, Any] | None = None,
     on_progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Every scenario (or those labelled in ``only``) of :func:`quality_suite` with every
     controller (in-process, lockstep: the same trajectories as over Zenoh), summarized as the
-    run summary does."""
+    run summary does. ``control`` overrides mode state's ``[control]`` fields."""
     import tempfile
     from pathlib import Path
 
@@ -303,6 +304,7 @@ def bench_quality(
     unknown = [m for m in modes if m not in MODES]
     if unknown:
         raise ValueError(f"unknown controller mode(s) {unknown} (available: {MODES})")
+    control = checked_control(control)
     suite = quality_suite(quick=quick)
     if only is not None:
         labels = {label for label, _, _ in suite}
@@ -318,6 +320,7 @@ def bench_quality(
                     scenario = load_scenario(source, mode=mode)
                 else:
                     scenario = parse_scenario({**source, "mode": mode}, source=label)
+                scenario = _with_control(scenario, control)
                 row = _quality_row(label, scenario, Path(tmp) / f"{label}-{mode}")
                 rows.append(row)
                 if on_progress is not None:
@@ -326,6 +329,29 @@ def bench_quality(
                         f"reached {row['reached']}/{row['robots']} makespan {row['makespan_s']}"
                     )
     return {"benchmark": "quality", "rows": rows, **_quality_verdict(rows)}
+
+
+def checked_control(control: Any) -> dict[str, Any]:
+    """A ``--control`` override (fields of mode state's ``[control]`` table), validated before
+    anything runs: not an object, an unknown field or a bad value raises ValueError."""
+    from agent.control.config import ControlConfig
+
+    if control is None:
+        return {}
+    if not isinstance(control, dict):
+        raise ValueError(f"--control: need a JSON object of [control] fields, got {control!r}")
+    ControlConfig.from_mapping(control)
+    return control
+
+
+def _with_control(scenario: Any, control: dict[str, Any]) -> Any:
+    """``scenario`` with ``control`` overriding its ``[control]`` fields in mode state only (the
+    baselines keep their defaults: a gain study of ours, not of theirs)."""
+    import dataclasses
+
+    if not control or scenario.mode != "state":
+        return scenario
+    return dataclasses.replace(scenario, control=dataclasses.replace(scenario.control, **control))
 
 
 def _quality_row(label: str, scenario: Any, out: Any) -> dict[str, Any]:
@@ -363,10 +389,9 @@ def _random_layout_row(job: tuple[int, int, str, dict[str, Any]]) -> dict[str, A
     n, seed, mode, control = job
     label = f"random{n}-seed{seed}"
     table = {**random_scenario_table(n=n, seed=seed, mode=mode), "name": f"random{n}s{seed}"}
-    if control and mode == "state":
-        table["control"] = control
+    scenario = _with_control(parse_scenario(table, source=label), control)
     with tempfile.TemporaryDirectory(prefix="swarm-makespan-") as tmp:
-        return _quality_row(label, parse_scenario(table, source=label), Path(tmp))
+        return _quality_row(label, scenario, Path(tmp))
 
 
 def bench_makespan(
@@ -389,15 +414,9 @@ def bench_makespan(
 
     if seeds < 1 or robots < 2 or jobs < 1:
         raise ValueError(f"need seeds ≥ 1, robots ≥ 2, jobs ≥ 1 (got {seeds}, {robots}, {jobs})")
-    from agent.control.config import ControlConfig
-
-    if control is not None and not isinstance(control, dict):
-        raise ValueError(f"--control: need a JSON object of [control] fields, got {control!r}")
-    ControlConfig.from_mapping(control or {})  # a bad field is rejected before any run
+    control = checked_control(control)
     work = [
-        (robots, seed, mode, control or {})
-        for seed in range(seeds)
-        for mode in ("state", "robotarium")
+        (robots, seed, mode, control) for seed in range(seeds) for mode in ("state", "robotarium")
     ]
     runs: dict[tuple[str, str], dict[str, Any]] = {}
     with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
@@ -435,7 +454,7 @@ def bench_makespan(
         "benchmark": "makespan",
         "robots": robots,
         "seeds": seeds,
-        "control": control or {},
+        "control": control,
         "rows": rows,
         "state_failures": failures,
         "compared": len(ratios),
@@ -516,18 +535,23 @@ def add_bench_arguments(bench: Any) -> None:
     mks.add_argument("--seeds", type=int, default=32, help="random layouts (seeds 0, 1, …)")
     mks.add_argument("--robots", type=int, default=8, help="robots per layout")
     mks.add_argument("--jobs", type=int, default=2, help="worker processes")
-    mks.add_argument(
+    add_control_argument(mks)
+    qua = sub("quality", "scenario suite × controllers: collisions, separation, makespan")
+    qua.add_argument("--modes", nargs="+", default=None, help="default: state robotarium orca")
+    qua.add_argument("--quick", action="store_true", help="a short suite (CI)")
+    add_control_argument(qua)
+    qua.add_argument(
+        "--only", nargs="+", default=None, metavar="LABEL", help="run only these suite entries"
+    )
+
+
+def add_control_argument(p: Any) -> None:
+    p.add_argument(
         "--control",
         type=json.loads,
         default=None,
         metavar="JSON",
-        help='mode state\'s [control] fields, e.g. \'{"k1_per_s": 3, "k2_per_s2": 2}\'',
-    )
-    qua = sub("quality", "scenario suite × controllers: collisions, separation, makespan")
-    qua.add_argument("--modes", nargs="+", default=None, help="default: state robotarium orca")
-    qua.add_argument("--quick", action="store_true", help="a short suite (CI)")
-    qua.add_argument(
-        "--only", nargs="+", default=None, metavar="LABEL", help="run only these suite entries"
+        help='override mode state\'s [control] fields, e.g. \'{"k1_per_s": 3, "k2_per_s2": 2}\'',
     )
 
 
@@ -600,7 +624,9 @@ def _run_bench(args: Any) -> int:
         )
     else:  # quality
         modes = tuple(args.modes) if args.modes else ("state", "robotarium", "orca")
-        result = bench_quality(modes=modes, quick=args.quick, only=args.only, on_progress=say)
+        result = bench_quality(
+            modes=modes, quick=args.quick, only=args.only, control=args.control, on_progress=say
+        )
     text = json.dumps(result, indent=None if args.json else 2)
     print(text)
     if args.out is not None:

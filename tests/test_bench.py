@@ -56,6 +56,21 @@ def test_bench_quality_one_entry_per_mode(tmp_path: Path) -> None:
     (row,) = r["rows"]
     assert row["scenario"] == "headon" and row["mode"] == "state"
     assert row["collisions"] == 0 and row["reached"] == 2 and row["deadlocks"] == 0
+    # --control reaches the controller: with keep-right off (docs/theory/deadlock.md) the pair
+    # still passes, but closer — 0.487 m against 0.585 m with the rule (that page's table).
+    off = bench(
+        tmp_path,
+        "quality",
+        "--only",
+        "headon",
+        "--modes",
+        "state",
+        "--control",
+        '{"keep_right_accel_mps2": 1e-12}',
+    )
+    (row_off,) = off["rows"]
+    assert row_off["reached"] == 2 and row_off["collisions"] == 0
+    assert row_off["min_separation_m"] < row["min_separation_m"] - 0.05
 
 
 def test_bench_makespan_compares_each_layout_with_the_baseline(tmp_path: Path) -> None:

@@ -166,8 +166,9 @@ def plot_quality(quality: dict[str, Any]) -> str:
     return out.name
 
 
-# `swarm bench makespan --seeds 32 --control ...` runs quoted on the page (measured on the
-# machine of docs/bench/machine.json; "circles": `swarm bench quality --modes state`).
+# `swarm bench makespan --seeds 32 --control JSON` runs quoted on the page (the machine of
+# docs/bench/machine.json); "circles": `swarm bench quality --modes state --control JSON
+# --only circle2 circle3 circle4 circle6 circle8 circle12 circle16 circle20`.
 SWEEP = [
     ["(shipped: k1 2, k2 0.75, keep-right 0.35 m/s², 5 s)", "23/31", "0.98", "1.67", "all pass"],
     [
