@@ -333,14 +333,13 @@ def bench_quality(
 
 def checked_control(control: Any) -> dict[str, Any]:
     """A ``--control`` override (fields of mode state's ``[control]`` table), validated before
-    anything runs: not an object, an unknown field or a bad value raises ValueError."""
-    from agent.control.config import ControlConfig
+    anything runs by the scenario file's own rules: not an object, an unknown field or a bad
+    value raises ScenarioError (a ValueError) naming it."""
+    from swarm.scenario import build_control
 
     if control is None:
         return {}
-    if not isinstance(control, dict):
-        raise ValueError(f"--control: need a JSON object of [control] fields, got {control!r}")
-    ControlConfig.from_mapping(control)
+    build_control(control)
     return control
 
 
@@ -426,7 +425,7 @@ def bench_makespan(
                 on_progress(f"{row['scenario']:16s} {row['mode']:10s} {row['makespan_s']}")
 
     def finished(r: dict[str, Any]) -> bool:
-        return r["collisions"] == 0 and r["reached"] == r["robots"] and r["makespan_s"] is not None
+        return r["collisions"] == 0 and _all_home(r)
 
     rows, ratios, failures = [], [], []
     for seed in range(seeds):
@@ -471,6 +470,11 @@ def bench_makespan(
     }
 
 
+def _all_home(row: dict[str, Any]) -> bool:
+    """Every robot of a quality row reached its goal (so the row has a makespan)."""
+    return bool(row["reached"] == row["robots"] and row["makespan_s"] is not None)
+
+
 def _quality_verdict(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Targets: mode state collision- and deadlock-free everywhere; its makespan no worse
     than the robotarium baseline's wherever that baseline brought every robot home."""
@@ -480,7 +484,7 @@ def _quality_verdict(rows: list[dict[str, Any]]) -> dict[str, Any]:
     compared = 0
     for r in ours:
         b = base.get(r["scenario"])
-        if b is None or b["reached"] < b["robots"] or b["makespan_s"] is None:
+        if b is None or not _all_home(b):
             continue  # no finished baseline run to compare with
         compared += 1
         if r["makespan_s"] is None or r["makespan_s"] > b["makespan_s"]:

@@ -742,7 +742,9 @@ def _build_robot_plan(table: Mapping[str, Any], path: str) -> RobotPlan:
         return RobotPlan(start=start, goal_x_m=goal["x_m"], goal_y_m=goal["y_m"])
 
 
-def _build_control(value: object) -> ControlConfig:
+def build_control(value: object) -> ControlConfig:
+    """A scenario's ``[control]`` table as a :class:`ControlConfig`; ScenarioError naming the
+    field when a value is wrong (also used for ``swarm bench --control``)."""
     table = _table(value, "control")
     defaults = ControlConfig()
     for key, item in table.items():
@@ -826,7 +828,7 @@ def _parse(table: Mapping[str, Any]) -> Scenario:
         robots=robots,
         obstacles=obstacles,
         arena=arena,
-        control=_build_control(table.get("control", {})),
+        control=build_control(table.get("control", {})),
     )
 
 

@@ -108,6 +108,14 @@ def table(header: list[str], rows: list[list[Any]]) -> str:
     return "\n".join(lines)
 
 
+def save(fig: Any, name: str) -> str:
+    """Write a benchmark figure to docs/img/bench/NAME and close it; returns NAME."""
+    fig.tight_layout()
+    fig.savefig(IMG / name, dpi=120)
+    plt.close(fig)
+    return name
+
+
 def plot_world(world: dict[str, Any]) -> str:
     rows = world["rows"]
     fig, ax = plt.subplots(figsize=(6, 3.5))
@@ -123,11 +131,7 @@ def plot_world(world: dict[str, Any]) -> str:
     ax.set_title("world tick cost vs N")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    out = IMG / "world_tick.png"
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out.name
+    return save(fig, "world_tick.png")
 
 
 def plot_quality(quality: dict[str, Any]) -> str:
@@ -159,11 +163,7 @@ def plot_quality(quality: dict[str, Any]) -> str:
     a1.set_title("quality suite: makespan and min separation per controller")
     for a in (a1, a2):
         a.grid(alpha=0.3, axis="y")
-    out = IMG / "quality.png"
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out.name
+    return save(fig, "quality.png")
 
 
 # `swarm bench makespan --seeds 32 --control JSON` runs quoted on the page (the machine of
@@ -201,11 +201,7 @@ def plot_makespan(mk: dict[str, Any]) -> str:
         f"state no slower on {mk['state_no_slower']}"
     )
     ax.grid(alpha=0.3, axis="y")
-    out = IMG / "makespan.png"
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out.name
+    return save(fig, "makespan.png")
 
 
 def render() -> None:
