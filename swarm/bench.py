@@ -525,6 +525,12 @@ def add_bench_arguments(bench: Any) -> None:
     e2e.add_argument("--agents", type=int, nargs="+", default=[5, 10, 20])
     e2e.add_argument("--seconds", type=float, default=20.0, help="sim seconds per run")
     e2e.add_argument("--mode", default="state", help="controller mode of every agent")
+    e2e.add_argument(
+        "--floor-samples",
+        type=int,
+        default=500,
+        help="round trips of the transport floor (swarm.pingbench; 0: skip it)",
+    )
     scl = sub("scale", "the most agent processes run in realtime with < 1 %% late commands")
     scl.add_argument("--start", type=int, default=8)
     scl.add_argument("--step", type=int, default=8)
@@ -593,11 +599,16 @@ def _run_bench(args: Any) -> int:
             result["targets"] = {"realtime_factor_at_100": 5.0}
             result["met"] = bool(at100[0]["realtime_factor"] >= 5.0)
     elif args.bench == "e2e":
+        from swarm.pingbench import transport_floor
+
+        floor = transport_floor(samples=args.floor_samples) if args.floor_samples else None
+        if floor is not None:
+            say(f"transport floor (round trip, no controller): p50 {floor['p50']:.0f} µs")
         runs = [
             run_realtime(n=n, seconds=args.seconds, mode=args.mode, on_progress=say)
             for n in args.agents
         ]
-        result = {"benchmark": "e2e", "rows": runs}
+        result = {"benchmark": "e2e", "transport_floor_us": floor, "rows": runs}
         at20 = [r for r in runs if r["agents"] == 20 and r["e2e_latency_us"]]
         if at20:
             result["targets"] = {"e2e_p50_us_at_20": 1000.0}

@@ -58,6 +58,10 @@ class Keys:
     def join(self) -> str:
         return f"{self.ns}/world/join"
 
+    # --- benchmark only (swarm bench e2e's transport floor, swarm.pingbench): no node uses it
+    def bench(self, topic: str) -> str:
+        return f"{self.ns}/bench/{topic}"
+
     # --- liveliness --------------------------------------------------------------------------
     def alive(self, role: str, ident: int | str) -> str:
         if role not in ROLES:

@@ -116,9 +116,14 @@ def test_bench_load_e2e_and_scale_over_zenoh(tmp_path: Path) -> None:
     assert load["processes"]["agent"]["processes"] == 3
     assert load["processes"]["agent"]["peak_rss_mib_max"] > 20  # a Python with numpy and zenoh
     assert load["e2e_latency_us"]["samples"] > 0
-    e2e = bench(tmp_path, "e2e", "--agents", "2", "--seconds", "4")
+    e2e = bench(tmp_path, "e2e", "--agents", "2", "--seconds", "4", "--floor-samples", "25")
     assert [row["agents"] for row in e2e["rows"]] == [2]
     assert e2e["rows"][0]["e2e_latency_us"]["p50"] > 0
+    # The transport floor: 25 round trips through its own router and echo process, over a
+    # reliable link (none lost), each one a real two-hop round trip (well above 0).
+    floor = e2e["transport_floor_us"]
+    assert (floor["samples"], floor["lost"]) == (25, 0)
+    assert 0 < floor["p50"] <= floor["p99"]
     scale = bench(tmp_path, "scale", "--start", "2", "--step", "2", "--max", "2", "--seconds", "4")
     assert [row["agents"] for row in scale["rows"]] == [2]
     assert scale["largest_realtime_agents"] in (0, 2)

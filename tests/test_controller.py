@@ -453,3 +453,25 @@ def test_inside_the_margin_the_robot_never_drives_towards_its_neighbour(headon: 
     assert cmd.v_mps <= 0.12 - dv + 1e-12
     assert new_state.z_applied[0] == pytest.approx((cmd.v_mps - 0.12) / DT, abs=1e-9)
     _within_limits(headon, cmd.v_mps, cmd.omega_radps)
+
+
+def test_at_rest_facing_away_from_a_blocked_way_the_robot_turns_to_the_free_side(
+    headon: Controller,
+) -> None:
+    """At rest a robot turns in place towards its nominal input or away from it (it may back
+    up). Facing exactly away from it, with a neighbour standing in the way back, that turn is
+    zero and backing up is barred by the barrier: the robot would stand there for good (a
+    deadlock seen on random layouts). It aims instead at the QP's answer as a robot with
+    lateral freedom would have it — along the neighbour's barrier, to the side — and turns."""
+    t = 8.0
+    x = headon.trajectory.sample(t)[0][0]
+    peer = _peer(1, t, x + 0.37, 0.0, 0.0, 0.0)  # standing just outside D = 0.35 m, ahead
+    at_rest = _odom(t=t, x=x, y=0.0, theta=0.0, v=0.0)
+    probe = headon.step(headon.initial_state(), Observation(odom=at_rest, peers=[peer]))[2]
+    z_nom = np.add(probe.z_track, probe.bias)  # independent of the heading at rest
+    assert z_nom[0] > 0.0  # the way on is towards the neighbour
+    away = _odom(t=t, x=x, y=0.0, theta=math.atan2(z_nom[1], z_nom[0]) + math.pi, v=0.0)
+    cmd, _, diag = headon.step(headon.initial_state(), Observation(odom=away, peers=[peer]))
+    assert diag.qp_status == QpStatus.OK
+    assert abs(cmd.omega_radps) > 0.1  # turning (the old rule: exactly 0)
+    _within_limits(headon, cmd.v_mps, cmd.omega_radps)

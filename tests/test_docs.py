@@ -262,6 +262,7 @@ def test_theory_numbers_are_the_code_defaults() -> None:
         5.0,
         0.35,
     )
+    assert (c.keep_right_side_miss_m, c.keep_right_side_cone_deg) == (0.05, 45.0)
     assert (c.v_singular_mps, c.heading_gain_per_s, c.slow_mps) == (0.02, 4.0, 0.03)
     assert (c.brake_gamma_per_s, c.brake_sectors, c.tracking_feedback_max_mps2) == (5.0, 12, 0.35)
     assert (c.speed_fraction, c.accel_fraction) == (0.8, 0.25)

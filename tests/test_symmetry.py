@@ -159,3 +159,118 @@ def test_magnitude_never_exceeds_the_accel(
     b = _bias(p, v_pref, discs, urgency=urgency)
     assert np.all(np.isfinite(b))
     assert np.linalg.norm(b) <= ACCEL * urgency * (1 + 1e-12)
+
+
+# --- crossings: a conflict that already has a side keeps it; the bias never brakes ---------------
+SIDE_MISS = 0.05
+SIDE_CONE = math.radians(45.0)  # the defaults (tests/test_docs.py checks them)
+
+
+def _side_bias(v_pref, discs) -> np.ndarray:
+    return np.array(
+        keep_right_bias(
+            p=(0.0, 0.0),
+            v_pref=v_pref,
+            discs=discs,
+            accel_mps2=ACCEL,
+            horizon_s=HORIZON,
+            clearance_m=CLEARANCE,
+            side_miss_m=SIDE_MISS,
+            side_cone_rad=SIDE_CONE,
+        )
+    )
+
+
+def test_a_neighbour_already_passing_on_the_right_is_passed_on_the_right() -> None:
+    """Standing 0.2 m right of the ego's path, 1 m ahead: the ego will pass it on its left
+    side. Keeping right would swerve across its path (narrowing the 0.2 m miss); the rule
+    widens the miss instead — to the left — and the old rule (side rule off) keeps right."""
+    v = (0.176, 0.0)
+    disc = [_disc(1.0, -0.2)]
+    assert _cross(v, _side_bias(v, disc)) > 0.0  # to the left
+    assert _cross(v, _bias((0.0, 0.0), v, disc)) < 0.0  # off: to the right
+
+
+@pytest.mark.parametrize(
+    "disc",
+    [
+        _disc(1.0, -0.03),  # a near head-on: the miss (0.03 m) is below side_miss_m
+        _disc(1.0, 0.2),  # passing on the ego's left already: keeping right widens it
+        _disc(0.45, -0.55),  # 51° off the heading, outside the 45° cone
+    ],
+)
+def test_near_head_on_agreeing_or_off_to_the_side_keeps_right(disc: Disc) -> None:
+    v = (0.176, 0.0)
+    assert _cross(v, _side_bias(v, [disc])) < 0.0
+
+
+def test_both_robots_of_an_offset_face_off_widen_the_same_miss() -> None:
+    """Nearly head-on, 0.23 m apart at closest approach: each robot sees the other's closest
+    approach r_c reversed, so both widen the same miss — opposite biases in the world, each
+    away from r_c as seen by itself. Keeping right (the side rule off) swerves both across
+    the other's path instead: each narrows the miss it had."""
+    v_a, p_b, v_b = np.array((0.176, 0.0)), np.array((1.2, -0.3)), np.array((-0.17, 0.02))
+    u = v_b - v_a
+    r_c = p_b - (p_b @ u) / (u @ u) * u  # b's closest approach, seen from a
+    assert np.linalg.norm(r_c) == pytest.approx(0.23, abs=0.005)
+
+    def both(**side: float) -> tuple[np.ndarray, np.ndarray]:
+        common = {"accel_mps2": ACCEL, "horizon_s": HORIZON, "clearance_m": CLEARANCE, **side}
+        b_a = keep_right_bias(p=(0.0, 0.0), v_pref=tuple(v_a), discs=[_disc(*p_b, *v_b)], **common)
+        b_b = keep_right_bias(p=tuple(p_b), v_pref=tuple(v_b), discs=[_disc(0, 0, *v_a)], **common)
+        return np.array(b_a), np.array(b_b)
+
+    b_a, b_b = both(side_miss_m=SIDE_MISS, side_cone_rad=SIDE_CONE)
+    assert b_a @ r_c < 0.0 < b_b @ r_c
+    np.testing.assert_allclose(b_a, -b_b, rtol=0, atol=1e-12)
+    k_a, k_b = both()
+    assert k_a @ r_c > 0.0 > k_b @ r_c
+
+
+@pytest.mark.parametrize("offset_m", [0.2, 0.5])
+def test_mirror_image_neighbours_passing_on_both_sides_keep_right(offset_m: float) -> None:
+    """Two oncoming neighbours mirror images about the line of travel, each with a miss of its
+    own: kept, their sides cancel sideways, which chooses no side — the rule keeps right."""
+    v = (0.176, 0.0)
+    discs = [_disc(1.2, offset_m, vx=-0.2), _disc(1.2, -offset_m, vx=-0.2)]
+    b = _side_bias(v, discs)
+    assert b[1] < 0.0
+    np.testing.assert_allclose(b, _bias((0.0, 0.0), v, discs), rtol=0, atol=1e-15)
+
+
+def test_a_neighbour_abeam_does_not_push_the_ego_back() -> None:
+    """A robot standing abeam on the right: right of the line of sight points backwards, which
+    once cancelled the tracking term and left a robot parked beside its neighbour. The bias
+    keeps only its sideways part: no component against the preferred velocity."""
+    v = (0.176, 0.0)
+    b = _bias((0.0, 0.0), v, [_disc(0.05, -0.45)])
+    assert np.linalg.norm(b) > 0.0
+    assert b @ np.array(v) >= 0.0
+    assert b[0] == pytest.approx(0.0, abs=1e-15)
+
+
+@settings(max_examples=500)
+@given(
+    p=st.tuples(coord, coord),
+    v_pref=st.tuples(speed, speed),
+    discs=discs_strategy,
+    side=st.booleans(),
+)
+def test_the_bias_never_brakes(
+    p: tuple[float, float], v_pref: tuple[float, float], discs: list[Disc], side: bool
+) -> None:
+    b = np.array(
+        keep_right_bias(
+            p=p,
+            v_pref=v_pref,
+            discs=discs,
+            accel_mps2=ACCEL,
+            horizon_s=HORIZON,
+            clearance_m=CLEARANCE,
+            side_miss_m=SIDE_MISS if side else math.inf,
+            side_cone_rad=SIDE_CONE,
+        )
+    )
+    assert np.all(np.isfinite(b))
+    assert np.linalg.norm(b) <= ACCEL * (1 + 1e-12)
+    assert b @ np.array(v_pref) >= -1e-12 * max(1.0, float(np.linalg.norm(v_pref)))

@@ -38,6 +38,10 @@ class ControlConfig:
     keep_right_accel_mps2: float = 0.35  # peak rightward acceleration added to z_nom
     keep_right_horizon_s: float = 5.0  # only conflicts predicted within this time count
     keep_right_clearance_m: float = 0.35  # predicted miss distance (beyond 2r+margin) that counts
+    # A conflict ahead (within the cone) predicted to miss by more than this already has a side:
+    # the bias widens the miss there instead of keeping right (symmetry.py, crossings).
+    keep_right_side_miss_m: float = 0.05
+    keep_right_side_cone_deg: float = 45.0  # half-angle of "ahead", about the preferred heading
     # --- singular region of the dynamic extension (v → 0) ------------------------------------
     v_singular_mps: float = 0.02  # below this |v| the robot turns in place instead of z_n / v
     heading_gain_per_s: float = 4.0  # proportional gain of the in-place turn
@@ -79,6 +83,11 @@ class ControlConfig:
             raise ConfigError(f"control.speed_fraction: must be ≤ 1, got {self.speed_fraction}")
         if self.accel_fraction > 1.0:
             raise ConfigError(f"control.accel_fraction: must be ≤ 1, got {self.accel_fraction}")
+        if self.keep_right_side_cone_deg > 90.0:
+            raise ConfigError(
+                "control.keep_right_side_cone_deg: must be ≤ 90 (ahead of the robot), got "
+                f"{self.keep_right_side_cone_deg}"
+            )
         if self.k1_per_s**2 < 4.0 * self.k2_per_s2:
             raise ConfigError(
                 "control.k1_per_s, control.k2_per_s2: need k1² ≥ 4·k2 so that the roots of "

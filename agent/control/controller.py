@@ -28,7 +28,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -85,7 +85,11 @@ BASELINE_MODES = ("robotarium", "orca")  # from the literature, for comparison o
 SCAN_MODES = ("vision", "brake")  # modes that read the robot's own scan
 PEER_MODES = ("state", "robotarium", "orca")  # read the neighbours' Peer messages
 MAX_PERIOD_S = 0.25  # longest interval one command is integrated over (see Controller.period)
-ACTIVE_TOL = 1e-6  # a row counts as active when its slack is below this (units of the row)
+ACTIVE_TOL = 1e-6
+# The free answer replaces z_nom as the turn's aim only when it leaves z_nom's line by more than
+# this (sine of the angle): along the line it changes nothing but rounding, and an exactly
+# symmetric face-off must stay exactly symmetric (docs/theory/deadlock.md).
+HINT_SIN = 1e-3  # a row counts as active when its slack is below this (units of the row)
 _EMPTY2 = np.zeros((0, 2))
 
 
@@ -346,6 +350,8 @@ class Controller:
             accel_mps2=cfg.keep_right_accel_mps2,
             horizon_s=cfg.keep_right_horizon_s,
             clearance_m=cfg.keep_right_clearance_m,
+            side_miss_m=cfg.keep_right_side_miss_m,
+            side_cone_rad=math.radians(cfg.keep_right_side_cone_deg),
         )
         z_nom = (z_track[0] + bias[0], z_track[1] + bias[1])
         # Cost (z − z_nom)ᵀ Q (z − z_nom) = ½ zᵀ(2Q)z − (2Q z_nom)ᵀ z + const.
@@ -359,17 +365,6 @@ class Controller:
             -2 * (q12 * z_nom[0] + q22 * z_nom[1]),
         )
         lo, hi, zn_max = z_bounds(v_mps=v, dt_s=dt, limits=rob.limits)
-        zn_lo, zn_hi = -zn_max, zn_max
-        if abs(v) < cfg.v_singular_mps:
-            # Below the singular speed the robot turns in place (tracking.py) and the lateral
-            # acceleration it really produces is v·ω_turn: pin z_n to it, so the QP predicts
-            # exactly the motion that will be commanded.
-            zn_lo = zn_hi = v * turn_in_place_rate(
-                heading_hint=z_nom,
-                theta_rad=theta,
-                heading_gain_per_s=cfg.heading_gain_per_s,
-                omega_max_radps=rob.limits.omega_max_radps,
-            )
         barrier = [pair_row(p, vw, d, cfg.k1_per_s, cfg.k2_per_s2) for d in (*discs, *points)]
         if self.arena is not None:
             barrier += wall_rows(
@@ -381,18 +376,33 @@ class Controller:
                 k1_per_s=cfg.k1_per_s,
                 k2_per_s2=cfg.k2_per_s2,
             )
-        rows = [(c, s, lo, hi), (-s, c, zn_lo, zn_hi)]
-        min_h = math.inf if barrier else math.nan
-        for row in barrier:
-            ax, ay, b, h, _ = row
-            if h < min_h:
-                min_h = h
-            if h < 0.0:  # outside the safe set: bound the demand by the box's best a · z
-                at, an = ax * c + ay * s, -ax * s + ay * c
-                b = recovery_bound(
-                    row, at * (hi if at > 0 else lo) + an * (zn_hi if an > 0 else zn_lo)
-                )
-            rows.append((ax, ay, b, math.inf))
+        min_h = min((row.h for row in barrier), default=math.nan)
+        hint = z_nom
+        if abs(v) < cfg.v_singular_mps:
+            # Below the singular speed the robot turns in place (tracking.py) and the lateral
+            # acceleration it really produces is v·ω_turn: pin z_n to it, so the QP predicts
+            # exactly the motion that will be commanded. It turns towards z_nom or away from
+            # it (to back up) — which, already facing along z_nom's line with a neighbour in
+            # the way, is no turn at all, for good (a deadlock on random layouts). So it aims
+            # at what the QP would answer a robot free to accelerate sideways: along the
+            # barrier.
+            a = rob.limits.accel_max_mps2
+            qp.set_rows(self._rows(barrier, heading=(c, s), box=(lo, hi, -a, a)))
+            free = qp.solve()
+            if free.ok:
+                fx, fy = float(free.x[0]), float(free.x[1])
+                off_line = abs(z_nom[0] * fy - z_nom[1] * fx)  # |z_nom × free|
+                if off_line > HINT_SIN * math.hypot(fx, fy) * math.hypot(*z_nom):
+                    hint = (fx, fy)
+            zn_lo = zn_hi = v * turn_in_place_rate(
+                heading_hint=hint,
+                theta_rad=theta,
+                heading_gain_per_s=cfg.heading_gain_per_s,
+                omega_max_radps=rob.limits.omega_max_radps,
+            )
+        else:
+            zn_lo, zn_hi = -zn_max, zn_max
+        rows = self._rows(barrier, heading=(c, s), box=(lo, hi, zn_lo, zn_hi))
         qp.set_rows(rows)
         res = qp.solve()
         if not res.ok and min_h < 0.0:
@@ -416,7 +426,7 @@ class Controller:
             n_active = 0
             status = QpStatus.INFEASIBLE
             failures = state.qp_failures + 1
-        v_cmd, w_cmd = self._command(z, odom, dt, heading_hint=z_nom)
+        v_cmd, w_cmd = self._command(z, odom, dt, heading_hint=hint)
         v_guarded = v_cmd
         if min_h < 0.0 and cfg.contact_guard:  # inside a margin
             v_guarded = contact_guard(
@@ -429,6 +439,24 @@ class Controller:
         new_state = state.advanced(z_applied=z, qp_failures=failures, t_s=odom.t_s)
         values = {"t_s": odom.t_s, "tick": odom.tick, "v_mps": v_cmd, "omega_radps": w_cmd}
         return assemble(Cmd, values), new_state, diag
+
+    @staticmethod
+    def _rows(
+        barrier: list[Any], *, heading: Vec2, box: tuple[float, float, float, float]
+    ) -> list[tuple[float, float, float, float]]:
+        """The QP's rows: the box (z_t from lo to hi, z_n from zn_lo to zn_hi) in the body
+        frame of ``heading`` = (cos θ, sin θ), then one row per barrier."""
+        (c, s), (lo, hi, zn_lo, zn_hi) = heading, box
+        rows = [(c, s, lo, hi), (-s, c, zn_lo, zn_hi)]
+        for row in barrier:
+            ax, ay, b, h, _ = row
+            if h < 0.0:  # outside the safe set: bound the demand by the box's best a · z
+                at, an = ax * c + ay * s, -ax * s + ay * c
+                b = recovery_bound(
+                    row, at * (hi if at > 0 else lo) + an * (zn_hi if an > 0 else zn_lo)
+                )
+            rows.append((ax, ay, b, math.inf))
+        return rows
 
     def _perceive(
         self, state: AgentState, odom: Odom, scan: Scan | None

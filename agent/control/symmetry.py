@@ -24,6 +24,23 @@ of sight is the other's reversed), so they pass left side to left side; N robots
 common point all turn right and form a counter-clockwise roundabout. The rule is deterministic
 and exact — it needs no noise and no start offset — and because it only shapes the nominal
 input, the CBF constraints still decide what is safe.
+
+Two refinements for crossings, where keeping right is often the long way round (random layouts,
+docs/theory/deadlock.md, "Crossings"):
+
+* **A conflict that already has a side keeps it.** A neighbour ahead — within ``side_cone_rad``
+  of the preferred heading — whose predicted miss is already wider than ``side_miss_m`` will pass
+  on a definite side; if moving right would narrow that miss (the ego would swerve across the
+  neighbour's path), the bias for it points left instead, widening the miss on the side it has.
+  Both robots of the pair compute the same closest approach (r and u both change sign), so they
+  agree on the side. A near head-on (a miss below ``side_miss_m``), a neighbour off to the side
+  or behind, and the mirror-symmetric circle (every miss exactly 0) still keep right; so does a
+  robot whose kept sides cancel (mirror-image neighbours passing on either side of it: their
+  sideways sum drops below half of keeping right's), which would otherwise choose no side.
+* **The bias steers, it never brakes.** Its component against the preferred velocity is dropped:
+  with a neighbour standing abeam, "right of the line of sight" points backwards and cancelled
+  the tracking term, leaving a robot stopped next to its neighbour for good. Slowing down is the
+  barrier rows' business.
 """
 
 from __future__ import annotations
@@ -45,17 +62,24 @@ def keep_right_bias(
     horizon_s: float,
     clearance_m: float,
     urgency: float = 1.0,
+    side_miss_m: float = math.inf,
+    side_cone_rad: float = 0.0,
 ) -> Vec2:
     """Rightward nominal acceleration (world frame) for conflicts with the given discs.
 
     ``v_pref`` is the velocity the ego *wants* (towards its reference), so that a robot stopped
     in a face-off still sees the conflict. ``urgency`` ∈ [0, 1] scales the bias down as the
     robot nears its goal (|v_pref| / cruise speed), so two robots with nearby goals settle
-    instead of orbiting each other. Scalar loop: a dozen discs at most, every tick.
+    instead of orbiting each other. ``side_miss_m`` and ``side_cone_rad``: a conflict ahead
+    that already has a side keeps it (module docstring; the defaults turn that off). Scalar
+    loop: a dozen discs at most, every tick.
     """
-    bx = by = 0.0
+    bx = by = 0.0  # the sum with sides kept
+    kx = ky = 0.0  # the sum keeping right throughout
     w_max = 0.0
     px, py = p
+    sp = math.hypot(v_pref[0], v_pref[1])
+    cone_cos = math.cos(side_cone_rad)
     for ox, oy, ovx, ovy, _, _, distance_m, _ in discs:  # unpacked: cheaper than attributes
         rx, ry = ox - px, oy - py  # ego → neighbour
         ux, uy = ovx - v_pref[0], ovy - v_pref[1]  # relative to preferred
@@ -80,12 +104,31 @@ def keep_right_bias(
         if w <= 0.0:
             continue
         norm = math.sqrt(rr) if rr > 1e-12 else 1e-6
-        bx += w * ry / norm  # R₋₉₀ (x, y) = (y, −x): right-hand normal of the line of sight
-        by -= w * rx / norm
+        nx, ny = ry / norm, -rx / norm  # R₋₉₀ (x, y) = (y, −x): right-hand normal of the sight
+        kx += w * nx
+        ky += w * ny
+        if miss > side_miss_m and rx * v_pref[0] + ry * v_pref[1] > cone_cos * sp * norm:
+            k = ru / uu  # closest approach r_c = r − (r·u / u·u) u
+            if (rx - k * ux) * nx + (ry - k * uy) * ny > 0.0:  # moving along n narrows it
+                nx, ny = -nx, -ny
+        bx += w * nx
+        by += w * ny
         if w > w_max:
             w_max = w
+    if sp > 1e-12:
+        # Kept sides that cancel sideways (mirror-image neighbours, one passing on each side)
+        # choose no side at all: keep right after all.
+        ex, ey = v_pref[0] / sp, v_pref[1] / sp
+        if abs(ey * bx - ex * by) < 0.5 * abs(ey * kx - ex * ky):
+            bx, by = kx, ky
     n = math.hypot(bx, by)
     if w_max <= 0.0 or n < 1e-12:
         return 0.0, 0.0
     scale = accel_mps2 * w_max * urgency / n
-    return bx * scale, by * scale
+    bx, by = bx * scale, by * scale
+    if sp > 1e-12:  # steer, never brake: drop the component against the preferred velocity
+        back = (bx * v_pref[0] + by * v_pref[1]) / sp
+        if back < 0.0:
+            bx -= back * v_pref[0] / sp
+            by -= back * v_pref[1] / sp
+    return bx, by

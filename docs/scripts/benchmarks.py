@@ -40,7 +40,7 @@ RUNS: dict[str, list[str]] = {
     "scale": ["scale", "--start", "4", "--step", "4"],
     "scale-vision": ["scale", "--mode", "vision"],
     "quality": ["quality"],
-    "makespan": ["makespan", "--seeds", "32"],
+    "makespan": ["makespan", "--seeds", "96"],
 }
 
 
@@ -90,6 +90,12 @@ def agent_ms(agents: int) -> str:
 def load(name: str) -> Any:
     path = DATA / f"{name}.json"
     return json.loads(path.read_text()) if path.exists() else None
+
+
+def floor_text() -> str:
+    """The transport floor's p50 from the e2e run, e.g. '0.62 ms' ('—' without one)."""
+    floor = (load("e2e") or {}).get("transport_floor_us")
+    return f"{floor['p50'] / 1000:.2f} ms" if floor else "—"
 
 
 def fmt(x: Any, digits: int = 1) -> str:
@@ -170,16 +176,37 @@ def plot_quality(quality: dict[str, Any]) -> str:
 # docs/bench/machine.json); "circles": `swarm bench quality --modes state --control JSON
 # --only circle2 circle3 circle4 circle6 circle8 circle12 circle16 circle20`.
 SWEEP = [
-    ["(shipped: k1 2, k2 0.75, keep-right 0.35 m/s², 5 s)", "23/31", "0.98", "1.67", "all pass"],
+    ["previous rule: keep right throughout", "23/31", "0.98", "1.67", "0", "all pass"],
+    ["… seeds 0–95", "57/85", "0.99", "1.78", "5", "—"],
+    ["*side rule, 0.1 m, no cone, braking bias*", "25/30", "0.92", "1.54", "1", "—"],
+    ["*… bias never brakes, no cone*", "26/31", "0.90", "1.13", "0", "8–20 deadlock"],
     [
-        '`{"k1_per_s": 3, "k2_per_s2": 2, "keep_right_accel_mps2": 0.5}`',
-        "23/31",
-        "0.92",
-        "1.25",
-        "circle8 deadlocks",
+        "*… 0.05 m, 45° cone, at-rest turn along the barrier*",
+        "27/31",
+        "0.90",
+        "1.38",
+        "0",
+        "circle3 53 s",
     ],
-    ['… and `"keep_right_horizon_s": 6`', "20/31", "0.98", "1.44", "all pass"],
+    ["*… the same, seeds 0–95*", "79/90", "0.91", "1.38", "0", "—"],
+    ["*… 25° cone*", "19/30", "0.99", "1.60", "1", "all pass"],
+    # the shipped rule's row is computed from this run's makespan JSON (first_32 below)
 ]
+
+
+def first_32(mk: dict[str, Any]) -> list[str]:
+    """The SWEEP row of the shipped rule: this run's layouts 0–31 (the study's set)."""
+    rows = [r for r in mk["rows"] if int(r["scenario"].rsplit("seed", 1)[1]) < 32]
+    ratios = [r["ratio"] for r in rows if r["ratio"] is not None]
+    fails = [r for r in mk["state_failures"] if int(r.rsplit("seed", 1)[1]) < 32]
+    return [
+        "shipped: … kept sides that cancel keep right (this run)",
+        f"{sum(x <= 1.0 for x in ratios)}/{len(ratios)}",
+        fmt(sum(ratios) / len(ratios), 2),
+        fmt(max(ratios), 2),
+        str(len(fails)),
+        "see Quality",
+    ]
 
 
 def plot_makespan(mk: dict[str, Any]) -> str:
@@ -311,6 +338,17 @@ def render() -> None:
             ),
             "",
         ]
+        floor = e2e.get("transport_floor_us")
+        if floor:
+            parts += [
+                f"The transport floor, measured first in the same run (`swarm.pingbench`): a "
+                f"message to an echo process and back through the same kind of router — the "
+                f"agent's path with no controller, {floor['samples']} round trips at 50 Hz — "
+                f"p50 {fmt(floor['p50'], 0)} µs, p99 {fmt(floor['p99'], 0)} µs. No agent's e2e "
+                "latency can be below it on this machine: the rest of each p50 is what the "
+                "agents add.",
+                "",
+            ]
     for name, title in (("load", "mode state"), ("load-vision", "mode vision")):
         lo = load(name)
         if not lo:
@@ -372,7 +410,9 @@ def render() -> None:
             "What stays out of reach on two cores: all agents wake on the same tick, so the "
             "median command waits for about half of everyone's work and the e2e p50 grows "
             "≈ 0.5 ms per agent even when no command is late — ≤ 1 ms at 20 agents would need "
-            "≤ 0.1 ms of CPU per agent per tick, the control step alone. And 32 agents need "
+            "≤ 0.1 ms of CPU per agent per tick, the control step alone, on top of a transport "
+            f"round trip that by itself takes {floor_text()} here (the e2e section's floor: "
+            "two hops through the router each way, Python on both ends). And 32 agents need "
             "about 2.4 cores at 50 Hz: past saturation (the load tables) they answer every few "
             "ticks, the world holds a robot at rest once its command is older than 0.1 s "
             "(`hold_stops`), and inside a neighbour's safety margin an agent never drives "
@@ -452,14 +492,12 @@ def render() -> None:
             "Both baselines deadlock on every exactly symmetric circle (the fact DESIGN.md "
             "records); the robotarium certificate also on the head-on swap. Where the "
             "robotarium baseline finishes (the random layouts, the crossing), mode state is "
-            "slower on two random layouts: its keep-right rule steers every robot on a "
-            "collision course to the right of its line of sight, which in asymmetric "
-            "encounters makes detours (random8-seed2: robot 1 drove 6.7 m for a 3.0 m "
-            "straight line) that the certificate, which only filters the straight-line "
-            "nominal, does not make. Applying the rule only to near-symmetric conflicts and "
-            "steering to the natural side otherwise made mode state faster than the baseline "
-            "on both layouts but deadlocked circle10 for tie-break thresholds below 0.4 m; "
-            "no threshold met both, so the shipped rule is unchanged.",
+            f"slower on: {', '.join(q.get('state_slower_than_robotarium_on') or []) or 'none'}. "
+            "Before the crossing refinements of the keep-right rule "
+            "([deadlock page](theory/deadlock.md), Crossings) it was slower on random8-seed1 "
+            "(21.38 s against 19.76) and random8-seed2 (35.76 against 23.00: one robot drove "
+            "6.7 m for a 3.0 m straight line, kept right across a neighbour it was already "
+            "passing); random8-seed2 now takes 22.54 s.",
             "",
         ]
     mk = load("makespan")
@@ -467,7 +505,7 @@ def render() -> None:
         img = plot_makespan(mk)
         ratio = mk["ratio"]
         parts += [
-            "## Makespan against the robotarium baseline — `swarm bench makespan --seeds 32`",
+            "## Makespan against the robotarium baseline — `swarm bench makespan --seeds 96`",
             "",
             f"The quality suite holds four random layouts; this benchmark runs "
             f"{mk['seeds']} (seeds 0 to {mk['seeds'] - 1}, the suite's four first), "
@@ -495,19 +533,31 @@ def render() -> None:
             f"![makespan ratio per layout](img/bench/{img})",
             "",
             "Which controller finishes a given random layout first is close to chaotic: "
-            "small changes of the gains flip single layouts either way while the "
-            "distribution barely moves. The same benchmark with `--control` overriding "
-            "fields of the scenario's `[control]` table (one run each, seeds 0–31):",
+            "small changes flip single layouts either way, so the rule was chosen on the "
+            "distribution, and on more layouts than the 32 it was tuned on. The study (seeds "
+            "0–31 unless marked; rows in *italics* are variants of the rule's code, not "
+            "fields, measured on the way; the fields are `keep_right_side_miss_m` and "
+            "`keep_right_side_cone_deg`, reproducible with `--control`):",
             "",
-            table(["`--control`", "state no slower", "mean ratio", "worst", "circles"], SWEEP),
+            table(
+                ["variant", "state no slower", "mean ratio", "worst", "failures", "circles"],
+                [*SWEEP, first_32(mk)],
+            ),
             "",
-            "Applying the keep-right rule only to neighbours travelling within 60° of "
-            "head-on (a change of the rule itself, not a field) removed the worst detours "
-            "but deadlocked every circle from 3 to 20 robots, so it is not in the tree.",
+            "The shipped rule is the last row: a 45° cone (a 25° one lost most of the gain "
+            "and deadlocked a layout), a 0.05 m miss threshold (0.1 and 0.2 each deadlocked "
+            "a layout somewhere), the bias never braking (without it, three of the first 32 "
+            "layouts deadlocked or crawled), and the fall-back to keeping right when kept "
+            "sides cancel (without it `circle3` took 53.3 s). The previous rule, kept right "
+            "throughout, deadlocked 5 of 96 layouts (seeds 43, 52, 80, 81 and 82); one "
+            "mechanism (robot 5 of seed 43): a robot at rest facing along its nominal "
+            "input with a neighbour in the way never turned — the at-rest turn now aims "
+            "along the barrier.",
             "",
-            "The target (no slower on *every* layout) is not met. The shipped gains keep "
-            "every exactly symmetric circle free of deadlock, which no configuration that "
-            "was faster on average did; the baselines deadlock on all of them.",
+            "The target (no slower on *every* layout) is not met: robotarium drives at "
+            "v_max, our reference cruises at 0.8 v_max (`speed_fraction`, headroom for the "
+            "tracking feedback to steer and catch up), so a layout with little interaction "
+            "is ~20 % faster for the baseline by construction.",
             "",
         ]
     PAGE.write_text("\n".join(parts))

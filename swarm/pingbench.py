@@ -1,0 +1,152 @@
+"""The transport floor of ``swarm bench e2e``: one round trip through the router, no controller.
+
+A swarm's e2e latency (the world publishes a robot's odometry → it receives the matching
+cmd_vel) is the transport's round trip plus the agent's own work. This measures the round trip
+alone, on the same path and the same way: the bench process stands in for the world and
+publishes an ``Odom`` at the control rate, under the same embedded router (its own process); an
+echo process — a Zenoh client that receives in a callback and answers from its main thread
+through a queue, as an agent does — publishes it back at once. Its p50 is the least e2e latency
+any agent could have on this machine; the p50 of a swarm, less it, is what the agents add.
+
+``python -m swarm.pingbench --connect ENDPOINT`` is the echo process (until SIGTERM).
+"""
+
+from __future__ import annotations
+
+import argparse
+import queue
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from swarm.keys import Keys
+from swarm.messages import DecodeError, Odom
+from swarm.proc import sigterm_as_interrupt
+from swarm.session import (
+    EXIT_NO_ROUTER,
+    SessionError,
+    add_session_arguments,
+    client_config,
+    open_session,
+    session_from_args,
+)
+
+READY_TIMEOUT_S = 15.0  # the router and the echo process starting, on a loaded machine
+
+
+def echo(session: Any, keys: Keys, stop: threading.Event) -> int:
+    """Answer every ping with its own bytes, from this thread; returns how many it answered."""
+    inbox: queue.Queue[bytes] = queue.Queue()
+    pong = session.declare_publisher(keys.bench("pong"))
+    session.declare_subscriber(keys.bench("ping"), lambda s: inbox.put(s.payload.to_bytes()))
+    answered = 0
+    while not stop.is_set():
+        try:
+            payload = inbox.get(timeout=0.2)
+        except queue.Empty:
+            continue
+        pong.put(payload)
+        answered += 1
+    return answered
+
+
+def transport_floor(
+    *, samples: int = 500, period_s: float = 0.02, run_dir: Path | None = None
+) -> dict[str, Any]:
+    """Round trips bench → router → echo → router → bench at one every ``period_s``, in µs:
+    p50, p99 and how many were measured (a lost one is counted in ``lost``, not averaged).
+    Runs while the benchmark's machine is otherwise as quiet as for the swarm runs after it."""
+    import tempfile
+
+    from swarm.bench import percentiles_us
+    from swarm.launcher import Swarm, free_tcp_port
+
+    if samples < 1 or period_s <= 0:
+        raise ValueError(f"need samples ≥ 1 and period_s > 0 (got {samples}, {period_s})")
+    keys = Keys()
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    swarm = Swarm(run_dir or Path(tempfile.mkdtemp(prefix="swarm-floor-")))
+    sent: dict[int, int] = {}  # tick → perf_counter_ns at the put
+    rtt_ns: list[int] = []
+    lock = threading.Lock()
+    first = threading.Event()
+
+    def on_pong(sample: Any) -> None:
+        now = time.perf_counter_ns()
+        try:
+            tick = Odom.decode(sample.payload.to_bytes()).tick
+        except DecodeError:
+            return
+        with lock:
+            t0 = sent.pop(tick, None)
+            if t0 is not None and tick > 0:
+                rtt_ns.append(now - t0)
+        first.set()
+
+    common = ["--connect", endpoint, "--namespace", keys.ns]
+    try:  # children first: this process must not fork once its session is open
+        swarm.spawn("router", ["-m", "swarm", "router", "--listen", endpoint])
+        swarm.spawn("echo", ["-m", "swarm.pingbench", *common])
+        with open_session(client_config([endpoint])) as session:
+            ping = session.declare_publisher(keys.bench("ping"))
+            session.declare_subscriber(keys.bench("pong"), on_pong)
+            deadline = time.monotonic() + READY_TIMEOUT_S
+            while not first.is_set():  # warm-up pings (tick 0) until the echo answers
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"no echo within {READY_TIMEOUT_S:.0f} s on {endpoint}")
+                with lock:
+                    sent[0] = time.perf_counter_ns()
+                ping.put(_odom(0))
+                first.wait(0.1)
+            start = time.monotonic()
+            for tick in range(1, samples + 1):
+                time.sleep(max(0.0, start + tick * period_s - time.monotonic()))
+                payload = _odom(tick)
+                with lock:
+                    sent[tick] = time.perf_counter_ns()
+                ping.put(payload)
+            time.sleep(min(1.0, 10 * period_s))  # the last answers
+    finally:
+        swarm.stop()
+    with lock:
+        measured = list(rtt_ns)
+    if not measured:
+        raise RuntimeError(f"the echo answered the warm-up but none of {samples} pings")
+    return {
+        **percentiles_us(measured),
+        "samples": len(measured),
+        "lost": samples - len(measured),
+        "period_s": period_s,
+    }
+
+
+def _odom(tick: int) -> bytes:
+    return Odom(
+        t_s=tick * 0.02, tick=tick, x_m=1.0, y_m=-0.5, theta_rad=0.3, v_mps=0.1, omega_radps=0.0
+    ).encode()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m swarm.pingbench", description=__doc__.split("\n")[0]
+    )
+    add_session_arguments(p)
+    args = p.parse_args(argv)
+    sigterm_as_interrupt()
+    stop = threading.Event()
+    try:
+        with open_session(session_from_args(args)) as session:
+            echo(session, Keys(args.namespace), stop)
+    except SessionError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_NO_ROUTER
+    except KeyboardInterrupt:
+        return 0
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
