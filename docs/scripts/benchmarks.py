@@ -419,6 +419,16 @@ def render() -> None:
             "towards it (`agent.control.barriers.contact_guard`) — with that guard 32 agents of "
             "mode state ran without contact; the run before it had two.",
             "",
+            "This machine is shared, and it was slower in this run (2026-12-17) than in "
+            "the previous one (2026-12-14): world tick at 100 robots, pure numpy, real-time "
+            "factor 11.6 then and 8.7 now; e2e p50 at 5 agents 1.87 ms then and 3.0 ms now; "
+            "router and world CPU per tick up by half too, though neither runs controller "
+            "code. A/B right after this run, the previous tree and this one alternating "
+            "(`swarm bench e2e --agents 5 --seconds 10`, two runs each): p50 2.59 and "
+            "2.32 ms against 2.57 and 2.73 ms, agent CPU 0.059 and 0.052 against 0.059 and "
+            "0.063 of a core — the same. The scale results (20 agents then, 12 now) moved "
+            "with the machine, not with the code.",
+            "",
         ]
     for name in ("scale", "scale-vision"):
         sc = load(name)
@@ -546,18 +556,19 @@ def render() -> None:
             "",
             "The shipped rule is the last row: a 45° cone (a 25° one lost most of the gain "
             "and deadlocked a layout), a 0.05 m miss threshold (0.1 and 0.2 each deadlocked "
-            "a layout somewhere), the bias never braking (without it, three of the first 32 "
-            "layouts deadlocked or crawled), and the fall-back to keeping right when kept "
+            "a layout in one of the variants tried), the bias never braking (without it: "
+            "21/31 no slower, mean 0.96), and the fall-back to keeping right when kept "
             "sides cancel (without it `circle3` took 53.3 s). The previous rule, kept right "
             "throughout, deadlocked 5 of 96 layouts (seeds 43, 52, 80, 81 and 82); one "
             "mechanism (robot 5 of seed 43): a robot at rest facing along its nominal "
             "input with a neighbour in the way never turned — the at-rest turn now aims "
             "along the barrier.",
             "",
-            "The target (no slower on *every* layout) is not met: robotarium drives at "
-            "v_max, our reference cruises at 0.8 v_max (`speed_fraction`, headroom for the "
-            "tracking feedback to steer and catch up), so a layout with little interaction "
-            "is ~20 % faster for the baseline by construction.",
+            f"The target (no slower on *every* layout) is not met: the baseline finished "
+            f"first on {mk['compared'] - mk['state_no_slower']} of the {mk['compared']} "
+            f"layouts, by up to {fmt(ratio['max'], 2)}×. random8-seed1 of the quality suite "
+            "is one of them (21.64 s against 19.76): its robot 0 stops for two neighbours "
+            "crossing its path at t ≈ 9 s, where the certificate lets it through.",
             "",
         ]
     PAGE.write_text("\n".join(parts))
