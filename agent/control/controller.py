@@ -28,13 +28,14 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from agent.control.barriers import (
     SLOW_GAP_MPS,
     Disc,
+    Row,
     contact_guard,
     pair_row,
     recovery_bound,
@@ -85,11 +86,11 @@ BASELINE_MODES = ("robotarium", "orca")  # from the literature, for comparison o
 SCAN_MODES = ("vision", "brake")  # modes that read the robot's own scan
 PEER_MODES = ("state", "robotarium", "orca")  # read the neighbours' Peer messages
 MAX_PERIOD_S = 0.25  # longest interval one command is integrated over (see Controller.period)
-ACTIVE_TOL = 1e-6
+ACTIVE_TOL = 1e-6  # a row counts as active when its slack is below this (units of the row)
 # The free answer replaces z_nom as the turn's aim only when it leaves z_nom's line by more than
 # this (sine of the angle): along the line it changes nothing but rounding, and an exactly
 # symmetric face-off must stay exactly symmetric (docs/theory/deadlock.md).
-HINT_SIN = 1e-3  # a row counts as active when its slack is below this (units of the row)
+HINT_SIN = 1e-3
 _EMPTY2 = np.zeros((0, 2))
 
 
@@ -442,7 +443,7 @@ class Controller:
 
     @staticmethod
     def _rows(
-        barrier: list[Any], *, heading: Vec2, box: tuple[float, float, float, float]
+        barrier: list[Row], *, heading: Vec2, box: tuple[float, float, float, float]
     ) -> list[tuple[float, float, float, float]]:
         """The QP's rows: the box (z_t from lo to hi, z_n from zn_lo to zn_hi) in the body
         frame of ``heading`` = (cos θ, sin θ), then one row per barrier."""
