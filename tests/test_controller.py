@@ -475,3 +475,17 @@ def test_at_rest_facing_away_from_a_blocked_way_the_robot_turns_to_the_free_side
     assert diag.qp_status == QpStatus.OK
     assert abs(cmd.omega_radps) > 0.1  # turning (the old rule: exactly 0)
     _within_limits(headon, cmd.v_mps, cmd.omega_radps)
+
+
+def test_only_mode_brake_keeps_the_scan_as_world_points(brake: Controller) -> None:
+    """Mode brake constrains the closest scan point of each sector, so it keeps the scan in
+    world coordinates; mode vision folds the scan into its own tracks and must not pay for
+    the conversion as well (a cost found in ``swarm bench perception``)."""
+    t = 5.0
+    odom = _odom(t=t, x=1.0, y=-0.5, theta=0.3, v=0.1)
+    scan = _wall_scan(t=t, x_wall_m=1.0)
+    _, braked, _ = brake.step(brake.initial_state(), Observation(odom=odom, scan=scan))
+    assert braked.scan_points_world.shape[0] == np.isfinite(scan.ranges_m).sum() > 0
+    vision = _controller("vision", mode="vision")
+    _, seen, _ = vision.step(vision.initial_state(), Observation(odom=odom, scan=scan))
+    assert seen.scan_points_world.shape == (0, 2)

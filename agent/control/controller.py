@@ -165,7 +165,7 @@ class AgentState:
         )
         return assemble(AgentState, fields_)
 
-    scan_points_world: np.ndarray = field(default_factory=lambda: _EMPTY2)  # (K, 2) last scan
+    scan_points_world: np.ndarray = field(default_factory=lambda: _EMPTY2)  # (K, 2) brake's scan
     z_applied: Vec2 = (0.0, 0.0)  # the z the last step applied (Peer accel)
     qp_failures: int = 0  # infeasible or failed solves (each applied the braking fallback)
     steps: int = 0
@@ -307,9 +307,11 @@ class Controller:
             gains=self.gains,
             feedback_max_mps2=self.config.tracking_feedback_max_mps2,
         )
-        if obs.scan is not None:
-            state = replace(state, scan_points_world=self._scan_to_world(obs.scan, odom))
         if self.mode == "brake":
+            # Only brake reads the scan as world points; vision folds it into its own tracks
+            # (converting it here as well cost mode vision ~30 µs a scan for nothing).
+            if obs.scan is not None:
+                state = replace(state, scan_points_world=self._scan_to_world(obs.scan, odom))
             return self._step_brake(state, odom, z_track=z_track, dt=dt)
         if self.mode == "tracking":
             z = clip_to_limits(z_track, theta_rad=theta, v_mps=v, dt_s=dt, limits=self.robot.limits)

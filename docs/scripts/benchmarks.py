@@ -285,6 +285,13 @@ def render() -> None:
             f"p99 {per['scan_to_command_us']['p99']:.0f} µs (target p50 ≤ 300 µs: "
             f"{'met' if per['met'] else 'NOT met'}).",
             "",
+            "After this run (2026-12-17), mode vision stopped converting every scan to world "
+            "points that only mode brake reads (`Controller.step`). A/B minutes later, the "
+            "previous tree and the new one alternating, `swarm bench perception`, three runs "
+            "each: p50 219, 221, 220 µs against 178, 187, 206 µs — and the same previous tree "
+            "measured 374 µs in the run above: the machine's speed moved by more than the "
+            "change.",
+            "",
         ]
     world = load("world")
     if world:
