@@ -37,20 +37,16 @@ from swarm.session import (
 READY_TIMEOUT_S = 15.0  # the router and the echo process starting, on a loaded machine
 
 
-def echo(session: Any, keys: Keys, stop: threading.Event) -> int:
-    """Answer every ping with its own bytes, from this thread; returns how many it answered."""
+def echo(session: Any, keys: Keys, stop: threading.Event) -> None:
+    """Answer every ping with its own bytes, from this thread, until ``stop`` is set."""
     inbox: queue.Queue[bytes] = queue.Queue()
     pong = session.declare_publisher(keys.bench("pong"))
     session.declare_subscriber(keys.bench("ping"), lambda s: inbox.put(s.payload.to_bytes()))
-    answered = 0
     while not stop.is_set():
         try:
-            payload = inbox.get(timeout=0.2)
+            pong.put(inbox.get(timeout=0.2))
         except queue.Empty:
             continue
-        pong.put(payload)
-        answered += 1
-    return answered
 
 
 def transport_floor(

@@ -27,7 +27,8 @@ def _disc(x: float, y: float, vx: float = 0.0, vy: float = 0.0, dist: float = D)
     return Disc(x, y, vx, vy, 0.0, 0.0, dist, 0.5)
 
 
-def _bias(p, v_pref, discs, *, urgency: float = 1.0) -> np.ndarray:
+def _bias(p, v_pref, discs, *, urgency: float = 1.0, **side: float) -> np.ndarray:
+    """The bias at the test's constants; ``side``: side_miss_m, side_cone_rad (default off)."""
     return np.array(
         keep_right_bias(
             p=p,
@@ -37,6 +38,7 @@ def _bias(p, v_pref, discs, *, urgency: float = 1.0) -> np.ndarray:
             horizon_s=HORIZON,
             clearance_m=CLEARANCE,
             urgency=urgency,
+            **side,
         )
     )
 
@@ -167,18 +169,7 @@ SIDE_CONE = math.radians(45.0)  # the defaults (tests/test_docs.py checks them)
 
 
 def _side_bias(v_pref, discs) -> np.ndarray:
-    return np.array(
-        keep_right_bias(
-            p=(0.0, 0.0),
-            v_pref=v_pref,
-            discs=discs,
-            accel_mps2=ACCEL,
-            horizon_s=HORIZON,
-            clearance_m=CLEARANCE,
-            side_miss_m=SIDE_MISS,
-            side_cone_rad=SIDE_CONE,
-        )
-    )
+    return _bias((0.0, 0.0), v_pref, discs, side_miss_m=SIDE_MISS, side_cone_rad=SIDE_CONE)
 
 
 def test_a_neighbour_already_passing_on_the_right_is_passed_on_the_right() -> None:
@@ -215,10 +206,9 @@ def test_both_robots_of_an_offset_face_off_widen_the_same_miss() -> None:
     assert np.linalg.norm(r_c) == pytest.approx(0.23, abs=0.005)
 
     def both(**side: float) -> tuple[np.ndarray, np.ndarray]:
-        common = {"accel_mps2": ACCEL, "horizon_s": HORIZON, "clearance_m": CLEARANCE, **side}
-        b_a = keep_right_bias(p=(0.0, 0.0), v_pref=tuple(v_a), discs=[_disc(*p_b, *v_b)], **common)
-        b_b = keep_right_bias(p=tuple(p_b), v_pref=tuple(v_b), discs=[_disc(0, 0, *v_a)], **common)
-        return np.array(b_a), np.array(b_b)
+        b_a = _bias((0.0, 0.0), tuple(v_a), [_disc(*p_b, *v_b)], **side)
+        b_b = _bias(tuple(p_b), tuple(v_b), [_disc(0, 0, *v_a)], **side)
+        return b_a, b_b
 
     b_a, b_b = both(side_miss_m=SIDE_MISS, side_cone_rad=SIDE_CONE)
     assert b_a @ r_c < 0.0 < b_b @ r_c
@@ -259,17 +249,8 @@ def test_a_neighbour_abeam_does_not_push_the_ego_back() -> None:
 def test_the_bias_never_brakes(
     p: tuple[float, float], v_pref: tuple[float, float], discs: list[Disc], side: bool
 ) -> None:
-    b = np.array(
-        keep_right_bias(
-            p=p,
-            v_pref=v_pref,
-            discs=discs,
-            accel_mps2=ACCEL,
-            horizon_s=HORIZON,
-            clearance_m=CLEARANCE,
-            side_miss_m=SIDE_MISS if side else math.inf,
-            side_cone_rad=SIDE_CONE,
-        )
+    b = _bias(
+        p, v_pref, discs, side_miss_m=SIDE_MISS if side else math.inf, side_cone_rad=SIDE_CONE
     )
     assert np.all(np.isfinite(b))
     assert np.linalg.norm(b) <= ACCEL * (1 + 1e-12)
