@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from agent.build import build_controller
 from agent.control.barriers import Disc, pair_row
 from agent.control.controller import Controller, Observation
-from agent.control.tracking import to_body, z_bounds
+from agent.control.tracking import homing_accel, to_body, z_bounds
 from swarm.messages import Odom, Peer, QpStatus, Scan
 from swarm.scenario import load_scenario
 
@@ -120,6 +120,41 @@ def test_tracking_closed_loop_reaches_the_goal_within_limits(tracking: Controlle
         odom = _unicycle(odom, cmd.v_mps, cmd.omega_radps)
     assert math.hypot(odom.x_m - 2.0, odom.y_m - 1.0) < 0.05
     assert abs(odom.v_mps) < 0.01
+
+
+def test_a_robot_late_at_the_end_of_its_reference_goes_home_at_speed(
+    tracking: Controller,
+) -> None:
+    """Once the reference has ended the nominal input is the homing law (tracking.homing_accel),
+    not the PD on the goal: 1 m short of (2, 1) and facing it, the robot is within the 5 cm
+    tolerance in 1 m / v_max + 0.5 s (the PD with ω_n = 0.8 rad/s would crawl the last 0.4 m
+    in ~4 s), every command within limits, and stops there."""
+    traj, cfg, lim = tracking.trajectory, tracking.config, tracking.robot.limits
+    heading = math.atan2(1.0, 2.0)
+    t0 = traj.end_s + 1.0
+    x, y = 2.0 - math.cos(heading), 1.0 - math.sin(heading)
+    odom, state = _odom(t=t0, x=x, y=y, theta=heading, v=0.0), tracking.initial_state()
+    _, _, diag = tracking.step(state, Observation(odom=odom))
+    want = homing_accel(
+        p=(x, y),
+        v_world=(0.0, 0.0),
+        goal=traj.goal_m,
+        speed_mps=lim.v_max_mps,
+        gain_per_s=cfg.homing_gain_per_s,
+        dt_s=DT,
+        feedback_max_mps2=cfg.tracking_feedback_max_mps2,
+    )
+    assert diag.z_track == want
+    arrival = None
+    for _ in range(round(15.0 / DT)):
+        cmd, state, _ = tracking.step(state, Observation(odom=odom))
+        _within_limits(tracking, cmd.v_mps, cmd.omega_radps)
+        odom = _unicycle(odom, cmd.v_mps, cmd.omega_radps)
+        if arrival is None and math.hypot(odom.x_m - 2.0, odom.y_m - 1.0) <= 0.05:
+            arrival = odom.t_s - t0
+    assert arrival is not None and arrival <= 1.0 / lim.v_max_mps + 0.5
+    assert math.hypot(odom.x_m - 2.0, odom.y_m - 1.0) < 1e-3
+    assert abs(odom.v_mps) < 1e-3
 
 
 # --- mode state -----------------------------------------------------------------------------------

@@ -266,6 +266,7 @@ def test_theory_numbers_are_the_code_defaults() -> None:
     assert (c.v_singular_mps, c.heading_gain_per_s, c.slow_mps) == (0.02, 4.0, 0.03)
     assert (c.brake_gamma_per_s, c.brake_sectors, c.tracking_feedback_max_mps2) == (5.0, 12, 0.35)
     assert (c.speed_fraction, c.accel_fraction) == (0.8, 0.25)
+    assert (c.homing_gain_per_s, c.homing_speed_fraction) == (2.0, 1.0)
     assert (r.radius_m, r.safety_margin_m) == (0.15, 0.05)
     assert (r.v_max_mps, r.omega_max_radps, r.accel_max_mps2) == (0.22, 2.84, 1.0)
     # 2 % settling of a critically damped error: (1 + x) e^{−x} = 0.02 at x ≈ 5.8.

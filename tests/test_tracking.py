@@ -21,6 +21,7 @@ from agent.control.tracking import (
     Limits,
     TrackingGains,
     clip_to_limits,
+    homing_accel,
     to_body,
     to_world,
     tracking_accel,
@@ -113,6 +114,72 @@ def test_tracking_accel_saturates_the_feedback_only(
     else:
         assert np.linalg.norm(capped) == pytest.approx(cap, rel=1e-12)
         np.testing.assert_allclose(capped, free * cap / norm, rtol=0, atol=1e-12)
+
+
+# --- the homing law (after the reference has ended) -----------------------------------------
+
+HOME = dict(speed_mps=0.22, gain_per_s=2.0, dt_s=DT)
+
+
+def test_homing_near_the_goal_is_a_critically_damped_pd() -> None:
+    """Within speed/λ of the goal and below the cap: z = K_v λ e − K_v ṗ with K_v = 4λ."""
+    lam = 2.0
+    z = homing_accel(p=(1.0, 1.0), v_world=(0.01, 0.02), goal=(1.03, 0.98), **HOME)
+    want = (4 * lam * lam * 0.03 - 4 * lam * 0.01, 4 * lam * lam * -0.02 - 4 * lam * 0.02)
+    np.testing.assert_allclose(z, want, rtol=0, atol=1e-12)
+    kp, kd = 4 * lam * lam, 4 * lam  # a double pole at −2λ: critically damped
+    np.testing.assert_allclose(np.roots([1.0, kd, kp]), [-2 * lam, -2 * lam], atol=1e-6)
+
+
+def test_homing_far_from_the_goal_holds_the_speed() -> None:
+    """Far away it asks for ``speed_mps`` straight at the goal: nothing more once the robot
+    moves so, the capped acceleration towards it from rest, and braking when faster."""
+    z = homing_accel(p=(0.0, 0.0), v_world=(0.22, 0.0), goal=(2.0, 0.0), **HOME)
+    np.testing.assert_allclose(z, (0.0, 0.0), rtol=0, atol=1e-15)
+    z = homing_accel(
+        p=(0.0, 0.0), v_world=(0.0, 0.0), goal=(0.0, -2.0), feedback_max_mps2=0.35, **HOME
+    )
+    np.testing.assert_allclose(z, (0.0, -0.35), rtol=0, atol=1e-15)
+    z = homing_accel(p=(0.0, 0.0), v_world=(0.3, 0.0), goal=(2.0, 0.0), **HOME)
+    assert z[0] < 0.0
+
+
+def test_homing_gain_drops_with_a_long_period() -> None:
+    """A 0.25 s period (an agent answering every 12th tick) lowers λ to 1 / (4 dt) = 1 s⁻¹, so
+    K_v dt = 1: the same law as λ = 1 at any period."""
+    kw = dict(p=(0.0, 0.0), v_world=(0.05, -0.01), goal=(0.04, 0.03), speed_mps=0.22)
+    slow = homing_accel(**kw, gain_per_s=2.0, dt_s=0.25)
+    np.testing.assert_allclose(slow, homing_accel(**kw, gain_per_s=1.0, dt_s=DT), atol=1e-15)
+
+
+@settings(max_examples=60, deadline=None)
+@given(d0=st.floats(0.06, 3.0), v0=st.floats(0.0, 0.22), lateral=st.floats(-0.05, 0.05))
+def test_homing_brings_a_late_robot_home_at_speed(d0: float, v0: float, lateral: float) -> None:
+    """On the double integrator as the world integrates it (the speed for the next tick held
+    over the tick), from d0 along x with speed v0 towards the goal and some sideways drift: it
+    is within the 5 cm tolerance by d0 / v_max + 0.3 s (accelerating to v_max at the 0.35 m/s²
+    cap takes ≤ 0.63 s and costs ≤ 0.14 s over cruising there, the slow-down inside 11 cm
+    ≈ 0.15 s), passes the goal by at most 1 cm (the capped deceleration 0.35 m/s² is below
+    λ·v_max = 0.44 m/s², so at the corner of min(λ d, v_max) it lags the linear law by a few
+    mm) and then stays, ending at the goal to 1e-6 m."""
+    p = np.array([0.0, 0.0])
+    v = np.array([v0, lateral])
+    goal = (d0, 0.0)
+    arrival = None
+    overshoot = 0.0
+    for k in range(int((d0 / 0.22 + 10.0) / DT)):
+        z = homing_accel(p=tuple(p), v_world=tuple(v), goal=goal, feedback_max_mps2=0.35, **HOME)
+        v = v + np.asarray(z) * DT
+        p = p + v * DT
+        overshoot = max(overshoot, p[0] - d0)
+        inside = math.hypot(p[0] - d0, p[1]) <= 0.05
+        if arrival is None and inside:
+            arrival = (k + 1) * DT
+        elif arrival is not None:
+            assert inside
+    assert arrival is not None and arrival <= d0 / 0.22 + 0.3
+    assert overshoot <= 0.01
+    np.testing.assert_allclose(p, goal, rtol=0, atol=1e-6)
 
 
 # --- frames -----------------------------------------------------------------------------------

@@ -28,6 +28,9 @@ class ControlConfig:
     tracking_omega_n_radps: float = 0.8  # natural frequency of the closed-loop error dynamics
     tracking_zeta: float = 1.0  # damping ratio (1 = critically damped, no overshoot)
     tracking_feedback_max_mps2: float = 0.35  # saturation (norm) of the feedback part of z_track
+    # --- homing law once the reference has ended (a robot held up goes home, tracking.py) ------
+    homing_gain_per_s: float = 2.0  # λ: v_home = min(λ d, speed); slows within speed/λ of goal
+    homing_speed_fraction: float = 1.0  # homing speed as a fraction of v_max_mps
     # --- second-order CBF ḧ + k₁ḣ + k₂h ≥ 0 (conditions checked in barriers.py) --------------
     k1_per_s: float = 2.0  # k₁ > 0
     k2_per_s2: float = 0.75  # k₂ > 0, k₁² ≥ 4k₂ (real roots: h never oscillates below 0)
@@ -81,6 +84,10 @@ class ControlConfig:
                 raise ConfigError(f"control.{name}: must be a finite number > 0, got {value!r}")
         if self.speed_fraction > 1.0:
             raise ConfigError(f"control.speed_fraction: must be ≤ 1, got {self.speed_fraction}")
+        if self.homing_speed_fraction > 1.0:
+            raise ConfigError(
+                f"control.homing_speed_fraction: must be ≤ 1, got {self.homing_speed_fraction}"
+            )
         if self.accel_fraction > 1.0:
             raise ConfigError(f"control.accel_fraction: must be ≤ 1, got {self.accel_fraction}")
         if self.keep_right_side_cone_deg > 90.0:

@@ -70,6 +70,7 @@ from agent.control.tracking import (
     Limits,
     TrackingGains,
     clip_to_limits,
+    homing_accel,
     to_body,
     to_world,
     tracking_accel,
@@ -297,16 +298,7 @@ class Controller:
         c, s = math.cos(theta), math.sin(theta)
         p = (odom.x_m, odom.y_m)
         v_world = (v * c, v * s)
-        p_d, v_d, a_d = self.trajectory.sample(odom.t_s)
-        z_track = tracking_accel(
-            p=p,
-            v_world=v_world,
-            p_d=p_d,
-            v_d=v_d,
-            a_d=a_d,
-            gains=self.gains,
-            feedback_max_mps2=self.config.tracking_feedback_max_mps2,
-        )
+        z_track = self._nominal(p, v_world, odom.t_s, dt)
         if self.mode == "brake":
             # Only brake reads the scan as world points; vision folds it into its own tracks
             # (converting it here as well cost mode vision ~30 µs a scan for nothing).
@@ -323,6 +315,31 @@ class Controller:
         else:
             discs = self._neighbours(odom, obs.peers)
         return self._step_state(state, odom, discs=discs, points=points, z_track=z_track, dt=dt)
+
+    def _nominal(self, p: Vec2, v_world: Vec2, t_s: float, dt: float) -> Vec2:
+        """z_track: the tracking law along the reference, the homing law once it has ended
+        (tracking.homing_accel: a robot held up goes home at speed, not on the PD's tail)."""
+        traj, cfg = self.trajectory, self.config
+        if t_s >= traj.end_s:
+            return homing_accel(
+                p=p,
+                v_world=v_world,
+                goal=traj.goal_m,
+                speed_mps=cfg.homing_speed_fraction * self.robot.limits.v_max_mps,
+                gain_per_s=cfg.homing_gain_per_s,
+                dt_s=dt,
+                feedback_max_mps2=cfg.tracking_feedback_max_mps2,
+            )
+        p_d, v_d, a_d = traj.sample(t_s)
+        return tracking_accel(
+            p=p,
+            v_world=v_world,
+            p_d=p_d,
+            v_d=v_d,
+            a_d=a_d,
+            gains=self.gains,
+            feedback_max_mps2=cfg.tracking_feedback_max_mps2,
+        )
 
     # --- mode state: second-order CBF-QP over z ----------------------------------------------
     def _step_state(

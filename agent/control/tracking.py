@@ -84,6 +84,42 @@ def tracking_accel(
     return a_d[0] + fx, a_d[1] + fy
 
 
+def homing_accel(
+    *,
+    p: Vec2,
+    v_world: Vec2,
+    goal: Vec2,
+    speed_mps: float,
+    gain_per_s: float,
+    dt_s: float,
+    feedback_max_mps2: float = math.inf,
+) -> Vec2:
+    """z_home = sat(K_v (v_home − ṗ)) with v_home = ê · min(λ d, speed): the nominal input
+    once the reference has ended (d the distance to the goal, ê its direction).
+
+    A robot that was held up reaches the end of its reference still short of the goal, and the
+    tracking PD then brings it home as (1 + ω_n t) e^(−ω_n t): 4 s from 0.4 m to the 5 cm
+    tolerance with the default ω_n = 0.8 rad/s. This law heads for the goal at ``speed_mps``
+    and slows down only within ``speed_mps / λ`` of it (11 cm at 0.22 m/s with λ = 2 s⁻¹).
+    K_v = 4λ makes the linear region critically damped (z = K_v λ e − K_v ṗ: a PD with a double
+    pole at −2λ), and λ is lowered to 1 / (4 dt) when the period is long (an agent answering
+    only every few ticks) so that K_v dt ≤ 1 and the velocity loop cannot overshoot. A robot on
+    schedule arrives with e ≈ 0 and ṗ ≈ 0, where both laws ask for nothing: switching at the
+    end of the reference is continuous for it.
+    """
+    ex, ey = goal[0] - p[0], goal[1] - p[1]
+    d = math.hypot(ex, ey)
+    lam = min(gain_per_s, 0.25 / dt_s)
+    k = min(lam, speed_mps / d) if d > 1e-12 else lam  # v_home = k e
+    kv = 4.0 * lam
+    fx = kv * (k * ex - v_world[0])
+    fy = kv * (k * ey - v_world[1])
+    norm = math.hypot(fx, fy)
+    if norm > feedback_max_mps2:
+        fx, fy = fx * feedback_max_mps2 / norm, fy * feedback_max_mps2 / norm
+    return fx, fy
+
+
 def z_bounds(*, v_mps: float, dt_s: float, limits: Limits) -> tuple[float, float, float]:
     """Bounds on z in the body frame: (z_t_min, z_t_max, z_n_max) with |z_n| ≤ z_n_max.
 

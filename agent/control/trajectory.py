@@ -31,6 +31,11 @@ class Trajectory:
     cruise_mps: float  # peak speed along the path
     accel_mps2: float  # peak acceleration along the path
 
+    @property
+    def end_s(self) -> float:
+        """Sim time at which the reference reaches the goal (and holds it from then on)."""
+        return self.t0_s + self.duration_s
+
     @cached_property
     def length_m(self) -> float:
         return math.hypot(self.goal_m[0] - self.start_m[0], self.goal_m[1] - self.start_m[1])
