@@ -30,10 +30,21 @@ from swarm.keys import Keys
 from swarm.messages import DecodeError, Truth
 from swarm.proc import INTERRUPTED
 from swarm.scenario import Scenario
-from swarm.session import SessionConfig, client_config, open_session
+from swarm.session import (
+    DEFAULT_CONNECT_TIMEOUT_MS,
+    SessionConfig,
+    client_config,
+    open_session,
+)
 from world.episode import Progress, min_pair_distance
 
 GRACE_S = 2.0
+# How long the processes of a swarm whose router the launcher started itself wait for it: a
+# 2-core machine starting 32 agents (each importing numpy and CasADi) left the router answering
+# after the 10 s default (swarm bench load --agents 32). A router that is really gone costs
+# nothing here: the launcher stops the swarm when the world exits. An external router
+# (--connect) keeps the default, so that a wrong address fails fast.
+LOCAL_CONNECT_TIMEOUT_MS = 60_000
 DASHBOARD_LINGER_S = 0.5
 
 
@@ -107,7 +118,15 @@ def run_zenoh(
     keys = keys or Keys()
     endpoint = connect or f"tcp/127.0.0.1:{free_tcp_port()}"
     swarm = Swarm(run_dir)
-    common = ["--connect", endpoint, "--namespace", keys.ns]
+    timeout_ms = LOCAL_CONNECT_TIMEOUT_MS if connect is None else DEFAULT_CONNECT_TIMEOUT_MS
+    common = [
+        "--connect",
+        endpoint,
+        "--namespace",
+        keys.ns,
+        "--connect-timeout-ms",
+        str(timeout_ms),
+    ]
     creds = _write_acl(run_dir / "acl", keys, len(scenario.robots), endpoint) if acl else {}
 
     def login(user: str) -> list[str]:
@@ -149,7 +168,7 @@ def run_zenoh(
                     *login(agent_user(i)),
                 ],
             )
-        watcher = client_config([endpoint])
+        watcher = client_config([endpoint], timeout_ms=timeout_ms)
         if acl:  # the progress bar reads world/truth, as a dashboard does
             user, password = read_credentials(creds[DASHBOARD_USER])
             watcher = replace(watcher, user=user, password=password)

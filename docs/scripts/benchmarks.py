@@ -190,22 +190,50 @@ SWEEP = [
     ],
     ["*… the same, seeds 0–95*", "79/90", "0.91", "1.38", "0", "—"],
     ["*… 25° cone*", "19/30", "0.99", "1.60", "1", "all pass"],
-    # the shipped rule's row is computed from this run's makespan JSON (first_32 below)
+    # layouts 0–31 of the previous run's makespan JSON (2026-12-17, before the homing law)
+    ["shipped: … kept sides that cancel keep right", "24/31", "0.93", "1.53", "0", "all pass"],
+]
+
+# The homing law after the reference (docs/theory/tracking.md), seeds 0–95, the shipped
+# keep-right rule: `swarm bench makespan --seeds 96 --control JSON` with `homing_gain_per_s`
+# and `homing_speed_fraction`; the baseline's makespans are this run's (lockstep: identical).
+HOMING = [
+    ["none: the tracking PD to the end (the previous run)", "74/90", "0.920", "1.53", "0"],
+    ["λ = 1 s⁻¹, v_max", "79/90", "0.893", "1.15", "0"],
+    ["λ = 1.5 s⁻¹, v_max", "81/90", "0.889", "1.14", "0"],
+    ["λ = 1.5 s⁻¹, the cruise speed 0.8 v_max", "79/90", "0.899", "1.27", "0"],
+    ["λ = 3 s⁻¹, v_max", "86/90", "0.885", "1.13", "0"],
 ]
 
 
-def first_32(mk: dict[str, Any]) -> list[str]:
-    """The SWEEP row of the shipped rule: this run's layouts 0–31 (the study's set)."""
-    rows = [r for r in mk["rows"] if int(r["scenario"].rsplit("seed", 1)[1]) < 32]
-    ratios = [r["ratio"] for r in rows if r["ratio"] is not None]
-    fails = [r for r in mk["state_failures"] if int(r.rsplit("seed", 1)[1]) < 32]
+def _state_makespan(q: dict[str, Any] | None, label: str) -> Any:
+    """Mode state's makespan on suite entry ``label`` in this run's quality JSON (None: not
+    run or not finished)."""
+    for r in (q or {}).get("rows", []):
+        if r["scenario"] == label and r["mode"] == "state":
+            return r["makespan_s"]
+    return None
+
+
+def seed1_text(q: dict[str, Any] | None) -> str:
+    return f"{fmt(_state_makespan(q, 'random8-seed1'), 2)} s"
+
+
+def circles_text(q: dict[str, Any] | None) -> str:
+    return ", ".join(fmt(_state_makespan(q, f"circle{n}"), 1) for n in (12, 16)) + (
+        f" and {fmt(_state_makespan(q, 'circle20'), 1)}"
+    )
+
+
+def homing_row(mk: dict[str, Any]) -> list[str]:
+    """The HOMING row of the shipped law, from this run's makespan JSON."""
+    ratio = mk["ratio"]
     return [
-        "shipped: … kept sides that cancel keep right (this run)",
-        f"{sum(x <= 1.0 for x in ratios)}/{len(ratios)}",
-        fmt(sum(ratios) / len(ratios), 2),
-        fmt(max(ratios), 2),
-        str(len(fails)),
-        "see Quality",
+        "shipped: λ = 2 s⁻¹, v_max (this run)",
+        f"{mk['state_no_slower']}/{mk['compared']}",
+        fmt(ratio["mean"], 3),
+        fmt(ratio["max"], 2),
+        str(len(mk["state_failures"])),
     ]
 
 
@@ -514,7 +542,9 @@ def render() -> None:
             "([deadlock page](theory/deadlock.md), Crossings) it was slower on random8-seed1 "
             "(21.38 s against 19.76) and random8-seed2 (35.76 against 23.00: one robot drove "
             "6.7 m for a 3.0 m straight line, kept right across a neighbour it was already "
-            "passing); random8-seed2 now takes 22.54 s.",
+            "passing); random8-seed2 now takes 22.54 s. Before the homing law after the "
+            "reference ([tracking page](theory/tracking.md)), random8-seed1 still took "
+            "21.64 s.",
             "",
         ]
     mk = load("makespan")
@@ -558,10 +588,11 @@ def render() -> None:
             "",
             table(
                 ["variant", "state no slower", "mean ratio", "worst", "failures", "circles"],
-                [*SWEEP, first_32(mk)],
+                SWEEP,
             ),
             "",
-            "The shipped rule is the last row: a 45° cone (a 25° one lost most of the gain "
+            "The shipped rule is the last row (the previous run, before the homing law "
+            "below): a 45° cone (a 25° one lost most of the gain "
             "and deadlocked a layout), a 0.05 m miss threshold (0.1 and 0.2 each deadlocked "
             "a layout in one of the variants tried), the bias never braking (without it: "
             "21/31 no slower, mean 0.96), and the fall-back to keeping right when kept "
@@ -571,11 +602,33 @@ def render() -> None:
             "input with a neighbour in the way never turned — the at-rest turn now aims "
             "along the barrier.",
             "",
-            f"The target (no slower on *every* layout) is not met: the baseline finished "
-            f"first on {mk['compared'] - mk['state_no_slower']} of the {mk['compared']} "
-            f"layouts, by up to {fmt(ratio['max'], 2)}×. random8-seed1 of the quality suite "
-            "is one of them (21.64 s against 19.76): its robot 0 stops for two neighbours "
-            "crossing its path at t ≈ 9 s, where the certificate lets it through.",
+            "**The homing law.** Much of what was left was not the crossing but what "
+            "came after it: a robot held up reaches the end of its reference short of the "
+            "goal, and the tracking PD brought it home on a 4 s tail. Since this run the "
+            "nominal input after the reference is the homing law ([tracking page]"
+            "(theory/tracking.md), After the reference). Seeds 0–95, the fields "
+            "`homing_gain_per_s` and `homing_speed_fraction` through `--control`:",
+            "",
+            table(
+                ["homing law", "state no slower", "mean ratio", "worst", "failures"],
+                [*HOMING, homing_row(mk)],
+            ),
+            "",
+            "λ = 2 rather than 3: two layouts of 90 is what single flips do, and braking "
+            "from v_max along λd already asks for λ·v_max = 0.44 m/s², above the 0.35 m/s² "
+            "the feedback may use (0.66 at λ = 3: the robot lags the law further at the "
+            "corner). Homing at the cruise speed instead of v_max loses most of the gain: a "
+            "late robot should catch up at full speed, as the saturated PD already does "
+            f"while its reference runs. The circles take {circles_text(q)} s at 12, 16 "
+            "and 20 robots (34.2, 38.7, 44.6 before).",
+            "",
+            f"The target (no slower on *every* layout) is met on the quality suite "
+            f"(random8-seed1: {seed1_text(q)} against the baseline's 19.76; 21.64 before "
+            f"the homing law) but not on all {mk['compared']} random layouts: the baseline "
+            f"finished first on {mk['compared'] - mk['state_no_slower']} of them, by up to "
+            f"{fmt(ratio['max'], 2)}×. On the worst (seed 52) robot 2 drives 4.35 m for a "
+            "3.31 m straight line, round a knot of three neighbours that the certificate's "
+            "robots cross in 4 s less.",
             "",
         ]
     PAGE.write_text("\n".join(parts))
