@@ -313,12 +313,11 @@ def render() -> None:
             f"p99 {per['scan_to_command_us']['p99']:.0f} µs (target p50 ≤ 300 µs: "
             f"{'met' if per['met'] else 'NOT met'}).",
             "",
-            "After this run (2026-12-17), mode vision stopped converting every scan to world "
-            "points that only mode brake reads (`Controller.step`). A/B minutes later, the "
-            "previous tree and the new one alternating, `swarm bench perception`, three runs "
-            "each: p50 219, 221, 220 µs against 178, 187, 206 µs — and the same previous tree "
-            "measured 374 µs in the run above: the machine's speed moved by more than the "
-            "change.",
+            "This run is the first with mode vision no longer converting every scan to "
+            "world points that only mode brake reads (`Controller.step`). A/B when it "
+            "landed, the trees alternating, three runs each: p50 219, 221, 220 µs against "
+            "178, 187, 206 µs; the previous run, on a slower machine and the old code, "
+            "measured 374 µs.",
             "",
         ]
     world = load("world")
@@ -454,15 +453,16 @@ def render() -> None:
             "towards it (`agent.control.barriers.contact_guard`) — with that guard 32 agents of "
             "mode state ran without contact; the run before it had two.",
             "",
-            "This machine is shared, and it was slower in this run (2026-12-17) than in "
-            "the previous one (2026-12-14): world tick at 100 robots, pure numpy, real-time "
-            "factor 11.6 then and 8.7 now; e2e p50 at 5 agents 1.87 ms then and 3.0 ms now; "
-            "router and world CPU per tick up by half too, though neither runs controller "
-            "code. A/B right after this run, the previous tree and this one alternating "
-            "(`swarm bench e2e --agents 5 --seconds 10`, two runs each): p50 2.59 and "
-            "2.32 ms against 2.57 and 2.73 ms, agent CPU 0.059 and 0.052 against 0.059 and "
-            "0.063 of a core — the same. The scale results (20 agents then, 12 now) moved "
-            "with the machine, not with the code.",
+            "This machine is shared and its speed moves between runs by more than most "
+            "changes do: the previous run (2026-12-17 01:04) measured the world tick at 100 "
+            "robots, pure numpy, at a real-time factor of 8.7 and this one at 17.4; e2e p50 "
+            "at 5 agents 3.0 ms then, 2.6 now; the transport floor 0.91 ms then, 0.76 now; "
+            "scale 12 agents (state) and 8 (vision) then, 16 and 16 now. The code between "
+            "the two runs changed only the nominal input after the reference (the homing "
+            "law, makespan section) and how long a launcher-started swarm waits for its "
+            "router. The run before those (2026-12-14) measured 11.6, 1.87 ms and 20 "
+            "agents; an A/B after that run, its tree and the one before it alternating, "
+            "found them measuring the same.",
             "",
         ]
     for name in ("scale", "scale-vision"):
@@ -614,11 +614,13 @@ def render() -> None:
                 [*HOMING, homing_row(mk)],
             ),
             "",
-            "λ = 2 rather than 3: two layouts of 90 is what single flips do, and braking "
-            "from v_max along λd already asks for λ·v_max = 0.44 m/s², above the 0.35 m/s² "
-            "the feedback may use (0.66 at λ = 3: the robot lags the law further at the "
-            "corner). Homing at the cruise speed instead of v_max loses most of the gain: a "
-            "late robot should catch up at full speed, as the saturated PD already does "
+            "λ = 2 rather than 3: two layouts of 90 is what single flips do, and a stiffer "
+            "law buys little where it acts: on the double integrator, from rest or moving "
+            "towards the goal at up to v_max, 6 cm to 3 m away, a robot is home within "
+            "0.16 s of d / v_max at λ = 2 (0.11 s at λ = 3), passing the goal by at most "
+            "7 mm while it brakes at the capped 0.35 m/s². Homing at the cruise speed "
+            "instead of v_max loses most of the gain: a late robot should catch up at full "
+            "speed, as the saturated PD already does "
             f"while its reference runs. The circles take {circles_text(q)} s at 12, 16 "
             "and 20 robots (34.2, 38.7, 44.6 before).",
             "",
@@ -626,9 +628,10 @@ def render() -> None:
             f"(random8-seed1: {seed1_text(q)} against the baseline's 19.76; 21.64 before "
             f"the homing law) but not on all {mk['compared']} random layouts: the baseline "
             f"finished first on {mk['compared'] - mk['state_no_slower']} of them, by up to "
-            f"{fmt(ratio['max'], 2)}×. On the worst (seed 52) robot 2 drives 4.35 m for a "
-            "3.31 m straight line, round a knot of three neighbours that the certificate's "
-            "robots cross in 4 s less.",
+            f"{fmt(ratio['max'], 2)}×. On the worst (seed 52) robot 2 meets robot 1 "
+            "head-on in the middle of the square, where robots 3 and 4 cross too, and goes "
+            "round them to the west: 4.35 m for a 3.31 m straight line, home 4 s later "
+            "than with the certificate.",
             "",
         ]
     PAGE.write_text("\n".join(parts))
