@@ -624,6 +624,13 @@ def render() -> None:
             f"while its reference runs. The circles take {circles_text(q)} s at 12, 16 "
             "and 20 robots (34.2, 38.7, 44.6 before).",
             "",
+            "What the comparison grants each side: the baseline's go-to-goal nominal is "
+            "capped at the cruise speed 0.8 v_max throughout, the speed of our reference, "
+            "and has no schedule to fall behind; a robot of ours that is late catches up at "
+            "up to v_max — the saturated tracking PD already did while the reference runs, "
+            "the homing law now does after it. Homing at the cruise speed (the fourth row) "
+            "still gives 79/90 against 74/90 without the homing law.",
+            "",
             f"The target (no slower on *every* layout) is met on the quality suite "
             f"(random8-seed1: {seed1_text(q)} against the baseline's 19.76; 21.64 before "
             f"the homing law) but not on all {mk['compared']} random layouts: the baseline "
