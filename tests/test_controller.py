@@ -10,6 +10,7 @@ inherits that through v = v₀ + z_t·dt and ω = z_n / v.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -19,7 +20,7 @@ from hypothesis import strategies as st
 from agent.build import build_controller
 from agent.control.barriers import Disc, pair_row
 from agent.control.controller import Controller, Observation
-from agent.control.tracking import homing_accel, to_body, z_bounds
+from agent.control.tracking import homing_accel, to_body, turn_in_place_rate, z_bounds
 from swarm.messages import Odom, Peer, QpStatus, Scan
 from swarm.scenario import load_scenario
 
@@ -510,6 +511,52 @@ def test_at_rest_facing_away_from_a_blocked_way_the_robot_turns_to_the_free_side
     assert diag.qp_status == QpStatus.OK
     assert abs(cmd.omega_radps) > 0.1  # turning (the old rule: exactly 0)
     _within_limits(headon, cmd.v_mps, cmd.omega_radps)
+
+
+def _counting_solves(ctrl: Controller) -> list[int]:
+    """Wrap the controller's QP so that each solve is counted (``count[0]``)."""
+    count = [0]
+    qp = ctrl._qp
+    assert qp is not None
+    solve = qp.solve
+
+    def counted() -> Any:
+        count[0] += 1
+        return solve()
+
+    qp.solve = counted  # type: ignore[method-assign]
+    return count
+
+
+def test_at_rest_the_turn_is_solved_for_only_when_the_nominal_input_is_barred() -> None:
+    """The at-rest aim needs a second QP only when z_nom breaks a row: parked at its goal with
+    neighbours well clear (z_nom meets every row, so it is the free answer), one solve per tick;
+    at rest facing a neighbour standing in the way, two. The command is the same either way:
+    with z_nom free, the skipped solve would have returned z_nom, on its own line."""
+    ctrl = _controller("headon")
+    count = _counting_solves(ctrl)
+    goal = ctrl.trajectory.goal_m
+    t = ctrl.trajectory.end_s + 5.0
+    parked = _odom(t=t, x=goal[0] + 0.003, y=goal[1] - 0.002, theta=0.3, v=0.0)
+    clear = [_peer(1, t - DT, goal[0] + 1.0, goal[1] + 0.5, 0.0, 0.0)]
+    cmd, _, diag = ctrl.step(ctrl.initial_state(), Observation(odom=parked, peers=clear))
+    assert diag.qp_status == QpStatus.OK and count[0] == 1
+    z_nom = np.add(diag.z_track, diag.bias)
+    want = turn_in_place_rate(
+        heading_hint=(float(z_nom[0]), float(z_nom[1])),
+        theta_rad=0.3,
+        heading_gain_per_s=ctrl.config.heading_gain_per_s,
+        omega_max_radps=ctrl.robot.limits.omega_max_radps,
+    )
+    assert cmd.omega_radps == pytest.approx(want, abs=1e-9)
+    t = 8.0
+    x = ctrl.trajectory.sample(t)[0][0]
+    blocked = [_peer(1, t - DT, x + 0.37, 0.0, 0.0, 0.0)]
+    ctrl.step(
+        ctrl.initial_state(),
+        Observation(odom=_odom(t=t, x=x, y=0.0, theta=math.pi, v=0.0), peers=blocked),
+    )
+    assert count[0] == 3
 
 
 def test_only_mode_brake_keeps_the_scan_as_world_points(brake: Controller) -> None:

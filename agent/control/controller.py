@@ -132,6 +132,12 @@ def uses_scan(mode: str) -> bool:
     return mode in SCAN_MODES
 
 
+def _meets(rows: list[tuple[float, float, float, float]], z: Vec2) -> bool:
+    """Whether ``z`` satisfies every row lo ≤ a·z ≤ hi of :meth:`Controller._rows` exactly."""
+    z0, z1 = z
+    return all(lo <= ax * z0 + ay * z1 <= hi for ax, ay, lo, hi in rows)
+
+
 class _PredictedPeer(NamedTuple):
     """A neighbour's Peer predicted to now (:meth:`Controller._predicted_peers`)."""
 
@@ -407,13 +413,17 @@ class Controller:
             # at what the QP would answer a robot free to accelerate sideways: along the
             # barrier.
             a = rob.limits.accel_max_mps2
-            qp.set_rows(self._rows(barrier, heading=(c, s), box=(lo, hi, -a, a)))
-            free = qp.solve()
-            if free.ok:
-                fx, fy = float(free.x[0]), float(free.x[1])
-                off_line = abs(z_nom[0] * fy - z_nom[1] * fx)  # |z_nom × free|
-                if off_line > HINT_SIN * math.hypot(fx, fy) * math.hypot(*z_nom):
-                    hint = (fx, fy)
+            free_rows = self._rows(barrier, heading=(c, s), box=(lo, hi, -a, a))
+            # z_nom is the cost's minimum: when it meets every row it is the free answer, on
+            # its own line, and there is nothing to solve (a robot parked at its goal).
+            if not _meets(free_rows, z_nom):
+                qp.set_rows(free_rows)
+                free = qp.solve()
+                if free.ok:
+                    fx, fy = float(free.x[0]), float(free.x[1])
+                    off_line = abs(z_nom[0] * fy - z_nom[1] * fx)  # |z_nom × free|
+                    if off_line > HINT_SIN * math.hypot(fx, fy) * math.hypot(*z_nom):
+                        hint = (fx, fy)
             zn_lo = zn_hi = v * turn_in_place_rate(
                 heading_hint=hint,
                 theta_rad=theta,
