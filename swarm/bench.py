@@ -64,6 +64,31 @@ def crossing_observation(*, neighbours: int, t_s: float = 9.0) -> Observation:
     return Observation(odom=odom, peers=peers)
 
 
+def parked_observation(controller: Controller, *, neighbours: int) -> Observation:
+    """The robot at rest on its goal after its reference has ended, ``neighbours`` others
+    standing 1 m around it: the tick most robots of a finished swarm spend their time in."""
+    gx, gy = controller.trajectory.goal_m
+    t_s = controller.trajectory.end_s + 5.0
+    tick = round(t_s / controller.dt_s)
+    peers = [
+        Peer(
+            t_s=t_s - controller.dt_s,
+            tick=tick - 1,
+            id=i,
+            x_m=gx + math.cos(i),
+            y_m=gy + math.sin(i),
+            vx_mps=0.0,
+            vy_mps=0.0,
+            ax_mps2=0.0,
+            ay_mps2=0.0,
+            radius_m=0.15,
+        )
+        for i in range(1, neighbours + 1)
+    ]
+    odom = Odom(t_s=t_s, tick=tick, x_m=gx, y_m=gy, theta_rad=0.3, v_mps=0.0, omega_radps=0.0)
+    return Observation(odom=odom, peers=peers)
+
+
 def naive_lab_step(controller: Controller, obs: Observation) -> tuple[float, float]:
     """The usual lab solution of the same step: an Opti problem built from scratch and solved
     with ipopt every tick (same cost, same rows). A reference for the benchmark only."""
@@ -107,6 +132,8 @@ def bench_control(
     obs = crossing_observation(neighbours=neighbours)
     step_ns = _time_calls(lambda: controller.step(state, obs), samples=samples, warmup=500)
     qp_us = [controller.step(state, obs)[2].qp_us for _ in range(samples)]
+    parked = parked_observation(controller, neighbours=neighbours)
+    parked_ns = _time_calls(lambda: controller.step(state, parked), samples=samples, warmup=500)
     naive_ns = _time_calls(lambda: naive_lab_step(controller, obs), samples=naive_samples, warmup=5)
     step = percentiles_us(step_ns)
     naive = percentiles_us(naive_ns)
@@ -118,6 +145,7 @@ def bench_control(
         "naive_samples": naive_samples,
         "control_step_us": step,
         "qp_solve_us": qp,
+        "parked_step_us": percentiles_us(parked_ns),  # at rest on the goal, neighbours clear
         "naive_step_us": naive,
         "ratio": naive["p50"] / step["p50"],
         "qp_plugin": "daqp",

@@ -34,6 +34,7 @@ def bench(tmp_path: Path, *args: str) -> dict:
 def test_bench_control_and_perception(tmp_path: Path) -> None:
     ctl = bench(tmp_path, "control", "--samples", "300", "--naive-samples", "3")
     assert ctl["control_step_us"]["p50"] > 0 and ctl["naive_step_us"]["p50"] > 0
+    assert ctl["parked_step_us"]["p50"] > 0
     assert ctl["ratio"] == pytest.approx(
         ctl["naive_step_us"]["p50"] / ctl["control_step_us"]["p50"]
     )

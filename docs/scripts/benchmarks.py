@@ -290,6 +290,17 @@ def render() -> None:
                         ctl["qp_solve_us"]["p50"],
                         ctl["qp_solve_us"]["p99"],
                     ],
+                    *(
+                        [
+                            [
+                                "parked: at rest on its goal, the neighbours clear",
+                                ctl["parked_step_us"]["p50"],
+                                ctl["parked_step_us"]["p99"],
+                            ]
+                        ]
+                        if "parked_step_us" in ctl
+                        else []
+                    ),
                     [
                         "naive lab way (Opti rebuilt, ipopt)",
                         ctl["naive_step_us"]["p50"],
