@@ -76,12 +76,20 @@ def tracking_accel(
     PD on the double integrator stays globally asymptotically stable, and within the bound
     (|e| ≲ 0.3 m with the default gains) it is exactly the linear law.
     """
-    fx = gains.kd_per_s * (v_d[0] - v_world[0]) + gains.kp_per_s2 * (p_d[0] - p[0])
-    fy = gains.kd_per_s * (v_d[1] - v_world[1]) + gains.kp_per_s2 * (p_d[1] - p[1])
-    norm = math.hypot(fx, fy)
-    if norm > feedback_max_mps2:
-        fx, fy = fx * feedback_max_mps2 / norm, fy * feedback_max_mps2 / norm
+    fx, fy = _saturated(
+        gains.kd_per_s * (v_d[0] - v_world[0]) + gains.kp_per_s2 * (p_d[0] - p[0]),
+        gains.kd_per_s * (v_d[1] - v_world[1]) + gains.kp_per_s2 * (p_d[1] - p[1]),
+        feedback_max_mps2,
+    )
     return a_d[0] + fx, a_d[1] + fy
+
+
+def _saturated(fx: float, fy: float, norm_max: float) -> Vec2:
+    """(fx, fy) scaled down to norm ``norm_max`` when it is longer (direction kept)."""
+    norm = math.hypot(fx, fy)
+    if norm > norm_max:
+        return fx * norm_max / norm, fy * norm_max / norm
+    return fx, fy
 
 
 def homing_accel(
@@ -112,12 +120,7 @@ def homing_accel(
     lam = min(gain_per_s, 0.25 / dt_s)
     k = min(lam, speed_mps / d) if d > 1e-12 else lam  # v_home = k e
     kv = 4.0 * lam
-    fx = kv * (k * ex - v_world[0])
-    fy = kv * (k * ey - v_world[1])
-    norm = math.hypot(fx, fy)
-    if norm > feedback_max_mps2:
-        fx, fy = fx * feedback_max_mps2 / norm, fy * feedback_max_mps2 / norm
-    return fx, fy
+    return _saturated(kv * (k * ex - v_world[0]), kv * (k * ey - v_world[1]), feedback_max_mps2)
 
 
 def z_bounds(*, v_mps: float, dt_s: float, limits: Limits) -> tuple[float, float, float]:

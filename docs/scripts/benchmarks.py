@@ -220,9 +220,8 @@ def seed1_text(q: dict[str, Any] | None) -> str:
 
 
 def circles_text(q: dict[str, Any] | None) -> str:
-    return ", ".join(fmt(_state_makespan(q, f"circle{n}"), 1) for n in (12, 16)) + (
-        f" and {fmt(_state_makespan(q, 'circle20'), 1)}"
-    )
+    c12, c16, c20 = (fmt(_state_makespan(q, f"circle{n}"), 1) for n in (12, 16, 20))
+    return f"{c12}, {c16} and {c20}"
 
 
 def homing_row(mk: dict[str, Any]) -> list[str]:
@@ -280,32 +279,14 @@ def render() -> None:
             table(
                 ["", "p50 µs", "p99 µs"],
                 [
-                    [
-                        "control step (tracking + CBF-QP, 4 neighbours)",
-                        ctl["control_step_us"]["p50"],
-                        ctl["control_step_us"]["p99"],
-                    ],
-                    [
-                        "its QP call (CasADi, daqp)",
-                        ctl["qp_solve_us"]["p50"],
-                        ctl["qp_solve_us"]["p99"],
-                    ],
-                    *(
-                        [
-                            [
-                                "parked: at rest on its goal, the neighbours clear",
-                                ctl["parked_step_us"]["p50"],
-                                ctl["parked_step_us"]["p99"],
-                            ]
-                        ]
-                        if "parked_step_us" in ctl
-                        else []
-                    ),
-                    [
-                        "naive lab way (Opti rebuilt, ipopt)",
-                        ctl["naive_step_us"]["p50"],
-                        ctl["naive_step_us"]["p99"],
-                    ],
+                    [label, ctl[key]["p50"], ctl[key]["p99"]]
+                    for label, key in (
+                        ("control step (tracking + CBF-QP, 4 neighbours)", "control_step_us"),
+                        ("its QP call (CasADi, daqp)", "qp_solve_us"),
+                        ("parked: at rest on its goal, the neighbours clear", "parked_step_us"),
+                        ("naive lab way (Opti rebuilt, ipopt)", "naive_step_us"),
+                    )
+                    if key in ctl  # parked_step_us: runs from 2026-12-17 04:00 on
                 ],
             ),
             "",
