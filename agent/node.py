@@ -53,6 +53,7 @@ from swarm.faults import (
     add_fault_arguments,
     fault_config_from_args,
 )
+from swarm.geometry import integrate_pose  # pure kinematics, shared with the simulator
 from swarm.keys import Keys
 from swarm.messages import Assignment, DecodeError, JoinRequest, Odom, Peer, Scan
 from swarm.proc import RateLimitedLog, sigterm_as_interrupt
@@ -65,7 +66,6 @@ from swarm.session import (
     open_session,
     session_from_args,
 )
-from world.dynamics import integrate_pose  # pure kinematics, shared with the simulator
 
 log = logging.getLogger("agent")
 EXIT_REFUSED = 4

@@ -32,10 +32,10 @@ from matplotlib.patches import Circle, Rectangle
 from PIL import Image
 
 from dashboards.plots import robot_colors
+from swarm.record import Record
 from swarm.scenario import Scenario, parse_scenario
 from world.lidar import body_to_world, cast_scans, scan_points_body
 from world.obstacles import obstacle_radii
-from world.record import Record
 from world.sim import WorldModel
 
 ANIMATION_FILE = "animation.gif"

@@ -18,8 +18,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Rectangle
 
-from world.metrics import pairwise_min_distance_m
-from world.record import Record
+from swarm.metrics import pairwise_min_distance_m
+from swarm.record import Record
 
 FIGSIZE_IN = (8.0, 5.0)
 DPI = 110

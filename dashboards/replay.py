@@ -33,8 +33,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from swarm.messages import Event, Telemetry, Truth
+from swarm.record import Record, read_record
 from swarm.scenario import parse_scenario
-from world.record import Record, read_record
 
 if TYPE_CHECKING:
     import rerun as rr

@@ -7,8 +7,8 @@ from typing import Any
 
 from dashboards.plots import write_plots
 from dashboards.summary_table import format_value
-from world.metrics import SUMMARY_FILE, summarize, write_summary
-from world.record import read_record
+from swarm.metrics import SUMMARY_FILE, summarize, write_summary
+from swarm.record import read_record
 
 REPORT_FILE = "report.md"
 

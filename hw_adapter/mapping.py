@@ -45,8 +45,8 @@ from typing import Any
 
 import numpy as np
 
+from swarm.geometry import wrap_angle  # one angle convention, (−π, π], for the whole project
 from swarm.messages import Cmd, Odom, Scan
-from world.dynamics import wrap_angle  # one angle convention, (−π, π], for the whole project
 
 LASER_SCAN = "sensor_msgs/msg/LaserScan"
 ODOMETRY = "nav_msgs/msg/Odometry"

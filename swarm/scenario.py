@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from agent.control.config import ConfigError, ControlConfig
+from swarm.config.control import ConfigError, ControlConfig
 
 # Controller modes an agent can run (agent.control.controller.CONTROLLER_MODES; the last two are
 # baselines from the literature, for comparison only).

@@ -11,9 +11,9 @@ import pytest
 import zenoh
 
 from swarm import acl
-from swarm.cli import build_parser, main
+from swarm.app.cli import build_parser, main
+from swarm.app.router import config_from_args
 from swarm.keys import Keys
-from swarm.router import config_from_args
 from swarm.session import SessionConfig, TlsConfig, session_from_args
 
 KEYS = Keys()

@@ -13,10 +13,10 @@ from PIL import Image
 
 from dashboards.animation import ANIMATION_FILE, LIDAR_COLOR, _LidarOf, write_animation
 from dashboards.report import REPORT_FILE
-from swarm.cli import EXIT_BAD_INPUT, main
-from swarm.runner import run_inprocess
+from swarm.app.cli import EXIT_BAD_INPUT, main
+from swarm.app.runner import run_inprocess
+from swarm.record import RECORD_FILE, QpStatus, Record, RecordWriter, read_record
 from swarm.scenario import load_scenario, parse_scenario, scenario_to_dict, shipped_scenarios
-from world.record import RECORD_FILE, QpStatus, Record, RecordWriter, read_record
 
 MAX_GIF_BYTES = 10 * 1024 * 1024  # the bound, for a 60 s run of 10 robots
 FPS = 10  # write_animation's default

@@ -45,14 +45,14 @@ from agent.control.baselines.unicycle import (
     unicycle_to_si,
     velocity_box,
 )
-from agent.control.config import ConfigError
 from agent.control.controller import CONTROLLER_MODES, Controller, Observation, uses_peers
 from agent.control.tracking import Limits
+from swarm.app.runner import run_inprocess
+from swarm.config.control import ConfigError
 from swarm.messages import Odom, Peer, QpStatus
-from swarm.runner import run_inprocess
+from swarm.metrics import summarize
+from swarm.record import Record, read_record
 from swarm.scenario import MODES, Scenario, load_scenario, parse_scenario, scenario_to_dict
-from world.metrics import summarize
-from world.record import Record, read_record
 
 QP_TOL = 2e-6
 LP_TOL = 1e-9

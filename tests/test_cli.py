@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from swarm.cli import EXIT_BAD_INPUT, main
+from swarm.app.cli import EXIT_BAD_INPUT, main
 
 
 def test_bad_scenario_file_exits_2_naming_the_field(

@@ -14,10 +14,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarm.runner import run_inprocess
+from swarm.app.runner import run_inprocess
+from swarm.metrics import summarize
+from swarm.record import Record, read_record
 from swarm.scenario import Scenario, load_scenario, parse_scenario, shipped_scenarios
-from world.metrics import summarize
-from world.record import Record, read_record
 
 GOAL_TOL_M = 0.05
 # The h ≥ 0 property is exact in continuous time; with 20 ms zero-order-hold ticks and

@@ -17,10 +17,10 @@ from PIL import Image
 from dashboards.compare import FIGSIZE_IN, _labels, load_run, load_runs
 from dashboards.plots import DPI
 from dashboards.summary_table import format_value
-from swarm.cli import EXIT_BAD_INPUT, main
+from swarm.app.cli import EXIT_BAD_INPUT, main
+from swarm.metrics import load_summary, summarize
+from swarm.record import RECORD_FILE, read_record
 from tests.integration.procs import ENV
-from world.metrics import load_summary, summarize
-from world.record import RECORD_FILE, read_record
 
 MODES = ("state", "vision")
 EXPECTED_SIZE_PX = (round(FIGSIZE_IN[0] * DPI), round(FIGSIZE_IN[1] * DPI))  # (880, 660)

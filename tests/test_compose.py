@@ -19,13 +19,13 @@ from typing import Any
 import pytest
 import yaml
 
-from swarm.cli import build_parser
-from swarm.launcher import free_tcp_port
+from swarm.app.cli import build_parser
+from swarm.app.launcher import free_tcp_port
+from swarm.metrics import summarize
+from swarm.record import read_record
 from swarm.scenario import load_scenario
 from swarm.session import client_config, open_session
 from tests.integration.procs import ENV, Proc, endpoint, processes
-from world.metrics import summarize
-from world.record import read_record
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPOSE = ROOT / "docker-compose.yml"

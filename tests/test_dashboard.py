@@ -22,8 +22,8 @@ from dashboards.node import main as dashboard_main
 from dashboards.rerun_view import SwarmView, scan_points_body, world_from_body
 from swarm.keys import Keys
 from swarm.messages import Event, QpStatus, Scan, Telemetry, Truth
+from swarm.record import read_record
 from tests.integration.procs import ENV, Proc, endpoint, processes
-from world.record import read_record
 
 RERUN = str(Path(sys.executable).parent / "rerun")
 N_TICKS = 50

@@ -2,7 +2,7 @@
 
 * The site builds with ``mkdocs build --strict`` (every link, anchor and snippet resolves) and
   every equation in it is valid KaTeX.
-* The generated reference cannot drift: every CLI flag of ``swarm.cli.build_parser()`` is in the
+* The generated reference cannot drift: every CLI flag of ``swarm.app.cli.build_parser()`` is in the
   CLI page, every scenario field in the scenario guide, every key and message field in the wire
   page, every key a real ``summary.json`` has in the summary page — and none of these pages is a
   committed (and so possibly stale) copy.
@@ -37,9 +37,9 @@ import numpy as np
 import pytest
 
 from agent.control.barriers import gain_roots, initial_condition_ok
-from agent.control.config import ConfigError, ControlConfig
 from swarm import scenario as scenario_module
-from swarm.cli import build_parser
+from swarm.app.cli import build_parser
+from swarm.config.control import ConfigError, ControlConfig
 from swarm.scenario import RobotSpec, load_scenario, parse_scenario
 
 REPO = Path(__file__).resolve().parents[1]

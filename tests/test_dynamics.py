@@ -1,4 +1,4 @@
-"""Unicycle integration (world/dynamics.py) against independent oracles.
+"""Unicycle integration (swarm/geometry.py) against independent oracles.
 
 Oracles: a fine forward-Euler integration (error bound derived below), the textbook arc formula
 evaluated in 50-digit decimal arithmetic, and the special cases v = 0 and ω = 0 in closed form.
@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from world.dynamics import _SINC_SERIES_BELOW, integrate_pose, integrate_unicycle, wrap_angle
+from swarm.geometry import _SINC_SERIES_BELOW, integrate_pose, integrate_unicycle, wrap_angle
 
 EPS = np.finfo(np.float64).eps
 

@@ -64,7 +64,7 @@ def _attachment(seq: int, gid: bytes) -> bytes:
 def _robot_main(argv: Sequence[str]) -> int:
     from rosbags.typesys import Stores, get_typestore
 
-    from world.dynamics import integrate_unicycle
+    from swarm.geometry import integrate_unicycle
     from world.lidar import LidarModel, cast_scans
 
     p = argparse.ArgumentParser()

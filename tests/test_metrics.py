@@ -1,4 +1,4 @@
-"""world.metrics against hand-built records whose answers are known in closed form."""
+"""swarm.metrics against hand-built records whose answers are known in closed form."""
 
 from __future__ import annotations
 
@@ -10,14 +10,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-from world import metrics
-from world.metrics import (
+from swarm import metrics
+from swarm.metrics import (
     obstacle_clearance_m,
     pairwise_min_distance_m,
     summarize,
     write_summary,
 )
-from world.record import RECORD_FILE, QpStatus, RecordWriter, read_record
+from swarm.record import RECORD_FILE, QpStatus, RecordWriter, read_record
 
 # Exact-arithmetic answers computed through float64 sums/differences: 1e-12 m is far below any
 # physical meaning and far above rounding of numbers of order 1.

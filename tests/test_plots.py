@@ -13,8 +13,8 @@ from rich.console import Console
 
 from dashboards.plots import DPI, FIGSIZE_IN, write_plots
 from dashboards.summary_table import format_value, print_summary, summary_table
-from world.metrics import summarize
-from world.record import RECORD_FILE, QpStatus, Record, RecordWriter, read_record
+from swarm.metrics import summarize
+from swarm.record import RECORD_FILE, QpStatus, Record, RecordWriter, read_record
 
 EXPECTED_SIZE_PX = (round(FIGSIZE_IN[0] * DPI), round(FIGSIZE_IN[1] * DPI))  # (880, 550)
 MIN_PIXEL_STD = 5.0  # grey levels (0 … 255); a blank or single-colour image has std ≈ 0

@@ -14,10 +14,10 @@ from rerun.chunk import RrdReader
 
 from dashboards.animation import write_animation
 from dashboards.replay import ReplayResult, messages_of, replay
+from swarm.app.runner import run_inprocess
 from swarm.messages import Event, Truth
-from swarm.runner import run_inprocess
+from swarm.record import RECORD_FILE, read_record
 from swarm.scenario import load_scenario
-from world.record import RECORD_FILE, read_record
 
 MAX_GIF_BYTES = 10 * 1024 * 1024
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agent.control.config import ControlConfig
+from swarm.config.control import ControlConfig
 from swarm.scenario import (
     MODES,
     GoalSpec,

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from swarm.messages import Odom, QpStatus, Scan, Telemetry, Truth
+from swarm.record import RECORD_FILE, RecordWriter
 from swarm.scenario import Scenario, scenario_to_dict
-from world.record import RECORD_FILE, RecordWriter
 from world.sim import WorldModel, WorldState
 
 SETTLE_S = 1.0  # a run ends early once every robot has been at its goal and at rest this long

@@ -42,7 +42,9 @@ from swarm.messages import (
     M,
     Telemetry,
 )
+from swarm.metrics import summarize, write_summary
 from swarm.proc import RateLimitedLog, realtime_gil, sigterm_as_interrupt
+from swarm.record import read_record
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import (
     EXIT_NO_ROUTER,
@@ -53,8 +55,6 @@ from swarm.session import (
     session_from_args,
 )
 from world.episode import Episode
-from world.metrics import summarize, write_summary
-from world.record import read_record
 
 log = logging.getLogger("world")
 EXIT_BAD_INPUT = 2

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarm.geometry import integrate_unicycle
 from swarm.messages import Odom, Scan
 from swarm.scenario import Scenario
-from world.dynamics import integrate_unicycle
 from world.lidar import LidarModel, cast_scans
 from world.obstacles import ObstaclePath, obstacle_radii, obstacle_states
 

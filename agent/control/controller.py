@@ -54,7 +54,6 @@ from agent.control.baselines.unicycle import (
     unicycle_to_si,
     velocity_box,
 )
-from agent.control.config import ControlConfig
 from agent.control.perception import (
     PerceptionConfig,
     PerceptionState,
@@ -79,6 +78,7 @@ from agent.control.tracking import (
     z_to_command,
 )
 from agent.control.trajectory import Trajectory
+from swarm.config.control import ControlConfig
 from swarm.messages import Cmd, Odom, Peer, QpStatus, Scan, assemble
 
 Vec2 = tuple[float, float]

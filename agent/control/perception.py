@@ -83,7 +83,7 @@ import numpy as np
 from numba import njit
 
 from agent.control.barriers import Disc
-from agent.control.config import ConfigError
+from swarm.config.control import ConfigError
 from swarm.messages import Odom, Scan
 
 # Slack on "the beams fit in one turn" (rad): the same as the Scan decoder's, wide enough for a

@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from world.dynamics import wrap_angle  # one angle convention, (−π, π], for the whole project
+from swarm.geometry import wrap_angle  # one angle convention, (−π, π], for the whole project
 
 Vec2 = tuple[float, float]
 

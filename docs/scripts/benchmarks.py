@@ -367,7 +367,7 @@ def render() -> None:
         floor = e2e.get("transport_floor_us")
         if floor:
             parts += [
-                f"The transport floor, measured first in the same run (`swarm.pingbench`): a "
+                f"The transport floor, measured first in the same run (`swarm.app.pingbench`): a "
                 f"message to an echo process and back through the same kind of router — the "
                 f"agent's path with no controller, {floor['samples']} round trips at 50 Hz — "
                 f"p50 {fmt(floor['p50'], 0)} µs, p99 {fmt(floor['p99'], 0)} µs. No agent's e2e "

@@ -5,7 +5,7 @@ Shared by ``docs/scripts/make_figures.py`` (the figures of the site) and ``tests
 checks. Nothing here is a model of the controller: every run steps
 :class:`agent.control.controller.Controller` and the world's exact unicycle
 (:class:`world.sim.WorldModel`), or runs a whole scenario through
-:func:`swarm.runner.run_inprocess`.
+:func:`swarm.app.runner.run_inprocess`.
 """
 
 from __future__ import annotations
@@ -18,15 +18,15 @@ from typing import Any
 import numpy as np
 
 from agent.control.barriers import gain_roots
-from agent.control.config import ControlConfig
 from agent.control.controller import Controller, Observation, RobotModel
 from agent.control.tracking import Limits
 from agent.control.trajectory import plan_point_to_point
+from swarm.app.runner import run_inprocess
+from swarm.config.control import ControlConfig
 from swarm.messages import Peer
-from swarm.runner import run_inprocess
+from swarm.metrics import summarize
+from swarm.record import Record, read_record
 from swarm.scenario import Scenario, load_scenario, parse_scenario, scenario_to_dict
-from world.metrics import summarize
-from world.record import Record, read_record
 from world.sim import WorldModel, WorldState
 
 # The keep-right rule cannot be switched off by configuration (every gain must be > 0); this

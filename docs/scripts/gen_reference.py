@@ -1,12 +1,12 @@
 """Reference pages generated from the code, so that they cannot drift from it.
 
-* ``reference/cli.md``      every command and flag, walked from ``swarm.cli.build_parser()``
+* ``reference/cli.md``      every command and flag, walked from ``swarm.app.cli.build_parser()``
 * ``reference/wire.md``     every key expression of ``swarm.keys.Keys`` and every field of every
                             message dataclass in ``swarm.messages``
-* ``reference/summary.md``  every key ``world.metrics.summarize`` returns (read from its source)
+* ``reference/summary.md``  every key ``swarm.metrics.summarize`` returns (read from its source)
 * ``reference/code/*.md``   the source files the theory pages link to, as they are
 * the field tables of the scenario guide, from the dataclasses of ``swarm.scenario`` and
-  ``agent.control.config`` (:func:`scenario_fields`, put in place of the marker
+  ``swarm.config.control`` (:func:`scenario_fields`, put in place of the marker
   ``<!-- generated: scenario-fields -->`` by ``docs/scripts/hooks.py``)
 
 ``docs/scripts/hooks.py`` (listed under ``hooks:`` in ``mkdocs.yml``) calls these at every
@@ -37,12 +37,12 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-import agent.control.config as control_config
+import swarm.config.control as control_config
 import swarm.keys as keys_module
 import swarm.messages as messages
+import swarm.metrics as metrics
 import swarm.scenario as scenario_module
-import world.metrics as metrics
-from swarm.cli import build_parser
+from swarm.app.cli import build_parser
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO_MARKER = "<!-- generated: scenario-fields -->"
@@ -280,7 +280,7 @@ def cli_reference() -> str:
     parser = build_parser()
     out = [
         "# CLI reference\n",
-        generated_note("`swarm.cli.build_parser()`"),
+        generated_note("`swarm.app.cli.build_parser()`"),
         "Every command is `swarm COMMAND ...`; every node is also runnable as "
         "`python -m world`, `python -m agent`, `python -m hw_adapter`.\n",
         "Exit status: 0 success, 2 bad input (scenario file, arguments), 3 no router reachable, "
@@ -521,7 +521,7 @@ SUMMARY_FIELDS: dict[str, str] = {
 
 
 def summary_keys() -> list[str]:
-    """The keys of the dict literal ``world.metrics.summarize`` returns, in order."""
+    """The keys of the dict literal ``swarm.metrics.summarize`` returns, in order."""
     tree = ast.parse(inspect.getsource(metrics.summarize))
     found: list[str] = []
     for node in ast.walk(tree):
@@ -532,7 +532,7 @@ def summary_keys() -> list[str]:
                 if isinstance(k, ast.Constant) and isinstance(k.value, str)
             ]
     if not found:
-        raise ReferenceError("world.metrics.summarize: no `return {...}` dict literal found")
+        raise ReferenceError("swarm.metrics.summarize: no `return {...}` dict literal found")
     return found
 
 
@@ -549,13 +549,13 @@ def summary_reference() -> str:
     return "\n".join(
         [
             "# `summary.json`\n",
-            generated_note("the keys `world.metrics.summarize` returns"),
+            generated_note("the keys `swarm.metrics.summarize` returns"),
             "Every run folder has a `summary.json` (also the table `swarm run` prints and "
             "`report.md`). It is computed from the world's record — ground truth — never from "
             "what an agent believed. Every float is finite or `null`. Distances are between "
             "robot centres; robots are discs of radius r = `robot.radius_m`. "
             "`swarm report RUN_DIR` writes it again from the record. "
-            "Code: [world/metrics.py](code/world.metrics.md).\n",
+            "Code: [swarm/metrics.py](code/swarm.metrics.md).\n",
             table(["field", "meaning"], rows),
         ]
     )
@@ -822,7 +822,7 @@ def scenario_fields() -> str:
         table(HEADER, _rows(sm.Arena, "arena.")),
         "### `[control]` — optional, the controller's parameters\n",
         "Every robot runs the same `ControlConfig` ([source](../reference/code/"
-        "agent.control.config.md)); the theory pages say what each group does.\n",
+        "swarm.config.control.md)); the theory pages say what each group does.\n",
         table(
             HEADER,
             _rows(control_config.ControlConfig, "control.", rules=_control_rules(), sections=True),
@@ -843,12 +843,12 @@ SOURCE_FILES = (
     "agent/control/qp.py",
     "agent/control/controller.py",
     "agent/control/perception.py",
-    "agent/control/config.py",
+    "swarm/config/control.py",
     "swarm/scenario.py",
     "swarm/keys.py",
     "swarm/messages.py",
-    "world/metrics.py",
-    "world/dynamics.py",
+    "swarm/metrics.py",
+    "swarm/geometry.py",
 )
 
 

@@ -4,7 +4,7 @@
     .venv/bin/python docs/scripts/make_figures.py deadlock   # one of them
 
 Every figure is drawn from a closed-loop run of the project's own code — whole scenarios run
-by ``swarm.runner.run_inprocess`` (the same world, codecs and controllers as ``swarm run``),
+by ``swarm.app.runner.run_inprocess`` (the same world, codecs and controllers as ``swarm run``),
 or the controller stepped directly by ``docs/scripts/experiments.py`` — and written to
 ``docs/img/theory/``. The numbers quoted beside the figures come from the same runs (printed
 by this script) and the claims they illustrate are checked by ``tests/test_docs.py``.
@@ -41,8 +41,8 @@ from agent.control.perception import (
     update,
 )
 from agent.control.perception import initial_state as perception_initial_state
+from swarm.record import Record
 from swarm.scenario import Scenario, load_scenario
-from world.record import Record
 from world.sim import WorldModel, WorldState
 
 OUT = Path(__file__).resolve().parents[1] / "img" / "theory"

@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
+from swarm.metrics import summarize
+from swarm.record import Record, read_record
 from tests.integration.procs import Proc, endpoint, processes
-from world.metrics import summarize
-from world.record import Record, read_record
 
 DT_S = 0.02  # control period of every scenario below (50 Hz, the default)
 STOP_SPEC_S = 0.5  # issue 7: a robot whose commands stop is stopped within this

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from swarm.keys import Keys
+from swarm.record import read_record
 from tests.faults.harness import (
     RECONNECT_SPEC_S,
     Timeline,
@@ -30,11 +31,10 @@ from tests.faults.harness import (
 )
 from tests.faults.observe import read_observed
 from tests.integration.procs import Proc
-from world.record import read_record
 
 pytestmark = [pytest.mark.faults, pytest.mark.timeout(120)]
 KEYS = Keys()
-FLUSH_S = 1.0  # the record is flushed at least this often (world/record.py)
+FLUSH_S = 1.0  # the record is flushed at least this often (swarm/record.py)
 
 
 def test_killed_world_leaves_agents_idle_and_a_restarted_world_picks_them_up(

@@ -13,7 +13,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
-from swarm.launcher import free_tcp_port
+from swarm.app.launcher import free_tcp_port
 
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 # The logging prefix every node writes ("%(asctime)s"): local wall time to the millisecond.

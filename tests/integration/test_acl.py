@@ -22,10 +22,10 @@ import zenoh
 
 from swarm.acl import read_credentials
 from swarm.keys import Keys
+from swarm.metrics import summarize
+from swarm.record import read_record
 from swarm.session import SessionConfig, SessionError, open_session
 from tests.integration.procs import ENV, Proc, endpoint, processes
-from world.metrics import summarize
-from world.record import read_record
 
 pytestmark = pytest.mark.timeout(240)
 KEYS = Keys()

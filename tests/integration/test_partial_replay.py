@@ -20,9 +20,9 @@ from rerun.chunk import RrdReader
 
 from dashboards.animation import ANIMATION_FILE
 from dashboards.report import REPORT_FILE
+from swarm.metrics import load_summary
+from swarm.record import RECORD_FILE, read_record
 from tests.integration.procs import ENV, Proc, endpoint, processes
-from world.metrics import load_summary
-from world.record import RECORD_FILE, read_record
 
 pytestmark = pytest.mark.timeout(240)
 RERUN = str(Path(sys.executable).parent / "rerun")

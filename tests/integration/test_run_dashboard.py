@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
+from swarm.record import read_record
 from tests.integration.procs import ENV
 from tests.test_dashboard import _rows_by_entity
-from world.record import read_record
 
 pytestmark = pytest.mark.timeout(240)
 

@@ -20,8 +20,8 @@ from pathlib import Path
 import pytest
 
 from swarm.acl import read_credentials, swarm_grants, write_acl
+from swarm.app.launcher import free_tcp_port
 from swarm.keys import Keys
-from swarm.launcher import free_tcp_port
 from swarm.session import SessionConfig, SessionError, TlsConfig, open_session
 from tests.integration.procs import ENV, Proc, processes
 

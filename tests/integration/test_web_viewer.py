@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from dashboards.rerun_view import robot_color
-from swarm.launcher import free_tcp_port
+from swarm.app.launcher import free_tcp_port
 from tests.integration.procs import ENV, Proc, endpoint, processes
 
 pytestmark = pytest.mark.timeout(300)

@@ -18,10 +18,10 @@ import pytest
 import zenoh
 
 from swarm.keys import Keys
+from swarm.metrics import load_summary
+from swarm.record import read_record
 from swarm.session import client_config, open_session
 from tests.integration.procs import ENV, Proc, endpoint, processes
-from world.metrics import load_summary
-from world.record import read_record
 
 pytestmark = pytest.mark.timeout(240)
 KEYS = Keys()

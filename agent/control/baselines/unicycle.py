@@ -31,8 +31,8 @@ import math
 from dataclasses import fields
 from typing import Any, NamedTuple
 
-from agent.control.config import ConfigError
 from agent.control.tracking import Limits
+from swarm.config.control import ConfigError
 
 Vec2 = tuple[float, float]
 Arena = tuple[Vec2, Vec2]  # (min corner, max corner) of an axis-aligned arena, m

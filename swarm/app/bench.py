@@ -297,7 +297,7 @@ def quality_suite(*, quick: bool = False) -> list[tuple[str, dict[str, Any] | st
     """(label, scenario table or shipped name, peers needed) of the quality benchmark: exact
     circles of 2–20 robots (offset 0), random start/goal sets from seeds, a crossing, the
     head-on swap, and the vision scenarios (mode vision only: the baselines read peers)."""
-    from swarm.loadbench import circle_table
+    from swarm.app.loadbench import circle_table
 
     sizes = (2, 5) if quick else (2, 3, 4, 6, 8, 12, 16, 20)
     seeds = (0,) if quick else (0, 1, 2, 3)
@@ -383,9 +383,9 @@ def _with_control(scenario: Any, control: dict[str, Any]) -> Any:
 
 def _quality_row(label: str, scenario: Any, out: Any) -> dict[str, Any]:
     """One in-process lockstep run of ``scenario`` into directory ``out``, summarized."""
-    from swarm.runner import run_inprocess
-    from world.metrics import summarize
-    from world.record import read_record
+    from swarm.app.runner import run_inprocess
+    from swarm.metrics import summarize
+    from swarm.record import read_record
 
     t0 = time.perf_counter()
     run_inprocess(scenario, out)
@@ -557,7 +557,7 @@ def add_bench_arguments(bench: Any) -> None:
         "--floor-samples",
         type=int,
         default=500,
-        help="round trips of the transport floor (swarm.pingbench; 0: skip it)",
+        help="round trips of the transport floor (swarm.app.pingbench; 0: skip it)",
     )
     scl = sub("scale", "the most agent processes run in realtime with < 1 %% late commands")
     scl.add_argument("--start", type=int, default=8)
@@ -606,7 +606,7 @@ def run_bench(args: Any) -> int:
 def _run_bench(args: Any) -> int:
     import sys
 
-    from swarm.loadbench import run_realtime
+    from swarm.app.loadbench import run_realtime
 
     def say(line: str) -> None:
         if not args.json:
@@ -627,7 +627,7 @@ def _run_bench(args: Any) -> int:
             result["targets"] = {"realtime_factor_at_100": 5.0}
             result["met"] = bool(at100[0]["realtime_factor"] >= 5.0)
     elif args.bench == "e2e":
-        from swarm.pingbench import transport_floor
+        from swarm.app.pingbench import transport_floor
 
         floor = transport_floor(samples=args.floor_samples) if args.floor_samples else None
         if floor is not None:
@@ -689,7 +689,7 @@ def bench_scale(
 ) -> dict[str, Any]:
     """Grow the swarm by ``step`` agent processes until a realtime run misses the target
     (a collision or ≥ 1 % late commands); the largest N that met it is the result."""
-    from swarm.loadbench import run_realtime
+    from swarm.app.loadbench import run_realtime
 
     runs, best = [], 0
     n = start

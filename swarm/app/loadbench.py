@@ -1,7 +1,7 @@
 """Realtime swarms as benchmarks: ``swarm bench e2e | scale | load``.
 
 Each measurement is one real run: the embedded router, the world in realtime (50 Hz) and N agent
-processes over Zenoh (:func:`swarm.launcher.run_zenoh`), on the ``circle`` layout scaled to N
+processes over Zenoh (:func:`swarm.app.launcher.run_zenoh`), on the ``circle`` layout scaled to N
 robots (radius grown so neighbours start ≥ 0.78 m apart). While it runs, every child process is
 sampled from ``/proc`` once a second (CPU time, peak resident memory); the run's own summary
 gives collisions, the late-command share and the world's e2e latency (odom published → the
@@ -23,8 +23,8 @@ from typing import Any
 
 import tomli_w
 
+from swarm.metrics import load_summary
 from swarm.scenario import Scenario, parse_scenario, scenario_path
-from world.metrics import load_summary
 
 SPACING_M = 0.785  # neighbour spacing on the start circle (the 5-robot circle's at N = 20)
 PROGRESS_PERIOD_S = 5.0  # one progress line per this much wall time
@@ -144,7 +144,7 @@ def run_realtime(
     on_progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """One realtime run of ``n`` agent processes for ``seconds``; its figures as a dict."""
-    from swarm.launcher import run_zenoh
+    from swarm.app.launcher import run_zenoh
 
     table = circle_table(n=n, seconds=seconds, mode=mode)
     scenario: Scenario = parse_scenario(table, source=f"circle{n}")
@@ -166,8 +166,8 @@ def run_realtime(
     status = run_zenoh(scenario, scenario_file, run_dir, realtime=True, on_progress=progress)
     summary_file = run_dir / "summary.json"
     if not summary_file.exists():  # the world died before writing its summary: from the record
-        from world.metrics import summarize, write_summary
-        from world.record import read_record
+        from swarm.metrics import summarize, write_summary
+        from swarm.record import read_record
 
         write_summary(summarize(read_record(run_dir)), summary_file)
     summary = load_summary(summary_file)

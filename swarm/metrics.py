@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from world.record import QpStatus, Record
+from swarm.record import QpStatus, Record
 
 SUMMARY_FILE = "summary.json"
 

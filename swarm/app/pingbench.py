@@ -8,7 +8,7 @@ echo process — a Zenoh client that receives in a callback and answers from its
 through a queue, as an agent does — publishes it back at once. Its p50 is the least e2e latency
 any agent could have on this machine; the p50 of a swarm, less it, is what the agents add.
 
-``python -m swarm.pingbench --connect ENDPOINT`` is the echo process (until SIGTERM).
+``python -m swarm.app.pingbench --connect ENDPOINT`` is the echo process (until SIGTERM).
 """
 
 from __future__ import annotations
@@ -57,8 +57,8 @@ def transport_floor(
     Runs while the benchmark's machine is otherwise as quiet as for the swarm runs after it."""
     import tempfile
 
-    from swarm.bench import percentiles_us
-    from swarm.launcher import Swarm, free_tcp_port
+    from swarm.app.bench import percentiles_us
+    from swarm.app.launcher import Swarm, free_tcp_port
 
     if samples < 1 or period_s <= 0:
         raise ValueError(f"need samples ≥ 1 and period_s > 0 (got {samples}, {period_s})")
@@ -85,7 +85,7 @@ def transport_floor(
     common = ["--connect", endpoint, "--namespace", keys.ns]
     try:  # children first: this process must not fork once its session is open
         swarm.spawn("router", ["-m", "swarm", "router", "--listen", endpoint])
-        swarm.spawn("echo", ["-m", "swarm.pingbench", *common])
+        swarm.spawn("echo", ["-m", "swarm.app.pingbench", *common])
         with open_session(client_config([endpoint])) as session:
             ping = session.declare_publisher(keys.bench("ping"))
             session.declare_subscriber(keys.bench("pong"), on_pong)
@@ -127,7 +127,7 @@ def _odom(tick: int) -> bytes:
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(
-        prog="python -m swarm.pingbench", description=__doc__.split("\n")[0]
+        prog="python -m swarm.app.pingbench", description=__doc__.split("\n")[0]
     )
     add_session_arguments(p)
     args = p.parse_args(argv)

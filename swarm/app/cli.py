@@ -85,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     from agent.node import add_agent_arguments
     from dashboards.node import add_dashboard_arguments
     from hw_adapter.node import add_hw_arguments
-    from swarm.router import add_router_arguments
+    from swarm.app.router import add_router_arguments
     from world.node import add_world_arguments
 
     add_world_arguments(sub.add_parser("world", help="the world simulator node"))
@@ -141,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
     scen = sub.add_parser("scenarios", help="list the shipped scenarios")
     scen.set_defaults(command="scenarios")
 
-    from swarm.bench import add_bench_arguments
+    from swarm.app.bench import add_bench_arguments
 
     add_bench_arguments(sub.add_parser("bench", help="benchmarks (JSON out)"))
     return parser
@@ -153,8 +153,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     from dashboards.report import write_report
     from dashboards.summary_table import print_summary
-    from swarm.launcher import run_zenoh
-    from swarm.runner import run_inprocess
+    from swarm.app.launcher import run_zenoh
+    from swarm.app.runner import run_inprocess
     from swarm.scenario import ScenarioError, load_scenario, scenario_to_dict
     from world.episode import Progress as RunProgress
 
@@ -289,7 +289,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from swarm.bench import run_bench
+    from swarm.app.bench import run_bench
 
     return run_bench(args)
 
@@ -325,7 +325,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return run_hw(args)
     if args.command == "router":
-        from swarm.router import run_from_args as run_router
+        from swarm.app.router import run_from_args as run_router
 
         return run_router(args)
     if args.command == "acl":

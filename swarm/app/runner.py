@@ -18,9 +18,9 @@ from agent.build import build_controller
 from agent.control.controller import Observation, uses_peers, uses_scan
 from agent.telemetry import telemetry_message
 from swarm.messages import Cmd, Odom, Peer, Scan, Telemetry
+from swarm.record import RECORD_FILE
 from swarm.scenario import Scenario
 from world.episode import Episode, Progress
-from world.record import RECORD_FILE
 
 
 def run_inprocess(
