@@ -14,7 +14,7 @@
 #   DASHBOARD_GRPC_PORT  the viewer's gRPC data port (9877)
 #   SWARM_IMAGE          the image built from docker/Dockerfile (safeswarm:latest)
 # Where eclipse/zenoh cannot be pulled, add `-f docker-compose.local.yml` (our image routes).
-# tests/test_compose.py starts these command lines as local processes, without Docker.
+# tests/integration/test_compose.py starts these command lines as local processes, without Docker.
 version: "3.8"
 
 x-health: &health

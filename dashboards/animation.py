@@ -8,7 +8,7 @@ rate: one frame every ``step = max(1, round(1 / (fps · dt_s)))`` ticks, so a re
 gives ``ceil(T / step)`` frames, each shown ``1 / fps`` s.
 
 Sized to stay small: at 10 fps, 6 × 6 in at 60 dpi (360 × 360 px), a 60 s run of 10 robots
-moving all the time is 3.7 MB (tests/test_animation.py). Drawn on a
+moving all the time is 3.7 MB (tests/unit/dashboards/test_animation.py). Drawn on a
 :class:`matplotlib.figure.Figure` with its own Agg canvas (no pyplot, no global state), written
 through matplotlib's movie-writer interface by a writer that works as its PillowWriter does, but
 blits and quantizes each frame as it is grabbed (:class:`_PaletteGifWriter`).

@@ -50,6 +50,7 @@ from pathlib import Path
 from typing import Any
 
 from swarm.keys import DEFAULT_NAMESPACE, Keys
+from swarm.scenario import ScenarioError, load_scenario
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 WORLD = "world"
@@ -353,8 +354,6 @@ def add_acl_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run_acl_from_args(args: argparse.Namespace) -> int:
-    from swarm.scenario import ScenarioError, load_scenario
-
     try:
         scenario = load_scenario(args.scenario, n=args.n)
         keys = Keys(args.namespace)

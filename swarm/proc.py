@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import math
 import signal
+import sys
 import threading
 import time
 
@@ -52,6 +53,4 @@ REALTIME_SWITCH_INTERVAL_S = 0.0002
 
 def realtime_gil() -> None:
     """Shorten the GIL switch interval in a realtime node (see above)."""
-    import sys
-
     sys.setswitchinterval(REALTIME_SWITCH_INTERVAL_S)

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import zenoh
 
+from swarm.acl import read_credentials
 from swarm.keys import DEFAULT_NAMESPACE
 
 EXIT_NO_ROUTER = 3
@@ -203,8 +204,6 @@ def open_session(config: SessionConfig) -> zenoh.Session:
 
 
 def _credentials_file(value: str) -> tuple[str, str]:
-    from swarm.acl import read_credentials  # the format is the ACL module's
-
     try:
         return read_credentials(Path(value))
     except (OSError, ValueError) as exc:

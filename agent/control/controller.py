@@ -42,8 +42,8 @@ from agent.control.barriers import (
     responsibility_share,
     wall_rows,
 )
-from agent.control.baselines.orca import OrcaConfig, orca_step
-from agent.control.baselines.robotarium import BarrierCertificate, RobotariumConfig
+from agent.control.baselines.orca import orca_step
+from agent.control.baselines.robotarium import BarrierCertificate
 from agent.control.baselines.unicycle import (
     Neighbour,
     braking_command,
@@ -55,7 +55,6 @@ from agent.control.baselines.unicycle import (
     velocity_box,
 )
 from agent.control.perception import (
-    PerceptionConfig,
     PerceptionState,
     ScanRejected,
     predict_discs,
@@ -78,7 +77,9 @@ from agent.control.tracking import (
     z_to_command,
 )
 from agent.control.trajectory import Trajectory
+from swarm.config.baselines import OrcaConfig, RobotariumConfig
 from swarm.config.control import ControlConfig
+from swarm.config.perception import PerceptionConfig
 from swarm.messages import Cmd, Odom, Peer, QpStatus, Scan, assemble
 
 Vec2 = tuple[float, float]

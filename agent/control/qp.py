@@ -29,7 +29,8 @@ import numpy as np
 DEFAULT_PLUGIN = "daqp"
 # Conic plugins this wrapper is verified with. qpOASES is not among them: reused through the
 # buffer interface it returned the previous problem's answer after a failed solve, and a
-# feasible but non-optimal point after a problem with fewer active rows (tests/test_qp.py).
+# feasible but non-optimal point after a problem with fewer active rows
+# (tests/unit/agent/test_qp.py).
 SUPPORTED_PLUGINS = ("daqp",)
 # A returned point may violate a row by this much and still count as feasible. daqp's own primal
 # tolerance is 1e-6, and its answers on the narrow |z_n| ≤ |v| ω_max band near rest come back

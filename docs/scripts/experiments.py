@@ -1,8 +1,8 @@
 """Closed-loop experiments behind the theory pages, on the project's real code.
 
-Shared by ``docs/scripts/make_figures.py`` (the figures of the site) and ``tests/test_docs.py``
-(the checks of the claims the theory pages make), so that a figure shows exactly what a test
-checks. Nothing here is a model of the controller: every run steps
+Shared by ``docs/scripts/make_figures.py`` (the figures of the site) and
+``tests/integration/test_docs.py`` (the checks of the claims the theory pages make), so that a
+figure shows exactly what a test checks. Nothing here is a model of the controller: every run steps
 :class:`agent.control.controller.Controller` and the world's exact unicycle
 (:class:`world.sim.WorldModel`), or runs a whole scenario through
 :func:`swarm.app.runner.run_inprocess`.

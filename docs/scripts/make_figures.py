@@ -7,7 +7,7 @@ Every figure is drawn from a closed-loop run of the project's own code — whole
 by ``swarm.app.runner.run_inprocess`` (the same world, codecs and controllers as ``swarm run``),
 or the controller stepped directly by ``docs/scripts/experiments.py`` — and written to
 ``docs/img/theory/``. The numbers quoted beside the figures come from the same runs (printed
-by this script) and the claims they illustrate are checked by ``tests/test_docs.py``.
+by this script) and the claims they illustrate are checked by ``tests/integration/test_docs.py``.
 """
 
 from __future__ import annotations
@@ -33,14 +33,14 @@ from matplotlib.patches import Circle
 
 from agent.build import build_controller
 from agent.control.barriers import gain_roots
+from agent.control.perception import initial_state as perception_initial_state
 from agent.control.perception import (
-    PerceptionConfig,
     predict_discs,
     scan_to_points_body,
     to_world,
     update,
 )
-from agent.control.perception import initial_state as perception_initial_state
+from swarm.config.perception import PerceptionConfig
 from swarm.record import Record
 from swarm.scenario import Scenario, load_scenario
 from world.sim import WorldModel, WorldState

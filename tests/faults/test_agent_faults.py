@@ -28,7 +28,7 @@ from tests.faults.harness import (
     write_pair,
 )
 
-pytestmark = [pytest.mark.faults, pytest.mark.timeout(120)]
+pytestmark = pytest.mark.timeout(120)
 FAULT_AT_S = 3.0  # after the run starts: both robots are under way
 OUT_S = 1.5  # how long the agent stays away
 

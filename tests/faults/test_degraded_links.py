@@ -22,7 +22,7 @@ from tests.faults.harness import (
 )
 from tests.integration.procs import ENV
 
-pytestmark = [pytest.mark.faults, pytest.mark.timeout(150)]
+pytestmark = pytest.mark.timeout(150)
 N = 4
 LOSS = 0.3
 DELAY_MS = 50

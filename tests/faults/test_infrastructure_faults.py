@@ -32,7 +32,7 @@ from tests.faults.harness import (
 from tests.faults.observe import read_observed
 from tests.integration.procs import Proc
 
-pytestmark = [pytest.mark.faults, pytest.mark.timeout(120)]
+pytestmark = pytest.mark.timeout(120)
 KEYS = Keys()
 FLUSH_S = 1.0  # the record is flushed at least this often (swarm/record.py)
 

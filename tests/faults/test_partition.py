@@ -39,7 +39,7 @@ from tests.faults.harness import (
 )
 from tests.integration.procs import endpoint
 
-pytestmark = [pytest.mark.faults, pytest.mark.timeout(150)]
+pytestmark = pytest.mark.timeout(150)
 CUT_AT_S = 3.0
 LEASE_S = 10.0  # Zenoh's default transport lease
 

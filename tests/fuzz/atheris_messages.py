@@ -6,7 +6,7 @@
 The first input byte picks the decoder, the rest is the payload. Property: a decoder raises
 DecodeError or returns a message whose re-encoding decodes again; any other exception is a
 finding (atheris stops and writes the crashing input). Without a corpus, the encodings of
-tests/test_messages.py's samples seed one in a temporary folder.
+tests/unit/swarm/test_messages.py's samples seed one in a temporary folder.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ def test_one_input(data: bytes) -> None:
 
 
 def _seed_corpus() -> str:
-    from tests.test_messages import SAMPLES
+    from tests.unit.swarm.test_messages import SAMPLES
 
     folder = Path(tempfile.mkdtemp(prefix="atheris-messages-"))
     for i, msg in enumerate(SAMPLES):

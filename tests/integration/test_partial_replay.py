@@ -3,7 +3,8 @@
 Real processes over real Zenoh on loopback: a router, the world (lockstep `headon`) and its two
 agents. The world is killed with SIGKILL once part of its record is on disk, so the record ends
 wherever the writer last handed bytes to the kernel (at a flush, or inside a tick item when its
-file buffer filled), with no `end` item. (A tail cut inside an item: tests/test_replay.py.)
+file buffer filled), with no `end` item. (A tail cut inside an item:
+tests/unit/dashboards/test_replay.py.)
 """
 
 from __future__ import annotations

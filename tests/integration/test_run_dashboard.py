@@ -10,7 +10,7 @@ import pytest
 
 from swarm.record import read_record
 from tests.integration.procs import ENV
-from tests.test_dashboard import _rows_by_entity
+from tests.integration.test_dashboard import _rows_by_entity
 
 pytestmark = pytest.mark.timeout(240)
 

@@ -52,7 +52,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import NamedTuple
 
 from agent.control.baselines.unicycle import (
@@ -60,31 +59,12 @@ from agent.control.baselines.unicycle import (
     Neighbour,
     Vec2,
     VelocityBox,
-    check_baseline_config,
     wall_distances,
 )
+from swarm.config.baselines import OrcaConfig
 
 EPS = 1e-12  # slack of the LPs' comparisons (m/s; the half-plane normals are unit vectors)
 ACTIVE_TOL = 1e-6  # a half-plane counts as active when the solution is within this of its edge
-
-
-@dataclass(frozen=True)
-class OrcaConfig:
-    # τ: only collisions with other robots within this time constrain the velocity. RVO2's
-    # circle example scaled to a Burger would give ≈ 7.6 s (there τ·v_pref/R_pair = 10 s ·
-    # 1 m/s / 3 m ≈ 3.3; here 3.3 · 0.40 m / 0.176 m/s). Measured on random layouts in 3 × 3 m
-    # (seeds 1-6, 6-8 robots, 45 s): 2 s reached every goal, while 1 s, 5 s and 7.6 s each left
-    # robots short of their goals in one or both 8-robot layouts.
-    time_horizon_s: float = 2.0
-    # τ_w: the same for the arena walls (RVO2's timeHorizonObst)
-    time_horizon_walls_s: float = 2.0
-    # l: ORCA's holonomic agent is the point p_l = p + l (cos θ, sin θ); as the robotarium's
-    projection_distance_m: float = 0.05
-    # k in the preferred velocity k (goal − p), saturated at the cruise speed (as robotarium)
-    goal_gain_per_s: float = 1.0
-
-    def __post_init__(self) -> None:
-        check_baseline_config(self, name="orca")
 
 
 class HalfPlane(NamedTuple):

@@ -60,7 +60,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import NamedTuple
 
 from agent.control.baselines.unicycle import (
@@ -68,26 +67,13 @@ from agent.control.baselines.unicycle import (
     Neighbour,
     Vec2,
     VelocityBox,
-    check_baseline_config,
     wall_distances,
 )
 from agent.control.qp import DenseQp
+from swarm.config.baselines import RobotariumConfig
 
 ACTIVE_TOL = 1e-6  # a row counts as active when its slack is below this (m²/s)
 N_WALLS = 4
-
-
-@dataclass(frozen=True)
-class RobotariumConfig:
-    # l: the controlled point p_l = p + l (cos θ, sin θ); the Robotarium's default 0.05 m
-    projection_distance_m: float = 0.05
-    # γ in ḣ ≥ −γ h³ with h in m², hence 1/(m⁴·s); the Robotarium's default 100
-    barrier_gain_per_m4_s: float = 100.0
-    # k in u_nom = k (goal − p); the Robotarium's single-integrator position controller uses 1
-    goal_gain_per_s: float = 1.0
-
-    def __post_init__(self) -> None:
-        check_baseline_config(self, name="robotarium")
 
 
 class BarrierRow(NamedTuple):

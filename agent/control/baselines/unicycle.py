@@ -28,11 +28,9 @@ most k·l = 0.05 m/s, which the saturation hides until the last 0.2 m.
 from __future__ import annotations
 
 import math
-from dataclasses import fields
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 from agent.control.tracking import Limits
-from swarm.config.control import ConfigError
 
 Vec2 = tuple[float, float]
 Arena = tuple[Vec2, Vec2]  # (min corner, max corner) of an axis-aligned arena, m
@@ -55,25 +53,6 @@ class VelocityBox(NamedTuple):
     forward_min_mps: float  # bounds on eᵀ u
     forward_max_mps: float
     lateral_max_mps: float  # bound on |e⊥ᵀ u|
-
-
-MAX_PROJECTION_DISTANCE_M = 0.5  # the controlled point must stay near the robot
-
-
-def check_baseline_config(config: Any, *, name: str) -> None:
-    """A baseline's config (a dataclass of gains and lengths, with ``projection_distance_m``):
-    every field a finite number > 0 and the projection distance at most
-    :data:`MAX_PROJECTION_DISTANCE_M`; ConfigError naming ``name.field`` otherwise."""
-    for f in fields(config):
-        value = getattr(config, f.name)
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if not (ok and math.isfinite(value) and value > 0):
-            raise ConfigError(f"{name}.{f.name}: must be a finite number > 0, got {value!r}")
-    if config.projection_distance_m > MAX_PROJECTION_DISTANCE_M:
-        raise ConfigError(
-            f"{name}.projection_distance_m: must be ≤ {MAX_PROJECTION_DISTANCE_M} (a point near "
-            f"the robot), got {config.projection_distance_m}"
-        )
 
 
 def projected_point(*, x_m: float, y_m: float, theta_rad: float, distance_m: float) -> Vec2:

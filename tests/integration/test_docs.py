@@ -12,7 +12,8 @@
   face-offs without the keep-right rule, the sides and the roundabout with it, the braking
   CBF's steady state against a moving obstacle. Claims already checked elsewhere are not
   repeated here (see each theory page's "Code" section): the gain conditions on the boundary ODE
-  (tests/test_barriers.py), h ≥ 0 on every shipped scenario (tests/test_closed_loop.py).
+  (tests/unit/agent/test_barriers.py), h ≥ 0 on every shipped scenario
+  (tests/unit/app/test_closed_loop.py).
 """
 
 from __future__ import annotations
@@ -42,14 +43,15 @@ from swarm.app.cli import build_parser
 from swarm.config.control import ConfigError, ControlConfig
 from swarm.scenario import RobotSpec, load_scenario, parse_scenario
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 DOCS = REPO / "docs"
 SCRIPTS = DOCS / "scripts"
 
 # Closed-loop tolerances. h ≥ 0 and ψ ≥ ψ(0)e^{−λt} are exact in continuous time; with 20 ms
 # zero-order-hold ticks and neighbour data one tick old the sampled values may fall short by the
-# motion the model does not see within a tick. For h that is ≈ 3e-4 m² (tests/test_closed_loop.py
-# allows 1e-3 m²); for ψ = ḣ + λh the same per-tick mismatch of ḧ (≈ 2·D·Δa ≈ 5e-3 m²/s²),
+# motion the model does not see within a tick. For h that is ≈ 3e-4 m²
+# (tests/unit/app/test_closed_loop.py allows 1e-3 m²); for ψ = ḣ + λh the same per-tick
+# mismatch of ḧ (≈ 2·D·Δa ≈ 5e-3 m²/s²),
 # filtered by ψ̇ + λψ ≥ 0, gives ≈ 5e-3/λ: we allow 1e-2 m²/s.
 H_TOL_M2 = 1e-3
 PSI_TOL_M2PS = 1e-2
@@ -276,7 +278,7 @@ def test_theory_numbers_are_the_code_defaults() -> None:
 
 def test_complex_gains_are_refused_by_the_configuration() -> None:
     """barriers.md: k₁² < 4k₂ gives complex roots and h can oscillate below 0; the
-    configuration refuses such gains by name (the ODE itself: tests/test_barriers.py)."""
+    configuration refuses such gains by name (the ODE itself: tests/unit/agent/test_barriers.py)."""
     with pytest.raises(ConfigError, match=r"k1_per_s, control\.k2_per_s2"):
         ControlConfig(k1_per_s=1.0, k2_per_s2=1.0)
 

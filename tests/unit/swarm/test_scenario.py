@@ -82,7 +82,7 @@ def test_every_shipped_scenario_loads_and_has_a_comment_header(name: str) -> Non
     scenario = load_scenario(name)
     assert scenario.name == name
     assert scenario.mode in MODES
-    path = Path(__file__).resolve().parents[1] / "scenarios" / f"{name}.toml"
+    path = Path(__file__).resolve().parents[3] / "scenarios" / f"{name}.toml"
     assert path.read_text().startswith("# ")
     assert load_scenario(str(path)) == scenario  # by path too
 

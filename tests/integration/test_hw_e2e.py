@@ -1,6 +1,7 @@
 """The hardware adapter end to end, with no ROS installed.
 
-A fake TurtleBot (``python -m tests.test_hw_e2e``, below) speaks the rmw_zenoh wire on its own
+A fake TurtleBot (``python -m tests.integration.test_hw_e2e``, below) speaks the rmw_zenoh wire
+on its own
 — key expressions and attachment typed out from ros2/rmw_zenoh's design.md, CDR by rosbags,
 nothing from ``hw_adapter`` — behind a Zenoh router standing in for ``rmw_zenohd``: it
 integrates a unicycle from the TwistStamped ``/cmd_vel`` it receives (the latest command wins
@@ -259,7 +260,7 @@ def test_agent_drives_the_fake_turtlebot_and_the_watchdog_stops_it(tmp_path: Pat
             "robot",
             [
                 "-m",
-                "tests.test_hw_e2e",
+                "tests.integration.test_hw_e2e",
                 "--connect",
                 ros_ep,
                 "--out",

@@ -165,7 +165,7 @@ def test_magnitude_never_exceeds_the_accel(
 
 # --- crossings: a conflict that already has a side keeps it; the bias never brakes ---------------
 SIDE_MISS = 0.05
-SIDE_CONE = math.radians(45.0)  # the defaults (tests/test_docs.py checks them)
+SIDE_CONE = math.radians(45.0)  # the defaults (tests/integration/test_docs.py checks them)
 
 
 def _side_bias(v_pref, discs) -> np.ndarray:

@@ -20,8 +20,6 @@ from swarm.faults import (
     fault_config_from_args,
 )
 
-pytestmark = pytest.mark.faults
-
 
 def _args(*argv: str) -> argparse.Namespace:
     p = argparse.ArgumentParser()

@@ -27,7 +27,7 @@ from swarm.scenario import load_scenario
 from swarm.session import client_config, open_session
 from tests.integration.procs import ENV, Proc, endpoint, processes
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 COMPOSE = ROOT / "docker-compose.yml"
 LOCAL = ROOT / "docker-compose.local.yml"
 HEALTHCHECK = ROOT / "docker" / "healthcheck.py"

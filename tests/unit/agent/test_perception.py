@@ -28,7 +28,6 @@ from hypothesis import strategies as st
 
 from agent.control import perception as pc
 from agent.control.perception import (
-    PerceptionConfig,
     PerceptionState,
     ScanRejected,
     Track,
@@ -40,6 +39,7 @@ from agent.control.perception import (
     update,
     world_from_body,
 )
+from swarm.config.perception import PerceptionConfig
 from swarm.messages import Odom, Scan
 from world.lidar import LidarModel, cast_scans
 

@@ -23,7 +23,6 @@ from hypothesis import strategies as st
 from agent.build import build_controller
 from agent.control.baselines.orca import (
     HalfPlane,
-    OrcaConfig,
     box_lines,
     neighbour_lines,
     orca_velocity,
@@ -34,7 +33,6 @@ from agent.control.baselines.orca import (
 from agent.control.baselines.robotarium import (
     BarrierCertificate,
     BarrierRow,
-    RobotariumConfig,
     pair_rows,
 )
 from agent.control.baselines.unicycle import (
@@ -48,6 +46,7 @@ from agent.control.baselines.unicycle import (
 from agent.control.controller import CONTROLLER_MODES, Controller, Observation, uses_peers
 from agent.control.tracking import Limits
 from swarm.app.runner import run_inprocess
+from swarm.config.baselines import OrcaConfig, RobotariumConfig
 from swarm.config.control import ConfigError
 from swarm.messages import Odom, Peer, QpStatus
 from swarm.metrics import summarize
