@@ -141,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
     scen = sub.add_parser("scenarios", help="list the shipped scenarios")
     scen.set_defaults(command="scenarios")
 
-    from swarm.app.bench import add_bench_arguments
+    from swarm.app.bench.cli import add_bench_arguments
 
     add_bench_arguments(sub.add_parser("bench", help="benchmarks (JSON out)"))
     return parser
@@ -289,7 +289,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from swarm.app.bench import run_bench
+    from swarm.app.bench.cli import run_bench
 
     return run_bench(args)
 

@@ -250,13 +250,10 @@ def hidden(imports: list[Import]) -> list[str]:
 # findings, and a stale entry (a module that no longer breaks that rule) fails the last test.
 PENDING: dict[str, frozenset[str]] = {
     "wrong_way": frozenset({"dashboards.animation"}),
-    "cycles": frozenset({"swarm.app.bench"}),
+    "cycles": frozenset(),
     "hidden": frozenset(
         {
             "swarm.app.cli",
-            "swarm.app.bench",
-            "swarm.app.loadbench",
-            "swarm.app.pingbench",
             "dashboards.replay",
             "dashboards.report",
         }

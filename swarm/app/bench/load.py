@@ -1,8 +1,8 @@
-"""Realtime swarms as benchmarks: ``swarm bench e2e | scale | load``.
+"""Realtime swarms as benchmarks: ``swarm bench load | scale`` (and the runs of ``e2e``).
 
 Each measurement is one real run: the embedded router, the world in realtime (50 Hz) and N agent
 processes over Zenoh (:func:`swarm.app.launcher.run_zenoh`), on the ``circle`` layout scaled to N
-robots (radius grown so neighbours start ≥ 0.78 m apart). While it runs, every child process is
+robots (:func:`swarm.app.bench.scenarios.circle_table`). While it runs, every child process is
 sampled from ``/proc`` once a second (CPU time, peak resident memory); the run's own summary
 gives collisions, the late-command share and the world's e2e latency (odom published → the
 matching cmd_vel received).
@@ -15,7 +15,6 @@ import os
 import re
 import tempfile
 import time
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,27 +22,16 @@ from typing import Any
 
 import tomli_w
 
-from swarm.metrics import load_summary
-from swarm.scenario import Scenario, parse_scenario, scenario_path
+from swarm.app.bench.scenarios import circle_table
+from swarm.app.bench.targets import REALTIME_RUN, evaluate, verdict
+from swarm.app.launcher import run_zenoh
+from swarm.metrics import load_summary, summarize, write_summary
+from swarm.record import read_record
+from swarm.scenario import Scenario, parse_scenario
 
-SPACING_M = 0.785  # neighbour spacing on the start circle (the 5-robot circle's at N = 20)
 PROGRESS_PERIOD_S = 5.0  # one progress line per this much wall time
-LATE_TARGET = 0.01  # < 1 % of commanded ticks late
 _CLK_TCK = os.sysconf("SC_CLK_TCK")
 _PAGE_KIB = 1  # VmHWM is reported in kB already
-
-
-def circle_table(*, n: int, seconds: float, mode: str = "state") -> dict[str, Any]:
-    """The shipped circle scenario with ``n`` robots, lasting ``seconds`` of sim time."""
-    table = tomllib.loads(scenario_path("circle").read_text())
-    table["name"] = f"circle{n}"
-    table["mode"] = mode
-    table["duration_s"] = float(seconds)
-    table["layout"]["n"] = n
-    table["layout"]["radius_m"] = max(2.5, n * SPACING_M / (2.0 * math.pi))
-    # A short benchmark run still needs a deadlock window that fits in it.
-    table.setdefault("goal", {})["deadlock_window_s"] = min(10.0, float(seconds))
-    return table
 
 
 @dataclass
@@ -143,9 +131,8 @@ def run_realtime(
     out_dir: Path | None = None,
     on_progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """One realtime run of ``n`` agent processes for ``seconds``; its figures as a dict."""
-    from swarm.app.launcher import run_zenoh
-
+    """One realtime run of ``n`` agent processes for ``seconds``; its figures as a dict, ``ok``
+    when the run met every target of a realtime run (swarm.app.bench.targets.REALTIME_RUN)."""
     table = circle_table(n=n, seconds=seconds, mode=mode)
     scenario: Scenario = parse_scenario(table, source=f"circle{n}")
     run_dir = out_dir or Path(tempfile.mkdtemp(prefix=f"swarm-bench-{n}-"))
@@ -166,13 +153,9 @@ def run_realtime(
     status = run_zenoh(scenario, scenario_file, run_dir, realtime=True, on_progress=progress)
     summary_file = run_dir / "summary.json"
     if not summary_file.exists():  # the world died before writing its summary: from the record
-        from swarm.metrics import summarize, write_summary
-        from swarm.record import read_record
-
         write_summary(summarize(read_record(run_dir)), summary_file)
     summary = load_summary(summary_file)
-    late = summary.get("late_command_share")
-    return {
+    row = {
         "agents": n,
         "mode": mode,
         "seconds": seconds,
@@ -181,15 +164,55 @@ def run_realtime(
         "min_separation_m": summary["min_separation_m"],
         "reached": summary["reached"],
         "late_commands": summary.get("late_commands"),
-        "late_command_share": late,
+        "late_command_share": summary.get("late_command_share"),
         "watchdog_stops": summary.get("watchdog_stops"),
         "hold_stops": summary.get("hold_stops"),
         "e2e_latency_us": summary.get("e2e_latency_us"),
         "processes": sampler.by_role(),
         "cpus": os.cpu_count(),
         "run_dir": str(run_dir),
-        "ok": status == 0
-        and summary["collisions"] == 0
-        and late is not None
-        and late < LATE_TARGET,
+    }
+    row["ok"] = verdict(evaluate(REALTIME_RUN, row)) is True
+    return row
+
+
+def bench_load(
+    *, agents: int, seconds: float, mode: str = "state", say: Callable[[str], None]
+) -> dict[str, Any]:
+    """One realtime run of ``agents`` agent processes (its ``ok`` becomes the targets' verdict)."""
+    result = {
+        "benchmark": "load",
+        **run_realtime(n=agents, seconds=seconds, mode=mode, on_progress=say),
+    }
+    del result["ok"]
+    return result
+
+
+def bench_scale(
+    *,
+    start: int,
+    step: int,
+    maximum: int,
+    seconds: float,
+    mode: str = "state",
+    say: Callable[[str], None],
+) -> dict[str, Any]:
+    """Grow the swarm by ``step`` agent processes until a realtime run misses a target of a
+    realtime run (a collision, too many late commands); the largest N that met them is the
+    result."""
+    runs, best = [], 0
+    n = start
+    while n <= maximum:
+        r = run_realtime(n=n, seconds=seconds, mode=mode, on_progress=say)
+        runs.append(r)
+        say(f"N={n}: late share {r['late_command_share']}, collisions {r['collisions']}")
+        if not r["ok"]:
+            break
+        best = n
+        n += step
+    return {
+        "benchmark": "scale",
+        "mode": mode,
+        "largest_realtime_agents": best,
+        "rows": runs,
     }

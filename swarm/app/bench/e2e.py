@@ -1,4 +1,5 @@
-"""The transport floor of ``swarm bench e2e``: one round trip through the router, no controller.
+"""``swarm bench e2e``: world → agent → world latency of realtime swarms over Zenoh, and first
+the transport floor: one round trip through the router, no controller.
 
 A swarm's e2e latency (the world publishes a robot's odometry → it receives the matching
 cmd_vel) is the transport's round trip plus the agent's own work. This measures the round trip
@@ -8,7 +9,7 @@ echo process — a Zenoh client that receives in a callback and answers from its
 through a queue, as an agent does — publishes it back at once. Its p50 is the least e2e latency
 any agent could have on this machine; the p50 of a swarm, less it, is what the agents add.
 
-``python -m swarm.app.pingbench --connect ENDPOINT`` is the echo process (until SIGTERM).
+``python -m swarm.app.bench.e2e --connect ENDPOINT`` is the echo process (until SIGTERM).
 """
 
 from __future__ import annotations
@@ -16,12 +17,16 @@ from __future__ import annotations
 import argparse
 import queue
 import sys
+import tempfile
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from swarm.app.bench.load import run_realtime
+from swarm.app.bench.timing import percentiles_us
+from swarm.app.launcher import Swarm, free_tcp_port
 from swarm.keys import Keys
 from swarm.messages import DecodeError, Odom
 from swarm.proc import sigterm_as_interrupt
@@ -55,11 +60,6 @@ def transport_floor(
     """Round trips bench → router → echo → router → bench at one every ``period_s``, in µs:
     p50, p99 and how many were measured (a lost one is counted in ``lost``, not averaged).
     Runs while the benchmark's machine is otherwise as quiet as for the swarm runs after it."""
-    import tempfile
-
-    from swarm.app.bench import percentiles_us
-    from swarm.app.launcher import Swarm, free_tcp_port
-
     if samples < 1 or period_s <= 0:
         raise ValueError(f"need samples ≥ 1 and period_s > 0 (got {samples}, {period_s})")
     keys = Keys()
@@ -85,7 +85,7 @@ def transport_floor(
     common = ["--connect", endpoint, "--namespace", keys.ns]
     try:  # children first: this process must not fork once its session is open
         swarm.spawn("router", ["-m", "swarm", "router", "--listen", endpoint])
-        swarm.spawn("echo", ["-m", "swarm.app.pingbench", *common])
+        swarm.spawn("echo", ["-m", "swarm.app.bench.e2e", *common])
         with open_session(client_config([endpoint])) as session:
             ping = session.declare_publisher(keys.bench("ping"))
             session.declare_subscriber(keys.bench("pong"), on_pong)
@@ -119,6 +119,18 @@ def transport_floor(
     }
 
 
+def bench_e2e(
+    *, agents: list[int], seconds: float, mode: str, floor_samples: int, say: Callable[[str], None]
+) -> dict[str, Any]:
+    """The transport floor (``floor_samples`` round trips; 0: skipped), then one realtime run per
+    swarm size in ``agents``."""
+    floor = transport_floor(samples=floor_samples) if floor_samples else None
+    if floor is not None:
+        say(f"transport floor (round trip, no controller): p50 {floor['p50']:.0f} µs")
+    runs = [run_realtime(n=n, seconds=seconds, mode=mode, on_progress=say) for n in agents]
+    return {"benchmark": "e2e", "transport_floor_us": floor, "rows": runs}
+
+
 def _odom(tick: int) -> bytes:
     return Odom(
         t_s=tick * 0.02, tick=tick, x_m=1.0, y_m=-0.5, theta_rad=0.3, v_mps=0.1, omega_radps=0.0
@@ -127,7 +139,8 @@ def _odom(tick: int) -> bytes:
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(
-        prog="python -m swarm.app.pingbench", description=__doc__.split("\n")[0]
+        prog="python -m swarm.app.bench.e2e",
+        description="the echo process of the transport floor (until SIGTERM)",
     )
     add_session_arguments(p)
     args = p.parse_args(argv)

@@ -1,0 +1,143 @@
+"""``swarm bench ...``: the subcommands' arguments, and one table from a subcommand to the
+benchmark it runs. Every result is judged against its targets here (:func:`.targets.judge`)
+before it is printed."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from swarm.app.bench.control import bench_control
+from swarm.app.bench.e2e import bench_e2e
+from swarm.app.bench.load import bench_load, bench_scale
+from swarm.app.bench.makespan import bench_makespan
+from swarm.app.bench.perception import bench_perception
+from swarm.app.bench.quality import bench_quality
+from swarm.app.bench.targets import judge, target
+from swarm.app.bench.world import bench_world
+
+EXIT_BAD_INPUT = 2  # a bad size, mode or suite entry: nothing has run yet
+
+Say = Callable[[str], None]
+Runner = Callable[[argparse.Namespace, Say], dict[str, Any]]
+
+RUNNERS: dict[str, Runner] = {
+    "control": lambda a, _say: bench_control(
+        samples=a.samples, naive_samples=a.naive_samples, neighbours=a.neighbours
+    ),
+    "perception": lambda a, _say: bench_perception(
+        samples=a.samples, robots_in_view=a.robots_in_view
+    ),
+    "world": lambda a, _say: {
+        "benchmark": "world",
+        "rows": bench_world(sizes=tuple(a.robots), ticks=a.ticks),
+    },
+    "e2e": lambda a, say: bench_e2e(
+        agents=a.agents, seconds=a.seconds, mode=a.mode, floor_samples=a.floor_samples, say=say
+    ),
+    "scale": lambda a, say: bench_scale(
+        start=a.start, step=a.step, maximum=a.max, seconds=a.seconds, mode=a.mode, say=say
+    ),
+    "load": lambda a, say: bench_load(agents=a.agents, seconds=a.seconds, mode=a.mode, say=say),
+    "makespan": lambda a, say: bench_makespan(
+        seeds=a.seeds, robots=a.robots, jobs=a.jobs, control=a.control, on_progress=say
+    ),
+    "quality": lambda a, say: bench_quality(
+        modes=tuple(a.modes) if a.modes else ("state", "robotarium", "orca"),
+        quick=a.quick,
+        only=a.only,
+        control=a.control,
+        on_progress=say,
+    ),
+}
+
+
+def add_bench_arguments(bench: argparse.ArgumentParser) -> None:
+    """The ``swarm bench`` subcommands (``bench`` is its argparse parser)."""
+    bsub = bench.add_subparsers(dest="bench", required=True)
+
+    def sub(name: str, help_: str) -> argparse.ArgumentParser:
+        p = bsub.add_parser(name, help=help_)
+        p.add_argument("--json", action="store_true", help="print JSON only (no table)")
+        p.add_argument("--out", type=Path, default=None, help="also write the JSON to this file")
+        return p
+
+    ctl = sub("control", "per-agent control step and QP call vs the naive lab way")
+    ctl.add_argument("--samples", type=int, default=20000)
+    ctl.add_argument("--naive-samples", type=int, default=300)
+    ctl.add_argument("--neighbours", type=int, default=4)
+    per = sub("perception", "scan-to-command time of mode vision")
+    per.add_argument("--samples", type=int, default=2000)
+    per.add_argument("--robots-in-view", type=int, default=10)
+    wld = sub("world", "one world tick (dynamics + 360-beam LIDAR) for N robots")
+    wld.add_argument("--robots", type=int, nargs="+", default=[10, 50, 100, 200])
+    wld.add_argument("--ticks", type=int, default=250, help="ticks measured per N")
+    e2e = sub("e2e", "world → agent → world latency over Zenoh with N agent processes")
+    e2e.add_argument("--agents", type=int, nargs="+", default=[5, 10, 20])
+    e2e.add_argument("--seconds", type=float, default=20.0, help="sim seconds per run")
+    e2e.add_argument("--mode", default="state", help="controller mode of every agent")
+    e2e.add_argument(
+        "--floor-samples",
+        type=int,
+        default=500,
+        help="round trips of the transport floor (swarm.app.bench.e2e; 0: skip it)",
+    )
+    late = target("load", "late_command_share_max").value
+    scl = sub(
+        "scale", f"the most agent processes run in realtime with < {late * 100:g} %% late commands"
+    )
+    scl.add_argument("--start", type=int, default=8)
+    scl.add_argument("--step", type=int, default=8)
+    scl.add_argument("--max", type=int, default=48)
+    scl.add_argument("--seconds", type=float, default=30.0, help="sim seconds per run")
+    scl.add_argument("--mode", default="state", help="controller mode of every agent")
+    lod = sub("load", "N agent processes in realtime: late share, latency, CPU and memory")
+    lod.add_argument("--agents", type=int, default=32)
+    lod.add_argument("--seconds", type=float, default=60.0)
+    lod.add_argument("--mode", default="state")
+    mks = sub("makespan", "mode state vs the robotarium baseline on many random layouts")
+    mks.add_argument("--seeds", type=int, default=32, help="random layouts (seeds 0, 1, …)")
+    mks.add_argument("--robots", type=int, default=8, help="robots per layout")
+    mks.add_argument("--jobs", type=int, default=2, help="worker processes")
+    add_control_argument(mks)
+    qua = sub("quality", "scenario suite × controllers: collisions, separation, makespan")
+    qua.add_argument("--modes", nargs="+", default=None, help="default: state robotarium orca")
+    qua.add_argument("--quick", action="store_true", help="a short suite (CI)")
+    add_control_argument(qua)
+    qua.add_argument(
+        "--only", nargs="+", default=None, metavar="LABEL", help="run only these suite entries"
+    )
+
+
+def add_control_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--control",
+        type=json.loads,
+        default=None,
+        metavar="JSON",
+        help='override mode state\'s [control] fields, e.g. \'{"k1_per_s": 3, "k2_per_s2": 2}\'',
+    )
+
+
+def run_bench(args: argparse.Namespace) -> int:
+    """Run the subcommand ``args.bench``, judge its result and print (and ``--out``) the JSON."""
+
+    def say(line: str) -> None:
+        if not args.json:
+            print(line, file=sys.stderr, flush=True)
+
+    try:
+        result = judge(RUNNERS[args.bench](args, say))
+    except ValueError as exc:  # a bad size, mode or suite entry: nothing has run yet
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    text = json.dumps(result, indent=None if args.json else 2)
+    print(text)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(result, indent=2) + "\n")
+    return 0

@@ -1,0 +1,70 @@
+"""The scenario tables the benchmarks run (beside the shipped scenarios): a circle of any size,
+random layouts at a constant density, and two crossing streams."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from typing import Any
+
+from swarm.scenario import scenario_path
+
+SPACING_M = 0.785  # neighbour spacing on the start circle (the 5-robot circle's at N = 20)
+
+
+def circle_table(*, n: int, seconds: float, mode: str = "state") -> dict[str, Any]:
+    """The shipped circle scenario with ``n`` robots, lasting ``seconds`` of sim time (radius
+    grown so neighbours start ≥ 0.78 m apart)."""
+    table = tomllib.loads(scenario_path("circle").read_text())
+    table["name"] = f"circle{n}"
+    table["mode"] = mode
+    table["duration_s"] = float(seconds)
+    table["layout"]["n"] = n
+    table["layout"]["radius_m"] = max(2.5, n * SPACING_M / (2.0 * math.pi))
+    # A short benchmark run still needs a deadlock window that fits in it.
+    table.setdefault("goal", {})["deadlock_window_s"] = min(10.0, float(seconds))
+    return table
+
+
+def random_scenario_table(
+    *, n: int, mode: str = "state", seed: int = 0, area_per_robot_m2: float = 2.25
+) -> dict[str, Any]:
+    """A scenario table with ``n`` robots drawn in a square sized for a constant density
+    (``area_per_robot_m2``; the default puts ~17 others inside a 3.5 m LIDAR range)."""
+    half = 0.5 * math.sqrt(n * area_per_robot_m2)
+    return {
+        "name": f"random{n}",
+        "mode": mode,
+        "duration_s": 60.0,
+        "seed": seed,
+        "layout": {
+            "kind": "random",
+            "n": n,
+            "area_min_m": [-half, -half],
+            "area_max_m": [half, half],
+            "min_spacing_m": 0.8,
+        },
+    }
+
+
+def crossing_table(*, per_stream: int = 3, spacing_m: float = 0.8) -> dict[str, Any]:
+    """Two perpendicular streams of robots crossing through the origin (east- and northbound)."""
+    offsets = [spacing_m * (i - (per_stream - 1) / 2) for i in range(per_stream)]
+    robots = [
+        {"start": {"x_m": -3.0, "y_m": o, "theta_rad": 0.0}, "goal": {"x_m": 3.0, "y_m": o}}
+        for o in offsets
+    ] + [
+        {
+            "start": {"x_m": o, "y_m": -3.0, "theta_rad": math.pi / 2},
+            "goal": {"x_m": o, "y_m": 3.0},
+        }
+        for o in offsets
+    ]
+    return {
+        "name": f"crossing{2 * per_stream}",
+        "mode": "state",
+        "duration_s": 90.0,
+        "seed": 0,
+        "layout": {"kind": "explicit"},
+        "robots": robots,
+    }
