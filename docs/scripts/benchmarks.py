@@ -24,6 +24,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from swarm.app.bench.targets import SYMBOLS, TARGETS, Target, checks_of, target
+
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "docs" / "bench"
 IMG = ROOT / "docs" / "img" / "bench"
@@ -106,6 +108,52 @@ def fmt(x: Any, digits: int = 1) -> str:
     return str(x)
 
 
+def show(value: Any, unit: str = "") -> str:
+    """A target's value or measurement with its unit: '100 µs', '1 %', '137×', 'yes'."""
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if unit == "share":
+        return f"{value * 100:.3g} %"
+    text = f"{value:.0f}" if isinstance(value, float) and abs(value) >= 100 else f"{value:.3g}"
+    if isinstance(value, int):
+        text = str(value)
+    return text + unit if unit in ("", "×") else f"{text} {unit}"
+
+
+def target_text(t: Target | dict[str, Any]) -> str:
+    """'control step p50 ≤ 100 µs', from a definition or a verdict of the JSON."""
+    if isinstance(t, Target):
+        t = {"label": t.label, "comparison": t.comparison, "target": t.value, "unit": t.unit}
+    if t["target"] is True and t["comparison"] == "==":
+        return str(t["label"])  # a property that holds or not: "collision-free"
+    return f"{t['label']} {SYMBOLS[t['comparison']]} {show(t['target'], t['unit'])}"
+
+
+def targets_text(result: dict[str, Any]) -> str:
+    """Each target of a benchmark's JSON, what it measured and whether that met it (the JSON's
+    own verdicts; for a JSON written before it held them, the same definitions evaluated now)."""
+    parts = []
+    for c in checks_of(result):
+        if c["met"] is None:
+            verdict = "not measured"
+        else:
+            verdict = f"{show(c['measured'], c['unit'])}, {'met' if c['met'] else '**NOT met**'}"
+        parts.append(f"{target_text(c)} — {verdict}")
+    return "Targets: " + "; ".join(parts) + "."
+
+
+def realtime_targets_text() -> str:
+    """The targets every realtime run is judged by, e.g. 'collisions = 0, late-command share
+    < 1 %, world exit status = 0'."""
+    return ", ".join(target_text(t) for t in TARGETS["load"])
+
+
+def e2e_target_text() -> str:
+    """The e2e target as the prose quotes it, e.g. '≤ 1 ms'."""
+    t = target("e2e", "e2e_p50_us_at_20")
+    return f"{SYMBOLS[t.comparison]} {float(t.value) / 1000:g} ms"
+
+
 def table(header: list[str], rows: list[list[Any]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += [
@@ -131,7 +179,8 @@ def plot_world(world: dict[str, Any]) -> str:
     )
     ax.plot(n, [r["lidar_tick_us"] * 1e-3 for r in rows], "s--", label="LIDAR tick (360 beams × N)")
     ax.axhline(20.0, color="grey", lw=0.8, ls=":", label="50 Hz period")
-    ax.axhline(4.0, color="red", lw=0.8, ls=":", label="real-time factor 5")
+    factor = target("world", "realtime_factor_at_100").value
+    ax.axhline(20.0 / factor, color="red", lw=0.8, ls=":", label=f"real-time factor {factor:g}")
     ax.set_xlabel("robots N")
     ax.set_ylabel("ms")
     ax.set_title("world tick cost vs N")
@@ -290,9 +339,7 @@ def render() -> None:
                 ],
             ),
             "",
-            f"Ratio naive / ours at p50: **{ctl['ratio']:.0f}×** "
-            "(target ≥ 50×; step p50 target ≤ 100 µs: "
-            f"{'met' if ctl['met'] else 'NOT met'}).",
+            f"Ratio naive / ours at p50: **{ctl['ratio']:.0f}×**. {targets_text(ctl)}",
             "",
         ]
     per = load("perception")
@@ -302,8 +349,7 @@ def render() -> None:
             "",
             f"Scan-to-command in mode vision ({per['robots_in_view']} robots in view, "
             f"{per['beams']} beams): p50 {per['scan_to_command_us']['p50']:.0f} µs, "
-            f"p99 {per['scan_to_command_us']['p99']:.0f} µs (target p50 ≤ 300 µs: "
-            f"{'met' if per['met'] else 'NOT met'}).",
+            f"p99 {per['scan_to_command_us']['p99']:.0f} µs. {targets_text(per)}",
             "",
             "This run is the first with mode vision no longer converting every scan to "
             "world points that only mode brake reads (`Controller.step`). A/B when it "
@@ -326,8 +372,7 @@ def render() -> None:
                 ],
             ),
             "",
-            "Target: real-time factor ≥ 5 at 100 robots — "
-            f"{'met' if world.get('met') else 'NOT met'}. The caster culls by range "
+            f"{targets_text(world)} The caster culls by range "
             "(each beam is tested only against discs within LIDAR range).",
             "",
             f"![world tick vs N](img/bench/{img})",
@@ -363,11 +408,13 @@ def render() -> None:
                 ],
             ),
             "",
+            targets_text(e2e),
+            "",
         ]
         floor = e2e.get("transport_floor_us")
         if floor:
             parts += [
-                f"The transport floor, measured first in the same run (`swarm.app.pingbench`): a "
+                f"The transport floor, measured first in the same run (`swarm.app.bench.e2e`): a "
                 f"message to an echo process and back through the same kind of router — the "
                 f"agent's path with no controller, {floor['samples']} round trips at 50 Hz — "
                 f"p50 {fmt(floor['p50'], 0)} µs, p99 {fmt(floor['p99'], 0)} µs. No agent's e2e "
@@ -384,10 +431,9 @@ def render() -> None:
             f"## Load, {title} — `swarm bench {' '.join(RUNS[name])}`",
             "",
             f"{lo['agents']} agent processes, {lo['seconds']:.0f} s realtime at 50 Hz: "
-            f"collisions {lo['collisions']}, late-command share {fmt(lo['late_command_share'], 4)} "
-            f"(target < 1 %: {'met' if lo['met'] else 'NOT met'}), e2e p50 "
-            f"{fmt((lo['e2e_latency_us'] or {}).get('p50'), 0)} µs / p99 "
-            f"{fmt((lo['e2e_latency_us'] or {}).get('p99'), 0)} µs.",
+            f"collisions {lo['collisions']}, late-command share {fmt(lo['late_command_share'], 4)}"
+            f", e2e p50 {fmt((lo['e2e_latency_us'] or {}).get('p50'), 0)} µs / p99 "
+            f"{fmt((lo['e2e_latency_us'] or {}).get('p99'), 0)} µs. {targets_text(lo)}",
             "",
             table(
                 [
@@ -435,7 +481,8 @@ def render() -> None:
             "",
             "What stays out of reach on two cores: all agents wake on the same tick, so the "
             "median command waits for about half of everyone's work and the e2e p50 grows "
-            "≈ 0.5 ms per agent even when no command is late — ≤ 1 ms at 20 agents would need "
+            f"≈ 0.5 ms per agent even when no command is late — {e2e_target_text()} at 20 "
+            "agents would need "
             "≤ 0.1 ms of CPU per agent per tick, the control step alone, on top of a transport "
             f"round trip that by itself takes {floor_text()} here (the e2e section's floor: "
             "two hops through the router each way, Python on both ends). And 32 agents need "
@@ -464,9 +511,9 @@ def render() -> None:
         parts += [
             f"## Scale, mode {sc.get('mode', 'state')} — `swarm bench {' '.join(RUNS[name])}`",
             "",
-            f"Largest swarm run in realtime with < 1 % late commands and no collision: "
-            f"**{sc['largest_realtime_agents']} agent processes** (target ≥ 32: "
-            f"{'met' if sc['met'] else 'NOT met'}).",
+            f"Largest swarm run in realtime meeting every target of a realtime run "
+            f"({realtime_targets_text()}): **{sc['largest_realtime_agents']} agent processes**. "
+            f"{targets_text(sc)}",
             "",
             table(
                 ["agents", "late share", "collisions", "e2e p50 µs"],
@@ -522,7 +569,8 @@ def render() -> None:
             f"{q['state_collision_free_and_deadlock_free']}; "
             "slower than the robotarium baseline on: "
             f"{', '.join(q['state_slower_than_robotarium_on']) or 'none'} "
-            f"({q['scenarios_compared_with_robotarium']} scenarios where the baseline finished).",
+            f"({q['scenarios_compared_with_robotarium']} scenarios where the baseline finished). "
+            f"{targets_text(q)}",
             "",
             f"![quality suite](img/bench/{img})",
             "",
