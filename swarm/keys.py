@@ -58,7 +58,7 @@ class Keys:
     def join(self) -> str:
         return f"{self.ns}/world/join"
 
-    # --- benchmark only (swarm bench e2e's transport floor, swarm.app.pingbench): no node uses it
+    # --- benchmark only (swarm bench e2e's transport floor, swarm.app.bench.e2e): no node uses it
     def bench(self, topic: str) -> str:
         return f"{self.ns}/bench/{topic}"
 

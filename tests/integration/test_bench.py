@@ -38,6 +38,11 @@ def test_bench_control_and_perception(tmp_path: Path) -> None:
     assert ctl["ratio"] == pytest.approx(
         ctl["naive_step_us"]["p50"] / ctl["control_step_us"]["p50"]
     )
+    # The targets, judged into the JSON: each verdict reads the value the JSON reports.
+    checks = {c["name"]: c for c in ctl["target_checks"]}
+    assert checks["control_step_p50_us"]["measured"] == ctl["control_step_us"]["p50"]
+    assert checks["ratio_min"]["met"] == (ctl["ratio"] >= ctl["targets"]["ratio_min"])
+    assert ctl["met"] == all(c["met"] for c in ctl["target_checks"])
     per = bench(tmp_path, "perception", "--samples", "30", "--robots-in-view", "4")
     assert per["tracks"] == 4  # every robot of the ring in view is tracked
     assert per["scan_to_command_us"]["p50"] > 0
@@ -50,6 +55,8 @@ def test_bench_world_rows_per_size(tmp_path: Path) -> None:
         assert row["tick_us"] > 0 and row["lidar_tick_us"] > 0
         assert row["realtime_factor"] == pytest.approx(20_000.0 / row["tick_us"], rel=0.01)
     assert isinstance(r["met"], bool)  # judged at N = 100
+    assert r["met"] == (r["rows"][1]["realtime_factor"] >= r["targets"]["realtime_factor_at_100"])
+    assert "met" not in bench(tmp_path, "world", "--robots", "10", "--ticks", "5")  # not judged
 
 
 def test_bench_quality_one_entry_per_mode(tmp_path: Path) -> None:
@@ -117,6 +124,9 @@ def test_bench_load_e2e_and_scale_over_zenoh(tmp_path: Path) -> None:
     assert load["processes"]["agent"]["processes"] == 3
     assert load["processes"]["agent"]["peak_rss_mib_max"] > 20  # a Python with numpy and zenoh
     assert load["e2e_latency_us"]["samples"] > 0
+    assert load["met"] == (
+        load["world_status"] == 0 and load["collisions"] == 0 and load["late_command_share"] < 0.01
+    )
     e2e = bench(tmp_path, "e2e", "--agents", "2", "--seconds", "4", "--floor-samples", "25")
     assert [row["agents"] for row in e2e["rows"]] == [2]
     assert e2e["rows"][0]["e2e_latency_us"]["p50"] > 0
