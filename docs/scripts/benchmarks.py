@@ -6,6 +6,10 @@
 Each benchmark's JSON is kept in ``docs/bench/NAME.json`` (exactly what ``swarm bench NAME
 --json`` prints), the plots in ``docs/img/bench/``. Run it on a quiet machine: the realtime
 benchmarks (e2e, scale, load) share the CPU with whatever else runs.
+
+The targets and their verdicts come from each JSON (``target_checks``, swarm.app.bench.targets);
+a JSON written before it held them is judged by the same definitions here. The module is long
+because the page's prose lives in it, one function per section beside the numbers it quotes.
 """
 
 from __future__ import annotations
@@ -307,10 +311,10 @@ def plot_makespan(mk: dict[str, Any]) -> str:
     return save(fig, "makespan.png")
 
 
-def render() -> None:
-    IMG.mkdir(parents=True, exist_ok=True)
+def header_section() -> list[str]:
+    """Title, and the machine the numbers were measured on."""
     m = load("machine") or {}
-    parts = [
+    parts: list[str] = [
         "# Benchmarks",
         "",
         "Numbers of ONE run of `.venv/bin/python docs/scripts/benchmarks.py` "
@@ -320,6 +324,12 @@ def render() -> None:
         "prints the JSON that `docs/bench/NAME.json` holds.",
         "",
     ]
+    return parts
+
+
+def control_section() -> list[str]:
+    """`swarm bench control`."""
+    parts: list[str] = []
     ctl = load("control")
     if ctl:
         parts += [
@@ -342,6 +352,12 @@ def render() -> None:
             f"Ratio naive / ours at p50: **{ctl['ratio']:.0f}×**. {targets_text(ctl)}",
             "",
         ]
+    return parts
+
+
+def perception_section() -> list[str]:
+    """`swarm bench perception`."""
+    parts: list[str] = []
     per = load("perception")
     if per:
         parts += [
@@ -358,6 +374,12 @@ def render() -> None:
             "measured 374 µs.",
             "",
         ]
+    return parts
+
+
+def world_section() -> list[str]:
+    """`swarm bench world`, with its plot."""
+    parts: list[str] = []
     world = load("world")
     if world:
         img = plot_world(world)
@@ -378,6 +400,12 @@ def render() -> None:
             f"![world tick vs N](img/bench/{img})",
             "",
         ]
+    return parts
+
+
+def e2e_section() -> list[str]:
+    """`swarm bench e2e`, with the transport floor."""
+    parts: list[str] = []
     e2e = load("e2e")
     if e2e:
         parts += [
@@ -422,6 +450,12 @@ def render() -> None:
                 "agents add.",
                 "",
             ]
+    return parts
+
+
+def load_sections() -> list[str]:
+    """`swarm bench load`, modes state and vision."""
+    parts: list[str] = []
     for name, title in (("load", "mode state"), ("load-vision", "mode vision")):
         lo = load(name)
         if not lo:
@@ -454,6 +488,12 @@ def render() -> None:
             ),
             "",
         ]
+    return parts
+
+
+def reading_section() -> list[str]:
+    """How to read the realtime numbers (load, scale)."""
+    parts: list[str] = []
     if load("load") or load("scale"):
         parts += [
             "### Reading the realtime numbers",
@@ -504,6 +544,12 @@ def render() -> None:
             "found them measuring the same.",
             "",
         ]
+    return parts
+
+
+def scale_sections() -> list[str]:
+    """`swarm bench scale`, modes state and vision."""
+    parts: list[str] = []
     for name in ("scale", "scale-vision"):
         sc = load(name)
         if not sc:
@@ -529,6 +575,12 @@ def render() -> None:
             ),
             "",
         ]
+    return parts
+
+
+def quality_section() -> list[str]:
+    """`swarm bench quality`, with its plot."""
+    parts: list[str] = []
     q = load("quality")
     if q:
         img = plot_quality(q)
@@ -587,6 +639,12 @@ def render() -> None:
             "21.64 s.",
             "",
         ]
+    return parts
+
+
+def makespan_section() -> list[str]:
+    """`swarm bench makespan`, with its plot and the studies of the rule."""
+    parts: list[str] = []
     mk = load("makespan")
     if mk and mk["ratio"]:
         img = plot_makespan(mk)
@@ -619,68 +677,94 @@ def render() -> None:
             "",
             f"![makespan ratio per layout](img/bench/{img})",
             "",
-            "Which controller finishes a given random layout first is close to chaotic: "
-            "small changes flip single layouts either way, so the rule was chosen on the "
-            "distribution, and on more layouts than the 32 it was tuned on. The study (seeds "
-            "0–31 unless marked; rows in *italics* are variants of the rule's code, not "
-            "fields, measured on the way; the fields are `keep_right_side_miss_m` and "
-            "`keep_right_side_cone_deg`, reproducible with `--control`):",
-            "",
-            table(
-                ["variant", "state no slower", "mean ratio", "worst", "failures", "circles"],
-                SWEEP,
-            ),
-            "",
-            "The shipped rule is the last row (the previous run, before the homing law "
-            "below): a 45° cone (a 25° one lost most of the gain "
-            "and deadlocked a layout), a 0.05 m miss threshold (0.1 and 0.2 each deadlocked "
-            "a layout in one of the variants tried), the bias never braking (without it: "
-            "21/31 no slower, mean 0.96), and the fall-back to keeping right when kept "
-            "sides cancel (without it `circle3` took 53.3 s). The previous rule, kept right "
-            "throughout, deadlocked 5 of 96 layouts (seeds 43, 52, 80, 81 and 82); one "
-            "mechanism (robot 5 of seed 43): a robot at rest facing along its nominal "
-            "input with a neighbour in the way never turned — the at-rest turn now aims "
-            "along the barrier.",
-            "",
-            "**The homing law.** Much of what was left was not the crossing but what "
-            "came after it: a robot held up reaches the end of its reference short of the "
-            "goal, and the tracking PD brought it home on a 4 s tail. Since this run the "
-            "nominal input after the reference is the homing law ([tracking page]"
-            "(theory/tracking.md), After the reference). Seeds 0–95, the fields "
-            "`homing_gain_per_s` and `homing_speed_fraction` through `--control`:",
-            "",
-            table(
-                ["homing law", "state no slower", "mean ratio", "worst", "failures"],
-                [*HOMING, homing_row(mk)],
-            ),
-            "",
-            "λ = 2 rather than 3: two layouts of 90 is what single flips do, and a stiffer "
-            "law buys little where it acts: on the double integrator, from rest or moving "
-            "towards the goal at up to v_max, 6 cm to 3 m away, a robot is home within "
-            "0.16 s of d / v_max at λ = 2 (0.11 s at λ = 3), passing the goal by at most "
-            "7 mm while it brakes at the capped 0.35 m/s². Homing at the cruise speed "
-            "instead of v_max loses most of the gain: a late robot should catch up at full "
-            "speed, as the saturated PD already does "
-            f"while its reference runs. The circles take {circles_text(q)} s at 12, 16 "
-            "and 20 robots (34.2, 38.7, 44.6 before).",
-            "",
-            "What the comparison grants each side: the baseline's go-to-goal nominal is "
-            "capped at the cruise speed 0.8 v_max throughout, the speed of our reference, "
-            "and has no schedule to fall behind; a robot of ours that is late catches up at "
-            "up to v_max — the saturated tracking PD already did while the reference runs, "
-            "the homing law now does after it. Homing at the cruise speed (the fourth row) "
-            "still gives 79/90 against 74/90 without the homing law.",
-            "",
-            f"The target (no slower on *every* layout) is met on the quality suite "
-            f"(random8-seed1: {seed1_text(q)} against the baseline's 19.76; 21.64 before "
-            f"the homing law) but not on all {mk['compared']} random layouts: the baseline "
-            f"finished first on {mk['compared'] - mk['state_no_slower']} of them, by up to "
-            f"{fmt(ratio['max'], 2)}×. On the worst (seed 52) robot 2 meets robot 1 "
-            "head-on in the middle of the square, where robots 3 and 4 cross too, and goes "
-            "round them to the west: 4.35 m for a 3.31 m straight line, home 4 s later "
-            "than with the certificate.",
-            "",
+            *makespan_study(mk, load("quality")),
         ]
+    return parts
+
+
+def makespan_study(mk: dict[str, Any], q: dict[str, Any] | None) -> list[str]:
+    """The makespan section's studies of the keep-right rule and the homing law (``q``: the
+    quality JSON, for the figures of its runs the text quotes)."""
+    ratio = mk["ratio"]
+    return [
+        "Which controller finishes a given random layout first is close to chaotic: "
+        "small changes flip single layouts either way, so the rule was chosen on the "
+        "distribution, and on more layouts than the 32 it was tuned on. The study (seeds "
+        "0–31 unless marked; rows in *italics* are variants of the rule's code, not "
+        "fields, measured on the way; the fields are `keep_right_side_miss_m` and "
+        "`keep_right_side_cone_deg`, reproducible with `--control`):",
+        "",
+        table(
+            ["variant", "state no slower", "mean ratio", "worst", "failures", "circles"],
+            SWEEP,
+        ),
+        "",
+        "The shipped rule is the last row (the previous run, before the homing law "
+        "below): a 45° cone (a 25° one lost most of the gain "
+        "and deadlocked a layout), a 0.05 m miss threshold (0.1 and 0.2 each deadlocked "
+        "a layout in one of the variants tried), the bias never braking (without it: "
+        "21/31 no slower, mean 0.96), and the fall-back to keeping right when kept "
+        "sides cancel (without it `circle3` took 53.3 s). The previous rule, kept right "
+        "throughout, deadlocked 5 of 96 layouts (seeds 43, 52, 80, 81 and 82); one "
+        "mechanism (robot 5 of seed 43): a robot at rest facing along its nominal "
+        "input with a neighbour in the way never turned — the at-rest turn now aims "
+        "along the barrier.",
+        "",
+        "**The homing law.** Much of what was left was not the crossing but what "
+        "came after it: a robot held up reaches the end of its reference short of the "
+        "goal, and the tracking PD brought it home on a 4 s tail. Since this run the "
+        "nominal input after the reference is the homing law ([tracking page]"
+        "(theory/tracking.md), After the reference). Seeds 0–95, the fields "
+        "`homing_gain_per_s` and `homing_speed_fraction` through `--control`:",
+        "",
+        table(
+            ["homing law", "state no slower", "mean ratio", "worst", "failures"],
+            [*HOMING, homing_row(mk)],
+        ),
+        "",
+        "λ = 2 rather than 3: two layouts of 90 is what single flips do, and a stiffer "
+        "law buys little where it acts: on the double integrator, from rest or moving "
+        "towards the goal at up to v_max, 6 cm to 3 m away, a robot is home within "
+        "0.16 s of d / v_max at λ = 2 (0.11 s at λ = 3), passing the goal by at most "
+        "7 mm while it brakes at the capped 0.35 m/s². Homing at the cruise speed "
+        "instead of v_max loses most of the gain: a late robot should catch up at full "
+        "speed, as the saturated PD already does "
+        f"while its reference runs. The circles take {circles_text(q)} s at 12, 16 "
+        "and 20 robots (34.2, 38.7, 44.6 before).",
+        "",
+        "What the comparison grants each side: the baseline's go-to-goal nominal is "
+        "capped at the cruise speed 0.8 v_max throughout, the speed of our reference, "
+        "and has no schedule to fall behind; a robot of ours that is late catches up at "
+        "up to v_max — the saturated tracking PD already did while the reference runs, "
+        "the homing law now does after it. Homing at the cruise speed (the fourth row) "
+        "still gives 79/90 against 74/90 without the homing law.",
+        "",
+        f"The target (no slower on *every* layout) is met on the quality suite "
+        f"(random8-seed1: {seed1_text(q)} against the baseline's 19.76; 21.64 before "
+        f"the homing law) but not on all {mk['compared']} random layouts: the baseline "
+        f"finished first on {mk['compared'] - mk['state_no_slower']} of them, by up to "
+        f"{fmt(ratio['max'], 2)}×. On the worst (seed 52) robot 2 meets robot 1 "
+        "head-on in the middle of the square, where robots 3 and 4 cross too, and goes "
+        "round them to the west: 4.35 m for a 3.31 m straight line, home 4 s later "
+        "than with the certificate.",
+        "",
+    ]
+
+
+def render() -> None:
+    IMG.mkdir(parents=True, exist_ok=True)
+    parts = [
+        *header_section(),
+        *control_section(),
+        *perception_section(),
+        *world_section(),
+        *e2e_section(),
+        *load_sections(),
+        *reading_section(),
+        *scale_sections(),
+        *quality_section(),
+        *makespan_section(),
+    ]
     PAGE.write_text("\n".join(parts))
     print(f"wrote {PAGE}", file=sys.stderr)
 
