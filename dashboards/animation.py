@@ -20,7 +20,7 @@ import itertools
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from matplotlib.animation import AbstractMovieWriter
@@ -33,10 +33,7 @@ from PIL import Image
 
 from dashboards.plots import robot_colors
 from swarm.record import Record
-from swarm.scenario import Scenario, parse_scenario
-from world.lidar import body_to_world, cast_scans, scan_points_body
-from world.obstacles import obstacle_radii
-from world.sim import WorldModel
+from swarm.scenario import parse_scenario
 
 ANIMATION_FILE = "animation.gif"
 FIGSIZE_IN = (6.0, 6.0)
@@ -128,48 +125,14 @@ def _view_box(record: Record, scenario: Any) -> tuple[float, float, float, float
     return (cx - half, cx + half, cy - half, cy + half)
 
 
-class _LidarOf:
-    """The LIDAR returns of one robot, ray-cast again from the recorded ground truth.
+class ScanSource(Protocol):
+    """The LIDAR returns of a recorded run's robots. The record stores no scans: the roof builds
+    this from the simulator's sensor model (swarm.app.report), which the dashboards do not
+    import."""
 
-    The record stores no scans, so they are cast anew with the scenario's sensor model from the
-    recorded poses and obstacle centres, noise-free (the run's noise draws are not recorded):
-    what robot ``robot`` could see at that tick, not bit for bit what it was sent."""
-
-    def __init__(self, scenario: Scenario, record: Record, robot: int) -> None:
-        if not 0 <= robot < record.n_robots:
-            raise ValueError(
-                f"lidar_of: robot {robot} is not in this run (robots 0 … {record.n_robots - 1})"
-            )
-        world = WorldModel(scenario)
-        self._model = world.lidar
-        self._robot = robot
-        self._record = record
-        n = record.n_robots
-        self._radii_m = np.concatenate(
-            [np.full(n, scenario.robot.radius_m), obstacle_radii(world.obstacles)]
-        )
-        # Robot `robot`'s own body is the only disc it does not see (its pose is row 0 below).
-        self._owner = np.full(len(self._radii_m), -1)
-        self._owner[robot] = 0
-        self._arena = (world.arena_min_m, world.arena_max_m)
-
-    def points_world(self, k: int) -> np.ndarray:
-        """(K, 2) world-frame returns of the robot at record index ``k``."""
-        pose = self._record.pose[k, self._robot]
-        if not np.isfinite(pose).all():
-            return np.zeros((0, 2))
-        centers = np.vstack([self._record.pose[k, :, :2], self._record.obstacles[k]])
-        ok = np.isfinite(centers).all(axis=1)
-        ranges = cast_scans(
-            self._model,
-            poses=pose[None],
-            circle_centers_m=centers[ok],
-            circle_radii_m=self._radii_m[ok],
-            owner=self._owner[ok],
-            arena_min_m=self._arena[0],
-            arena_max_m=self._arena[1],
-        )[0]
-        return body_to_world(scan_points_body(ranges, self._model), pose)
+    def points_world(self, k: int, robot: int) -> np.ndarray:
+        """(K, 2) world-frame returns of ``robot`` at record index ``k``; (0, 2) for none."""
+        ...
 
 
 def write_animation(
@@ -178,14 +141,15 @@ def write_animation(
     *,
     fps: int = 10,
     lidar_of: int | None = None,
+    scans: ScanSource | None = None,
     max_seconds: float | None = None,
     on_frame: Callable[[int, int], None] | None = None,
 ) -> Path:
     """Write the animation of ``record`` to ``path`` (a ``.gif``, or a run folder: then
     ``path/animation.gif``); returns the file written.
 
-    ``lidar_of``: also draw the LIDAR returns of that robot (ray-cast again from the recorded
-    poses, noise-free: the record stores no scans; ValueError if no such robot).
+    ``lidar_of``: also draw the LIDAR returns of that robot, taken from ``scans`` (ValueError if
+    no such robot, or no ``scans``).
     ``max_seconds`` limits the animation to the first that many simulated seconds.
     ``on_frame(i, n)`` is called after each frame (progress)."""
     path = Path(path)
@@ -197,8 +161,12 @@ def write_animation(
     if len(frames) == 0:
         raise ValueError("the record holds no tick: nothing to animate")
     scenario = parse_scenario(record.scenario, source="record header")
-    lidar = None if lidar_of is None else _LidarOf(scenario, record, lidar_of)
     n = record.n_robots
+    if lidar_of is not None:
+        if not 0 <= lidar_of < n:
+            raise ValueError(f"lidar_of: robot {lidar_of} is not in this run (robots 0 … {n - 1})")
+        if scans is None:
+            raise ValueError("lidar_of: no scan source to draw the returns from")
     radius_m = scenario.robot.radius_m
     margin_m = radius_m + 0.5 * scenario.robot.safety_margin_m
     colors = robot_colors(n)
@@ -298,8 +266,8 @@ def write_animation(
         for j, patch in enumerate(obstacle_patches):
             if record.obstacles.shape[1] > j:
                 patch.set_center(tuple(record.obstacles[k, j]))
-        if lidar is not None and lidar_of is not None:
-            hits = lidar.points_world(k)
+        if scans is not None and lidar_of is not None:
+            hits = scans.points_world(k, lidar_of)
             lidar_dots.set_offsets(hits)
             origin = record.pose[k, lidar_of, :2]
             lidar_rays.set_segments([np.array([origin, h]) for h in hits])
@@ -333,4 +301,4 @@ def write_animation(
     return path
 
 
-__all__ = ["ANIMATION_FILE", "frame_ticks", "write_animation"]
+__all__ = ["ANIMATION_FILE", "ScanSource", "frame_ticks", "write_animation"]

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from dashboards.node import attach_sinks
 from swarm.messages import Event, Telemetry, Truth
 from swarm.record import Record, read_record
 from swarm.scenario import parse_scenario
@@ -227,7 +228,6 @@ def run_from_args(args: argparse.Namespace) -> int:
     try:
         import rerun as rr
 
-        from dashboards.node import attach_sinks
         from dashboards.rerun_view import SwarmView
     except ModuleNotFoundError as exc:
         if exc.name != "rerun":

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from dashboards.animation import ScanSource, write_animation
 from dashboards.plots import write_plots
 from dashboards.summary_table import format_value
 from swarm.metrics import SUMMARY_FILE, summarize, write_summary
-from swarm.record import read_record
+from swarm.record import Record, read_record
 
 REPORT_FILE = "report.md"
 
@@ -19,13 +21,17 @@ def write_report(
     wall_time_s: float | None = None,
     animation: bool = False,
     lidar_of: int | None = None,
+    scans_of: Callable[[Record], ScanSource] | None = None,
 ) -> dict[str, Any]:
     """Read ``run_dir``'s record, write its summary, plots (and, with ``animation``,
-    ``animation.gif``, with the LIDAR returns of robot ``lidar_of`` when given) and report.md;
-    return the summary. ValueError when ``lidar_of`` is not a robot of the run."""
+    ``animation.gif``, with the LIDAR returns of robot ``lidar_of`` when given, from the scan
+    source ``scans_of(record)``) and report.md; return the summary. ValueError when
+    ``lidar_of`` is not a robot of the run, or is given without ``scans_of``."""
     record = read_record(run_dir)
     if lidar_of is not None and not 0 <= lidar_of < record.n_robots:
         raise ValueError(f"lidar of robot {lidar_of}: the run has robots 0 … {record.n_robots - 1}")
+    if lidar_of is not None and scans_of is None:
+        raise ValueError(f"lidar of robot {lidar_of}: no scan source to draw its returns from")
     summary = summarize(record, wall_time_s=wall_time_s)
     write_summary(summary, run_dir / SUMMARY_FILE)
     plots = write_plots(record, run_dir)
@@ -42,9 +48,8 @@ def write_report(
         "",
     ]
     if animation:
-        from dashboards.animation import write_animation
-
-        gif = write_animation(record, run_dir, lidar_of=lidar_of)
+        scans = None if lidar_of is None or scans_of is None else scans_of(record)
+        gif = write_animation(record, run_dir, lidar_of=lidar_of, scans=scans)
         lines += ["## animation", "", f"![animation]({gif.name})", ""]
     for path in plots:
         lines += [f"## {path.stem}", "", f"![{path.stem}]({path.name})", ""]

@@ -244,10 +244,14 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     from dashboards.report import write_report
     from dashboards.summary_table import print_summary
+    from swarm.app.report import RecordedScans
 
     try:
         summary = write_report(
-            args.run_dir, animation=not args.no_animation, lidar_of=args.lidar_of
+            args.run_dir,
+            animation=not args.no_animation,
+            lidar_of=args.lidar_of,
+            scans_of=RecordedScans,
         )
     except (FileNotFoundError, ValueError) as exc:
         Console(stderr=True).print(f"[bold red]error:[/] {exc}")

@@ -58,7 +58,7 @@ def test_one_input(data: bytes) -> None:
 
 
 def _seed_corpus() -> str:
-    from tests.unit.hw_adapter.test_hw_mapping import laser_scan, odometry
+    from tests.fakes.ros import laser_scan, odometry
 
     cmd = Cmd(t_s=0.0, tick=0, v_mps=0.1, omega_radps=0.5)
     seeds = [

@@ -60,7 +60,7 @@ def test_one_input(data: bytes) -> None:
 
 
 def _seed_corpus() -> str:
-    from tests.unit.swarm.test_messages import SAMPLES
+    from tests.fakes.messages import SAMPLES
 
     folder = Path(tempfile.mkdtemp(prefix="atheris-messages-"))
     for i, msg in enumerate(SAMPLES):

@@ -51,8 +51,8 @@ from swarm.messages import (
 )
 from swarm.scenario import load_scenario
 from swarm.session import SessionConfig
-from tests.unit.hw_adapter.test_hw_mapping import laser_scan, odometry
-from tests.unit.swarm.test_messages import SAMPLES
+from tests.fakes.messages import SAMPLES
+from tests.fakes.ros import laser_scan, odometry
 from world.node import WorldNode, WorldNodeConfig
 
 CASES = 10_000  # seeded generated cases per decoder and per node boundary

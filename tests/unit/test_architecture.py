@@ -249,7 +249,7 @@ def hidden(imports: list[Import]) -> list[str]:
 # Modules still being moved into the floors (issue 19, landed in steps): each check skips their
 # findings, and a stale entry (a module that no longer breaks that rule) fails the last test.
 PENDING: dict[str, frozenset[str]] = {
-    "wrong_way": frozenset({"dashboards.animation"}),
+    "wrong_way": frozenset(),
     "cycles": frozenset({"swarm.app.bench"}),
     "hidden": frozenset(
         {
@@ -257,8 +257,6 @@ PENDING: dict[str, frozenset[str]] = {
             "swarm.app.bench",
             "swarm.app.loadbench",
             "swarm.app.pingbench",
-            "dashboards.replay",
-            "dashboards.report",
         }
     ),
 }

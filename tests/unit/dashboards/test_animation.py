@@ -11,12 +11,14 @@ import pytest
 from matplotlib.colors import to_rgb
 from PIL import Image
 
-from dashboards.animation import ANIMATION_FILE, LIDAR_COLOR, _LidarOf, write_animation
-from dashboards.report import REPORT_FILE
+from dashboards.animation import ANIMATION_FILE, LIDAR_COLOR, frame_ticks, write_animation
+from dashboards.report import REPORT_FILE, write_report
 from swarm.app.cli import EXIT_BAD_INPUT, main
+from swarm.app.report import RecordedScans
 from swarm.app.runner import run_inprocess
-from swarm.record import RECORD_FILE, QpStatus, Record, RecordWriter, read_record
-from swarm.scenario import load_scenario, parse_scenario, scenario_to_dict, shipped_scenarios
+from swarm.record import RECORD_FILE, Record, read_record
+from swarm.scenario import load_scenario, shipped_scenarios
+from tests.fakes.records import write_busy_record
 
 MAX_GIF_BYTES = 10 * 1024 * 1024  # the issue's bound, for a 60 s run of 10 robots
 FPS = 10  # write_animation's default
@@ -69,49 +71,9 @@ def test_every_shipped_scenario_gets_an_animation(name: str, tmp_path: Path) -> 
     _assert_gif(path, record)
 
 
-def _write_busy_record(run_dir: Path, *, n_robots: int, duration_s: float) -> Record:
-    """``n_robots`` driving circles of 0.6 m at v_max for the whole ``duration_s``: every frame
-    changes everywhere, a worst case for the GIF's size (a real run settles and stops)."""
-    scenario = scenario_to_dict(load_scenario("circle10", n=n_robots))
-    scenario["duration_s"] = duration_s
-    scenario["goal"]["deadlock_window_s"] = min(duration_s, scenario["goal"]["deadlock_window_s"])
-    dt_s = 1.0 / float(scenario["timing"]["control_hz"])
-    v_mps = float(scenario["robot"]["v_max_mps"])
-    orbit_m = 0.6
-    omega_radps = v_mps / orbit_m
-    phase = 2 * math.pi * np.arange(n_robots) / n_robots
-    centres = 2.5 * np.column_stack([np.cos(phase), np.sin(phase)])
-    writer = RecordWriter(run_dir / RECORD_FILE)
-    writer.header(scenario=scenario, robots=n_robots, obstacles=0, dt_s=dt_s, transport="test")
-    applied = np.tile([v_mps, omega_radps], (n_robots, 1))
-    for k in range(round(duration_s / dt_s)):
-        angle = phase + omega_radps * k * dt_s
-        pose = np.column_stack(
-            [
-                centres[:, 0] + orbit_m * np.cos(angle),
-                centres[:, 1] + orbit_m * np.sin(angle),
-                angle + math.pi / 2,
-            ]
-        )
-        writer.tick(
-            tick=k,
-            t_s=k * dt_s,
-            pose=pose,
-            applied=applied,
-            cmd=applied,
-            obstacles=np.zeros((0, 2)),
-            min_h=np.full(n_robots, 1.0),
-            qp_status=np.full(n_robots, QpStatus.OK),
-            control_us=np.full(n_robots, 50.0),
-            qp_us=np.full(n_robots, 10.0),
-        )
-    writer.end(wall_time_s=1.0, counters={})
-    return read_record(run_dir)
-
-
 @pytest.mark.slow
 def test_a_60_s_run_of_10_robots_stays_under_10_mb(tmp_path: Path) -> None:
-    record = _write_busy_record(tmp_path, n_robots=10, duration_s=60.0)
+    record = write_busy_record(tmp_path, n_robots=10, duration_s=60.0)
     path = write_animation(record, tmp_path)
     _assert_gif(path, record)
     assert _expected_frames(record, FPS) == 600
@@ -121,7 +83,7 @@ def test_a_60_s_run_of_10_robots_stays_under_10_mb(tmp_path: Path) -> None:
 def crowd(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """3 s of 10 robots on their orbits: each one's neighbours are 1–2 m away, in LIDAR range."""
     out = tmp_path_factory.mktemp("crowd")
-    _write_busy_record(out, n_robots=10, duration_s=3.0)
+    write_busy_record(out, n_robots=10, duration_s=3.0)
     return out
 
 
@@ -137,31 +99,39 @@ def _lidar_pixels(path: Path, frame: int) -> int:
 def test_lidar_of_draws_one_robots_returns(crowd: Path, tmp_path: Path) -> None:
     record = read_record(crowd)
     plain = write_animation(record, tmp_path / "plain.gif")
-    lidar = write_animation(record, tmp_path / "lidar.gif", lidar_of=3)
+    lidar = write_animation(record, tmp_path / "lidar.gif", lidar_of=3, scans=RecordedScans(record))
     for frame in (0, 15, 29):
         assert _lidar_pixels(plain, frame) == 0
         assert _lidar_pixels(lidar, frame) > 10
 
 
-def test_lidar_returns_lie_on_the_other_robots_surfaces(crowd: Path) -> None:
-    """Noise-free ray casting from the recorded poses: every return of robot 3 is on another
-    robot's circle (no walls, no obstacles here), within the sensor's range."""
+class _OneReturnAhead:
+    """A scan source with one return 1 m straight ahead of the robot; it notes what it is asked."""
+
+    def __init__(self, record: Record) -> None:
+        self.record = record
+        self.asked: list[tuple[int, int]] = []
+
+    def points_world(self, k: int, robot: int) -> np.ndarray:
+        self.asked.append((k, robot))
+        x, y, theta = self.record.pose[k, robot]
+        return np.array([[x + math.cos(theta), y + math.sin(theta)]])
+
+
+def test_the_animation_draws_what_its_scan_source_returns(crowd: Path, tmp_path: Path) -> None:
     record = read_record(crowd)
-    scenario = parse_scenario(record.scenario, source="test")
-    lidar = _LidarOf(scenario, record, 3)
-    others = np.delete(np.arange(record.n_robots), 3)
-    for k in (0, 70, 149):
-        hits = lidar.points_world(k)
-        assert len(hits) > 10
-        centres_m = record.pose[k, others, :2]
-        d_m = np.linalg.norm(hits[:, None, :] - centres_m[None, :, :], axis=-1)  # (hits, others)
-        np.testing.assert_allclose(
-            np.abs(d_m - scenario.robot.radius_m).min(axis=1), 0.0, atol=1e-9
-        )
-        range_m = np.linalg.norm(hits - record.pose[k, 3, :2], axis=1)
-        assert range_m.max() <= scenario.lidar.range_max_m
+    source = _OneReturnAhead(record)
+    path = write_animation(record, tmp_path / "one.gif", lidar_of=2, scans=source)
+    assert source.asked == [(int(k), 2) for k in frame_ticks(record, FPS)]  # each frame, once
+    # One dot and one faint ray a frame: a few pixels of the LIDAR colour, fewer than a real scan.
+    many = write_animation(record, tmp_path / "real.gif", lidar_of=2, scans=RecordedScans(record))
+    for frame in (0, 15, 29):
+        assert 0 < _lidar_pixels(path, frame) < _lidar_pixels(many, frame)
     with pytest.raises(ValueError, match="robot 10"):
-        _LidarOf(scenario, record, 10)
+        write_animation(record, tmp_path / "bad.gif", lidar_of=10, scans=source)
+    with pytest.raises(ValueError, match="no scan source"):
+        write_animation(record, tmp_path / "bad.gif", lidar_of=2)
+    assert not (tmp_path / "bad.gif").exists()
 
 
 def test_report_lidar_of(crowd: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -169,6 +139,9 @@ def test_report_lidar_of(crowd: Path, tmp_path: Path, capsys: pytest.CaptureFixt
     assert main(["report", str(tmp_path), "--lidar-of", "10"]) == EXIT_BAD_INPUT
     assert "lidar of robot 10" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == [tmp_path / RECORD_FILE]  # rejected before any writing
+    with pytest.raises(ValueError, match="no scan source"):
+        write_report(tmp_path, animation=True, lidar_of=3)  # the roof gives the scans
+    assert list(tmp_path.iterdir()) == [tmp_path / RECORD_FILE]
     assert main(["report", str(tmp_path), "--lidar-of", "3"]) == 0
     _assert_gif(tmp_path / ANIMATION_FILE, read_record(tmp_path))
     assert f"![animation]({ANIMATION_FILE})" in (tmp_path / REPORT_FILE).read_text()
