@@ -10,7 +10,7 @@ import pytest
 
 from swarm.record import read_record
 from tests.integration.procs import ENV
-from tests.integration.test_dashboard import _rows_by_entity
+from tests.rrd import rows_by_entity
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -47,7 +47,7 @@ def test_swarm_run_with_dashboard_saves_a_valid_recording(tmp_path: Path) -> Non
         check=False,
     )
     assert verify.returncode == 0, verify.stderr
-    rows, _static = _rows_by_entity(rrd)  # temporal rows per entity path (no leading '/')
+    rows, _static = rows_by_entity(rrd)  # temporal rows per entity path (no leading '/')
     ticks = len(read_record(out).tick)
     log = (out / "logs" / "dashboard.log").read_text()
     assert '"dropped_total": 0' in log  # so every published tick must be in the recording
