@@ -9,15 +9,50 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TypeVar
 
 from swarm.app.launcher import free_tcp_port
 
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+POLL_S = 0.05  # how often wait_until asks again: well below any timing a test asserts
 # The logging prefix every node writes ("%(asctime)s"): local wall time to the millisecond.
 _ASCTIME = re.compile(r"^(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3}) ")
+
+
+_T = TypeVar("_T")
+
+
+def wait_until(
+    predicate: Callable[[], _T],
+    *,
+    timeout_s: float,
+    what: str,
+    procs: Sequence[Proc] = (),
+    poll_s: float = POLL_S,
+) -> _T:
+    """Ask ``predicate`` every ``poll_s`` until it returns something true, and return that.
+
+    Synchronisation on an observable condition instead of a fixed sleep. AssertionError naming
+    ``what`` after ``timeout_s``, or as soon as one of ``procs`` has exited (with the tail of
+    its log; of every log on a timeout)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = predicate()
+        if value:
+            return value
+        for p in procs:
+            if p.popen.poll() is not None:
+                raise AssertionError(
+                    f"{p.name} exited ({p.popen.returncode}) while waiting for {what}:\n"
+                    f"{p.log()[-3000:]}"
+                )
+        if time.monotonic() > deadline:
+            logs = "".join(f"\n--- {p.name}\n{p.log()[-2000:]}" for p in procs)
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}{logs}")
+        time.sleep(poll_s)
 
 
 def endpoint() -> str:

@@ -119,7 +119,7 @@ def test_agent_1_cannot_command_robot_2_nor_read_what_is_not_its_own(router) -> 
         _publish(world, KEYS.scan(2), b"scan 2")
         _publish(world, KEYS.odom(2), b"odom 2")
         _publish(world, KEYS.scan(1), b"scan 1")
-        time.sleep(SETTLE_S)
+        time.sleep(SETTLE_S)  # the subject: time for a denied sample to arrive, if it could
     cmd2 = world_in.got[KEYS.cmd_vel(2)]
     assert b"agent-1 drives robot 2" not in cmd2  # robot 2 never receives agent 1's command
     assert cmd2 and set(cmd2) == {b"agent-2 drives robot 2"}  # ... but its own agent's

@@ -285,7 +285,7 @@ def test_compose_topology_runs_the_scenario_without_docker(tmp_path: Path) -> No
         assert world.popen.wait(timeout=180) == 0, world.log()[-3000:]
         for a in agents:
             assert a.popen.poll() is None, f"{a.name} exited:\n{a.log()[-3000:]}"
-        time.sleep(0.5)  # let the dashboard take in the last ticks
+        dashboard.wait_log("event run_finished", timeout_s=15.0)  # it took in the last tick
         assert dashboard.stop() == 0, dashboard.log()[-3000:]
     ids = set()
     for a in agents:

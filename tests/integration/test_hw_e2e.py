@@ -17,6 +17,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +33,7 @@ from swarm.messages import Assignment, Cmd, JoinRequest, Odom, Scan
 from swarm.scenario import load_scenario
 from swarm.session import client_config, open_session, router_config
 from tests.fakes.turtlebot import CMD_KEY, ODOM_KEY, SCAN_KEY, attachment
-from tests.integration.procs import ENV, Proc, endpoint, processes
+from tests.integration.procs import ENV, Proc, endpoint, processes, wait_until
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -56,20 +57,6 @@ def _records(path: Path) -> list[dict[str, Any]]:
         except json.JSONDecodeError:  # a line being written
             break
     return out
-
-
-def _wait_for(predicate: Any, timeout_s: float, what: str, procs: list[Proc]) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        for p in procs:
-            if p.popen.poll() is not None:
-                raise AssertionError(f"{p.name} exited ({p.popen.returncode}):\n{p.log()[-3000:]}")
-        time.sleep(0.1)
-    logs = "\n".join(f"--- {p.name}\n{p.log()[-2000:]}" for p in procs)
-    raise AssertionError(f"timed out waiting for {what}\n{logs}")
 
 
 def _world_from_odom(x: float, y: float) -> tuple[float, float]:
@@ -170,7 +157,9 @@ def test_agent_drives_the_fake_turtlebot_and_the_watchdog_stops_it(tmp_path: Pat
             still = max(math.hypot(r["x"] - last["x"], r["y"] - last["y"]) for r in recent)
             return last if x > -0.5 and still < 0.003 else None
 
-        final = _wait_for(stopped, 45.0, "the robot to stop before the obstacle", procs)
+        final = wait_until(
+            stopped, timeout_s=45.0, what="the robot to stop before the obstacle", procs=procs
+        )
         t_stopped = time.monotonic()
         poses = [r for r in _records(out) if r["kind"] == "pose"]
         dist = min(
@@ -195,7 +184,14 @@ def test_agent_drives_the_fake_turtlebot_and_the_watchdog_stops_it(tmp_path: Pat
         agent.signal(signal.SIGKILL)
         t_kill = time.monotonic()
         adapter.wait_log('"event": "watchdog_stop"', timeout_s=5.0)
-        time.sleep(0.3)
+
+        def zero_reached_the_robot() -> bool:
+            return any(
+                r["kind"] == "cmd" and r["t"] > t_kill and (r["v"], r["w"]) == (0.0, 0.0)
+                for r in _records(out)
+            )
+
+        wait_until(zero_reached_the_robot, timeout_s=5.0, what="the watchdog's zero command")
         cmds = [r for r in _records(out) if r["kind"] == "cmd"]
         *agent_cmds, zero = cmds
         last = agent_cmds[-1]  # the agent's last command to reach the robot
@@ -218,13 +214,19 @@ def test_agent_drives_the_fake_turtlebot_and_the_watchdog_stops_it(tmp_path: Pat
     assert stats["watchdog_stops"] == 1 and stats["joins"] == 1
 
 
-def _alive(session: zenoh.Session, keys: Keys) -> list[str]:
-    """The hw and world liveliness tokens present on the swarm side."""
+def _alive(session: zenoh.Session, keys: Keys, *, at_least: int = 1) -> list[str]:
+    """The hw and world liveliness tokens present on the swarm side ([] while fewer than
+    ``at_least``)."""
     found = []
     for role in ("hw", "world"):
         replies = session.liveliness().get(keys.alive(role, "*"))
         found += [str(r.ok.key_expr) for r in replies if r.ok is not None]
-    return sorted(found)
+    return sorted(found) if len(found) >= at_least else []
+
+
+def _matched(pub: zenoh.Publisher) -> Callable[[], bool]:
+    """Whether a subscriber matches ``pub`` (its interest has reached this session)."""
+    return lambda: pub.matching_status.matching
 
 
 def _in_process_adapter(
@@ -260,11 +262,11 @@ def test_join_tokens_clamp_and_watchdog_in_process() -> None:
         ros.declare_subscriber(CMD_KEY, on_cmd)
         node, stop, thread = _in_process_adapter(swarm_ep=swarm_ep, ros_ep=ros_ep, scenario="brake")
         try:
-            deadline = time.monotonic() + 10
-            alive: list[str] = []
-            while time.monotonic() < deadline and len(alive) < 2:
-                alive = _alive(sw, keys)
-                time.sleep(0.1)
+            alive = wait_until(
+                lambda: _alive(sw, keys, at_least=2),
+                timeout_s=10.0,
+                what="alive/hw and alive/world",
+            )
             assert alive == [keys.alive("hw", 0), keys.alive("world", 0)]
 
             def ask(want: int | None) -> list[Assignment]:
@@ -285,12 +287,12 @@ def test_join_tokens_clamp_and_watchdog_in_process() -> None:
             assert ask(None) == []
 
             pub = sw.declare_publisher(keys.cmd_vel(0))
-            time.sleep(0.3)
+            wait_until(_matched(pub), timeout_s=5.0, what="the adapter's cmd_vel subscriber")
             for i in range(25):
                 pub.put(Cmd(t_s=0.02 * i, tick=i, v_mps=1.0, omega_radps=-4.0).encode())
-                time.sleep(0.02)
+                time.sleep(0.02)  # the subject: commands at 50 Hz, as an agent sends them
             t_last = time.monotonic()
-            time.sleep(0.8)
+            time.sleep(0.8)  # the subject: silence, so that the 0.5 s watchdog fires (once)
             assert len(got) >= 20
             sent = [g for g in got if g[0] <= t_last + 0.05]
             assert all((v, w) == (0.22, -2.84) for _, v, w in sent)  # clamped to the Burger
@@ -312,11 +314,7 @@ def test_without_a_scenario_the_adapter_serves_no_join() -> None:
     with open_session(router_config([swarm_ep])) as sw, open_session(router_config([ros_ep])):
         _, stop, thread = _in_process_adapter(swarm_ep=swarm_ep, ros_ep=ros_ep, scenario=None)
         try:
-            deadline = time.monotonic() + 10
-            alive: list[str] = []
-            while time.monotonic() < deadline and not alive:
-                alive = _alive(sw, keys)
-                time.sleep(0.1)
+            alive = wait_until(lambda: _alive(sw, keys), timeout_s=10.0, what="alive/hw/0")
             assert alive == [keys.alive("hw", 0)]
             req = JoinRequest(want_id=0, name="test").encode()
             assert [r for r in sw.get(keys.join, payload=req, timeout=0.5) if r.ok] == []
@@ -345,7 +343,9 @@ def test_odom_and_scan_reach_the_swarm_keys() -> None:
         )
         node, stop, thread = _in_process_adapter(swarm_ep=swarm_ep, ros_ep=ros_ep, scenario="brake")
         try:
-            time.sleep(1.0)
+            pub_scan, pub_odom = ros.declare_publisher(SCAN_KEY), ros.declare_publisher(ODOM_KEY)
+            for pub in (pub_scan, pub_odom):
+                wait_until(_matched(pub), timeout_s=10.0, what="the adapter's /scan and /odom")
             hdr = t["std_msgs/msg/Header"](
                 stamp=t["builtin_interfaces/msg/Time"](sec=1000, nanosec=0), frame_id="x"
             )
@@ -354,12 +354,14 @@ def test_odom_and_scan_reach_the_swarm_keys() -> None:
                 time_increment=0.0, scan_time=0.0, range_min=0.0, range_max=3.5,
                 ranges=np.float32([1.0, np.nan, 0.0]), intensities=np.zeros(0, np.float32),
             )  # fmt: skip
-            ros.put(SCAN_KEY, bytes(ts.serialize_cdr(scan, "sensor_msgs/msg/LaserScan")),
-                    attachment=attachment(1, bytes(16)))  # fmt: skip
-            ros.put(ODOM_KEY, b"\x00\x01\x00\x00garbage", attachment=attachment(1, bytes(16)))
-            deadline = time.monotonic() + 5
-            while time.monotonic() < deadline and not scans:
-                time.sleep(0.05)
+            pub_scan.put(bytes(ts.serialize_cdr(scan, "sensor_msgs/msg/LaserScan")),
+                         attachment=attachment(1, bytes(16)))  # fmt: skip
+            pub_odom.put(b"\x00\x01\x00\x00garbage", attachment=attachment(1, bytes(16)))
+            wait_until(
+                lambda: scans and node.counters["decode_errors"],
+                timeout_s=5.0,
+                what="the scan on the swarm side and the odometry's decode error",
+            )
         finally:
             stop.set()
             thread.join(5.0)

@@ -12,7 +12,6 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +22,7 @@ from dashboards.animation import ANIMATION_FILE
 from dashboards.report import REPORT_FILE
 from swarm.metrics import load_summary
 from swarm.record import RECORD_FILE, read_record
-from tests.integration.procs import ENV, Proc, endpoint, processes
+from tests.integration.procs import ENV, Proc, endpoint, processes, wait_until
 
 pytestmark = pytest.mark.timeout(240)
 RERUN = str(Path(sys.executable).parent / "rerun")
@@ -62,11 +61,13 @@ def _kill_world_mid_run(tmp_path: Path) -> Path:
             for i in range(2)
         )
         world.wait_log("run_started", timeout_s=90)
-        deadline = time.monotonic() + 60
-        while not record_path.exists() or record_path.stat().st_size < KILL_AT_BYTES:
-            assert world.popen.poll() is None, f"the world ended first:\n{world.log()[-3000:]}"
-            assert time.monotonic() < deadline, world.log()[-3000:]
-            time.sleep(0.01)
+        wait_until(
+            lambda: record_path.exists() and record_path.stat().st_size >= KILL_AT_BYTES,
+            timeout_s=60.0,
+            what=f"{KILL_AT_BYTES} bytes of record",
+            procs=[world],
+            poll_s=0.01,  # fine-grained: the kill lands at about that size, mid-run
+        )
         world.signal(signal.SIGKILL)
         assert world.popen.wait(timeout=10) == -signal.SIGKILL
     return run_dir

@@ -14,7 +14,6 @@ from __future__ import annotations
 import stat
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -23,7 +22,7 @@ from swarm.acl import read_credentials, swarm_grants, write_acl
 from swarm.app.launcher import free_tcp_port
 from swarm.keys import Keys
 from swarm.session import SessionConfig, SessionError, TlsConfig, open_session
-from tests.integration.procs import ENV, Proc, processes
+from tests.integration.procs import ENV, Proc, processes, wait_until
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -68,11 +67,10 @@ def _exchange(ep: str, tls: TlsConfig) -> list[bytes]:
     got: list[bytes] = []
     with open_session(_client(ep, tls)) as sub, open_session(_client(ep, tls)) as pub:
         sub.declare_subscriber("swarm/tls/test", lambda s: got.append(s.payload.to_bytes()))
-        time.sleep(0.5)
-        pub.put("swarm/tls/test", b"over tls")
-        deadline = time.monotonic() + 5
-        while not got and time.monotonic() < deadline:
-            time.sleep(0.05)
+        publisher = pub.declare_publisher("swarm/tls/test")
+        wait_until(lambda: publisher.matching_status.matching, timeout_s=5.0, what="the subscriber")
+        publisher.put(b"over tls")
+        wait_until(lambda: got, timeout_s=5.0, what="the sample over TLS")
     return got
 
 
@@ -149,8 +147,9 @@ def test_acl_over_tls(tmp_path: Path, pki: tuple[Path, Path]) -> None:
             ) as agent,
         ):
             world.declare_subscriber(keys.cmd_vel(0), lambda s: got.append(s.payload.to_bytes()))
-            time.sleep(0.5)
-            agent.put(keys.cmd_vel(0), b"go")
-            time.sleep(0.5)
+            cmd = agent.declare_publisher(keys.cmd_vel(0))
+            wait_until(lambda: cmd.matching_status.matching, timeout_s=5.0, what="the world")
+            cmd.put(b"go")
+            wait_until(lambda: got, timeout_s=5.0, what="the agent's command at the world")
         assert got == [b"go"]
         assert _refused(ep, tls)  # TLS alone is not enough: no credentials

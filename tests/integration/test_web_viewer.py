@@ -118,7 +118,7 @@ def test_web_viewer_loads_and_draws_every_robot(tmp_path: Path) -> None:
             counts: list[int] = []
             deadline = time.monotonic() + 120.0
             while time.monotonic() < deadline:
-                time.sleep(5.0)
+                time.sleep(5.0)  # a poll, not a wait for a set time: screenshots are slow
                 driver.save_screenshot(str(shot))  # type: ignore[attr-defined]
                 counts = robot_pixels(shot, 5)
                 if min(counts) >= MIN_ROBOT_PIXELS and run.poll() is not None:

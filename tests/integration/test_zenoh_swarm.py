@@ -19,12 +19,13 @@ import zenoh
 
 from swarm.keys import Keys
 from swarm.metrics import load_summary
-from swarm.record import read_record
+from swarm.record import Record, read_record
 from swarm.session import client_config, open_session
-from tests.integration.procs import ENV, Proc, endpoint, processes
+from tests.integration.procs import ENV, Proc, endpoint, processes, wait_until
 
 pytestmark = pytest.mark.timeout(240)
 KEYS = Keys()
+RUNNING_TICKS = 100  # ticks recorded before the interrupt: 2 s of circle10 at 50 Hz
 
 
 def _swarm(*args: str, timeout_s: float = 180.0) -> subprocess.CompletedProcess[str]:
@@ -133,6 +134,11 @@ def test_client_without_router_fails_clearly(tmp_path: Path) -> None:
     assert elapsed < 15  # 1 s connect timeout + interpreter start-up on a loaded machine
 
 
+def _moved_m(record: Record) -> np.ndarray:
+    """How far each robot is from where it started, at the record's last tick (m)."""
+    return np.linalg.norm(record.pose[-1, :, :2] - record.pose[0, :, :2], axis=1)
+
+
 def test_spawned_agent_joins_a_running_realtime_world(tmp_path: Path) -> None:
     ep = endpoint()
     with processes(tmp_path) as procs:
@@ -142,15 +148,20 @@ def test_spawned_agent_joins_a_running_realtime_world(tmp_path: Path) -> None:
             tmp_path,
         )
         procs.append(world)
-        time.sleep(1.5)
+        world.wait_log("event run_started")  # running, with nobody driving yet
         agent = Proc("agent", ["-m", "agent", "--connect", ep, "--id", "auto"], tmp_path)
         procs.append(agent)
         agent.wait_log("driving robot 0")
-        time.sleep(4.0)
+
+        def robot_0_moved() -> bool:
+            record = read_record(tmp_path / "run")  # partial while the world writes it
+            return bool(len(record.tick)) and _moved_m(record)[0] > 0.3
+
+        wait_until(robot_0_moved, timeout_s=30.0, what="robot 0 to drive 0.3 m", procs=procs)
         world.stop()
     record = read_record(tmp_path / "run")
-    moved = np.linalg.norm(record.pose[-1, :, :2] - record.pose[0, :, :2], axis=1)
-    assert moved[0] > 0.3  # the joined agent drove robot 0 for ~4 s
+    moved = _moved_m(record)
+    assert moved[0] > 0.3  # the joined agent drove robot 0
     assert moved[1] == 0.0  # nobody drives robot 1: it never moves
     assert any(e["type"] == "agent_joined" and e["robot"] == 0 for e in record.events)
 
@@ -209,7 +220,7 @@ def test_garbage_on_every_key_is_dropped_and_counted(tmp_path: Path) -> None:
             while world.popen.poll() is None and rounds < 200:
                 _garbage(session, rng)
                 rounds += 1
-                time.sleep(0.01)
+                time.sleep(0.01)  # paces the flood: rounds spread over the whole run
         assert world.popen.wait(timeout=120) == 0, world.log()[-3000:]
     assert rounds >= 5
     a, b = read_record(tmp_path / "run"), read_record(tmp_path / "clean")
@@ -228,11 +239,16 @@ def test_launcher_interrupt_stops_every_child(sig: int, tmp_path: Path) -> None:
         stderr=subprocess.PIPE,
         start_new_session=True,
     )
-    deadline = time.monotonic() + 60
-    while not (out / "record.msgpack").exists() or (out / "record.msgpack").stat().st_size < 4096:
-        assert time.monotonic() < deadline and p.poll() is None
-        time.sleep(0.2)
-    time.sleep(2.0)
+
+    def driving() -> bool:
+        """Mid-run: every child is up (a lockstep tick needs every agent's command)."""
+        assert p.poll() is None, "swarm run ended before the interrupt"
+        path = out / "record.msgpack"
+        if not path.exists() or path.stat().st_size < 4096:  # the header is complete
+            return False
+        return len(read_record(out).tick) >= RUNNING_TICKS
+
+    wait_until(driving, timeout_s=60.0, what=f"{RUNNING_TICKS} ticks of circle10")
     t0 = time.monotonic()
     p.send_signal(sig)
     p.wait(timeout=30)

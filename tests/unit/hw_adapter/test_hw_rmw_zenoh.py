@@ -34,7 +34,7 @@ from hw_adapter.rmw_zenoh import (
 )
 from swarm.messages import Cmd
 from swarm.session import open_session, peer_config
-from tests.integration.procs import endpoint
+from tests.integration.procs import endpoint, wait_until
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -297,8 +297,11 @@ def test_publisher_puts_cdr_with_attachment_and_tokens() -> None:
                 ]
             )
             assert sub.token in tokens
-        time.sleep(0.3)
-        assert [r for r in b.liveliness().get("@ros2_lv/0/**") if r.ok] == []  # all undeclared
+        wait_until(
+            lambda: [r for r in b.liveliness().get("@ros2_lv/0/**") if r.ok] == [],
+            timeout_s=5.0,
+            what="every token undeclared",
+        )
 
 
 def test_subscriber_delivers_payload_and_attachment() -> None:
@@ -314,10 +317,11 @@ def test_subscriber_delivers_payload_and_attachment() -> None:
 
         with RosZenohNode(a, name="listener") as node:
             sub = node.create_subscription("scan", mapping.LASER_SCAN, SENSOR_DATA_QOS, on_msg)
-            time.sleep(0.3)
+            scan = b.declare_publisher(sub.key)
+            wait_until(lambda: scan.matching_status.matching, timeout_s=5.0, what="the subscriber")
             att = Attachment(sequence_number=5, source_timestamp_ns=123, source_gid=bytes(16))
-            b.put(sub.key, b"\x00\x01\x00\x00abc", attachment=att.encode())
-            b.put(sub.key, b"\x00\x01\x00\x00def")  # no attachment: delivered, counted
+            scan.put(b"\x00\x01\x00\x00abc", attachment=att.encode())
+            scan.put(b"\x00\x01\x00\x00def")  # no attachment: delivered, counted
             assert arrived.wait(5.0)
         assert got == [(b"\x00\x01\x00\x00abc", att), (b"\x00\x01\x00\x00def", None)]
         assert sub.bad_attachments == 1
