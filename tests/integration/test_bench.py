@@ -31,23 +31,35 @@ def bench(tmp_path: Path, *args: str) -> dict:
     return printed
 
 
+def _measured(stats: dict, *, lo_us: float = 1.0, hi_us: float = 1e6) -> None:
+    """A timing that was measured: ``lo_us ≤ p50 ≤ p99 < hi_us``. The defaults hold on any
+    machine: a step is at least a Python call (1 µs) and under a second; a clock read in the
+    wrong unit or a sample of nothing falls outside."""
+    assert lo_us <= stats["p50"] <= stats["p99"] < hi_us, stats
+
+
 def test_bench_control_and_perception(tmp_path: Path) -> None:
     ctl = bench(tmp_path, "control", "--samples", "300", "--naive-samples", "3")
-    assert ctl["control_step_us"]["p50"] > 0 and ctl["naive_step_us"]["p50"] > 0
-    assert ctl["parked_step_us"]["p50"] > 0
+    for key in ("control_step_us", "naive_step_us", "parked_step_us"):
+        _measured(ctl[key])
+    # The naive lab way rebuilds the Opti problem and calls ipopt every step: its target is
+    # 50× slower than ours; 10× leaves room for three naive samples on a loaded machine.
+    assert ctl["ratio"] >= 10.0
     assert ctl["ratio"] == pytest.approx(
         ctl["naive_step_us"]["p50"] / ctl["control_step_us"]["p50"]
     )
     per = bench(tmp_path, "perception", "--samples", "30", "--robots-in-view", "4")
     assert per["tracks"] == 4  # every robot of the ring in view is tracked
-    assert per["scan_to_command_us"]["p50"] > 0
+    _measured(per["scan_to_command_us"])
 
 
 def test_bench_world_rows_per_size(tmp_path: Path) -> None:
     r = bench(tmp_path, "world", "--robots", "10", "100", "--ticks", "20")
     assert [row["robots"] for row in r["rows"]] == [10, 100]
     for row in r["rows"]:
-        assert row["tick_us"] > 0 and row["lidar_tick_us"] > 0
+        assert 1.0 <= row["tick_us"] < 1e6 and row["lidar_tick_us"] >= 1.0
+        # The mean tick pays for one LIDAR tick in five (10 Hz of 50 Hz; 1 % for rounding).
+        assert row["lidar_tick_us"] / 5 <= 1.01 * row["tick_us"]
         assert row["realtime_factor"] == pytest.approx(20_000.0 / row["tick_us"], rel=0.01)
     assert isinstance(r["met"], bool)  # judged at N = 100
 
@@ -116,15 +128,23 @@ def test_bench_load_e2e_and_scale_over_zenoh(tmp_path: Path) -> None:
     assert load["agents"] == 3 and load["collisions"] == 0
     assert load["processes"]["agent"]["processes"] == 3
     assert load["processes"]["agent"]["peak_rss_mib_max"] > 20  # a Python with numpy and zenoh
-    assert load["e2e_latency_us"]["samples"] > 0
+    # One latency sample per command answered: at least one second of 50 Hz commands from every
+    # agent (start-up and a loaded machine take some of the six), at most every tick of the run.
+    lat = load["e2e_latency_us"]
+    assert 3 * 50 * 1 <= lat["samples"] <= 3 * 50 * (6 + 1), lat
+    _measured(lat)
     e2e = bench(tmp_path, "e2e", "--agents", "2", "--seconds", "4", "--floor-samples", "25")
     assert [row["agents"] for row in e2e["rows"]] == [2]
-    assert e2e["rows"][0]["e2e_latency_us"]["p50"] > 0
     # The transport floor: 25 round trips through its own router and echo process, over a
-    # reliable link (none lost), each one a real two-hop round trip (well above 0).
+    # reliable link (none lost), each one a real two-hop round trip.
     floor = e2e["transport_floor_us"]
     assert (floor["samples"], floor["lost"]) == (25, 0)
-    assert 0 < floor["p50"] <= floor["p99"]
+    _measured(floor)
+    # A command makes the same two-hop round trip and a control step on top: its latency is
+    # not below the floor (half of it: the two are measured at different moments).
+    latency = e2e["rows"][0]["e2e_latency_us"]
+    _measured(latency)
+    assert latency["p50"] >= 0.5 * floor["p50"], (latency, floor)
     scale = bench(tmp_path, "scale", "--start", "2", "--step", "2", "--max", "2", "--seconds", "4")
     assert [row["agents"] for row in scale["rows"]] == [2]
     assert scale["largest_realtime_agents"] in (0, 2)

@@ -61,7 +61,9 @@ def test_lockstep_over_zenoh_matches_inprocess(tmp_path: Path) -> None:
     s = load_summary(tmp_path / "zenoh")
     assert s["transport"] == "zenoh"
     assert (s["collisions"], s["reached"], s["decode_errors"]) == (0, 5, 0)
-    assert s["e2e_latency_us"]["p50"] > 0  # measured: odom published → its cmd_vel received
+    # Measured from odom published to its cmd_vel received: that path holds the control step.
+    e2e, step = s["e2e_latency_us"], s["control_step_us"]
+    assert step["p50"] <= e2e["p50"] <= e2e["p99"] < 1e6, (e2e, step)
     logs = sorted(p.name for p in (tmp_path / "zenoh" / "logs").iterdir())
     assert logs == [
         "agent0.log",

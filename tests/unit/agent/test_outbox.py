@@ -20,8 +20,36 @@ class Recorder:
         self.sent.append(payload)
 
 
-def test_phases_are_ordered_within_the_period() -> None:
-    assert 0.0 < PUBLISH_PHASE < READ_PHASE < 1.0  # read after the neighbours published
+DT_S = 0.02  # the shipped scenarios' control period (50 Hz)
+SKEW_S = 0.004  # how far apart two agents' ticks may begin (wake-ups on a loaded machine)
+
+
+def _schedule(began: float) -> tuple[float, float]:
+    """(when the Peer goes out, when the neighbours' are read) for an agent whose tick began at
+    ``began``: its outbox held as agent.node holds it, a clock walked through the loop's waits."""
+    pub, box = Recorder(), PhasedOutbox()
+    box.hold(began + PUBLISH_PHASE * DT_S, [(pub, b"peer")], read_due=began + READ_PHASE * DT_S)
+    sent_at = read_at = math.nan
+    now = began
+    while now < began + DT_S:
+        box.flush(now)
+        if pub.sent and math.isnan(sent_at):
+            sent_at = now
+        if box.take_read(now):
+            read_at = now
+        now += max(box.wait_s(now, DT_S), 1e-6)  # 1 µs: past a due time that rounding missed
+    return sent_at, read_at
+
+
+@pytest.mark.parametrize("skew_s", [0.0, 0.001, SKEW_S, -SKEW_S])
+def test_within_the_period_every_peer_is_out_before_a_neighbour_reads(skew_s: float) -> None:
+    """Two agents whose ticks begin ``skew_s`` apart: each publishes its Peer after its tick
+    began and reads the other's after that Peer went out, both within the period."""
+    a_began, b_began = 10.0, 10.0 + skew_s
+    (a_sent, a_read), (b_sent, b_read) = _schedule(a_began), _schedule(b_began)
+    assert a_began < a_sent < a_read < a_began + DT_S
+    assert b_began < b_sent < b_read < b_began + DT_S
+    assert a_sent < b_read and b_sent < a_read
 
 
 def test_held_messages_go_at_their_phase_and_not_before() -> None:
