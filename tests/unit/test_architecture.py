@@ -249,13 +249,11 @@ def hidden(imports: list[Import]) -> list[str]:
 # Modules still being moved into the floors (issue 19, landed in steps): each check skips their
 # findings, and a stale entry (a module that no longer breaks that rule) fails the last test.
 PENDING: dict[str, frozenset[str]] = {
-    "wrong_way": frozenset({"dashboards.animation"}),
+    "wrong_way": frozenset(),
     "cycles": frozenset(),
     "hidden": frozenset(
         {
             "swarm.app.cli",
-            "dashboards.replay",
-            "dashboards.report",
         }
     ),
 }
