@@ -56,10 +56,9 @@ from swarm.faults import (
 from swarm.geometry import integrate_pose  # pure kinematics, shared with the simulator
 from swarm.keys import Keys
 from swarm.messages import Assignment, DecodeError, JoinRequest, Odom, Peer, Scan
-from swarm.proc import RateLimitedLog, sigterm_as_interrupt
+from swarm.proc import Exit, RateLimitedLog, sigterm_as_interrupt
 from swarm.scenario import ScenarioError, parse_scenario
 from swarm.session import (
-    EXIT_NO_ROUTER,
     SessionConfig,
     SessionError,
     add_session_arguments,
@@ -68,7 +67,6 @@ from swarm.session import (
 )
 
 log = logging.getLogger("agent")
-EXIT_REFUSED = 4
 PEER_WAIT_S = 0.5  # lockstep: longest wait for a neighbour's Peer of the previous tick
 PEER_POLL_S = 0.0002  # lockstep: poll period while waiting for a straggler's Peer
 PEER_QUEUE = 4096  # Peer messages buffered between two steps (N neighbours × a few ticks)
@@ -520,13 +518,13 @@ def run_from_args(args: argparse.Namespace) -> int:
         want = int(args.id)
     else:
         print(f"error: --id must be a robot id or 'auto', got {args.id!r}", file=sys.stderr)
-        return 2
+        return Exit.BAD_INPUT
     try:
         faults = fault_config_from_args(args)
         session = session_from_args(args)
     except (FaultConfigError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return Exit.BAD_INPUT
     config = AgentNodeConfig(
         session=session,
         want_id=want,
@@ -540,12 +538,12 @@ def run_from_args(args: argparse.Namespace) -> int:
         return AgentNode(config).run()
     except SessionError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_NO_ROUTER
+        return Exit.NO_ROUTER
     except (JoinRefusedError, ScenarioError) as exc:
         print(f"error: join refused: {exc}", file=sys.stderr)
-        return EXIT_REFUSED
+        return Exit.JOIN_REFUSED
     except KeyboardInterrupt:
-        return 130
+        return Exit.INTERRUPTED
 
 
 def main(argv: Sequence[str] | None = None) -> int:

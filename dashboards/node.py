@@ -42,9 +42,9 @@ import zenoh
 
 from swarm.keys import Keys
 from swarm.messages import DecodeError, Event, Message, Scan, Telemetry, Truth
+from swarm.proc import Exit
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import (
-    EXIT_NO_ROUTER,
     SessionConfig,
     SessionError,
     add_session_arguments,
@@ -58,7 +58,6 @@ if TYPE_CHECKING:
     from dashboards.rerun_view import SwarmView
 
 log = logging.getLogger("dashboard")
-EXIT_BAD_INPUT = 2
 APPLICATION_ID = "safeswarm"
 KINDS = ("truth", "telemetry", "scan", "event")
 POSE_HISTORY_TICKS = 256  # Truth poses kept to place late-matched scans
@@ -473,7 +472,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         )
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     stop = threading.Event()
 
     def on_signal(signum: int, frame: object) -> None:
@@ -487,7 +486,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         summary = node.run(stop)
     except SessionError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_NO_ROUTER
+        return Exit.NO_ROUTER
     except ModuleNotFoundError as exc:
         if exc.name != "rerun":
             raise
@@ -495,7 +494,7 @@ def run_from_args(args: argparse.Namespace) -> int:
             "error: the dashboard needs rerun-sdk: pip install 'safeswarm[dashboards]'",
             file=sys.stderr,
         )
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     print(f"dashboard summary {json.dumps(summary)}", flush=True)
     return 0
 

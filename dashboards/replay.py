@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from swarm.messages import Event, Telemetry, Truth
+from swarm.proc import Exit
 from swarm.record import Record, read_record
 from swarm.scenario import parse_scenario
 
@@ -43,7 +44,6 @@ log = logging.getLogger("replay")
 APPLICATION_ID = "safeswarm"  # as the live dashboard (dashboards.node.APPLICATION_ID)
 FLUSH_EVERY_SIM_S = 1.0  # rows are sent to the stream once per this much simulated time
 FLUSH_TIMEOUT_S = 10.0
-EXIT_BAD_INPUT = 2
 
 
 @dataclass(frozen=True)
@@ -218,12 +218,12 @@ def run_from_args(args: argparse.Namespace) -> int:
             "error: choose at least one sink: --spawn, --serve-web or --save FILE.rrd",
             file=sys.stderr,
         )
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     try:
         record = read_record(args.run_dir)
     except (FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     try:
         import rerun as rr
 
@@ -233,7 +233,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         if exc.name != "rerun":
             raise
         print("error: replay needs rerun-sdk: pip install 'safeswarm[dashboards]'", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     rec = rr.RecordingStream(APPLICATION_ID)
     blueprint = SwarmView(record.scenario, rec).blueprint()
     name = f"{record.scenario.get('name', 'run')} (replay of {Path(args.run_dir).name})"

@@ -71,10 +71,9 @@ from hw_adapter.rmw_zenoh import (
 )
 from swarm.keys import Keys
 from swarm.messages import Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
-from swarm.proc import RateLimitedLog
+from swarm.proc import Exit, RateLimitedLog
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import (
-    EXIT_NO_ROUTER,
     SessionConfig,
     SessionError,
     add_session_arguments,
@@ -83,7 +82,6 @@ from swarm.session import (
 )
 
 log = logging.getLogger("hw_adapter")
-EXIT_BAD_INPUT = 2
 BACKENDS = ("rmw_zenoh", "rclpy")
 STOP_LEAD_S = 0.05  # the watchdog stop leaves this early (wake-up + transport latency)
 CLAIM_TIMEOUT_S = 10.0  # a join answered for an agent that never shows its token is freed
@@ -586,12 +584,12 @@ def run_from_args(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s hw %(levelname)s %(message)s")
     if args.backend == "rclpy" and not rclpy_available():
         print(RCLPY_MISSING, file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     try:
         config = _config_from_args(args)
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
@@ -599,10 +597,10 @@ def run_from_args(args: argparse.Namespace) -> int:
         return HwNode(config).run(stop)
     except SessionError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_NO_ROUTER
+        return Exit.NO_ROUTER
     except BackendUnavailableError as exc:
         print(str(exc), file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
 
 
 def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:

@@ -50,6 +50,7 @@ from pathlib import Path
 from typing import Any
 
 from swarm.keys import DEFAULT_NAMESPACE, Keys
+from swarm.proc import Exit
 from swarm.scenario import ScenarioError, load_scenario
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
@@ -359,7 +360,7 @@ def run_acl_from_args(args: argparse.Namespace) -> int:
         keys = Keys(args.namespace)
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return Exit.BAD_INPUT
     grants = swarm_grants(keys, len(scenario.robots), hardware=not args.no_hw)
     written = write_acl(args.out, grants, listen=args.listen or [DEFAULT_LISTEN])
     print(f"{len(grants)} subjects for {len(scenario.robots)} robots of {scenario.name}:")

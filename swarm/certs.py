@@ -27,6 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from swarm.proc import Exit
+
 if TYPE_CHECKING:
     from cryptography import x509
     from cryptography.hazmat.primitives.asymmetric import ec
@@ -230,12 +232,12 @@ def run_certs_from_args(args: argparse.Namespace) -> int:
         )
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return Exit.BAD_INPUT
     except ModuleNotFoundError as exc:
         if exc.name != "cryptography":
             raise
         print("error: swarm certs needs cryptography: pip install 'safeswarm[security]'")
-        return 2
+        return Exit.BAD_INPUT
     for name, path in paths.items():
         print(f"  {name:12s} {path} (key {path.with_suffix('.key')})")
     d = args.out

@@ -1,4 +1,4 @@
-"""What every node process shares: signal handling and rate-limited warnings."""
+"""What every node process shares: exit codes, signal handling and rate-limited warnings."""
 
 from __future__ import annotations
 
@@ -8,6 +8,19 @@ import signal
 import sys
 import threading
 import time
+from enum import IntEnum
+
+
+class Exit(IntEnum):
+    """The exit status of every command and node (README, "Exit status")."""
+
+    OK = 0
+    FAILED = 1  # ran, but could not do its job (e.g. the world's agents never joined)
+    BAD_INPUT = 2  # scenario file, arguments, a missing optional dependency
+    NO_ROUTER = 3  # the Zenoh session could not be opened
+    JOIN_REFUSED = 4  # world/join refused the robot (or nobody answered)
+    INTERRUPTED = 130  # Ctrl-C or SIGTERM (128 + SIGINT, the shell's convention)
+
 
 # Set by the handler below: a loop that polls it (the launcher's) still ends when the
 # KeyboardInterrupt itself was lost, e.g. raised while a library call swallowed it.

@@ -30,7 +30,6 @@ import zenoh
 from swarm.acl import read_credentials
 from swarm.keys import DEFAULT_NAMESPACE
 
-EXIT_NO_ROUTER = 3
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 DEFAULT_CONNECT_TIMEOUT_MS = 10_000
 # A client that loses its router (restarted, or a link down past the lease) reconnects by

@@ -43,11 +43,10 @@ from swarm.messages import (
     Telemetry,
 )
 from swarm.metrics import summarize, write_summary
-from swarm.proc import RateLimitedLog, realtime_gil, sigterm_as_interrupt
+from swarm.proc import Exit, RateLimitedLog, realtime_gil, sigterm_as_interrupt
 from swarm.record import read_record
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import (
-    EXIT_NO_ROUTER,
     SessionConfig,
     SessionError,
     add_session_arguments,
@@ -57,7 +56,6 @@ from swarm.session import (
 from world.episode import Episode
 
 log = logging.getLogger("world")
-EXIT_BAD_INPUT = 2
 # Telemetry buffered between two ticks (N agents × a few ticks); a ring drops the oldest when
 # full instead of blocking Zenoh's worker, which also delivers the commands.
 TELEMETRY_QUEUE = 8192
@@ -272,7 +270,7 @@ class WorldNode:
             token = session.liveliness().declare_token(k.alive("world", 0))
             try:
                 if not self._wait_for_agents():
-                    return 1
+                    return Exit.FAILED
                 self._publish_event("run_started", detail=f"{n} robots")
                 if self.cfg.realtime:
                     self._run_realtime()
@@ -435,7 +433,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         session = session_from_args(args)  # a router with --listen, else a client
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     wait_for = (
         args.wait_for
         if args.wait_for is not None
@@ -459,6 +457,6 @@ def run_from_args(args: argparse.Namespace) -> int:
         return WorldNode(config).run()
     except SessionError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_NO_ROUTER
+        return Exit.NO_ROUTER
     except KeyboardInterrupt:
-        return 130
+        return Exit.INTERRUPTED

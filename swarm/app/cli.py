@@ -15,9 +15,7 @@ from pathlib import Path
 
 import tomli_w
 
-from swarm.proc import sigterm_as_interrupt
-
-EXIT_BAD_INPUT = 2
+from swarm.proc import Exit, sigterm_as_interrupt
 
 
 def _add_scenario_overrides(p: argparse.ArgumentParser) -> None:
@@ -165,12 +163,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
             "[bold red]error:[/] --acl configures the embedded router: not with --connect "
             "(configure that router with `swarm acl`) or --transport inprocess"
         )
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     try:
         scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
     except (ScenarioError, FileNotFoundError) as exc:
         console.print(f"[bold red]error:[/] {exc}")
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     out = (
         args.out
         or Path("runs") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}"
@@ -221,7 +219,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         except KeyboardInterrupt:
             console.print("[yellow]interrupted: writing the summary of what ran[/]")
             write_report(out, wall_time_s=time.perf_counter() - wall0)
-            return 130
+            return Exit.INTERRUPTED
     summary = write_report(out, wall_time_s=time.perf_counter() - wall0, animation=args.animation)
     print_summary(summary, Console())
     console.print(f"run folder: [bold]{out}[/] (report.md, summary.json, plots)")
@@ -251,7 +249,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
         )
     except (FileNotFoundError, ValueError) as exc:
         Console(stderr=True).print(f"[bold red]error:[/] {exc}")
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     print_summary(summary, Console())
     if summary["partial"]:
         Console().print(
@@ -277,7 +275,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         runs = load_runs(args.run_dirs)
     except NotARunError as exc:
         Console(stderr=True, soft_wrap=True).print(Text.assemble(("error: ", "bold red"), str(exc)))
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     plot = write_compare_plot(runs, args.out)
     if args.json:
         print(json.dumps(compare_json(runs, plot_path=plot)))

@@ -24,9 +24,8 @@ from typing import Any
 
 from swarm.keys import Keys
 from swarm.messages import DecodeError, Odom
-from swarm.proc import sigterm_as_interrupt
+from swarm.proc import Exit, sigterm_as_interrupt
 from swarm.session import (
-    EXIT_NO_ROUTER,
     SessionError,
     add_session_arguments,
     client_config,
@@ -138,7 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             echo(session, Keys(args.namespace), stop)
     except SessionError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_NO_ROUTER
+        return Exit.NO_ROUTER
     except KeyboardInterrupt:
         return 0
     return 0

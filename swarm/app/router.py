@@ -15,9 +15,9 @@ import threading
 from pathlib import Path
 
 from swarm.acl import ROUTER_CONFIG_FILE
+from swarm.proc import Exit
 from swarm.session import (
     DEFAULT_ENDPOINT,
-    EXIT_NO_ROUTER,
     SessionConfig,
     SessionError,
     TlsConfig,
@@ -26,7 +26,6 @@ from swarm.session import (
 )
 
 log = logging.getLogger("router")
-EXIT_BAD_INPUT = 2
 
 
 def add_router_arguments(p: argparse.ArgumentParser) -> None:
@@ -83,7 +82,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         config = config_from_args(args)
     except (ValueError, SessionError) as exc:
         log.error("%s", exc)
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
@@ -98,5 +97,5 @@ def run_from_args(args: argparse.Namespace) -> int:
                 pass
     except SessionError as exc:
         log.error("%s", exc)
-        return EXIT_NO_ROUTER
+        return Exit.NO_ROUTER
     return 0

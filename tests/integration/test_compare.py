@@ -17,8 +17,9 @@ from PIL import Image
 from dashboards.compare import FIGSIZE_IN, _labels, load_run, load_runs
 from dashboards.plots import DPI
 from dashboards.summary_table import format_value
-from swarm.app.cli import EXIT_BAD_INPUT, main
+from swarm.app.cli import main
 from swarm.metrics import load_summary, summarize
+from swarm.proc import Exit
 from swarm.record import RECORD_FILE, read_record
 from tests.integration.procs import ENV
 
@@ -141,14 +142,14 @@ def test_a_folder_that_is_not_a_run_exits_2_naming_it(
     missing = tmp_path / "missing"
     for bad, why in ((empty, "has no record.msgpack"), (missing, "no such folder")):
         out = tmp_path / f"{bad.name}.png"
-        assert main(["compare", str(runs[0]), str(bad), "--out", str(out)]) == EXIT_BAD_INPUT
+        assert main(["compare", str(runs[0]), str(bad), "--out", str(out)]) == Exit.BAD_INPUT
         err = capsys.readouterr().err
         assert str(bad) in err and why in err, err
         assert not out.exists()  # nothing written
     headerless = tmp_path / "headerless"  # a run killed before its record's header was written
     headerless.mkdir()
     (headerless / RECORD_FILE).write_bytes(b"")
-    assert main(["compare", str(headerless), "--out", str(tmp_path / "h.png")]) == EXIT_BAD_INPUT
+    assert main(["compare", str(headerless), "--out", str(tmp_path / "h.png")]) == Exit.BAD_INPUT
     err = capsys.readouterr().err
     assert str(headerless) in err and "no header" in err, err
 

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from swarm.app.cli import EXIT_BAD_INPUT, main
+from swarm.app.cli import main
+from swarm.proc import Exit
 
 
 def test_bad_scenario_file_exits_2_naming_the_field(
@@ -19,7 +20,7 @@ def test_bad_scenario_file_exits_2_naming_the_field(
     )
     out = tmp_path / "run"
     status = main(["run", str(bad), "--transport", "inprocess", "--out", str(out), "--quiet"])
-    assert status == EXIT_BAD_INPUT
+    assert status == Exit.BAD_INPUT
     assert "robot.v_max_mps" in capsys.readouterr().err
     assert not out.exists()  # nothing started, nothing written
 
@@ -34,3 +35,31 @@ def test_inprocess_run_writes_the_run_folder(tmp_path: Path) -> None:
     assert main(["run", "tracking", "--transport", "inprocess", "--out", str(out), "--quiet"]) == 0
     for name in ("scenario.toml", "record.msgpack", "summary.json", "report.md", "xy.png"):
         assert (out / name).exists(), name
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["world", "no_such_scenario"],
+        ["agent", "--id", "first"],
+        ["hw", "--id", "3", "--scenario", "headon"],
+        ["dashboard", "--scenario", "no_such_scenario", "--save", "x.rrd"],
+        ["router", "--config", "no/such/router.json5"],
+        ["acl", "no_such_scenario", "--out", "acl"],
+        ["replay", "no/such/run", "--save", "x.rrd"],
+    ],
+    ids=lambda argv: argv[0],
+)
+def test_every_command_exits_bad_input_before_opening_a_session(
+    argv: list[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == Exit.BAD_INPUT
+
+
+def test_exit_codes_are_the_documented_ones() -> None:
+    readme = (Path(__file__).parents[3] / "README.md").read_text()
+    documented = "0 success, 2 bad input (scenario file, arguments), 3 no router, 4 join refused"
+    assert documented in readme.replace("\n", " ")
+    assert (Exit.OK, Exit.BAD_INPUT, Exit.NO_ROUTER, Exit.JOIN_REFUSED) == (0, 2, 3, 4)
+    assert Exit.INTERRUPTED == 130

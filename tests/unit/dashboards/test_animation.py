@@ -13,8 +13,9 @@ from PIL import Image
 
 from dashboards.animation import ANIMATION_FILE, LIDAR_COLOR, _LidarOf, write_animation
 from dashboards.report import REPORT_FILE
-from swarm.app.cli import EXIT_BAD_INPUT, main
+from swarm.app.cli import main
 from swarm.app.runner import run_inprocess
+from swarm.proc import Exit
 from swarm.record import RECORD_FILE, QpStatus, Record, RecordWriter, read_record
 from swarm.scenario import load_scenario, parse_scenario, scenario_to_dict, shipped_scenarios
 
@@ -166,7 +167,7 @@ def test_lidar_returns_lie_on_the_other_robots_surfaces(crowd: Path) -> None:
 
 def test_report_lidar_of(crowd: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     shutil.copy(crowd / RECORD_FILE, tmp_path / RECORD_FILE)
-    assert main(["report", str(tmp_path), "--lidar-of", "10"]) == EXIT_BAD_INPUT
+    assert main(["report", str(tmp_path), "--lidar-of", "10"]) == Exit.BAD_INPUT
     assert "lidar of robot 10" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == [tmp_path / RECORD_FILE]  # rejected before any writing
     assert main(["report", str(tmp_path), "--lidar-of", "3"]) == 0
