@@ -56,7 +56,7 @@ from swarm.faults import (
 from swarm.geometry import integrate_pose  # pure kinematics, shared with the simulator
 from swarm.keys import Keys
 from swarm.messages import Assignment, DecodeError, JoinRequest, Odom, Peer, Scan
-from swarm.proc import Exit, RateLimitedLog, sigterm_as_interrupt
+from swarm.proc import Exit, RateLimitedLog, add_log_arguments, setup_logging, sigterm_as_interrupt
 from swarm.scenario import ScenarioError, parse_scenario
 from swarm.session import (
     SessionConfig,
@@ -503,6 +503,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def add_agent_arguments(p: argparse.ArgumentParser) -> None:
+    add_log_arguments(p)
     p.add_argument("--id", default="auto", help="robot id to drive, or 'auto' for any free one")
     add_session_arguments(p)
     p.add_argument("--name", default=None, help="a name for the world's log")
@@ -511,7 +512,7 @@ def add_agent_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s agent %(levelname)s %(message)s")
+    setup_logging("agent", args.log_level)
     if args.id == "auto":
         want: int | None = None
     elif str(args.id).isdigit():

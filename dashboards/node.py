@@ -42,7 +42,7 @@ import zenoh
 
 from swarm.keys import Keys
 from swarm.messages import DecodeError, Event, Message, Scan, Telemetry, Truth
-from swarm.proc import Exit
+from swarm.proc import Exit, add_log_arguments, setup_logging
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import (
     SessionConfig,
@@ -405,6 +405,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:
+    add_log_arguments(p)
     p.add_argument(
         "--scenario",
         required=True,
@@ -449,9 +450,7 @@ def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    logging.basicConfig(
-        level=logging.INFO, format="%(asctime)s dashboard %(levelname)s %(message)s"
-    )
+    setup_logging("dashboard", args.log_level)
     try:
         scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
         config = DashboardConfig(

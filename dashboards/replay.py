@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from swarm.messages import Event, Telemetry, Truth
-from swarm.proc import Exit
+from swarm.proc import Exit, add_log_arguments, setup_logging
 from swarm.record import Record, read_record
 from swarm.scenario import parse_scenario
 
@@ -187,6 +187,7 @@ def replay(run_dir: Path, recording: rr.RecordingStream) -> ReplayResult:
 
 
 def add_replay_arguments(p: argparse.ArgumentParser) -> None:
+    add_log_arguments(p)
     p.add_argument("run_dir", type=Path, help="a run folder (or its record.msgpack)")
     sinks = p.add_argument_group("sinks (any combination, at least one)")
     sinks.add_argument("--save", type=Path, default=None, metavar="FILE.rrd", help="write a .rrd")
@@ -212,7 +213,7 @@ def add_replay_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s replay %(levelname)s %(message)s")
+    setup_logging("replay", args.log_level)
     if not (args.spawn or args.serve_web or args.save is not None):
         print(
             "error: choose at least one sink: --spawn, --serve-web or --save FILE.rrd",

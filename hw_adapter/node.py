@@ -71,7 +71,7 @@ from hw_adapter.rmw_zenoh import (
 )
 from swarm.keys import Keys
 from swarm.messages import Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
-from swarm.proc import Exit, RateLimitedLog
+from swarm.proc import Exit, RateLimitedLog, add_log_arguments, setup_logging
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import (
     SessionConfig,
@@ -517,6 +517,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def add_hw_arguments(p: argparse.ArgumentParser) -> None:
+    add_log_arguments(p)
     p.add_argument("--id", type=int, required=True, help="robot id K (keys robot/K/...)")
     p.add_argument("--backend", choices=BACKENDS, default="rmw_zenoh")
     add_session_arguments(p)  # the swarm's router: --connect, credentials, TLS
@@ -581,7 +582,7 @@ def add_hw_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s hw %(levelname)s %(message)s")
+    setup_logging("hw", args.log_level)
     if args.backend == "rclpy" and not rclpy_available():
         print(RCLPY_MISSING, file=sys.stderr)
         return Exit.BAD_INPUT

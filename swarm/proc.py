@@ -1,9 +1,12 @@
-"""What every node process shares: exit codes, signal handling and rate-limited warnings."""
+"""What every node process shares: exit codes, logging, signal handling and rate-limited
+warnings."""
 
 from __future__ import annotations
 
+import argparse
 import logging
 import math
+import re
 import signal
 import sys
 import threading
@@ -20,6 +23,36 @@ class Exit(IntEnum):
     NO_ROUTER = 3  # the Zenoh session could not be opened
     JOIN_REFUSED = 4  # world/join refused the robot (or nobody answered)
     INTERRUPTED = 130  # Ctrl-C or SIGTERM (128 + SIGINT, the shell's convention)
+
+
+# --- logging: one format for every node, which tests and log readers parse ---------------------
+
+LOG_LEVELS = ("debug", "info", "warning", "error")
+DEFAULT_LOG_LEVEL = "info"
+LOG_FORMAT = "%(asctime)s {node} %(levelname)s %(message)s"
+# What %(asctime)s writes (local wall time to the millisecond), for datetime.strptime ...
+LOG_TIME_FORMAT = "%Y-%m-%d %H:%M:%S,%f"
+# ... and a line of LOG_FORMAT: its time, node name, level and message.
+LOG_LINE = re.compile(
+    r"^(?P<time>\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3}) (?P<node>\S+) "
+    r"(?P<level>[A-Z]+) (?P<message>.*)$"
+)
+
+
+def add_log_arguments(p: argparse.ArgumentParser) -> None:
+    """``--log-level`` (every node has it)."""
+    p.add_argument(
+        "--log-level",
+        choices=LOG_LEVELS,
+        default=DEFAULT_LOG_LEVEL,
+        help=f"least severe log messages shown (default {DEFAULT_LOG_LEVEL})",
+    )
+
+
+def setup_logging(node: str, level: str = DEFAULT_LOG_LEVEL) -> None:
+    """Log to stderr in :data:`LOG_FORMAT`, naming ``node``, from ``level`` up (once per
+    process: a later call, e.g. a second node run in the same test process, changes nothing)."""
+    logging.basicConfig(level=level.upper(), format=LOG_FORMAT.format(node=node))
 
 
 # Set by the handler below: a loop that polls it (the launcher's) still ends when the

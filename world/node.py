@@ -43,7 +43,14 @@ from swarm.messages import (
     Telemetry,
 )
 from swarm.metrics import summarize, write_summary
-from swarm.proc import Exit, RateLimitedLog, realtime_gil, sigterm_as_interrupt
+from swarm.proc import (
+    Exit,
+    RateLimitedLog,
+    add_log_arguments,
+    realtime_gil,
+    setup_logging,
+    sigterm_as_interrupt,
+)
 from swarm.record import read_record
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import (
@@ -391,6 +398,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def add_world_arguments(p: argparse.ArgumentParser) -> None:
+    add_log_arguments(p)
     p.add_argument("scenario", help="a shipped scenario name or a .toml path")
     p.add_argument("--n", type=int, default=None, help="override the number of robots")
     p.add_argument("--mode", default=None, help="override the controller mode")
@@ -426,7 +434,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s world %(levelname)s %(message)s")
+    setup_logging("world", args.log_level)
     realtime_gil()
     try:
         scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)

@@ -15,7 +15,7 @@ import threading
 from pathlib import Path
 
 from swarm.acl import ROUTER_CONFIG_FILE
-from swarm.proc import Exit
+from swarm.proc import Exit, add_log_arguments, setup_logging
 from swarm.session import (
     DEFAULT_ENDPOINT,
     SessionConfig,
@@ -29,6 +29,7 @@ log = logging.getLogger("router")
 
 
 def add_router_arguments(p: argparse.ArgumentParser) -> None:
+    add_log_arguments(p)
     p.add_argument(
         "--listen",
         action="append",
@@ -77,7 +78,7 @@ def config_from_args(args: argparse.Namespace) -> SessionConfig:
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s router %(levelname)s %(message)s")
+    setup_logging("router", args.log_level)
     try:
         config = config_from_args(args)
     except (ValueError, SessionError) as exc:

@@ -14,10 +14,9 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from swarm.app.launcher import free_tcp_port
+from swarm.proc import LOG_LINE, LOG_TIME_FORMAT
 
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
-# The logging prefix every node writes ("%(asctime)s"): local wall time to the millisecond.
-_ASCTIME = re.compile(r"^(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3}) ")
 
 
 def endpoint() -> str:
@@ -76,9 +75,9 @@ class Proc:
         found = re.compile(pattern)
         out = []
         for line in self.log().splitlines():
-            stamp = _ASCTIME.match(line)
+            stamp = LOG_LINE.match(line)
             if stamp and found.search(line):
-                when = datetime.datetime.strptime(stamp.group(1), "%Y-%m-%d %H:%M:%S,%f")
+                when = datetime.datetime.strptime(stamp["time"], LOG_TIME_FORMAT)
                 out.append(when.timestamp())  # naive local time, as logging wrote it
         return out
 
