@@ -56,13 +56,14 @@ from swarm.faults import (
 from swarm.geometry import integrate_pose  # pure kinematics, shared with the simulator
 from swarm.keys import Keys
 from swarm.messages import Assignment, DecodeError, JoinRequest, Odom, Peer, Scan
-from swarm.proc import Exit, RateLimitedLog, add_log_arguments, setup_logging, sigterm_as_interrupt
+from swarm.proc import Exit, RateLimitedLog, add_log_arguments, setup_logging, stop_on_signals
 from swarm.scenario import ScenarioError, parse_scenario
 from swarm.session import (
     SessionConfig,
     SessionError,
     add_session_arguments,
     open_session,
+    publisher_options,
     session_from_args,
 )
 
@@ -165,12 +166,18 @@ class AgentNode:
 
     # --- joining ------------------------------------------------------------------------------
     def join(
-        self, session: zenoh.Session, want_id: int | None, *, rejoin: bool = False
-    ) -> Assignment:
-        """Ask ``world/join`` until the world answers (it may start after us)."""
+        self,
+        session: zenoh.Session,
+        want_id: int | None,
+        *,
+        rejoin: bool = False,
+        stop: threading.Event | None = None,
+    ) -> Assignment | None:
+        """Ask ``world/join`` until the world answers (it may start after us); None if
+        ``stop`` is set first."""
         req = JoinRequest(want_id=want_id, name=self.cfg.name, rejoin=rejoin).encode()
         deadline = time.monotonic() + self.cfg.join_timeout_s
-        while True:
+        while stop is None or not stop.is_set():
             for reply in session.get(self.keys.join, payload=req, timeout=2.0):
                 if reply.ok is None:
                     continue
@@ -188,6 +195,7 @@ class AgentNode:
                     f"no world answered on {self.keys.join} within {self.cfg.join_timeout_s:.0f} s"
                 )
             time.sleep(0.2)
+        return None
 
     # --- callbacks (Zenoh threads) ------------------------------------------------------------
     def _subscribe(self, session: zenoh.Session, key: str, handler: Any) -> Any:
@@ -298,7 +306,9 @@ class AgentNode:
         stop = stop or threading.Event()
         k = self.keys
         with open_session(self.cfg.session) as session:
-            assignment = self.join(session, self.cfg.want_id)
+            assignment = self.join(session, self.cfg.want_id, stop=stop)
+            if assignment is None:
+                return Exit.INTERRUPTED
             rid = assignment.id
             scenario = parse_scenario(assignment.scenario, source="world/join")
             controller = build_controller(scenario, rid, t0_s=assignment.t0_s)
@@ -320,17 +330,7 @@ class AgentNode:
             session.liveliness().declare_subscriber(
                 k.alive("world", "*"), self._on_world_token, history=True
             )
-            # Lockstep needs every message (BLOCK: no drop on a busy link). In realtime the
-            # latest message wins, and BLOCK would let one unreachable subscriber hold up its
-            # publishers through the router: with a neighbour's link cut, this agent's Peer
-            # puts blocked after ~3.5 s and the watchdog stopped its robot too.
-            lockstep_clock = assignment.clock == "lockstep"
-            opts: dict[str, Any] = {
-                "congestion_control": zenoh.CongestionControl.BLOCK
-                if lockstep_clock
-                else zenoh.CongestionControl.DROP,
-                "reliability": zenoh.Reliability.RELIABLE,
-            }
+            opts = publisher_options(lockstep=assignment.clock == "lockstep")
             pub_cmd = session.declare_publisher(k.cmd_vel(rid), **opts)
             pub_peer = session.declare_publisher(k.peer(rid), **opts)
             pub_tel = session.declare_publisher(k.telemetry(rid), **opts)
@@ -361,7 +361,7 @@ class AgentNode:
                         self._faults.dropped,
                         self._faults.received,
                     )
-        return 0
+        return Exit.INTERRUPTED if stop.is_set() else Exit.OK
 
     def _channel(self, session: zenoh.Session, key: str, capacity: int) -> Any:
         """A subscriber whose samples wait in a channel for the main loop (see below); behind
@@ -399,7 +399,8 @@ class AgentNode:
         while not stop.is_set():
             if self._rejoin.is_set():  # a new world: claim our robot again, start afresh
                 self._rejoin.clear()
-                self.join(session, rid, rejoin=True)
+                if self.join(session, rid, rejoin=True, stop=stop) is None:
+                    break
                 state, last_tick, last_scan_tick = controller.initial_state(), -1, -1
                 in_flight = None
             try:
@@ -534,17 +535,14 @@ def run_from_args(args: argparse.Namespace) -> int:
         join_timeout_s=args.join_timeout_s,
         faults=faults,
     )
-    sigterm_as_interrupt()
     try:
-        return AgentNode(config).run()
+        return AgentNode(config).run(stop_on_signals())
     except SessionError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return Exit.NO_ROUTER
     except (JoinRefusedError, ScenarioError) as exc:
         print(f"error: join refused: {exc}", file=sys.stderr)
         return Exit.JOIN_REFUSED
-    except KeyboardInterrupt:
-        return Exit.INTERRUPTED
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -26,7 +26,6 @@ import json
 import logging
 import math
 import shutil
-import signal
 import sys
 import threading
 import time
@@ -42,7 +41,7 @@ import zenoh
 
 from swarm.keys import Keys
 from swarm.messages import DecodeError, Event, Message, Scan, Telemetry, Truth
-from swarm.proc import Exit, add_log_arguments, setup_logging
+from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import (
     SessionConfig,
@@ -472,14 +471,7 @@ def run_from_args(args: argparse.Namespace) -> int:
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return Exit.BAD_INPUT
-    stop = threading.Event()
-
-    def on_signal(signum: int, frame: object) -> None:
-        stop.set()  # a clean stop: close Zenoh, log what is queued, flush the recording
-        signal.signal(signum, signal.SIG_DFL)  # a second signal does not wait for that
-
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
+    stop = stop_on_signals()  # a clean stop: close Zenoh, log what is queued, flush the recording
     node = DashboardNode(config)
     try:
         summary = node.run(stop)

@@ -22,9 +22,7 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
 import sys
-import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from swarm.messages import Event, Telemetry, Truth
-from swarm.proc import Exit, add_log_arguments, setup_logging
+from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
 from swarm.record import Record, read_record
 from swarm.scenario import parse_scenario
 
@@ -261,10 +259,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         log.error("the recording's sinks did not take every row: %s", exc)
     if url is not None:
         print(f"replay: open {url} (Ctrl-C to stop serving)", flush=True)
-        stop = threading.Event()
-        signal.signal(signal.SIGINT, lambda *_: stop.set())
-        signal.signal(signal.SIGTERM, lambda *_: stop.set())
-        stop.wait()
+        stop_on_signals().wait()
     rec.disconnect()
     if args.save is not None:
         print(f"recording written to {args.save}", flush=True)

@@ -39,7 +39,6 @@ import json
 import logging
 import math
 import os
-import signal
 import sys
 import threading
 import time
@@ -71,13 +70,14 @@ from hw_adapter.rmw_zenoh import (
 )
 from swarm.keys import Keys
 from swarm.messages import Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
-from swarm.proc import Exit, RateLimitedLog, add_log_arguments, setup_logging
+from swarm.proc import Exit, RateLimitedLog, add_log_arguments, setup_logging, stop_on_signals
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import (
     SessionConfig,
     SessionError,
     add_session_arguments,
     open_session,
+    publisher_options,
     session_from_args,
 )
 
@@ -327,10 +327,7 @@ class HwNode:
         cfg, k = self.cfg, self.keys
         rid = cfg.robot_id
         with open_session(cfg.swarm_session) as session:
-            opts: dict[str, Any] = {
-                "congestion_control": zenoh.CongestionControl.DROP,  # latest wins
-                "reliability": zenoh.Reliability.RELIABLE,
-            }
+            opts = publisher_options(lockstep=False)  # a real robot: latest wins
             self._pub_scan = session.declare_publisher(k.scan(rid), **opts)
             self._pub_odom = session.declare_publisher(k.odom(rid), **opts)
             with _open_backend(self) as transport:
@@ -591,9 +588,7 @@ def run_from_args(args: argparse.Namespace) -> int:
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return Exit.BAD_INPUT
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop = stop_on_signals()
     try:
         return HwNode(config).run(stop)
     except SessionError as exc:

@@ -55,16 +55,38 @@ def setup_logging(node: str, level: str = DEFAULT_LOG_LEVEL) -> None:
     logging.basicConfig(level=level.upper(), format=LOG_FORMAT.format(node=node))
 
 
+# --- stopping ------------------------------------------------------------------------------------
+
+
+def stop_on_signals() -> threading.Event:
+    """How every node stops: SIGINT and SIGTERM set the returned flag, which the node's loop
+    polls, so it leaves through its ``with`` blocks (Zenoh session closed, record finished,
+    robot sent a zero command). A second signal ends the process at once (the default action
+    is restored), for a clean stop that hangs. A node whose job a signal cuts short (the world,
+    an agent) then exits :attr:`Exit.INTERRUPTED`; one that a signal is the normal end of (a
+    router, the hardware adapter, a dashboard) exits :attr:`Exit.OK`."""
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: object) -> None:
+        stop.set()
+        signal.signal(signum, signal.SIG_DFL)
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    return stop
+
+
 # Set by the handler below: a loop that polls it (the launcher's) still ends when the
 # KeyboardInterrupt itself was lost, e.g. raised while a library call swallowed it.
 INTERRUPTED = threading.Event()
 
 
 def sigterm_as_interrupt() -> None:
-    """Make SIGTERM end the process like Ctrl-C: KeyboardInterrupt unwinds the ``with`` blocks,
-    so every Zenoh session is closed and every record finished (Python as PID 1, or under a
-    launcher, would otherwise die without cleaning up). SIGINT goes through the same handler,
-    which also sets :data:`INTERRUPTED`."""
+    """For the applications on the roof (``swarm run``, the benchmarks), not for nodes: make
+    SIGTERM end the process like Ctrl-C, a KeyboardInterrupt that unwinds the nested ``with``
+    blocks of the launcher and the in-process runner (children stopped, record finished) without
+    each of them polling a flag. SIGINT goes through the same handler, which also sets
+    :data:`INTERRUPTED`."""
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, _interrupt)
 

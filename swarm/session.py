@@ -24,6 +24,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import zenoh
 
@@ -181,6 +182,20 @@ def client_config(
 
 def peer_config(*, listen: Sequence[str] = (), connect: Sequence[str] = ()) -> SessionConfig:
     return SessionConfig(mode="peer", listen=tuple(listen), connect=tuple(connect))
+
+
+def publisher_options(*, lockstep: bool) -> dict[str, Any]:
+    """The options of every data publisher (``declare_publisher(key, **options)``).
+
+    Lockstep needs every message: BLOCK, no drop on a busy link. In realtime the latest message
+    wins, and BLOCK would let one unreachable subscriber (a robot whose link is cut) hold up its
+    publishers through the router, and so every other robot's messages too."""
+    return {
+        "congestion_control": zenoh.CongestionControl.BLOCK
+        if lockstep
+        else zenoh.CongestionControl.DROP,
+        "reliability": zenoh.Reliability.RELIABLE,
+    }
 
 
 def open_session(config: SessionConfig) -> zenoh.Session:

@@ -49,7 +49,7 @@ from swarm.proc import (
     add_log_arguments,
     realtime_gil,
     setup_logging,
-    sigterm_as_interrupt,
+    stop_on_signals,
 )
 from swarm.record import read_record
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
@@ -58,6 +58,7 @@ from swarm.session import (
     SessionError,
     add_session_arguments,
     open_session,
+    publisher_options,
     session_from_args,
 )
 from world.episode import Episode
@@ -110,6 +111,7 @@ class WorldNode:
         self._latency_us: list[float] = []
         self._late = 0
         self._bad = RateLimitedLog(log)
+        self._stop = threading.Event()  # set by the caller of run() to end the run early
 
     # --- callbacks (Zenoh threads) ------------------------------------------------------------
     def _robot_message(self, sample: zenoh.Sample, cls: type[M]) -> tuple[int, M] | None:
@@ -250,18 +252,14 @@ class WorldNode:
             self._pub_truth.put(ep.truth().encode())
 
     # --- main loop ----------------------------------------------------------------------------
-    def run(self) -> int:
+    def run(self, stop: threading.Event | None = None) -> int:
+        """Serve the scenario until it ends (:attr:`Exit.OK`) or ``stop`` is set
+        (:attr:`Exit.INTERRUPTED`); the record is finished either way."""
+        self._stop = stop or threading.Event()
         k, n = self.keys, self.episode.n
         with open_session(self.cfg.session) as session:
             self._session = session
-            # Realtime: latest wins, and a robot whose link is cut must not hold up the others'
-            # sensors through the router (BLOCK would); lockstep needs every message.
-            opts: dict[str, Any] = {
-                "congestion_control": zenoh.CongestionControl.DROP
-                if self.cfg.realtime
-                else zenoh.CongestionControl.BLOCK,
-                "reliability": zenoh.Reliability.RELIABLE,
-            }
+            opts = publisher_options(lockstep=not self.cfg.realtime)
             self._pub_odom = [session.declare_publisher(k.odom(i), **opts) for i in range(n)]
             self._pub_scan = [session.declare_publisher(k.scan(i), **opts) for i in range(n)]
             self._pub_clock = session.declare_publisher(k.clock)
@@ -277,22 +275,26 @@ class WorldNode:
             token = session.liveliness().declare_token(k.alive("world", 0))
             try:
                 if not self._wait_for_agents():
-                    return Exit.FAILED
+                    return Exit.INTERRUPTED if self._stop.is_set() else Exit.FAILED
                 self._publish_event("run_started", detail=f"{n} robots")
                 if self.cfg.realtime:
                     self._run_realtime()
                 else:
                     self._run_lockstep()
+                if self._stop.is_set():
+                    return Exit.INTERRUPTED
                 self._publish_event("run_finished")
             finally:
                 self._finish()
                 token.undeclare()
-        return 0
+        return Exit.OK
 
     def _wait_for_agents(self) -> bool:
         deadline = time.monotonic() + self.cfg.start_timeout_s
         with self._cond:
             while len(self._live) < self.cfg.wait_for:
+                if self._stop.is_set():
+                    return False
                 left = deadline - time.monotonic()
                 if left <= 0:
                     log.error(
@@ -308,17 +310,19 @@ class WorldNode:
     def _run_lockstep(self) -> None:
         ep = self.episode
         running = True
-        while running:
+        while running and not self._stop.is_set():
             tick = ep.tick
             self._publish_sensors()
             deadline = time.monotonic() + self.cfg.lockstep_timeout_s
             with self._cond:
                 while True:
                     missing = [i for i in self._live if not self._has_command(i, tick)]
-                    if not missing or time.monotonic() >= deadline:
+                    if not missing or time.monotonic() >= deadline or self._stop.is_set():
                         break
                     self._cond.wait(max(0.0, min(0.5, deadline - time.monotonic())))
                 cmds, telemetry = self._commands_for(tick)
+            if self._stop.is_set():  # interrupted while waiting: this tick is not integrated
+                break
             for i in missing:
                 self._publish_event("lockstep_timeout", robot=i, detail=f"no command for {tick}")
             running = ep.advance(cmds, telemetry)
@@ -341,7 +345,7 @@ class WorldNode:
         dt = ep.world.dt_s
         next_wall = time.monotonic()
         running = True
-        while running:
+        while running and not self._stop.is_set():
             tick = ep.tick
             self._publish_sensors()
             next_wall += dt
@@ -460,11 +464,8 @@ def run_from_args(args: argparse.Namespace) -> int:
         lockstep_timeout_s=args.lockstep_timeout_s,
         publish_truth=not args.no_truth,
     )
-    sigterm_as_interrupt()
     try:
-        return WorldNode(config).run()
+        return WorldNode(config).run(stop_on_signals())
     except SessionError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return Exit.NO_ROUTER
-    except KeyboardInterrupt:
-        return Exit.INTERRUPTED

@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
-import threading
 from pathlib import Path
 
 from swarm.acl import ROUTER_CONFIG_FILE
-from swarm.proc import Exit, add_log_arguments, setup_logging
+from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
 from swarm.session import (
     DEFAULT_ENDPOINT,
     SessionConfig,
@@ -84,9 +82,7 @@ def run_from_args(args: argparse.Namespace) -> int:
     except (ValueError, SessionError) as exc:
         log.error("%s", exc)
         return Exit.BAD_INPUT
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop = stop_on_signals()
     try:
         with open_session(config):
             log.info(

@@ -1,12 +1,15 @@
-"""Process plumbing shared by every node: the log format, its parser and --log-level."""
+"""Process plumbing shared by every node: the log format and --log-level, stopping, publishers."""
 
 from __future__ import annotations
 
 import argparse
 import datetime
 import logging
+import os
+import signal
 
 import pytest
+import zenoh
 
 from swarm.proc import (
     LOG_FORMAT,
@@ -14,7 +17,9 @@ from swarm.proc import (
     LOG_TIME_FORMAT,
     add_log_arguments,
     setup_logging,
+    stop_on_signals,
 )
+from swarm.session import publisher_options
 
 
 def test_a_logged_line_parses_back_to_its_time_node_level_and_message() -> None:
@@ -42,3 +47,27 @@ def test_log_level_flag_sets_the_root_level(monkeypatch: pytest.MonkeyPatch) -> 
     assert root.handlers[0].formatter._fmt == LOG_FORMAT.format(node="agent")
     with pytest.raises(SystemExit):
         p.parse_args(["--log-level", "loud"])
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_sets_the_stop_flag_and_a_second_one_is_not_caught(sig: int) -> None:
+    saved = signal.getsignal(sig)
+    try:
+        stop = stop_on_signals()
+        assert not stop.is_set()
+        os.kill(os.getpid(), sig)
+        assert stop.wait(1.0)
+        assert signal.getsignal(sig) == signal.SIG_DFL  # the next one ends the process
+    finally:
+        signal.signal(sig, saved)
+
+
+@pytest.mark.parametrize(
+    ("lockstep", "congestion"),
+    [(True, zenoh.CongestionControl.BLOCK), (False, zenoh.CongestionControl.DROP)],
+)
+def test_publisher_options_block_only_in_lockstep(
+    lockstep: bool, congestion: zenoh.CongestionControl
+) -> None:
+    opts = publisher_options(lockstep=lockstep)
+    assert opts == {"congestion_control": congestion, "reliability": zenoh.Reliability.RELIABLE}
