@@ -23,8 +23,8 @@ a command for longer than ``--watchdog-s``. It also sends a zero command when it
 Standing in for the world: an agent gets its robot and scenario from ``world/join`` and only
 commands while a ``alive/world/*`` token is present. On a real robot there is no world, so with
 ``--scenario NAME_OR_PATH`` (and ``--robot-index``, default K) the adapter takes the world's
-place for its own robot: it answers ``world/join`` requests for robot K (and ``--id auto`` ones
-while K is free) with an Assignment (clock ``realtime``; the robot's plan is the scenario's
+place for its own robot: with the world's claim server (:mod:`swarm.join`), it answers
+``world/join`` requests for robot K (and ``--id auto`` ones while K is free) with an Assignment (clock ``realtime``; the robot's plan is the scenario's
 robot ``--robot-index``; the trajectory starts ``--start-delay-s`` after the join) and declares
 ``alive/world/0``. Without ``--scenario`` it declares neither, and a world (or another adapter)
 must serve the join. Its own token ``alive/hw/K`` is always declared. The odometry is mapped
@@ -68,6 +68,7 @@ from hw_adapter.rmw_zenoh import (
     normalize_namespace,
     validate_node_name,
 )
+from swarm.join import ClaimTable, JoinServer
 from swarm.keys import Keys
 from swarm.messages import Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
 from swarm.proc import Exit, RateLimitedLog, add_log_arguments, setup_logging, stop_on_signals
@@ -84,7 +85,6 @@ from swarm.session import (
 log = logging.getLogger("hw_adapter")
 BACKENDS = ("rmw_zenoh", "rclpy")
 STOP_LEAD_S = 0.05  # the watchdog stop leaves this early (wake-up + transport latency)
-CLAIM_TIMEOUT_S = 10.0  # a join answered for an agent that never shows its token is freed
 ZERO_CMD = Cmd(t_s=0.0, tick=0, v_mps=0.0, omega_radps=0.0)
 RCLPY_MISSING = (
     "error: the rclpy backend needs ROS 2 Jazzy's Python packages (rclpy, sensor_msgs, "
@@ -163,8 +163,13 @@ class HwNode:
         self._transport: RosTransport | None = None
         self._cmd_active = False  # a command is applied and not yet stopped
         self._last_cmd_mono = -math.inf
-        self._agent_alive = False
-        self._claimed_mono = -math.inf
+        self._claims = ClaimTable([config.robot_id], serves_all=False)
+        self._join = JoinServer(
+            self._claims,
+            lock=self._cond,
+            assignment=self._assignment,
+            on_bad=lambda why: self._count_bad(self.keys.join, why),
+        )
         self._pub_scan: Any = None
         self._pub_odom: Any = None
         self._bad = RateLimitedLog(log)
@@ -272,39 +277,23 @@ class HwNode:
 
     # --- standing in for the world ------------------------------------------------------------
     def _on_agent_token(self, sample: zenoh.Sample) -> None:
+        up = sample.kind == zenoh.SampleKind.PUT
         with self._cond:
-            self._agent_alive = sample.kind == zenoh.SampleKind.PUT
-            if self._agent_alive:
-                self._claimed_mono = -math.inf
-        log.info("agent of robot %d %s", self.cfg.robot_id, "up" if self._agent_alive else "gone")
+            if up:
+                self._claims.agent_up(self.cfg.robot_id)
+            else:
+                self._claims.agent_gone(self.cfg.robot_id)
+        log.info("agent of robot %d %s", self.cfg.robot_id, "up" if up else "gone")
 
-    def _on_join(self, query: zenoh.Query) -> None:
-        k = self.cfg.robot_id
-        try:
-            req = JoinRequest.decode(query.payload.to_bytes() if query.payload else b"")
-        except DecodeError as exc:
-            self._count_bad(self.keys.join, str(exc))
-            query.reply(query.key_expr, self._assignment(ok=False, error=f"bad request: {exc}"))
-            return
-        with self._cond:
-            now = time.monotonic()
-            taken = self._agent_alive or now - self._claimed_mono < CLAIM_TIMEOUT_S
-            if req.want_id is None:
-                if taken:
-                    return  # silent: another robot's adapter (or a world) may have a free one
-            elif req.want_id != k:
-                return  # another robot's adapter (or a world) answers for that one
-            elif taken and not (req.rejoin and self._agent_alive):
-                error = f"robot {k} is driven by another agent"
-                query.reply(query.key_expr, self._assignment(ok=False, error=error))
-                return
-            self._claimed_mono = now
-            self.counters["joins"] += 1
-            t0_s = (self._last_t_s or 0.0) + self.cfg.start_delay_s
-        log.info("join: %s drives robot %d (trajectory from t = %.2f s)", req.name, k, t0_s)
-        query.reply(query.key_expr, self._assignment(ok=True, error="", t0_s=t0_s))
-
-    def _assignment(self, *, ok: bool, error: str, t0_s: float = 0.0) -> bytes:
+    def _assignment(self, rid: int | None, error: str, req: JoinRequest | None) -> Assignment:
+        """The reply to a join: the scenario with our robot's plan as entry K; a grant starts
+        the trajectory ``start_delay_s`` after the robot's latest odometry."""
+        t0_s = 0.0
+        if rid is not None and req is not None:
+            with self._cond:
+                self.counters["joins"] += 1
+                t0_s = (self._last_t_s or 0.0) + self.cfg.start_delay_s
+            log.info("join: %s drives robot %d (trajectory from t = %.2f s)", req.name, rid, t0_s)
         scenario = self.cfg.scenario
         assert scenario is not None
         table = scenario_to_dict(scenario)
@@ -313,13 +302,13 @@ class HwNode:
         robots[k], robots[i] = robots[i], robots[k]
         table["robots"] = robots
         return Assignment(
-            ok=ok,
+            ok=rid is not None,
             id=self.cfg.robot_id,
             error=error,
             scenario=table,
             clock="realtime",
             t0_s=t0_s,
-        ).encode()
+        )
 
     # --- main loop ----------------------------------------------------------------------------
     def run(self, stop: threading.Event | None = None) -> int:
@@ -339,7 +328,7 @@ class HwNode:
                     session.liveliness().declare_subscriber(
                         k.alive("agent", rid), self._on_agent_token, history=True
                     )
-                    session.declare_queryable(k.join, self._on_join)
+                    session.declare_queryable(k.join, self._join.on_query)
                     tokens.append(session.liveliness().declare_token(k.alive("world", 0)))
                 log.info(
                     "%s",

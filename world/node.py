@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from swarm.join import ClaimTable, JoinServer
 from swarm.keys import Keys
 from swarm.messages import (
     Assignment,
@@ -67,7 +68,6 @@ log = logging.getLogger("world")
 # Telemetry buffered between two ticks (N agents × a few ticks); a ring drops the oldest when
 # full instead of blocking Zenoh's worker, which also delivers the commands.
 TELEMETRY_QUEUE = 8192
-CLAIM_TIMEOUT_S = 10.0  # a claimed robot whose agent never shows its token is freed again
 
 
 @dataclass(frozen=True)
@@ -104,8 +104,14 @@ class WorldNode:
         self._cmd_wall: list[float] = [-math.inf] * n
         self._telemetry: list[Telemetry | None] = [None] * n
         self._tel_rx: Any = None  # the telemetry channel, once the session is open
-        self._live: set[int] = set()
-        self._claims: dict[int, float] = {}  # robot id → wall time of the claim
+        self._claims = ClaimTable(range(n), serves_all=True)
+        self._live = self._claims.live  # robots whose agent's token is present
+        self._join = JoinServer(
+            self._claims,
+            lock=self._cond,
+            assignment=self._assignment,
+            on_bad=lambda why: self._count_bad(self.keys.join, why),
+        )
         self._stopped: set[int] = set()  # robots currently stopped by the watchdog
         self._odom_wall = 0.0
         self._latency_us: list[float] = []
@@ -168,50 +174,19 @@ class WorldNode:
             return
         with self._cond:
             if sample.kind == zenoh.SampleKind.PUT:
-                self._live.add(rid)
-                self._claims.pop(rid, None)
+                self._claims.agent_up(rid)
                 kind = "agent_joined"
             else:
-                self._live.discard(rid)
+                self._claims.agent_gone(rid)
                 if 0 <= rid < len(self._cmds):
                     self._cmds[rid] = None  # its robot stops on the next tick
                 kind = "agent_left"
             self._cond.notify_all()
         self._publish_event(kind, robot=rid)
 
-    def _on_join(self, query: zenoh.Query) -> None:
-        try:
-            req = JoinRequest.decode(query.payload.to_bytes() if query.payload else b"")
-        except DecodeError as exc:
-            self._count_bad(self.keys.join, str(exc))
-            query.reply(query.key_expr, self._assignment(None, f"bad request: {exc}").encode())
-            return
-        rid: int | None
-        with self._cond:
-            now = time.monotonic()
-            for claimed, t in list(self._claims.items()):
-                if now - t > CLAIM_TIMEOUT_S:
-                    del self._claims[claimed]
-            taken = self._live | set(self._claims)
-            if req.want_id is None:
-                free = [i for i in range(self.episode.n) if i not in taken]
-                rid = free[0] if free else None
-                error = "" if free else f"all {self.episode.n} robots are driven already"
-            elif req.want_id >= self.episode.n:
-                rid, error = None, f"robot {req.want_id} does not exist (0..{self.episode.n - 1})"
-            elif req.rejoin and req.want_id in self._live:
-                rid, error = req.want_id, ""  # the token holder asks again (restarted world)
-            elif req.want_id in taken:
-                rid, error = None, f"robot {req.want_id} is driven by another agent"
-            else:
-                rid, error = req.want_id, ""
-            if rid is not None:
-                self._claims[rid] = now
-        if rid is not None:
+    def _assignment(self, rid: int | None, error: str, req: JoinRequest | None) -> Assignment:
+        if rid is not None and req is not None:
             log.info("join: %s drives robot %d", req.name, rid)
-        query.reply(query.key_expr, self._assignment(rid, error).encode())
-
-    def _assignment(self, rid: int | None, error: str) -> Assignment:
         return Assignment(
             ok=rid is not None,
             id=rid if rid is not None else 0,
@@ -271,7 +246,7 @@ class WorldNode:
             session.liveliness().declare_subscriber(
                 k.alive("agent", "*"), self._on_agent_token, history=True
             )
-            session.declare_queryable(k.join, self._on_join)
+            session.declare_queryable(k.join, self._join.on_query)
             token = session.liveliness().declare_token(k.alive("world", 0))
             try:
                 if not self._wait_for_agents():
