@@ -45,6 +45,7 @@ from agent.control.controller import (
     uses_scan,
 )
 from agent.telemetry import telemetry_message
+from swarm.args import add_id_argument
 from swarm.faults import (
     FaultConfig,
     FaultConfigError,
@@ -505,22 +506,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 def add_agent_arguments(p: argparse.ArgumentParser) -> None:
     add_log_arguments(p)
-    p.add_argument("--id", default="auto", help="robot id to drive, or 'auto' for any free one")
+    add_id_argument(p, auto=True, help="robot id to drive, or 'auto' for any free one (default)")
     add_session_arguments(p)
     p.add_argument("--name", default=None, help="a name for the world's log")
-    p.add_argument("--join-timeout-s", type=float, default=30.0)
+    p.add_argument(
+        "--join-timeout-s",
+        type=float,
+        default=AgentNodeConfig.join_timeout_s,
+        help="give up (exit 4) when no world answers world/join this long",
+    )
     add_fault_arguments(p)
 
 
 def run_from_args(args: argparse.Namespace) -> int:
     setup_logging("agent", args.log_level)
-    if args.id == "auto":
-        want: int | None = None
-    elif str(args.id).isdigit():
-        want = int(args.id)
-    else:
-        print(f"error: --id must be a robot id or 'auto', got {args.id!r}", file=sys.stderr)
-        return Exit.BAD_INPUT
+    want: int | None = args.id
     try:
         faults = fault_config_from_args(args)
         session = session_from_args(args)

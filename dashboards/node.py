@@ -3,7 +3,7 @@
 A read-only sink (STYLE point 11): it declares subscribers only — ``world/truth``,
 ``robot/*/telemetry``, ``robot/*/scan``, ``world/events`` — and never a publisher, a queryable
 or a ``world/join`` query (joining would claim a robot). The scenario, which the view needs for
-goals, radii and limits, comes from ``--scenario`` (a shipped name or a .toml path, e.g. a run
+goals, radii and limits, comes from ``SCENARIO`` (a shipped name or a .toml path, e.g. a run
 folder's ``scenario.toml``).
 
 Zenoh callbacks only decode and put messages into a bounded queue; when it is full the oldest
@@ -39,10 +39,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import zenoh
 
+from swarm.args import add_scenario_argument, add_scenario_overrides, scenario_from_args
 from swarm.keys import Keys
 from swarm.messages import DecodeError, Event, Message, Scan, Telemetry, Truth
 from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
-from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
+from swarm.scenario import Scenario, ScenarioError, scenario_to_dict
 from swarm.session import (
     SessionConfig,
     SessionError,
@@ -65,6 +66,12 @@ POSE_HISTORY_TICKS = 256  # Truth poses kept to place late-matched scans
 LIVE_FLUSH_PERIOD_S = 0.1
 FILE_FLUSH_PERIOD_S = 1.0
 FLUSH_TIMEOUT_S = 10.0  # longest wait at exit for the sinks to take the last rows
+# The rerun sinks' defaults (the live dashboard and the replay): rerun's own viewer and web ports.
+VIEWER_PORT = 9876  # the spawned viewer's gRPC port
+WEB_PORT = 9090  # the web viewer's HTTP port
+GRPC_PORT = 9877  # the gRPC server the web viewer reads
+WEB_HOST = "127.0.0.1"  # the host name a browser uses to reach this machine
+SERVER_MEMORY_LIMIT = "256MB"  # gRPC server buffer (late viewers get this much)
 
 
 @dataclass(frozen=True)
@@ -73,13 +80,13 @@ class DashboardConfig:
     session: SessionConfig
     keys: Keys = field(default_factory=Keys)
     spawn: bool = False  # start the native viewer and stream to it
-    viewer_port: int = 9876  # the spawned viewer's gRPC port
+    viewer_port: int = VIEWER_PORT
     serve_web: bool = False  # host a gRPC server and the web viewer
-    web_port: int = 9090
-    grpc_port: int = 9877
-    web_host: str = "127.0.0.1"  # the host name a browser uses to reach this machine
+    web_port: int = WEB_PORT
+    grpc_port: int = GRPC_PORT
+    web_host: str = WEB_HOST
     save: Path | None = None  # write the recording to this .rrd
-    server_memory_limit: str = "256MB"  # gRPC server buffer (late viewers get this much)
+    server_memory_limit: str = SERVER_MEMORY_LIMIT
     duration_s: float | None = None  # stop after this much wall time
     queue_size: int = 10_000  # messages held between the Zenoh threads and the main loop
     flush_period_s: float | None = None  # None: LIVE_FLUSH_PERIOD_S with a viewer, else FILE_…
@@ -371,7 +378,7 @@ class DashboardNode:
         if isinstance(msg, Truth):
             if msg.pose.shape[0] != view.n and not warned:
                 log.warning(
-                    "world/truth has %d robots but the scenario has %d: is --scenario the one "
+                    "world/truth has %d robots but the scenario has %d: is SCENARIO the one "
                     "the world runs? (such frames are refused)",
                     msg.pose.shape[0],
                     view.n,
@@ -405,34 +412,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:
     add_log_arguments(p)
-    p.add_argument(
-        "--scenario",
-        required=True,
+    add_scenario_argument(
+        p,
+        alias=True,
         help="the scenario the world runs: a shipped name or a .toml path (e.g. RUN/scenario.toml)",
     )
-    p.add_argument("--n", type=int, default=None, help="override the number of robots")
-    p.add_argument("--mode", default=None, help="override the controller mode")
-    p.add_argument("--seed", type=int, default=None, help="override the random seed")
+    add_scenario_overrides(p)
     add_session_arguments(p)
-    sinks = p.add_argument_group("sinks (any combination, at least one)")
-    sinks.add_argument("--spawn", action="store_true", help="start the native rerun viewer")
-    sinks.add_argument("--viewer-port", type=int, default=9876, help="the spawned viewer's port")
-    sinks.add_argument(
-        "--serve-web", action="store_true", help="serve the web viewer (prints the URL to open)"
-    )
-    sinks.add_argument("--web-port", type=int, default=9090, help="web viewer HTTP port")
-    sinks.add_argument("--grpc-port", type=int, default=9877, help="gRPC port of the web viewer")
-    sinks.add_argument(
-        "--web-host",
-        default="127.0.0.1",
-        help="host name a browser uses to reach this machine (in the printed URL)",
-    )
-    sinks.add_argument("--save", type=Path, default=None, metavar="FILE.rrd", help="write a .rrd")
-    p.add_argument(
-        "--server-memory-limit",
-        default="256MB",
-        help="gRPC server buffer for late viewers, e.g. 256MB or 10%% (oldest data goes first)",
-    )
+    add_sink_arguments(p.add_argument_group("sinks (any combination, at least one)"))
     p.add_argument(
         "--duration-s", type=float, default=None, help="stop after this many seconds of wall time"
     )
@@ -448,10 +435,39 @@ def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_sink_arguments(
+    g: argparse._ArgumentGroup | argparse.ArgumentParser, *, ports: bool = True, when: str = ""
+) -> None:
+    """The rerun sink flags of the dashboard, the replay and (``ports=False``, ``when="with
+    --dashboard: "``) ``swarm run --dashboard``: --save, --spawn, --serve-web and their ports."""
+    g.add_argument(
+        "--save", type=Path, default=None, metavar="FILE.rrd", help=f"{when}write a .rrd"
+    )
+    g.add_argument("--spawn", action="store_true", help=f"{when}start the native rerun viewer")
+    g.add_argument(
+        "--serve-web", action="store_true", help=f"{when}serve the web viewer (prints the URL)"
+    )
+    if not ports:
+        return
+    g.add_argument("--viewer-port", type=int, default=VIEWER_PORT, help="the spawned viewer's port")
+    g.add_argument("--web-port", type=int, default=WEB_PORT, help="web viewer HTTP port")
+    g.add_argument("--grpc-port", type=int, default=GRPC_PORT, help="gRPC port of the web viewer")
+    g.add_argument(
+        "--web-host",
+        default=WEB_HOST,
+        help="host name a browser uses to reach this machine (in the printed URL)",
+    )
+    g.add_argument(
+        "--server-memory-limit",
+        default=SERVER_MEMORY_LIMIT,
+        help="gRPC server buffer for late viewers, e.g. 256MB or 10%% (oldest data goes first)",
+    )
+
+
 def run_from_args(args: argparse.Namespace) -> int:
     setup_logging("dashboard", args.log_level)
     try:
-        scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
+        scenario = scenario_from_args(args)
         config = DashboardConfig(
             scenario=scenario,
             session=session_from_args(args),

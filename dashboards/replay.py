@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from dashboards.node import add_sink_arguments
 from swarm.messages import Event, Telemetry, Truth
 from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
 from swarm.record import Record, read_record
@@ -187,27 +188,8 @@ def replay(run_dir: Path, recording: rr.RecordingStream) -> ReplayResult:
 def add_replay_arguments(p: argparse.ArgumentParser) -> None:
     add_log_arguments(p)
     p.add_argument("run_dir", type=Path, help="a run folder (or its record.msgpack)")
-    sinks = p.add_argument_group("sinks (any combination, at least one)")
-    sinks.add_argument("--save", type=Path, default=None, metavar="FILE.rrd", help="write a .rrd")
-    sinks.add_argument("--spawn", action="store_true", help="start the native rerun viewer")
-    sinks.add_argument("--viewer-port", type=int, default=9876, help="the spawned viewer's port")
-    sinks.add_argument(
-        "--serve-web",
-        action="store_true",
-        help="serve the web viewer (prints the URL; runs until Ctrl-C)",
-    )
-    sinks.add_argument("--web-port", type=int, default=9090, help="web viewer HTTP port")
-    sinks.add_argument("--grpc-port", type=int, default=9877, help="gRPC port of the web viewer")
-    sinks.add_argument(
-        "--web-host",
-        default="127.0.0.1",
-        help="host name a browser uses to reach this machine (in the printed URL)",
-    )
-    p.add_argument(
-        "--server-memory-limit",
-        default="256MB",
-        help="gRPC server buffer for late viewers, e.g. 256MB or 10%%",
-    )
+    # --serve-web keeps serving until Ctrl-C
+    add_sink_arguments(p.add_argument_group("sinks (any combination, at least one)"))
 
 
 def run_from_args(args: argparse.Namespace) -> int:

@@ -5,14 +5,9 @@ ROS 2 ``/scan`` (sensor_msgs/LaserScan) and ``/odom`` (nav_msgs/Odometry) become
 ``/cmd_vel`` (geometry_msgs/TwistStamped on Jazzy, or Twist with ``--cmd-type twist``). All
 mapping is in :mod:`hw_adapter.mapping`; this module only decodes → maps → publishes.
 
-Two backends, one mapping:
-
-* ``rmw_zenoh`` (default): speaks the rmw_zenoh wire itself (:mod:`hw_adapter.rmw_zenoh`) over
-  a second Zenoh session connected to the robot's ``rmw_zenohd`` router (``--ros-connect``).
-  Needs no ROS 2 installation; the robot must run ``RMW_IMPLEMENTATION=rmw_zenoh_cpp``. The
-  adapter appears in ``ros2 node list`` / ``ros2 topic list`` through its liveliness tokens.
-* ``rclpy``: a ROS 2 node (any RMW); scan with the sensor-data QoS (best effort), odometry and
-  cmd_vel reliable keep-last-10. rclpy is imported only by this backend.
+Two backends, one mapping (:mod:`hw_adapter.transports`): ``rmw_zenoh`` (default; a second
+Zenoh session to the robot's ``rmw_zenohd``, ``--ros-connect``; the robot must run
+``RMW_IMPLEMENTATION=rmw_zenoh_cpp``; no ROS 2 installation here) and ``rclpy`` (any RMW).
 
 Safety lives at the actuator: every command is clamped to the limits, and when no ``cmd_vel``
 has arrived for ``--watchdog-s`` (0.5 s) the adapter publishes a zero command itself (once per
@@ -22,14 +17,15 @@ a command for longer than ``--watchdog-s``. It also sends a zero command when it
 
 Standing in for the world: an agent gets its robot and scenario from ``world/join`` and only
 commands while a ``alive/world/*`` token is present. On a real robot there is no world, so with
-``--scenario NAME_OR_PATH`` (and ``--robot-index``, default K) the adapter takes the world's
-place for its own robot: with the world's claim server (:mod:`swarm.join`), it answers
-``world/join`` requests for robot K (and ``--id auto`` ones while K is free) with an Assignment (clock ``realtime``; the robot's plan is the scenario's
-robot ``--robot-index``; the trajectory starts ``--start-delay-s`` after the join) and declares
-``alive/world/0``. Without ``--scenario`` it declares neither, and a world (or another adapter)
-must serve the join. Its own token ``alive/hw/K`` is always declared. The odometry is mapped
-relative to where the robot started and placed at the scenario's start pose of that robot, so
-the agent's world frame is the scenario's.
+a scenario (``swarm hw SCENARIO --id K``; and ``--robot-index``, default K) the adapter takes
+the world's place for its own robot: with the world's claim server (:mod:`swarm.join`), it
+answers ``world/join`` requests for robot K (and ``--id auto`` ones while K is free) with an
+Assignment (clock ``realtime``; the robot's plan is the scenario's robot ``--robot-index``; the
+trajectory starts ``--start-delay-s`` after the join) and declares ``alive/world/0``. Without a
+scenario it declares neither, and a world (or another adapter) must serve the join. Its own
+token ``alive/hw/K`` is always declared. The odometry is mapped relative to where the robot
+started and placed at the scenario's start pose of that robot, so the agent's world frame is the
+scenario's.
 """
 
 from __future__ import annotations
@@ -42,10 +38,9 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import zenoh
 
@@ -54,6 +49,7 @@ from hw_adapter.mapping import (
     CMD_TYPES,
     LASER_SCAN,
     ODOMETRY,
+    TIME_SOURCES,
     Limits,
     MappingConfig,
     MappingError,
@@ -61,19 +57,27 @@ from hw_adapter.mapping import (
     Pose2D,
 )
 from hw_adapter.rmw_zenoh import (
-    RELIABLE_QOS,
-    SENSOR_DATA_QOS,
     Attachment,
-    RosZenohNode,
     normalize_namespace,
     validate_node_name,
 )
+from hw_adapter.transports import (
+    BACKENDS,
+    RCLPY_MISSING,
+    BackendUnavailableError,
+    RosSide,
+    RosTransport,
+    open_transport,
+    rclpy_available,
+)
+from swarm.args import add_id_argument, add_scenario_argument, scenario_name
 from swarm.join import ClaimTable, JoinServer
 from swarm.keys import Keys
 from swarm.messages import Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
 from swarm.proc import Exit, RateLimitedLog, add_log_arguments, setup_logging, stop_on_signals
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import (
+    DEFAULT_ENDPOINT,
     SessionConfig,
     SessionError,
     add_session_arguments,
@@ -83,18 +87,8 @@ from swarm.session import (
 )
 
 log = logging.getLogger("hw_adapter")
-BACKENDS = ("rmw_zenoh", "rclpy")
 STOP_LEAD_S = 0.05  # the watchdog stop leaves this early (wake-up + transport latency)
 ZERO_CMD = Cmd(t_s=0.0, tick=0, v_mps=0.0, omega_radps=0.0)
-RCLPY_MISSING = (
-    "error: the rclpy backend needs ROS 2 Jazzy's Python packages (rclpy, sensor_msgs, "
-    "nav_msgs, geometry_msgs): source /opt/ros/jazzy/setup.bash first, or use "
-    "--backend rmw_zenoh, which needs no ROS installation"
-)
-
-
-class BackendUnavailableError(RuntimeError):
-    pass
 
 
 @dataclass(frozen=True)
@@ -133,15 +127,6 @@ class HwNodeConfig:
                     f"robot id {self.robot_id}: the scenario has {n} robot(s), and the agent "
                     f"drives the scenario's robot with its own id; use an id < {n}"
                 )
-
-
-class RosTransport(Protocol):
-    """What a backend provides: a way to send a command to the robot (its inputs call
-    :meth:`HwNode.on_ros_scan` / :meth:`HwNode.on_ros_odom`)."""
-
-    def send_cmd(self, cmd: Cmd) -> None: ...
-
-    def describe(self) -> dict[str, Any]: ...
 
 
 class HwNode:
@@ -311,6 +296,16 @@ class HwNode:
         )
 
     # --- main loop ----------------------------------------------------------------------------
+    def _ros_side(self) -> RosSide:
+        cfg = self.cfg
+        return RosSide(
+            session=cfg.ros_session,
+            node_name=cfg.node_name,
+            namespace=cfg.ros_namespace,
+            domain_id=cfg.domain_id,
+            mapping=cfg.mapping,
+        )
+
     def run(self, stop: threading.Event | None = None) -> int:
         stop = stop or threading.Event()
         cfg, k = self.cfg, self.keys
@@ -319,7 +314,7 @@ class HwNode:
             opts = publisher_options(lockstep=False)  # a real robot: latest wins
             self._pub_scan = session.declare_publisher(k.scan(rid), **opts)
             self._pub_odom = session.declare_publisher(k.odom(rid), **opts)
-            with _open_backend(self) as transport:
+            with open_transport(self, backend=cfg.backend, ros=self._ros_side()) as transport:
                 with self._cond:
                     self._transport = transport
                 session.declare_subscriber(k.cmd_vel(rid), self._on_cmd)
@@ -360,139 +355,6 @@ class HwNode:
         return 0
 
 
-# --- backends ----------------------------------------------------------------------------------
-
-
-class _RmwZenohTransport:
-    def __init__(self, node: HwNode, session: zenoh.Session) -> None:
-        cfg = node.cfg
-        self._mapping = cfg.mapping
-        self.ros = RosZenohNode(
-            session, name=cfg.node_name, namespace=cfg.ros_namespace, domain_id=cfg.domain_id
-        )
-        self._cmd = self.ros.create_publisher(
-            "cmd_vel", CMD_TYPES[cfg.mapping.cmd_type], RELIABLE_QOS
-        )
-        self._scan = self.ros.create_subscription(
-            "scan", LASER_SCAN, SENSOR_DATA_QOS, node.on_scan_cdr
-        )
-        self._odom = self.ros.create_subscription("odom", ODOMETRY, RELIABLE_QOS, node.on_odom_cdr)
-
-    def send_cmd(self, cmd: Cmd) -> None:
-        now_ns = time.time_ns()
-        self._cmd.publish(
-            mapping.cmd_to_cdr(cmd, self._mapping, stamp_ns=now_ns), timestamp_ns=now_ns
-        )
-
-    def close(self) -> None:
-        missing = {"scan": self._scan.bad_attachments, "odom": self._odom.bad_attachments}
-        if any(missing.values()):  # delivered anyway; worth knowing (not rmw_zenoh publishers?)
-            log.warning("samples without a valid rmw_zenoh attachment: %s", missing)
-        self.ros.close()
-
-    def describe(self) -> dict[str, Any]:
-        return {
-            "node": self.ros.token,
-            "cmd_vel": self._cmd.key,
-            "scan": self._scan.key,
-            "odom": self._odom.key,
-        }
-
-
-class _RclpyTransport:
-    """The same mapping through rclpy (only the transport differs). Not runnable without ROS 2;
-    see RCLPY_MISSING."""
-
-    def __init__(self, node: HwNode) -> None:
-        try:
-            import rclpy
-            from builtin_interfaces.msg import Time
-            from geometry_msgs.msg import Twist, TwistStamped, Vector3
-            from nav_msgs.msg import Odometry
-            from rclpy.executors import SingleThreadedExecutor
-            from rclpy.qos import (
-                DurabilityPolicy,
-                HistoryPolicy,
-                QoSProfile,
-                ReliabilityPolicy,
-                qos_profile_sensor_data,
-            )
-            from rclpy.signals import SignalHandlerOptions
-            from sensor_msgs.msg import LaserScan
-            from std_msgs.msg import Header
-        except ImportError as exc:
-            raise BackendUnavailableError(f"{RCLPY_MISSING} ({exc})") from None
-        cfg = node.cfg
-        self._mapping = cfg.mapping
-        self._types = mapping.RosTypes(
-            time=Time, header=Header, vector3=Vector3, twist=Twist, twist_stamped=TwistStamped
-        )
-        self._rclpy = rclpy
-        rclpy.init(domain_id=cfg.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self._node = rclpy.create_node(cfg.node_name, namespace=cfg.ros_namespace)
-        reliable = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=10,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.VOLATILE,
-        )
-        cmd_type = TwistStamped if cfg.mapping.cmd_type == "twist_stamped" else Twist
-        self._cmd = self._node.create_publisher(cmd_type, "cmd_vel", reliable)
-        self._node.create_subscription(
-            LaserScan,
-            "scan",
-            lambda m: node.on_ros_scan(m, receive_ns=time.time_ns()),
-            qos_profile_sensor_data,
-        )
-        self._node.create_subscription(
-            Odometry, "odom", lambda m: node.on_ros_odom(m, receive_ns=time.time_ns()), reliable
-        )
-        self._executor = SingleThreadedExecutor()
-        self._executor.add_node(self._node)
-        self._spin = threading.Thread(target=self._executor.spin, name="rclpy", daemon=True)
-        self._spin.start()
-
-    def send_cmd(self, cmd: Cmd) -> None:
-        stamp_ns = self._node.get_clock().now().nanoseconds
-        self._cmd.publish(
-            mapping.cmd_to_ros(cmd, self._mapping, stamp_ns=stamp_ns, types=self._types)
-        )
-
-    def describe(self) -> dict[str, Any]:
-        ns = self._node.get_namespace()
-        return {"node": f"{ns.rstrip('/')}/{self._node.get_name()}", "rmw": "rclpy"}
-
-    def close(self) -> None:
-        self._executor.shutdown()
-        self._node.destroy_node()
-        self._rclpy.try_shutdown()
-
-
-@contextmanager
-def _open_backend(node: HwNode) -> Iterator[RosTransport]:
-    if node.cfg.backend == "rclpy":
-        rclpy_transport = _RclpyTransport(node)
-        try:
-            yield rclpy_transport
-        finally:
-            rclpy_transport.close()
-        return
-    with open_session(node.cfg.ros_session) as ros_session:
-        transport = _RmwZenohTransport(node, ros_session)
-        try:
-            yield transport
-        finally:
-            transport.close()
-
-
-def rclpy_available() -> bool:
-    try:
-        import rclpy  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 # --- command line ------------------------------------------------------------------------------
 
 
@@ -502,17 +364,34 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+# The MappingConfig fields set by a flag of the same meaning: (flag, field, help, choices); the
+# flag's default and type are the field's.
+_MAPPING_FLAGS: tuple[tuple[str, str, str, Sequence[str] | None], ...] = (
+    ("--cmd-type", "cmd_type", "the ROS message of cmd_vel", tuple(CMD_TYPES)),
+    ("--cmd-frame-id", "cmd_frame_id", "header.frame_id of cmd_vel", None),
+    ("--time-source", "time_source", "header: header.stamp; receive: arrival", TIME_SOURCES),
+    (
+        "--min-range-m",
+        "min_range_floor_m",
+        "returns below max(range_min, this) are no return",
+        None,
+    ),
+    ("--scan-yaw-offset-rad", "scan_yaw_offset_rad", "lidar mount yaw", None),
+)
+
+
 def add_hw_arguments(p: argparse.ArgumentParser) -> None:
     add_log_arguments(p)
-    p.add_argument("--id", type=int, required=True, help="robot id K (keys robot/K/...)")
-    p.add_argument("--backend", choices=BACKENDS, default="rmw_zenoh")
+    # K, not auto: the adapter bridges one physical robot, whose id is the operator's choice.
+    add_id_argument(p, auto=False, help="robot id K (keys robot/K/...)")
+    p.add_argument("--backend", choices=BACKENDS, default=HwNodeConfig.backend)
     add_session_arguments(p)  # the swarm's router: --connect, credentials, TLS
     p.add_argument(
         "--ros-connect",
         action="append",
         default=None,
         metavar="ENDPOINT",
-        help="rmw_zenoh backend: the robot's rmw_zenohd router (default tcp/127.0.0.1:7447)",
+        help=f"rmw_zenoh backend: the robot's rmw_zenohd router (default {DEFAULT_ENDPOINT})",
     )
     p.add_argument(
         "--ros-mode",
@@ -520,51 +399,62 @@ def add_hw_arguments(p: argparse.ArgumentParser) -> None:
         default="client",
         help="rmw_zenoh backend: Zenoh mode towards the robot (client: all through its router)",
     )
-    p.add_argument("--ros-namespace", default="/", help="ROS namespace NS: /NS/scan, ...")
+    p.add_argument(
+        "--ros-namespace", default=HwNodeConfig.ros_namespace, help="ROS namespace NS: /NS/scan"
+    )
     p.add_argument(
         "--domain-id",
         type=int,
         default=None,
         help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else 0)",
     )
-    p.add_argument("--node-name", default="safeswarm_hw_adapter", help="the ROS node's name")
-    p.add_argument("--cmd-type", choices=list(CMD_TYPES), default="twist_stamped")
-    p.add_argument("--cmd-frame-id", default="base_link", help="header.frame_id of cmd_vel")
+    p.add_argument("--node-name", default=HwNodeConfig.node_name, help="the ROS node's name")
+    defaults = MappingConfig()
+    for flag, name, help, choices in _MAPPING_FLAGS:
+        default = getattr(defaults, name)
+        p.add_argument(
+            flag, dest=name, type=type(default), default=default, choices=choices, help=help
+        )
+    burger = Limits()
     p.add_argument(
-        "--v-max-mps", type=float, default=None, help="|v| limit (default: scenario, else 0.22)"
+        "--v-max-mps",
+        type=float,
+        default=None,
+        help=f"|v| limit (default: scenario, else {burger.v_max_mps})",
     )
     p.add_argument(
         "--omega-max-radps",
         type=float,
         default=None,
-        help="|ω| limit (default: scenario, else 2.84)",
+        help=f"|ω| limit (default: scenario, else {burger.omega_max_radps})",
     )
-    p.add_argument("--watchdog-s", type=float, default=0.5, help="stale cmd_vel → zero command")
     p.add_argument(
-        "--scenario",
-        default=None,
-        metavar="NAME_OR_PATH",
+        "--watchdog-s",
+        type=float,
+        default=HwNodeConfig.watchdog_s,
+        help="stale cmd_vel → zero command",
+    )
+    add_scenario_argument(
+        p,
+        alias=True,
         help="serve world/join for robot K with this scenario (the adapter takes the world's "
         "place) and declare alive/world/0",
     )
     p.add_argument(
         "--robot-index", type=int, default=None, help="which scenario robot this is (default K)"
     )
-    p.add_argument("--start-delay-s", type=float, default=1.0, help="trajectory start after join")
+    p.add_argument(
+        "--start-delay-s",
+        type=float,
+        default=HwNodeConfig.start_delay_s,
+        help="trajectory start after join",
+    )
     p.add_argument(
         "--absolute-pose",
         action="store_true",
         help="use the odometry frame as the world frame (default: pose relative to the start, "
         "placed at the scenario's start pose)",
     )
-    p.add_argument("--time-source", choices=list(mapping.TIME_SOURCES), default="header")
-    p.add_argument(
-        "--min-range-m",
-        type=float,
-        default=0.05,
-        help="returns below max(range_min, this) are no return",
-    )
-    p.add_argument("--scan-yaw-offset-rad", type=float, default=0.0, help="lidar mount yaw")
 
 
 def run_from_args(args: argparse.Namespace) -> int:
@@ -589,31 +479,19 @@ def run_from_args(args: argparse.Namespace) -> int:
 
 
 def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
-    scenario = load_scenario(args.scenario) if args.scenario else None
+    name = scenario_name(args)
+    scenario = load_scenario(name) if name is not None else None
     robot_index = args.robot_index if args.robot_index is not None else args.id
-    robot = scenario.robot if scenario is not None else None
-    default = Limits() if robot is None else Limits(robot.v_max_mps, robot.omega_max_radps)
-    limits = Limits(
-        v_max_mps=default.v_max_mps if args.v_max_mps is None else args.v_max_mps,
-        omega_max_radps=(
-            default.omega_max_radps if args.omega_max_radps is None else args.omega_max_radps
-        ),
-    )
-    start = Pose2D()
-    if scenario is not None and 0 <= robot_index < len(scenario.robots):
-        s = scenario.robots[robot_index].start
-        start = Pose2D(x_m=s.x_m, y_m=s.y_m, theta_rad=s.theta_rad)
     domain_id = args.domain_id
     if domain_id is None:
         domain_id = int(os.environ.get("ROS_DOMAIN_ID") or 0)
-    timeout = args.connect_timeout_ms
     return HwNodeConfig(
         robot_id=args.id,
         swarm_session=session_from_args(args),
         ros_session=SessionConfig(
             mode=args.ros_mode,
-            connect=tuple(args.ros_connect or ["tcp/127.0.0.1:7447"]),
-            connect_timeout_ms=timeout,
+            connect=tuple(args.ros_connect or [DEFAULT_ENDPOINT]),
+            connect_timeout_ms=args.connect_timeout_ms,
         ),
         keys=Keys(args.namespace),
         backend=args.backend,
@@ -621,20 +499,36 @@ def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
         domain_id=domain_id,
         node_name=args.node_name,
         mapping=MappingConfig(
-            limits=limits,
+            limits=_limits(args, scenario),
             relative_pose=not args.absolute_pose,
-            start=start,
-            time_source=args.time_source,
-            min_range_floor_m=args.min_range_m,
-            scan_yaw_offset_rad=args.scan_yaw_offset_rad,
-            cmd_type=args.cmd_type,
-            cmd_frame_id=args.cmd_frame_id,
+            start=_start_pose(scenario, robot_index),
+            **{name: getattr(args, name) for _, name, _, _ in _MAPPING_FLAGS},
         ),
         watchdog_s=args.watchdog_s,
         scenario=scenario,
         robot_index=robot_index,
         start_delay_s=args.start_delay_s,
     )
+
+
+def _limits(args: argparse.Namespace, scenario: Scenario | None) -> Limits:
+    """The flags' limits, else the scenario's robot's, else the Burger's."""
+    robot = scenario.robot if scenario is not None else None
+    default = Limits() if robot is None else Limits(robot.v_max_mps, robot.omega_max_radps)
+    return Limits(
+        v_max_mps=default.v_max_mps if args.v_max_mps is None else args.v_max_mps,
+        omega_max_radps=(
+            default.omega_max_radps if args.omega_max_radps is None else args.omega_max_radps
+        ),
+    )
+
+
+def _start_pose(scenario: Scenario | None, robot_index: int) -> Pose2D:
+    """Where the scenario starts robot ``robot_index`` (the origin without a scenario)."""
+    if scenario is None or not 0 <= robot_index < len(scenario.robots):
+        return Pose2D()
+    s = scenario.robots[robot_index].start
+    return Pose2D(x_m=s.x_m, y_m=s.y_m, theta_rad=s.theta_rad)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

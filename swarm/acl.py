@@ -39,19 +39,15 @@ Everything here is pure (builds dicts) but :func:`write_acl`, which writes the f
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import secrets
-import sys
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from swarm.keys import DEFAULT_NAMESPACE, Keys
-from swarm.proc import Exit
-from swarm.scenario import ScenarioError, load_scenario
+from swarm.keys import Keys
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 WORLD = "world"
@@ -332,43 +328,3 @@ def write_acl(
         _write_private(path, json.dumps(client_credentials(user, password), indent=2) + "\n")
         written[user] = path
     return written
-
-
-# --- swarm acl ---------------------------------------------------------------------------------
-
-
-def add_acl_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="a shipped scenario name or a .toml path (gives N robots)")
-    p.add_argument("--n", type=int, default=None, help="override the number of robots")
-    p.add_argument("--out", type=Path, required=True, help="folder for the files (created)")
-    p.add_argument(
-        "--listen",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help=f"the router's endpoints in {ROUTER_CONFIG_FILE} (default {DEFAULT_LISTEN})",
-    )
-    p.add_argument("--namespace", default=DEFAULT_NAMESPACE, help="key expression namespace")
-    p.add_argument(
-        "--no-hw", action="store_true", help="no hw-K subjects (simulation only: world only)"
-    )
-
-
-def run_acl_from_args(args: argparse.Namespace) -> int:
-    try:
-        scenario = load_scenario(args.scenario, n=args.n)
-        keys = Keys(args.namespace)
-    except (ScenarioError, FileNotFoundError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return Exit.BAD_INPUT
-    grants = swarm_grants(keys, len(scenario.robots), hardware=not args.no_hw)
-    written = write_acl(args.out, grants, listen=args.listen or [DEFAULT_LISTEN])
-    print(f"{len(grants)} subjects for {len(scenario.robots)} robots of {scenario.name}:")
-    for name, path in written.items():
-        print(f"  {name:12s} {path}")
-    print(
-        f"run: swarm router --acl {args.out}; every node with --credentials "
-        f"{args.out}/USER.json (e.g. swarm agent --id 0 --credentials "
-        f"{args.out}/{agent_user(0)}.json)"
-    )
-    return 0

@@ -17,17 +17,13 @@ are made, so that ``swarm`` itself starts without it.
 
 from __future__ import annotations
 
-import argparse
 import datetime as dt
 import ipaddress
 import os
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
-
-from swarm.proc import Exit
 
 if TYPE_CHECKING:
     from cryptography import x509
@@ -198,52 +194,3 @@ def write_certs(
         _write(out_dir / f"{name}.key", pair.key_pem, private=True)
         paths[name] = out_dir / f"{name}.pem"
     return paths
-
-
-# --- swarm certs -------------------------------------------------------------------------------
-
-
-def add_certs_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", type=Path, required=True, help="folder for the PEM files (created)")
-    p.add_argument(
-        "--host",
-        action="append",
-        default=None,
-        help="a name or address clients use to reach the router, repeatable "
-        f"(default {' '.join(DEFAULT_HOSTS)})",
-    )
-    p.add_argument(
-        "--client",
-        action="append",
-        default=None,
-        metavar="NAME",
-        help="a client certificate for mutual TLS, repeatable (default: one named 'client')",
-    )
-    p.add_argument("--days", type=int, default=30, help="validity (a test deployment)")
-
-
-def run_certs_from_args(args: argparse.Namespace) -> int:
-    try:
-        paths = write_certs(
-            args.out,
-            hosts=args.host or DEFAULT_HOSTS,
-            clients=args.client or ["client"],
-            days=args.days,
-        )
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return Exit.BAD_INPUT
-    except ModuleNotFoundError as exc:
-        if exc.name != "cryptography":
-            raise
-        print("error: swarm certs needs cryptography: pip install 'safeswarm[security]'")
-        return Exit.BAD_INPUT
-    for name, path in paths.items():
-        print(f"  {name:12s} {path} (key {path.with_suffix('.key')})")
-    d = args.out
-    print(
-        f"run: swarm router --listen tls/127.0.0.1:7447 --tls-cert {d}/router.pem --tls-key "
-        f"{d}/router.key [--tls-ca {d}/ca.pem --mtls]; nodes: --connect tls/127.0.0.1:7447 "
-        f"--tls-ca {d}/ca.pem [--tls-cert {d}/NAME.pem --tls-key {d}/NAME.key]"
-    )
-    return 0

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from swarm.args import add_scenario_argument, add_scenario_overrides, scenario_from_args
 from swarm.join import ClaimTable, JoinServer
 from swarm.keys import Keys
 from swarm.messages import (
@@ -53,7 +54,7 @@ from swarm.proc import (
     stop_on_signals,
 )
 from swarm.record import read_record
-from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
+from swarm.scenario import Scenario, ScenarioError, scenario_to_dict
 from swarm.session import (
     SessionConfig,
     SessionError,
@@ -378,10 +379,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def add_world_arguments(p: argparse.ArgumentParser) -> None:
     add_log_arguments(p)
-    p.add_argument("scenario", help="a shipped scenario name or a .toml path")
-    p.add_argument("--n", type=int, default=None, help="override the number of robots")
-    p.add_argument("--mode", default=None, help="override the controller mode")
-    p.add_argument("--seed", type=int, default=None, help="override the random seed")
+    add_scenario_argument(p)
+    add_scenario_overrides(p)
     p.add_argument("--out", type=Path, default=None, help="run folder for the record")
     p.add_argument("--realtime", action="store_true", help="wall-clock ticks (default: lockstep)")
     p.add_argument(
@@ -416,7 +415,7 @@ def run_from_args(args: argparse.Namespace) -> int:
     setup_logging("world", args.log_level)
     realtime_gil()
     try:
-        scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
+        scenario = scenario_from_args(args)
         session = session_from_args(args)  # a router with --listen, else a client
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -242,6 +242,8 @@ def walk_parser(
 
 
 def _help_of(action: argparse.Action, prog: str) -> str:
+    if action.help == argparse.SUPPRESS:  # hidden from --help: an older spelling kept working
+        return "the same as the positional argument (older spelling, still accepted)"
     text = action.help or ""
     if "%" in text:
         params = {k: v for k, v in vars(action).items() if v is not argparse.SUPPRESS}

@@ -1,7 +1,8 @@
-"""The front door: ``swarm run | report | compare | bench ...``.
+"""The front door: ``swarm run | world | agent | ... | bench``, dispatched from :data:`COMMANDS`.
 
-Exit status: 0 success, 1 a run finished but failed its safety checks is NOT an error (the
-summary says so), 2 bad input (scenario or arguments), 130 interrupted.
+Exit status: :class:`swarm.proc.Exit` (0 success, 2 bad input, 3 no router, 4 join refused,
+130 interrupted). A run that finished but failed its safety checks is not an error: the
+summary says so.
 """
 
 from __future__ import annotations
@@ -10,29 +11,49 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import tomli_w
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.text import Text
 
+from agent.node import add_agent_arguments
+from agent.node import run_from_args as run_agent
+from dashboards.compare import (
+    NotARunError,
+    compare_json,
+    compare_table,
+    load_runs,
+    write_compare_plot,
+)
+from dashboards.node import add_dashboard_arguments, add_sink_arguments
+from dashboards.node import run_from_args as run_dashboard
+from dashboards.replay import add_replay_arguments
+from dashboards.replay import run_from_args as run_replay
+from dashboards.report import write_report
+from dashboards.summary_table import print_summary
+from hw_adapter.node import add_hw_arguments
+from hw_adapter.node import run_from_args as run_hw
+from swarm.app import bench
+from swarm.app.launcher import run_zenoh
+from swarm.app.router import add_router_arguments
+from swarm.app.router import run_from_args as run_router
+from swarm.app.runner import run_inprocess
+from swarm.app.security import add_acl_arguments, add_certs_arguments, run_acl, run_certs
+from swarm.args import add_scenario_argument, add_scenario_overrides, scenario_from_args
 from swarm.proc import Exit, sigterm_as_interrupt
+from swarm.scenario import ScenarioError, scenario_to_dict, shipped_scenarios
+from world.episode import Progress as RunProgress
+from world.node import add_world_arguments
+from world.node import run_from_args as run_world
 
 
-def _add_scenario_overrides(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="a shipped scenario name (e.g. circle) or a .toml path")
-    p.add_argument("--n", type=int, default=None, help="override the number of robots")
-    p.add_argument("--mode", default=None, help="override the controller mode")
-    p.add_argument("--seed", type=int, default=None, help="override the random seed")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="swarm", description="Safe, decentralized control of a TurtleBot swarm with CBFs."
-    )
-    sub = parser.add_subparsers(dest="command", required=True)
-
-    run = sub.add_parser("run", help="run a scenario and write its run folder")
-    _add_scenario_overrides(run)
+def _add_run_arguments(run: argparse.ArgumentParser) -> None:
+    add_scenario_argument(run)
+    add_scenario_overrides(run)
     run.add_argument(
         "--transport",
         choices=["zenoh", "inprocess"],
@@ -59,19 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="start the rerun dashboard beside the swarm (Zenoh transport); its sinks are "
         "--save, --spawn and --serve-web (default: --save RUN_DIR/dashboard.rrd)",
     )
-    run.add_argument(
-        "--save",
-        type=Path,
-        default=None,
-        metavar="FILE.rrd",
-        help="with --dashboard: save the recording to this file",
-    )
-    run.add_argument("--spawn", action="store_true", help="with --dashboard: native viewer")
-    run.add_argument(
-        "--serve-web",
-        action="store_true",
-        help="with --dashboard: serve the web viewer (prints the URL)",
-    )
+    add_sink_arguments(run, ports=False, when="with --dashboard: ")
     run.add_argument(
         "--out", type=Path, default=None, help="run folder (default: runs/<scenario>-<UTC time>)"
     )
@@ -80,23 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--animation", action="store_true", help="also write animation.gif (10–40 s more)"
     )
 
-    from agent.node import add_agent_arguments
-    from dashboards.node import add_dashboard_arguments
-    from hw_adapter.node import add_hw_arguments
-    from swarm.app.router import add_router_arguments
-    from world.node import add_world_arguments
 
-    add_world_arguments(sub.add_parser("world", help="the world simulator node"))
-    add_agent_arguments(sub.add_parser("agent", help="one robot's agent node"))
-    add_router_arguments(sub.add_parser("router", help="an embedded Zenoh router"))
-    add_hw_arguments(sub.add_parser("hw", help="hardware adapter: one real TurtleBot over ROS 2"))
-    add_dashboard_arguments(
-        sub.add_parser("dashboard", help="live rerun view of a running swarm (read-only)")
-    )
-
-    report = sub.add_parser(
-        "report", help="(re)write summary.json, plots, animation.gif and report.md"
-    )
+def _add_report_arguments(report: argparse.ArgumentParser) -> None:
     report.add_argument("run_dir", type=Path)
     report.add_argument("--no-animation", action="store_true", help="skip animation.gif")
     report.add_argument(
@@ -107,9 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="draw robot K's LIDAR returns in animation.gif (ray-cast from the recorded poses)",
     )
 
-    compare = sub.add_parser(
-        "compare", help="runs side by side: one summary table and one plot over time"
-    )
+
+def _add_compare_arguments(compare: argparse.ArgumentParser) -> None:
     compare.add_argument(
         "run_dirs", type=Path, nargs="+", metavar="RUN_DIR", help="run folders (of swarm run)"
     )
@@ -122,40 +115,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     compare.add_argument("--json", action="store_true", help="print the table as JSON only")
 
-    from dashboards.replay import add_replay_arguments
 
-    add_replay_arguments(
-        sub.add_parser("replay", help="replay a run folder into rerun (.rrd, viewer)")
-    )
-
-    from swarm.acl import add_acl_arguments
-    from swarm.certs import add_certs_arguments
-
-    add_acl_arguments(
-        sub.add_parser("acl", help="router access control and per-process credentials")
-    )
-    add_certs_arguments(sub.add_parser("certs", help="a private CA and TLS certificates (test)"))
-
-    scen = sub.add_parser("scenarios", help="list the shipped scenarios")
-    scen.set_defaults(command="scenarios")
-
-    from swarm.app.bench import add_bench_arguments
-
-    add_bench_arguments(sub.add_parser("bench", help="benchmarks (JSON out)"))
-    return parser
+def _no_arguments(p: argparse.ArgumentParser) -> None:
+    pass
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-    from dashboards.report import write_report
-    from dashboards.summary_table import print_summary
-    from swarm.app.launcher import run_zenoh
-    from swarm.app.runner import run_inprocess
-    from swarm.scenario import ScenarioError, load_scenario, scenario_to_dict
-    from world.episode import Progress as RunProgress
-
     console = Console(stderr=True)
     sigterm_as_interrupt()  # SIGTERM ends the run like Ctrl-C does
     if args.acl and (args.connect is not None or args.transport != "zenoh"):
@@ -165,8 +130,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
         return Exit.BAD_INPUT
     try:
-        scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
-    except (ScenarioError, FileNotFoundError) as exc:
+        scenario = scenario_from_args(args)
+    except (ScenarioError, FileNotFoundError, ValueError) as exc:
         console.print(f"[bold red]error:[/] {exc}")
         return Exit.BAD_INPUT
     out = (
@@ -238,11 +203,6 @@ def _dashboard_sinks(args: argparse.Namespace, run_dir: Path) -> list[str] | Non
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from rich.console import Console
-
-    from dashboards.report import write_report
-    from dashboards.summary_table import print_summary
-
     try:
         summary = write_report(
             args.run_dir, animation=not args.no_animation, lidar_of=args.lidar_of
@@ -260,17 +220,6 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from rich.console import Console
-    from rich.text import Text
-
-    from dashboards.compare import (
-        NotARunError,
-        compare_json,
-        compare_table,
-        load_runs,
-        write_compare_plot,
-    )
-
     try:
         runs = load_runs(args.run_dirs)
     except NotARunError as exc:
@@ -286,60 +235,61 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_bench(args: argparse.Namespace) -> int:
-    from swarm.app.bench import run_bench
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    print("\n".join(shipped_scenarios()))
+    return Exit.OK
 
-    return run_bench(args)
+
+@dataclass(frozen=True)
+class Command:
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+
+
+# Every subcommand: its help line, its flags and what runs it (in `swarm --help` order).
+COMMANDS: dict[str, Command] = {
+    "run": Command("run a scenario and write its run folder", _add_run_arguments, _cmd_run),
+    "world": Command("the world simulator node", add_world_arguments, run_world),
+    "agent": Command("one robot's agent node", add_agent_arguments, run_agent),
+    "router": Command("an embedded Zenoh router", add_router_arguments, run_router),
+    "hw": Command("hardware adapter: one real TurtleBot over ROS 2", add_hw_arguments, run_hw),
+    "dashboard": Command(
+        "live rerun view of a running swarm (read-only)", add_dashboard_arguments, run_dashboard
+    ),
+    "report": Command(
+        "(re)write summary.json, plots, animation.gif and report.md",
+        _add_report_arguments,
+        _cmd_report,
+    ),
+    "compare": Command(
+        "runs side by side: one summary table and one plot over time",
+        _add_compare_arguments,
+        _cmd_compare,
+    ),
+    "replay": Command(
+        "replay a run folder into rerun (.rrd, viewer)", add_replay_arguments, run_replay
+    ),
+    "acl": Command("router access control and per-process credentials", add_acl_arguments, run_acl),
+    "certs": Command("a private CA and TLS certificates (test)", add_certs_arguments, run_certs),
+    "scenarios": Command("list the shipped scenarios", _no_arguments, _cmd_scenarios),
+    "bench": Command("benchmarks (JSON out)", bench.add_bench_arguments, bench.run_bench),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="swarm", description="Safe, decentralized control of a TurtleBot swarm with CBFs."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, command in COMMANDS.items():
+        command.add_arguments(sub.add_parser(name, help=command.help))
+    return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.command == "run":
-        return _cmd_run(args)
-    if args.command == "report":
-        return _cmd_report(args)
-    if args.command == "compare":
-        return _cmd_compare(args)
-    if args.command == "bench":
-        return _cmd_bench(args)
-    if args.command == "world":
-        from world.node import run_from_args as run_world
-
-        return run_world(args)
-    if args.command == "agent":
-        from agent.node import run_from_args as run_agent
-
-        return run_agent(args)
-    if args.command == "replay":
-        from dashboards.replay import run_from_args as run_replay
-
-        return run_replay(args)
-    if args.command == "dashboard":
-        from dashboards.node import run_from_args as run_dashboard
-
-        return run_dashboard(args)
-    if args.command == "hw":
-        from hw_adapter.node import run_from_args as run_hw
-
-        return run_hw(args)
-    if args.command == "router":
-        from swarm.app.router import run_from_args as run_router
-
-        return run_router(args)
-    if args.command == "acl":
-        from swarm.acl import run_acl_from_args
-
-        return run_acl_from_args(args)
-    if args.command == "certs":
-        from swarm.certs import run_certs_from_args
-
-        return run_certs_from_args(args)
-    if args.command == "scenarios":
-        from swarm.scenario import shipped_scenarios
-
-        print("\n".join(shipped_scenarios()))
-        return 0
-    raise AssertionError(args.command)
+    return COMMANDS[args.command].run(args)
 
 
 if __name__ == "__main__":

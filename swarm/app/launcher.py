@@ -140,7 +140,7 @@ def run_zenoh(
             swarm.spawn(
                 "dashboard",
                 [
-                    *("-m", "dashboards", "--scenario", str(scenario_file)),
+                    *("-m", "dashboards", str(scenario_file)),
                     *common,
                     *login(DASHBOARD_USER),
                     *dashboard,

@@ -253,7 +253,6 @@ PENDING: dict[str, frozenset[str]] = {
     "cycles": frozenset({"swarm.app.bench"}),
     "hidden": frozenset(
         {
-            "swarm.app.cli",
             "swarm.app.bench",
             "swarm.app.loadbench",
             "swarm.app.pingbench",

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from swarm.app.cli import main
+from swarm.app.cli import build_parser, main
+from swarm.args import scenario_from_args, scenario_name
 from swarm.proc import Exit
 
 
@@ -41,9 +42,9 @@ def test_inprocess_run_writes_the_run_folder(tmp_path: Path) -> None:
     "argv",
     [
         ["world", "no_such_scenario"],
-        ["agent", "--id", "first"],
+        ["agent", "--id", "1", "--inject-loss", "2"],
         ["hw", "--id", "3", "--scenario", "headon"],
-        ["dashboard", "--scenario", "no_such_scenario", "--save", "x.rrd"],
+        ["dashboard", "no_such_scenario", "--save", "x.rrd"],
         ["router", "--config", "no/such/router.json5"],
         ["acl", "no_such_scenario", "--out", "acl"],
         ["replay", "no/such/run", "--save", "x.rrd"],
@@ -63,3 +64,34 @@ def test_exit_codes_are_the_documented_ones() -> None:
     assert documented in readme.replace("\n", " ")
     assert (Exit.OK, Exit.BAD_INPUT, Exit.NO_ROUTER, Exit.JOIN_REFUSED) == (0, 2, 3, 4)
     assert Exit.INTERRUPTED == 130
+
+
+def test_a_bad_robot_id_is_an_argument_error(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["agent", "--id", "first"])
+    assert exc.value.code == Exit.BAD_INPUT
+    assert "must be a robot id or 'auto'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["run", "world", "dashboard", "acl"])
+def test_the_scenario_is_positional_with_the_same_overrides(command: str) -> None:
+    required = ["--out", "x"] if command == "acl" else []
+    args = build_parser().parse_args([command, "circle", "--n", "4", *required])
+    assert len(scenario_from_args(args).robots) == 4
+    assert args.scenario == "circle"
+
+
+@pytest.mark.parametrize("command", ["dashboard", "hw"])
+def test_the_old_scenario_flag_still_works_where_it_was(command: str) -> None:
+    extra = ["--id", "0"] if command == "hw" else []
+    args = build_parser().parse_args([command, *extra, "--scenario", "headon"])
+    assert scenario_name(args) == "headon"
+    both = build_parser().parse_args([command, "headon", "--scenario", "circle", *extra])
+    with pytest.raises(ValueError, match="once"):
+        scenario_name(both)
+
+
+def test_agent_id_is_auto_or_k() -> None:
+    assert build_parser().parse_args(["agent"]).id is None
+    assert build_parser().parse_args(["agent", "--id", "auto"]).id is None
+    assert build_parser().parse_args(["agent", "--id", "3"]).id == 3
