@@ -424,7 +424,10 @@ def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:
         "--duration-s", type=float, default=None, help="stop after this many seconds of wall time"
     )
     p.add_argument(
-        "--queue-size", type=int, default=10_000, help="messages buffered before the oldest drop"
+        "--queue-size",
+        type=int,
+        default=DashboardConfig.queue_size,
+        help="messages buffered before the oldest drop",
     )
     p.add_argument(
         "--flush-period-s",

@@ -73,7 +73,7 @@ from hw_adapter.transports import (
 from swarm.args import add_id_argument, add_scenario_argument, scenario_name
 from swarm.join import ClaimTable, JoinServer
 from swarm.keys import Keys
-from swarm.messages import Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
+from swarm.messages import CMD_WATCHDOG_S, Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
 from swarm.proc import Exit, RateLimitedLog, add_log_arguments, setup_logging, stop_on_signals
 from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
 from swarm.session import (
@@ -102,7 +102,7 @@ class HwNodeConfig:
     domain_id: int = 0  # ROS_DOMAIN_ID
     node_name: str = "safeswarm_hw_adapter"
     mapping: MappingConfig = field(default_factory=MappingConfig)
-    watchdog_s: float = 0.5  # stale cmd_vel → zero command
+    watchdog_s: float = CMD_WATCHDOG_S  # stale cmd_vel → zero command
     scenario: Scenario | None = None  # serve world/join for robot K with this scenario
     robot_index: int = 0  # which of the scenario's robots this one is
     start_delay_s: float = 1.0  # the trajectory starts this long after the join

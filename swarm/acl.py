@@ -47,9 +47,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from swarm.keys import Keys
+from swarm.keys import DEFAULT_ENDPOINT, Keys
 
-DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
+DEFAULT_LISTEN = DEFAULT_ENDPOINT  # the router listens where the nodes look for it
 WORLD = "world"
 DASHBOARD = "dashboard"
 ROUTER_CONFIG_FILE = "router.json5"

@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from cryptography.hazmat.primitives.asymmetric import ec
 
 DEFAULT_HOSTS = ("127.0.0.1", "localhost")
+DEFAULT_DAYS = 30  # validity of a test deployment's certificates
 CA_NAME = "safeswarm test CA"
 
 
@@ -92,7 +93,7 @@ def _key_usage(*, ca: bool) -> x509.KeyUsage:
 
 
 def make_ca(
-    *, common_name: str = CA_NAME, days: int = 30, now: dt.datetime | None = None
+    *, common_name: str = CA_NAME, days: int = DEFAULT_DAYS, now: dt.datetime | None = None
 ) -> Issued:
     from cryptography import x509
     from cryptography.hazmat.primitives import hashes, serialization
@@ -122,7 +123,7 @@ def issue(
     *,
     hosts: Sequence[str] = (),
     server: bool,
-    days: int = 30,
+    days: int = DEFAULT_DAYS,
     now: dt.datetime | None = None,
 ) -> Issued:
     """A leaf certificate signed by ``ca``: a server's (``hosts`` in its subject alternative
@@ -173,7 +174,7 @@ def write_certs(
     *,
     hosts: Sequence[str] = DEFAULT_HOSTS,
     clients: Sequence[str] = ("client",),
-    days: int = 30,
+    days: int = DEFAULT_DAYS,
 ) -> dict[str, Path]:
     """Make and write the CA, the router's and the clients' certificates; name → cert path."""
     for name in ("ca", "router", *clients):

@@ -10,6 +10,8 @@ import re
 from dataclasses import dataclass
 
 DEFAULT_NAMESPACE = "swarm"
+# Where a node finds the router (and a router listens) unless told otherwise: Zenoh's own port.
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 ROLES = ("world", "agent", "hw", "dashboard")
 _NS_RE = re.compile(r"^[A-Za-z0-9_\-]+(/[A-Za-z0-9_\-]+)*$")
 

@@ -277,6 +277,11 @@ class Odom(Message):
     omega_radps: float
 
 
+# A command older than this is stale: the world (realtime) and the hardware adapter stop the
+# robot themselves (safety lives at the actuator), whatever happened to the agent or the link.
+CMD_WATCHDOG_S = 0.5
+
+
 @dataclass(frozen=True)
 class Cmd(Message):
     """A velocity command (geometry_msgs/Twist in the plane), body frame."""

@@ -29,9 +29,8 @@ from typing import Any
 import zenoh
 
 from swarm.acl import read_credentials
-from swarm.keys import DEFAULT_NAMESPACE
+from swarm.keys import DEFAULT_ENDPOINT, DEFAULT_NAMESPACE
 
-DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 DEFAULT_CONNECT_TIMEOUT_MS = 10_000
 # A client that loses its router (restarted, or a link down past the lease) reconnects by
 # itself: it retries after 100 ms, the wait doubling up to 500 ms, so it is back within 0.5 s

@@ -35,6 +35,7 @@ from swarm.args import add_scenario_argument, add_scenario_overrides, scenario_f
 from swarm.join import ClaimTable, JoinServer
 from swarm.keys import Keys
 from swarm.messages import (
+    CMD_WATCHDOG_S,
     Assignment,
     Clock,
     Cmd,
@@ -81,7 +82,7 @@ class WorldNodeConfig:
     wait_for: int = 0  # agents that must have joined before tick 0
     start_timeout_s: float = 120.0
     lockstep_timeout_s: float = 5.0
-    watchdog_s: float = 0.5
+    watchdog_s: float = CMD_WATCHDOG_S
     # Realtime: a command is applied for at most this long after it arrived; an agent that has
     # not answered since (overloaded, or its link stalls) has its robot held at rest — counted
     # as hold_stops — until a new command comes. The CBF-QP plans one control period ahead:
@@ -390,17 +391,22 @@ def add_world_arguments(p: argparse.ArgumentParser) -> None:
         help="agents to wait for before tick 0 (default: all robots in lockstep, 0 in realtime)",
     )
     add_session_arguments(p, listen=True)
-    p.add_argument("--watchdog-s", type=float, default=0.5, help="realtime command watchdog")
+    p.add_argument(
+        "--watchdog-s",
+        type=float,
+        default=WorldNodeConfig.watchdog_s,
+        help="realtime command watchdog",
+    )
     p.add_argument(
         "--hold-max-s",
         type=float,
-        default=0.1,
+        default=WorldNodeConfig.hold_max_s,
         help="realtime: longest a command is applied before the robot is held at rest",
     )
     p.add_argument(
         "--lockstep-timeout-s",
         type=float,
-        default=5.0,
+        default=WorldNodeConfig.lockstep_timeout_s,
         help="longest wait for a tick's commands in lockstep",
     )
     p.add_argument("--no-truth", action="store_true", help="do not publish world/truth")

@@ -15,7 +15,7 @@ from swarm.acl import (
     write_acl,
 )
 from swarm.args import SCENARIO_HELP, add_scenario_argument
-from swarm.certs import DEFAULT_HOSTS, write_certs
+from swarm.certs import DEFAULT_DAYS, DEFAULT_HOSTS, write_certs
 from swarm.keys import DEFAULT_NAMESPACE, Keys
 from swarm.proc import Exit
 from swarm.scenario import ScenarioError, load_scenario
@@ -74,7 +74,7 @@ def add_certs_arguments(p: argparse.ArgumentParser) -> None:
         metavar="NAME",
         help="a client certificate for mutual TLS, repeatable (default: one named 'client')",
     )
-    p.add_argument("--days", type=int, default=30, help="validity (a test deployment)")
+    p.add_argument("--days", type=int, default=DEFAULT_DAYS, help="validity (a test deployment)")
 
 
 def run_certs(args: argparse.Namespace) -> int:
