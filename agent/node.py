@@ -97,15 +97,15 @@ class PhasedOutbox:
     Every agent's Peer goes to every other agent: N² deliveries a tick. Published as each agent
     finishes its step they reach a subscriber one by one, and each one wakes its Zenoh worker;
     published at the same moment by everyone (``due`` is the tick's start, from the odometry's
-    Zenoh timestamp, plus a fixed phase) they arrive together and are read in a few batches. On
-    this machine 20 processes exchanging messages this way cost 11.7 µs per message received
-    against 44.4 µs when they published at spread-out moments. Nothing is fresher either way:
-    a neighbour reads Peers when its next tick begins, after the phase. The command is not held
-    (the world waits for it), and the messages go out at once if the next odometry comes first.
+    Zenoh timestamp, plus a fixed phase) they arrive together and are read in a few batches,
+    which costs a receiver several times less per message (docs/BENCHMARKS.md). Nothing is
+    fresher either way: a neighbour reads Peers when its next tick begins, after the phase. The
+    command is not held (the world waits for it), and the messages go out at once if the next
+    odometry comes first.
 
     ``read_due`` is when the loop decodes the Peers that came in at that phase (``take_read``),
     instead of when the next odometry arrives: the same work, off the path from odometry to
-    command (20 agents: e2e p50 9.6 → 7.8–8.1 ms, ``swarm bench e2e --agents 20``).
+    command (``swarm bench e2e --agents 20`` shows the gain).
     """
 
     pending: list[tuple[Any, bytes]] = field(default_factory=list)  # (publisher, payload)
@@ -242,8 +242,8 @@ class AgentNode:
 
     # --- channels drained by the main loop -----------------------------------------------------
     # Scans and peers are not delivered through Python callbacks: with N neighbours a callback
-    # thread per message fights the control loop for the GIL (a 10 µs put then took 180 µs on a
-    # loaded machine). They wait in Zenoh's own channels and the loop drains them when it steps.
+    # thread per message fights the control loop for the GIL, on a loaded machine many times the
+    # cost of the put itself. They wait in Zenoh's own channels and the loop drains them.
     def _take(self, channel: Any, decode: Callable[[bytes], Any]) -> list[Any]:
         out = []
         while (sample := channel.try_recv()) is not None:
@@ -476,9 +476,8 @@ def predict_in_flight(odom: Odom, cmd: tuple[float, float], dt_s: float) -> Odom
     In realtime a command reaches the world after the tick it was computed for has begun, so it
     acts one tick late while the previous one still drives the robot. Planning from the state
     that the command in flight will have produced keeps the CBF's prediction true under that
-    delay (replayed on a recorded 20-robot jam: with a one-tick delay the pair closed to
-    0.290 m planning from the measured state and held 0.317 m planning from this one). Lockstep
-    does not need it: there a command acts exactly on its own tick.
+    delay, which planning from the measured state does not. Lockstep does not need it: there a
+    command acts exactly on its own tick.
 
     Late odometry (delayed on the network, or waiting while the agent was busy) shows the robot
     where it was: the commands sent since have kept it moving, so it is advanced by its age as

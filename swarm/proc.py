@@ -113,9 +113,9 @@ class RateLimitedLog:
 
 # Python hands the GIL from a busy thread to a waiting one only every switch interval (5 ms by
 # default). A node's Zenoh callbacks run on Zenoh's threads and need the GIL: with the default,
-# a command arriving while the world's loop publishes waited up to 5 ms, which was most of the
-# measured odom → cmd_vel latency. 0.2 ms keeps that wait well under a millisecond for the cost
-# of more frequent (cheap) GIL hand-offs.
+# a command arriving while the world's loop publishes may wait that long, a large part of the
+# odom → cmd_vel latency. 0.2 ms keeps that wait well under a millisecond for the cost of more
+# frequent (cheap) GIL hand-offs.
 REALTIME_SWITCH_INTERVAL_S = 0.0002
 
 

@@ -34,20 +34,18 @@ from swarm.keys import DEFAULT_ENDPOINT, DEFAULT_NAMESPACE
 DEFAULT_CONNECT_TIMEOUT_MS = 10_000
 # A client that loses its router (restarted, or a link down past the lease) reconnects by
 # itself: it retries after 100 ms, the wait doubling up to 500 ms, so it is back within 0.5 s
-# of the router listening again (Zenoh's default, 1 s doubling up to 4 s, took 2.7 s here).
+# of the router listening again (Zenoh's default waits of 1 s doubling up to 4 s are seconds).
 CLIENT_RETRY = "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2}"
 
 
 # Zenoh's async runtime, by default six threads per process (rx ×2, tx, app, acceptor, net).
 # Our nodes are small processes, many per host (a swarm of agent processes on two cores): each
 # message then wakes a thread of its own, and the wake-ups cost more than the message. All of
-# them handed over to one app worker: a spread-out Peer stream cost 32 µs per message received
-# instead of 51 (rx alone handed over), and with tx handed over too 20 realtime agents went
-# from 1.3–1.7 % to 0.5 % late commands and the router used 21 % less CPU (two runs each,
-# docs/BENCHMARKS.md). A Python callback then runs on that worker, beside the transmission of
-# the main thread's puts; lockstep under BLOCK congestion control and the whole fault suite run
-# with it (tests/integration, tests/faults). Set ZENOH_RUNTIME yourself to override it (Zenoh's
-# own variable, RON syntax).
+# them are handed over to one app worker: cheaper messages, fewer late commands in realtime
+# and a less busy router (docs/BENCHMARKS.md). A Python callback then runs on that worker,
+# beside the transmission of the main thread's puts; lockstep under BLOCK congestion control
+# and the whole fault suite run with it (tests/integration, tests/faults). Set ZENOH_RUNTIME
+# yourself to override it (Zenoh's own variable, RON syntax).
 RUNTIME_ENV = "ZENOH_RUNTIME"
 COMPACT_RUNTIME = (
     "(rx: (handover: app), tx: (handover: app), net: (handover: app), acc: (handover: app),"
