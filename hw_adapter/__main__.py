@@ -1,5 +1,5 @@
 import sys
 
-from hw_adapter.node import main
+from hw_adapter.cli import main
 
 sys.exit(main())

@@ -30,15 +30,11 @@ scenario's.
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 import math
-import os
-import sys
 import threading
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,15 +42,11 @@ import zenoh
 
 from hw_adapter import mapping
 from hw_adapter.mapping import (
-    CMD_TYPES,
     LASER_SCAN,
     ODOMETRY,
-    TIME_SOURCES,
-    Limits,
     MappingConfig,
     MappingError,
     MappingState,
-    Pose2D,
 )
 from hw_adapter.rmw_zenoh import (
     Attachment,
@@ -63,27 +55,19 @@ from hw_adapter.rmw_zenoh import (
 )
 from hw_adapter.transports import (
     BACKENDS,
-    RCLPY_MISSING,
-    BackendUnavailableError,
     RosSide,
     RosTransport,
     open_transport,
-    rclpy_available,
 )
-from swarm.args import add_id_argument, add_scenario_argument, scenario_name
 from swarm.join import ClaimTable, JoinServer
 from swarm.keys import Keys
 from swarm.messages import CMD_WATCHDOG_S, Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
-from swarm.proc import Exit, RateLimitedLog, add_log_arguments, setup_logging, stop_on_signals
-from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
+from swarm.proc import RateLimitedLog
+from swarm.scenario import Scenario, scenario_to_dict
 from swarm.session import (
-    DEFAULT_ENDPOINT,
     SessionConfig,
-    SessionError,
-    add_session_arguments,
     open_session,
     publisher_options,
-    session_from_args,
 )
 
 log = logging.getLogger("hw_adapter")
@@ -356,184 +340,3 @@ class HwNode:
 
 
 # --- command line ------------------------------------------------------------------------------
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="swarm hw", description=__doc__.splitlines()[0])
-    add_hw_arguments(p)
-    return p
-
-
-# The MappingConfig fields set by a flag of the same meaning: (flag, field, help, choices); the
-# flag's default and type are the field's.
-_MAPPING_FLAGS: tuple[tuple[str, str, str, Sequence[str] | None], ...] = (
-    ("--cmd-type", "cmd_type", "the ROS message of cmd_vel", tuple(CMD_TYPES)),
-    ("--cmd-frame-id", "cmd_frame_id", "header.frame_id of cmd_vel", None),
-    ("--time-source", "time_source", "header: header.stamp; receive: arrival", TIME_SOURCES),
-    (
-        "--min-range-m",
-        "min_range_floor_m",
-        "returns below max(range_min, this) are no return",
-        None,
-    ),
-    ("--scan-yaw-offset-rad", "scan_yaw_offset_rad", "lidar mount yaw", None),
-)
-
-
-def add_hw_arguments(p: argparse.ArgumentParser) -> None:
-    add_log_arguments(p)
-    # K, not auto: the adapter bridges one physical robot, whose id is the operator's choice.
-    add_id_argument(p, auto=False, help="robot id K (keys robot/K/...)")
-    p.add_argument("--backend", choices=BACKENDS, default=HwNodeConfig.backend)
-    add_session_arguments(p)  # the swarm's router: --connect, credentials, TLS
-    p.add_argument(
-        "--ros-connect",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help=f"rmw_zenoh backend: the robot's rmw_zenohd router (default {DEFAULT_ENDPOINT})",
-    )
-    p.add_argument(
-        "--ros-mode",
-        choices=["client", "peer"],
-        default="client",
-        help="rmw_zenoh backend: Zenoh mode towards the robot (client: all through its router)",
-    )
-    p.add_argument(
-        "--ros-namespace", default=HwNodeConfig.ros_namespace, help="ROS namespace NS: /NS/scan"
-    )
-    p.add_argument(
-        "--domain-id",
-        type=int,
-        default=None,
-        help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else 0)",
-    )
-    p.add_argument("--node-name", default=HwNodeConfig.node_name, help="the ROS node's name")
-    defaults = MappingConfig()
-    for flag, name, help, choices in _MAPPING_FLAGS:
-        default = getattr(defaults, name)
-        p.add_argument(
-            flag, dest=name, type=type(default), default=default, choices=choices, help=help
-        )
-    burger = Limits()
-    p.add_argument(
-        "--v-max-mps",
-        type=float,
-        default=None,
-        help=f"|v| limit (default: scenario, else {burger.v_max_mps})",
-    )
-    p.add_argument(
-        "--omega-max-radps",
-        type=float,
-        default=None,
-        help=f"|ω| limit (default: scenario, else {burger.omega_max_radps})",
-    )
-    p.add_argument(
-        "--watchdog-s",
-        type=float,
-        default=HwNodeConfig.watchdog_s,
-        help="stale cmd_vel → zero command",
-    )
-    add_scenario_argument(
-        p,
-        alias=True,
-        help="serve world/join for robot K with this scenario (the adapter takes the world's "
-        "place) and declare alive/world/0",
-    )
-    p.add_argument(
-        "--robot-index", type=int, default=None, help="which scenario robot this is (default K)"
-    )
-    p.add_argument(
-        "--start-delay-s",
-        type=float,
-        default=HwNodeConfig.start_delay_s,
-        help="trajectory start after join",
-    )
-    p.add_argument(
-        "--absolute-pose",
-        action="store_true",
-        help="use the odometry frame as the world frame (default: pose relative to the start, "
-        "placed at the scenario's start pose)",
-    )
-
-
-def run_from_args(args: argparse.Namespace) -> int:
-    setup_logging("hw", args.log_level)
-    if args.backend == "rclpy" and not rclpy_available():
-        print(RCLPY_MISSING, file=sys.stderr)
-        return Exit.BAD_INPUT
-    try:
-        config = _config_from_args(args)
-    except (ScenarioError, FileNotFoundError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return Exit.BAD_INPUT
-    stop = stop_on_signals()
-    try:
-        return HwNode(config).run(stop)
-    except SessionError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return Exit.NO_ROUTER
-    except BackendUnavailableError as exc:
-        print(str(exc), file=sys.stderr)
-        return Exit.BAD_INPUT
-
-
-def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
-    name = scenario_name(args)
-    scenario = load_scenario(name) if name is not None else None
-    robot_index = args.robot_index if args.robot_index is not None else args.id
-    domain_id = args.domain_id
-    if domain_id is None:
-        domain_id = int(os.environ.get("ROS_DOMAIN_ID") or 0)
-    return HwNodeConfig(
-        robot_id=args.id,
-        swarm_session=session_from_args(args),
-        ros_session=SessionConfig(
-            mode=args.ros_mode,
-            connect=tuple(args.ros_connect or [DEFAULT_ENDPOINT]),
-            connect_timeout_ms=args.connect_timeout_ms,
-        ),
-        keys=Keys(args.namespace),
-        backend=args.backend,
-        ros_namespace=args.ros_namespace,
-        domain_id=domain_id,
-        node_name=args.node_name,
-        mapping=MappingConfig(
-            limits=_limits(args, scenario),
-            relative_pose=not args.absolute_pose,
-            start=_start_pose(scenario, robot_index),
-            **{name: getattr(args, name) for _, name, _, _ in _MAPPING_FLAGS},
-        ),
-        watchdog_s=args.watchdog_s,
-        scenario=scenario,
-        robot_index=robot_index,
-        start_delay_s=args.start_delay_s,
-    )
-
-
-def _limits(args: argparse.Namespace, scenario: Scenario | None) -> Limits:
-    """The flags' limits, else the scenario's robot's, else the Burger's."""
-    robot = scenario.robot if scenario is not None else None
-    default = Limits() if robot is None else Limits(robot.v_max_mps, robot.omega_max_radps)
-    return Limits(
-        v_max_mps=default.v_max_mps if args.v_max_mps is None else args.v_max_mps,
-        omega_max_radps=(
-            default.omega_max_radps if args.omega_max_radps is None else args.omega_max_radps
-        ),
-    )
-
-
-def _start_pose(scenario: Scenario | None, robot_index: int) -> Pose2D:
-    """Where the scenario starts robot ``robot_index`` (the origin without a scenario)."""
-    if scenario is None or not 0 <= robot_index < len(scenario.robots):
-        return Pose2D()
-    s = scenario.robots[robot_index].start
-    return Pose2D(x_m=s.x_m, y_m=s.y_m, theta_rad=s.theta_rad)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    return run_from_args(build_parser().parse_args(argv))
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -35,8 +35,8 @@ from dashboards.replay import add_replay_arguments
 from dashboards.replay import run_from_args as run_replay
 from dashboards.report import write_report
 from dashboards.summary_table import print_summary
-from hw_adapter.node import add_hw_arguments
-from hw_adapter.node import run_from_args as run_hw
+from hw_adapter.cli import add_hw_arguments
+from hw_adapter.cli import run_from_args as run_hw
 from swarm.app import bench
 from swarm.app.launcher import run_zenoh
 from swarm.app.router import add_router_arguments
