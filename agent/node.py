@@ -45,6 +45,7 @@ from agent.control.controller import (
     uses_scan,
 )
 from agent.telemetry import telemetry_message
+from swarm.args import add_id_argument
 from swarm.faults import (
     FaultConfig,
     FaultConfigError,
@@ -56,19 +57,18 @@ from swarm.faults import (
 from swarm.geometry import integrate_pose  # pure kinematics, shared with the simulator
 from swarm.keys import Keys
 from swarm.messages import Assignment, DecodeError, JoinRequest, Odom, Peer, Scan
-from swarm.proc import RateLimitedLog, sigterm_as_interrupt
+from swarm.proc import Exit, RateLimitedLog, add_log_arguments, setup_logging, stop_on_signals
 from swarm.scenario import ScenarioError, parse_scenario
 from swarm.session import (
-    EXIT_NO_ROUTER,
     SessionConfig,
     SessionError,
     add_session_arguments,
     open_session,
+    publisher_options,
     session_from_args,
 )
 
 log = logging.getLogger("agent")
-EXIT_REFUSED = 4
 PEER_WAIT_S = 0.5  # lockstep: longest wait for a neighbour's Peer of the previous tick
 PEER_POLL_S = 0.0002  # lockstep: poll period while waiting for a straggler's Peer
 PEER_QUEUE = 4096  # Peer messages buffered between two steps (N neighbours × a few ticks)
@@ -97,15 +97,15 @@ class PhasedOutbox:
     Every agent's Peer goes to every other agent: N² deliveries a tick. Published as each agent
     finishes its step they reach a subscriber one by one, and each one wakes its Zenoh worker;
     published at the same moment by everyone (``due`` is the tick's start, from the odometry's
-    Zenoh timestamp, plus a fixed phase) they arrive together and are read in a few batches. On
-    this machine 20 processes exchanging messages this way cost 11.7 µs per message received
-    against 44.4 µs when they published at spread-out moments. Nothing is fresher either way:
-    a neighbour reads Peers when its next tick begins, after the phase. The command is not held
-    (the world waits for it), and the messages go out at once if the next odometry comes first.
+    Zenoh timestamp, plus a fixed phase) they arrive together and are read in a few batches,
+    which costs a receiver several times less per message (docs/BENCHMARKS.md). Nothing is
+    fresher either way: a neighbour reads Peers when its next tick begins, after the phase. The
+    command is not held (the world waits for it), and the messages go out at once if the next
+    odometry comes first.
 
     ``read_due`` is when the loop decodes the Peers that came in at that phase (``take_read``),
     instead of when the next odometry arrives: the same work, off the path from odometry to
-    command (20 agents: e2e p50 9.6 → 7.8–8.1 ms, ``swarm bench e2e --agents 20``).
+    command (``swarm bench e2e --agents 20`` shows the gain).
     """
 
     pending: list[tuple[Any, bytes]] = field(default_factory=list)  # (publisher, payload)
@@ -167,12 +167,18 @@ class AgentNode:
 
     # --- joining ------------------------------------------------------------------------------
     def join(
-        self, session: zenoh.Session, want_id: int | None, *, rejoin: bool = False
-    ) -> Assignment:
-        """Ask ``world/join`` until the world answers (it may start after us)."""
+        self,
+        session: zenoh.Session,
+        want_id: int | None,
+        *,
+        rejoin: bool = False,
+        stop: threading.Event | None = None,
+    ) -> Assignment | None:
+        """Ask ``world/join`` until the world answers (it may start after us); None if
+        ``stop`` is set first."""
         req = JoinRequest(want_id=want_id, name=self.cfg.name, rejoin=rejoin).encode()
         deadline = time.monotonic() + self.cfg.join_timeout_s
-        while True:
+        while stop is None or not stop.is_set():
             for reply in session.get(self.keys.join, payload=req, timeout=2.0):
                 if reply.ok is None:
                     continue
@@ -190,6 +196,7 @@ class AgentNode:
                     f"no world answered on {self.keys.join} within {self.cfg.join_timeout_s:.0f} s"
                 )
             time.sleep(0.2)
+        return None
 
     # --- callbacks (Zenoh threads) ------------------------------------------------------------
     def _subscribe(self, session: zenoh.Session, key: str, handler: Any) -> Any:
@@ -235,8 +242,8 @@ class AgentNode:
 
     # --- channels drained by the main loop -----------------------------------------------------
     # Scans and peers are not delivered through Python callbacks: with N neighbours a callback
-    # thread per message fights the control loop for the GIL (a 10 µs put then took 180 µs on a
-    # loaded machine). They wait in Zenoh's own channels and the loop drains them when it steps.
+    # thread per message fights the control loop for the GIL, on a loaded machine many times the
+    # cost of the put itself. They wait in Zenoh's own channels and the loop drains them.
     def _take(self, channel: Any, decode: Callable[[bytes], Any]) -> list[Any]:
         out = []
         while (sample := channel.try_recv()) is not None:
@@ -300,7 +307,9 @@ class AgentNode:
         stop = stop or threading.Event()
         k = self.keys
         with open_session(self.cfg.session) as session:
-            assignment = self.join(session, self.cfg.want_id)
+            assignment = self.join(session, self.cfg.want_id, stop=stop)
+            if assignment is None:
+                return Exit.INTERRUPTED
             rid = assignment.id
             scenario = parse_scenario(assignment.scenario, source="world/join")
             controller = build_controller(scenario, rid, t0_s=assignment.t0_s)
@@ -322,17 +331,7 @@ class AgentNode:
             session.liveliness().declare_subscriber(
                 k.alive("world", "*"), self._on_world_token, history=True
             )
-            # Lockstep needs every message (BLOCK: no drop on a busy link). In realtime the
-            # latest message wins, and BLOCK would let one unreachable subscriber hold up its
-            # publishers through the router: with a neighbour's link cut, this agent's Peer
-            # puts blocked after ~3.5 s and the watchdog stopped its robot too.
-            lockstep_clock = assignment.clock == "lockstep"
-            opts: dict[str, Any] = {
-                "congestion_control": zenoh.CongestionControl.BLOCK
-                if lockstep_clock
-                else zenoh.CongestionControl.DROP,
-                "reliability": zenoh.Reliability.RELIABLE,
-            }
+            opts = publisher_options(lockstep=assignment.clock == "lockstep")
             pub_cmd = session.declare_publisher(k.cmd_vel(rid), **opts)
             pub_peer = session.declare_publisher(k.peer(rid), **opts)
             pub_tel = session.declare_publisher(k.telemetry(rid), **opts)
@@ -363,7 +362,7 @@ class AgentNode:
                         self._faults.dropped,
                         self._faults.received,
                     )
-        return 0
+        return Exit.INTERRUPTED if stop.is_set() else Exit.OK
 
     def _channel(self, session: zenoh.Session, key: str, capacity: int) -> Any:
         """A subscriber whose samples wait in a channel for the main loop (see below); behind
@@ -401,7 +400,8 @@ class AgentNode:
         while not stop.is_set():
             if self._rejoin.is_set():  # a new world: claim our robot again, start afresh
                 self._rejoin.clear()
-                self.join(session, rid, rejoin=True)
+                if self.join(session, rid, rejoin=True, stop=stop) is None:
+                    break
                 state, last_tick, last_scan_tick = controller.initial_state(), -1, -1
                 in_flight = None
             try:
@@ -476,9 +476,8 @@ def predict_in_flight(odom: Odom, cmd: tuple[float, float], dt_s: float) -> Odom
     In realtime a command reaches the world after the tick it was computed for has begun, so it
     acts one tick late while the previous one still drives the robot. Planning from the state
     that the command in flight will have produced keeps the CBF's prediction true under that
-    delay (replayed on a recorded 20-robot jam: with a one-tick delay the pair closed to
-    0.290 m planning from the measured state and held 0.317 m planning from this one). Lockstep
-    does not need it: there a command acts exactly on its own tick.
+    delay, which planning from the measured state does not. Lockstep does not need it: there a
+    command acts exactly on its own tick.
 
     Late odometry (delayed on the network, or waiting while the agent was busy) shows the robot
     where it was: the commands sent since have kept it moving, so it is advanced by its age as
@@ -505,28 +504,28 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def add_agent_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--id", default="auto", help="robot id to drive, or 'auto' for any free one")
+    add_log_arguments(p)
+    add_id_argument(p, auto=True, help="robot id to drive, or 'auto' for any free one (default)")
     add_session_arguments(p)
     p.add_argument("--name", default=None, help="a name for the world's log")
-    p.add_argument("--join-timeout-s", type=float, default=30.0)
+    p.add_argument(
+        "--join-timeout-s",
+        type=float,
+        default=AgentNodeConfig.join_timeout_s,
+        help="give up (exit 4) when no world answers world/join this long",
+    )
     add_fault_arguments(p)
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s agent %(levelname)s %(message)s")
-    if args.id == "auto":
-        want: int | None = None
-    elif str(args.id).isdigit():
-        want = int(args.id)
-    else:
-        print(f"error: --id must be a robot id or 'auto', got {args.id!r}", file=sys.stderr)
-        return 2
+    setup_logging("agent", args.log_level)
+    want: int | None = args.id
     try:
         faults = fault_config_from_args(args)
         session = session_from_args(args)
     except (FaultConfigError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return Exit.BAD_INPUT
     config = AgentNodeConfig(
         session=session,
         want_id=want,
@@ -535,17 +534,14 @@ def run_from_args(args: argparse.Namespace) -> int:
         join_timeout_s=args.join_timeout_s,
         faults=faults,
     )
-    sigterm_as_interrupt()
     try:
-        return AgentNode(config).run()
+        return AgentNode(config).run(stop_on_signals())
     except SessionError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_NO_ROUTER
+        return Exit.NO_ROUTER
     except (JoinRefusedError, ScenarioError) as exc:
         print(f"error: join refused: {exc}", file=sys.stderr)
-        return EXIT_REFUSED
-    except KeyboardInterrupt:
-        return 130
+        return Exit.JOIN_REFUSED
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -22,9 +22,7 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
 import sys
-import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,8 +30,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dashboards.node import attach_sinks
+from dashboards.node import add_sink_arguments, attach_sinks
 from swarm.messages import Event, Telemetry, Truth
+from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
 from swarm.record import Record, read_record
 from swarm.scenario import parse_scenario
 
@@ -44,7 +43,6 @@ log = logging.getLogger("replay")
 APPLICATION_ID = "safeswarm"  # as the live dashboard (dashboards.node.APPLICATION_ID)
 FLUSH_EVERY_SIM_S = 1.0  # rows are sent to the stream once per this much simulated time
 FLUSH_TIMEOUT_S = 10.0
-EXIT_BAD_INPUT = 2
 
 
 @dataclass(frozen=True)
@@ -188,43 +186,25 @@ def replay(run_dir: Path, recording: rr.RecordingStream) -> ReplayResult:
 
 
 def add_replay_arguments(p: argparse.ArgumentParser) -> None:
+    add_log_arguments(p)
     p.add_argument("run_dir", type=Path, help="a run folder (or its record.msgpack)")
-    sinks = p.add_argument_group("sinks (any combination, at least one)")
-    sinks.add_argument("--save", type=Path, default=None, metavar="FILE.rrd", help="write a .rrd")
-    sinks.add_argument("--spawn", action="store_true", help="start the native rerun viewer")
-    sinks.add_argument("--viewer-port", type=int, default=9876, help="the spawned viewer's port")
-    sinks.add_argument(
-        "--serve-web",
-        action="store_true",
-        help="serve the web viewer (prints the URL; runs until Ctrl-C)",
-    )
-    sinks.add_argument("--web-port", type=int, default=9090, help="web viewer HTTP port")
-    sinks.add_argument("--grpc-port", type=int, default=9877, help="gRPC port of the web viewer")
-    sinks.add_argument(
-        "--web-host",
-        default="127.0.0.1",
-        help="host name a browser uses to reach this machine (in the printed URL)",
-    )
-    p.add_argument(
-        "--server-memory-limit",
-        default="256MB",
-        help="gRPC server buffer for late viewers, e.g. 256MB or 10%%",
-    )
+    # --serve-web keeps serving until Ctrl-C
+    add_sink_arguments(p.add_argument_group("sinks (any combination, at least one)"))
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s replay %(levelname)s %(message)s")
+    setup_logging("replay", args.log_level)
     if not (args.spawn or args.serve_web or args.save is not None):
         print(
             "error: choose at least one sink: --spawn, --serve-web or --save FILE.rrd",
             file=sys.stderr,
         )
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     try:
         record = read_record(args.run_dir)
     except (FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     try:
         import rerun as rr
 
@@ -233,7 +213,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         if exc.name != "rerun":
             raise
         print("error: replay needs rerun-sdk: pip install 'safeswarm[dashboards]'", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     rec = rr.RecordingStream(APPLICATION_ID)
     blueprint = SwarmView(record.scenario, rec).blueprint()
     name = f"{record.scenario.get('name', 'run')} (replay of {Path(args.run_dir).name})"
@@ -260,10 +240,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         log.error("the recording's sinks did not take every row: %s", exc)
     if url is not None:
         print(f"replay: open {url} (Ctrl-C to stop serving)", flush=True)
-        stop = threading.Event()
-        signal.signal(signal.SIGINT, lambda *_: stop.set())
-        signal.signal(signal.SIGTERM, lambda *_: stop.set())
-        stop.wait()
+        stop_on_signals().wait()
     rec.disconnect()
     if args.save is not None:
         print(f"recording written to {args.save}", flush=True)

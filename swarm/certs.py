@@ -17,11 +17,9 @@ are made, so that ``swarm`` itself starts without it.
 
 from __future__ import annotations
 
-import argparse
 import datetime as dt
 import ipaddress
 import os
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +30,7 @@ if TYPE_CHECKING:
     from cryptography.hazmat.primitives.asymmetric import ec
 
 DEFAULT_HOSTS = ("127.0.0.1", "localhost")
+DEFAULT_DAYS = 30  # validity of a test deployment's certificates
 CA_NAME = "safeswarm test CA"
 
 
@@ -94,7 +93,7 @@ def _key_usage(*, ca: bool) -> x509.KeyUsage:
 
 
 def make_ca(
-    *, common_name: str = CA_NAME, days: int = 30, now: dt.datetime | None = None
+    *, common_name: str = CA_NAME, days: int = DEFAULT_DAYS, now: dt.datetime | None = None
 ) -> Issued:
     from cryptography import x509
     from cryptography.hazmat.primitives import hashes, serialization
@@ -124,7 +123,7 @@ def issue(
     *,
     hosts: Sequence[str] = (),
     server: bool,
-    days: int = 30,
+    days: int = DEFAULT_DAYS,
     now: dt.datetime | None = None,
 ) -> Issued:
     """A leaf certificate signed by ``ca``: a server's (``hosts`` in its subject alternative
@@ -175,7 +174,7 @@ def write_certs(
     *,
     hosts: Sequence[str] = DEFAULT_HOSTS,
     clients: Sequence[str] = ("client",),
-    days: int = 30,
+    days: int = DEFAULT_DAYS,
 ) -> dict[str, Path]:
     """Make and write the CA, the router's and the clients' certificates; name → cert path."""
     for name in ("ca", "router", *clients):
@@ -196,52 +195,3 @@ def write_certs(
         _write(out_dir / f"{name}.key", pair.key_pem, private=True)
         paths[name] = out_dir / f"{name}.pem"
     return paths
-
-
-# --- swarm certs -------------------------------------------------------------------------------
-
-
-def add_certs_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", type=Path, required=True, help="folder for the PEM files (created)")
-    p.add_argument(
-        "--host",
-        action="append",
-        default=None,
-        help="a name or address clients use to reach the router, repeatable "
-        f"(default {' '.join(DEFAULT_HOSTS)})",
-    )
-    p.add_argument(
-        "--client",
-        action="append",
-        default=None,
-        metavar="NAME",
-        help="a client certificate for mutual TLS, repeatable (default: one named 'client')",
-    )
-    p.add_argument("--days", type=int, default=30, help="validity (a test deployment)")
-
-
-def run_certs_from_args(args: argparse.Namespace) -> int:
-    try:
-        paths = write_certs(
-            args.out,
-            hosts=args.host or DEFAULT_HOSTS,
-            clients=args.client or ["client"],
-            days=args.days,
-        )
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except ModuleNotFoundError as exc:
-        if exc.name != "cryptography":
-            raise
-        print("error: swarm certs needs cryptography: pip install 'safeswarm[security]'")
-        return 2
-    for name, path in paths.items():
-        print(f"  {name:12s} {path} (key {path.with_suffix('.key')})")
-    d = args.out
-    print(
-        f"run: swarm router --listen tls/127.0.0.1:7447 --tls-cert {d}/router.pem --tls-key "
-        f"{d}/router.key [--tls-ca {d}/ca.pem --mtls]; nodes: --connect tls/127.0.0.1:7447 "
-        f"--tls-ca {d}/ca.pem [--tls-cert {d}/NAME.pem --tls-key {d}/NAME.key]"
-    )
-    return 0

@@ -24,31 +24,28 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import zenoh
 
 from swarm.acl import read_credentials
-from swarm.keys import DEFAULT_NAMESPACE
+from swarm.keys import DEFAULT_ENDPOINT, DEFAULT_NAMESPACE
 
-EXIT_NO_ROUTER = 3
-DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 DEFAULT_CONNECT_TIMEOUT_MS = 10_000
 # A client that loses its router (restarted, or a link down past the lease) reconnects by
 # itself: it retries after 100 ms, the wait doubling up to 500 ms, so it is back within 0.5 s
-# of the router listening again (Zenoh's default, 1 s doubling up to 4 s, took 2.7 s here).
+# of the router listening again (Zenoh's default waits of 1 s doubling up to 4 s are seconds).
 CLIENT_RETRY = "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2}"
 
 
 # Zenoh's async runtime, by default six threads per process (rx ×2, tx, app, acceptor, net).
 # Our nodes are small processes, many per host (a swarm of agent processes on two cores): each
 # message then wakes a thread of its own, and the wake-ups cost more than the message. All of
-# them handed over to one app worker: a spread-out Peer stream cost 32 µs per message received
-# instead of 51 (rx alone handed over), and with tx handed over too 20 realtime agents went
-# from 1.3–1.7 % to 0.5 % late commands and the router used 21 % less CPU (two runs each,
-# docs/BENCHMARKS.md). A Python callback then runs on that worker, beside the transmission of
-# the main thread's puts; lockstep under BLOCK congestion control and the whole fault suite run
-# with it (tests/integration, tests/faults). Set ZENOH_RUNTIME yourself to override it (Zenoh's
-# own variable, RON syntax).
+# them are handed over to one app worker: cheaper messages, fewer late commands in realtime
+# and a less busy router (docs/BENCHMARKS.md). A Python callback then runs on that worker,
+# beside the transmission of the main thread's puts; lockstep under BLOCK congestion control
+# and the whole fault suite run with it (tests/integration, tests/faults). Set ZENOH_RUNTIME
+# yourself to override it (Zenoh's own variable, RON syntax).
 RUNTIME_ENV = "ZENOH_RUNTIME"
 COMPACT_RUNTIME = (
     "(rx: (handover: app), tx: (handover: app), net: (handover: app), acc: (handover: app),"
@@ -182,6 +179,20 @@ def client_config(
 
 def peer_config(*, listen: Sequence[str] = (), connect: Sequence[str] = ()) -> SessionConfig:
     return SessionConfig(mode="peer", listen=tuple(listen), connect=tuple(connect))
+
+
+def publisher_options(*, lockstep: bool) -> dict[str, Any]:
+    """The options of every data publisher (``declare_publisher(key, **options)``).
+
+    Lockstep needs every message: BLOCK, no drop on a busy link. In realtime the latest message
+    wins, and BLOCK would let one unreachable subscriber (a robot whose link is cut) hold up its
+    publishers through the router, and so every other robot's messages too."""
+    return {
+        "congestion_control": zenoh.CongestionControl.BLOCK
+        if lockstep
+        else zenoh.CongestionControl.DROP,
+        "reliability": zenoh.Reliability.RELIABLE,
+    }
 
 
 def open_session(config: SessionConfig) -> zenoh.Session:

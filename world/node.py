@@ -31,8 +31,11 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from swarm.args import add_scenario_argument, add_scenario_overrides, scenario_from_args
+from swarm.join import ClaimTable, JoinServer
 from swarm.keys import Keys
 from swarm.messages import (
+    CMD_WATCHDOG_S,
     Assignment,
     Clock,
     Cmd,
@@ -43,25 +46,30 @@ from swarm.messages import (
     Telemetry,
 )
 from swarm.metrics import summarize, write_summary
-from swarm.proc import RateLimitedLog, realtime_gil, sigterm_as_interrupt
+from swarm.proc import (
+    Exit,
+    RateLimitedLog,
+    add_log_arguments,
+    realtime_gil,
+    setup_logging,
+    stop_on_signals,
+)
 from swarm.record import read_record
-from swarm.scenario import Scenario, ScenarioError, load_scenario, scenario_to_dict
+from swarm.scenario import Scenario, ScenarioError, scenario_to_dict
 from swarm.session import (
-    EXIT_NO_ROUTER,
     SessionConfig,
     SessionError,
     add_session_arguments,
     open_session,
+    publisher_options,
     session_from_args,
 )
 from world.episode import Episode
 
 log = logging.getLogger("world")
-EXIT_BAD_INPUT = 2
 # Telemetry buffered between two ticks (N agents × a few ticks); a ring drops the oldest when
 # full instead of blocking Zenoh's worker, which also delivers the commands.
 TELEMETRY_QUEUE = 8192
-CLAIM_TIMEOUT_S = 10.0  # a claimed robot whose agent never shows its token is freed again
 
 
 @dataclass(frozen=True)
@@ -74,7 +82,7 @@ class WorldNodeConfig:
     wait_for: int = 0  # agents that must have joined before tick 0
     start_timeout_s: float = 120.0
     lockstep_timeout_s: float = 5.0
-    watchdog_s: float = 0.5
+    watchdog_s: float = CMD_WATCHDOG_S
     # Realtime: a command is applied for at most this long after it arrived; an agent that has
     # not answered since (overloaded, or its link stalls) has its robot held at rest — counted
     # as hold_stops — until a new command comes. The CBF-QP plans one control period ahead:
@@ -98,13 +106,20 @@ class WorldNode:
         self._cmd_wall: list[float] = [-math.inf] * n
         self._telemetry: list[Telemetry | None] = [None] * n
         self._tel_rx: Any = None  # the telemetry channel, once the session is open
-        self._live: set[int] = set()
-        self._claims: dict[int, float] = {}  # robot id → wall time of the claim
+        self._claims = ClaimTable(range(n), serves_all=True)
+        self._live = self._claims.live  # robots whose agent's token is present
+        self._join = JoinServer(
+            self._claims,
+            lock=self._cond,
+            assignment=self._assignment,
+            on_bad=lambda why: self._count_bad(self.keys.join, why),
+        )
         self._stopped: set[int] = set()  # robots currently stopped by the watchdog
         self._odom_wall = 0.0
         self._latency_us: list[float] = []
         self._late = 0
         self._bad = RateLimitedLog(log)
+        self._stop = threading.Event()  # set by the caller of run() to end the run early
 
     # --- callbacks (Zenoh threads) ------------------------------------------------------------
     def _robot_message(self, sample: zenoh.Sample, cls: type[M]) -> tuple[int, M] | None:
@@ -161,50 +176,19 @@ class WorldNode:
             return
         with self._cond:
             if sample.kind == zenoh.SampleKind.PUT:
-                self._live.add(rid)
-                self._claims.pop(rid, None)
+                self._claims.agent_up(rid)
                 kind = "agent_joined"
             else:
-                self._live.discard(rid)
+                self._claims.agent_gone(rid)
                 if 0 <= rid < len(self._cmds):
                     self._cmds[rid] = None  # its robot stops on the next tick
                 kind = "agent_left"
             self._cond.notify_all()
         self._publish_event(kind, robot=rid)
 
-    def _on_join(self, query: zenoh.Query) -> None:
-        try:
-            req = JoinRequest.decode(query.payload.to_bytes() if query.payload else b"")
-        except DecodeError as exc:
-            self._count_bad(self.keys.join, str(exc))
-            query.reply(query.key_expr, self._assignment(None, f"bad request: {exc}").encode())
-            return
-        rid: int | None
-        with self._cond:
-            now = time.monotonic()
-            for claimed, t in list(self._claims.items()):
-                if now - t > CLAIM_TIMEOUT_S:
-                    del self._claims[claimed]
-            taken = self._live | set(self._claims)
-            if req.want_id is None:
-                free = [i for i in range(self.episode.n) if i not in taken]
-                rid = free[0] if free else None
-                error = "" if free else f"all {self.episode.n} robots are driven already"
-            elif req.want_id >= self.episode.n:
-                rid, error = None, f"robot {req.want_id} does not exist (0..{self.episode.n - 1})"
-            elif req.rejoin and req.want_id in self._live:
-                rid, error = req.want_id, ""  # the token holder asks again (restarted world)
-            elif req.want_id in taken:
-                rid, error = None, f"robot {req.want_id} is driven by another agent"
-            else:
-                rid, error = req.want_id, ""
-            if rid is not None:
-                self._claims[rid] = now
-        if rid is not None:
+    def _assignment(self, rid: int | None, error: str, req: JoinRequest | None) -> Assignment:
+        if rid is not None and req is not None:
             log.info("join: %s drives robot %d", req.name, rid)
-        query.reply(query.key_expr, self._assignment(rid, error).encode())
-
-    def _assignment(self, rid: int | None, error: str) -> Assignment:
         return Assignment(
             ok=rid is not None,
             id=rid if rid is not None else 0,
@@ -245,18 +229,14 @@ class WorldNode:
             self._pub_truth.put(ep.truth().encode())
 
     # --- main loop ----------------------------------------------------------------------------
-    def run(self) -> int:
+    def run(self, stop: threading.Event | None = None) -> int:
+        """Serve the scenario until it ends (:attr:`Exit.OK`) or ``stop`` is set
+        (:attr:`Exit.INTERRUPTED`); the record is finished either way."""
+        self._stop = stop or threading.Event()
         k, n = self.keys, self.episode.n
         with open_session(self.cfg.session) as session:
             self._session = session
-            # Realtime: latest wins, and a robot whose link is cut must not hold up the others'
-            # sensors through the router (BLOCK would); lockstep needs every message.
-            opts: dict[str, Any] = {
-                "congestion_control": zenoh.CongestionControl.DROP
-                if self.cfg.realtime
-                else zenoh.CongestionControl.BLOCK,
-                "reliability": zenoh.Reliability.RELIABLE,
-            }
+            opts = publisher_options(lockstep=not self.cfg.realtime)
             self._pub_odom = [session.declare_publisher(k.odom(i), **opts) for i in range(n)]
             self._pub_scan = [session.declare_publisher(k.scan(i), **opts) for i in range(n)]
             self._pub_clock = session.declare_publisher(k.clock)
@@ -268,26 +248,30 @@ class WorldNode:
             session.liveliness().declare_subscriber(
                 k.alive("agent", "*"), self._on_agent_token, history=True
             )
-            session.declare_queryable(k.join, self._on_join)
+            session.declare_queryable(k.join, self._join.on_query)
             token = session.liveliness().declare_token(k.alive("world", 0))
             try:
                 if not self._wait_for_agents():
-                    return 1
+                    return Exit.INTERRUPTED if self._stop.is_set() else Exit.FAILED
                 self._publish_event("run_started", detail=f"{n} robots")
                 if self.cfg.realtime:
                     self._run_realtime()
                 else:
                     self._run_lockstep()
+                if self._stop.is_set():
+                    return Exit.INTERRUPTED
                 self._publish_event("run_finished")
             finally:
                 self._finish()
                 token.undeclare()
-        return 0
+        return Exit.OK
 
     def _wait_for_agents(self) -> bool:
         deadline = time.monotonic() + self.cfg.start_timeout_s
         with self._cond:
             while len(self._live) < self.cfg.wait_for:
+                if self._stop.is_set():
+                    return False
                 left = deadline - time.monotonic()
                 if left <= 0:
                     log.error(
@@ -303,17 +287,19 @@ class WorldNode:
     def _run_lockstep(self) -> None:
         ep = self.episode
         running = True
-        while running:
+        while running and not self._stop.is_set():
             tick = ep.tick
             self._publish_sensors()
             deadline = time.monotonic() + self.cfg.lockstep_timeout_s
             with self._cond:
                 while True:
                     missing = [i for i in self._live if not self._has_command(i, tick)]
-                    if not missing or time.monotonic() >= deadline:
+                    if not missing or time.monotonic() >= deadline or self._stop.is_set():
                         break
                     self._cond.wait(max(0.0, min(0.5, deadline - time.monotonic())))
                 cmds, telemetry = self._commands_for(tick)
+            if self._stop.is_set():  # interrupted while waiting: this tick is not integrated
+                break
             for i in missing:
                 self._publish_event("lockstep_timeout", robot=i, detail=f"no command for {tick}")
             running = ep.advance(cmds, telemetry)
@@ -336,7 +322,7 @@ class WorldNode:
         dt = ep.world.dt_s
         next_wall = time.monotonic()
         running = True
-        while running:
+        while running and not self._stop.is_set():
             tick = ep.tick
             self._publish_sensors()
             next_wall += dt
@@ -393,10 +379,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def add_world_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="a shipped scenario name or a .toml path")
-    p.add_argument("--n", type=int, default=None, help="override the number of robots")
-    p.add_argument("--mode", default=None, help="override the controller mode")
-    p.add_argument("--seed", type=int, default=None, help="override the random seed")
+    add_log_arguments(p)
+    add_scenario_argument(p)
+    add_scenario_overrides(p)
     p.add_argument("--out", type=Path, default=None, help="run folder for the record")
     p.add_argument("--realtime", action="store_true", help="wall-clock ticks (default: lockstep)")
     p.add_argument(
@@ -406,17 +391,22 @@ def add_world_arguments(p: argparse.ArgumentParser) -> None:
         help="agents to wait for before tick 0 (default: all robots in lockstep, 0 in realtime)",
     )
     add_session_arguments(p, listen=True)
-    p.add_argument("--watchdog-s", type=float, default=0.5, help="realtime command watchdog")
+    p.add_argument(
+        "--watchdog-s",
+        type=float,
+        default=WorldNodeConfig.watchdog_s,
+        help="realtime command watchdog",
+    )
     p.add_argument(
         "--hold-max-s",
         type=float,
-        default=0.1,
+        default=WorldNodeConfig.hold_max_s,
         help="realtime: longest a command is applied before the robot is held at rest",
     )
     p.add_argument(
         "--lockstep-timeout-s",
         type=float,
-        default=5.0,
+        default=WorldNodeConfig.lockstep_timeout_s,
         help="longest wait for a tick's commands in lockstep",
     )
     p.add_argument("--no-truth", action="store_true", help="do not publish world/truth")
@@ -428,14 +418,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s world %(levelname)s %(message)s")
+    setup_logging("world", args.log_level)
     realtime_gil()
     try:
-        scenario = load_scenario(args.scenario, n=args.n, mode=args.mode, seed=args.seed)
+        scenario = scenario_from_args(args)
         session = session_from_args(args)  # a router with --listen, else a client
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     wait_for = (
         args.wait_for
         if args.wait_for is not None
@@ -454,11 +444,8 @@ def run_from_args(args: argparse.Namespace) -> int:
         lockstep_timeout_s=args.lockstep_timeout_s,
         publish_truth=not args.no_truth,
     )
-    sigterm_as_interrupt()
     try:
-        return WorldNode(config).run()
+        return WorldNode(config).run(stop_on_signals())
     except SessionError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_NO_ROUTER
-    except KeyboardInterrupt:
-        return 130
+        return Exit.NO_ROUTER

@@ -10,14 +10,12 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
-import threading
 from pathlib import Path
 
 from swarm.acl import ROUTER_CONFIG_FILE
+from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
 from swarm.session import (
     DEFAULT_ENDPOINT,
-    EXIT_NO_ROUTER,
     SessionConfig,
     SessionError,
     TlsConfig,
@@ -26,10 +24,10 @@ from swarm.session import (
 )
 
 log = logging.getLogger("router")
-EXIT_BAD_INPUT = 2
 
 
 def add_router_arguments(p: argparse.ArgumentParser) -> None:
+    add_log_arguments(p)
     p.add_argument(
         "--listen",
         action="append",
@@ -78,15 +76,13 @@ def config_from_args(args: argparse.Namespace) -> SessionConfig:
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s router %(levelname)s %(message)s")
+    setup_logging("router", args.log_level)
     try:
         config = config_from_args(args)
     except (ValueError, SessionError) as exc:
         log.error("%s", exc)
-        return EXIT_BAD_INPUT
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+        return Exit.BAD_INPUT
+    stop = stop_on_signals()
     try:
         with open_session(config):
             log.info(
@@ -98,5 +94,5 @@ def run_from_args(args: argparse.Namespace) -> int:
                 pass
     except SessionError as exc:
         log.error("%s", exc)
-        return EXIT_NO_ROUTER
+        return Exit.NO_ROUTER
     return 0

@@ -15,11 +15,10 @@ from pathlib import Path
 from typing import TypeVar
 
 from swarm.app.launcher import free_tcp_port
+from swarm.proc import LOG_LINE, LOG_TIME_FORMAT
 
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 POLL_S = 0.05  # how often wait_until asks again: well below any timing a test asserts
-# The logging prefix every node writes ("%(asctime)s"): local wall time to the millisecond.
-_ASCTIME = re.compile(r"^(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3}) ")
 
 
 _T = TypeVar("_T")
@@ -111,9 +110,9 @@ class Proc:
         found = re.compile(pattern)
         out = []
         for line in self.log().splitlines():
-            stamp = _ASCTIME.match(line)
+            stamp = LOG_LINE.match(line)
             if stamp and found.search(line):
-                when = datetime.datetime.strptime(stamp.group(1), "%Y-%m-%d %H:%M:%S,%f")
+                when = datetime.datetime.strptime(stamp["time"], LOG_TIME_FORMAT)
                 out.append(when.timestamp())  # naive local time, as logging wrote it
         return out
 

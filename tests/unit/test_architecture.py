@@ -251,11 +251,7 @@ def hidden(imports: list[Import]) -> list[str]:
 PENDING: dict[str, frozenset[str]] = {
     "wrong_way": frozenset(),
     "cycles": frozenset(),
-    "hidden": frozenset(
-        {
-            "swarm.app.cli",
-        }
-    ),
+    "hidden": frozenset({}),
 }
 
 

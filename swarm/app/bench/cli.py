@@ -19,8 +19,7 @@ from swarm.app.bench.perception import bench_perception
 from swarm.app.bench.quality import bench_quality
 from swarm.app.bench.targets import judge, target
 from swarm.app.bench.world import bench_world
-
-EXIT_BAD_INPUT = 2  # a bad size, mode or suite entry: nothing has run yet
+from swarm.proc import Exit
 
 Say = Callable[[str], None]
 Runner = Callable[[argparse.Namespace, Say], dict[str, Any]]
@@ -134,7 +133,7 @@ def run_bench(args: argparse.Namespace) -> int:
         result = judge(RUNNERS[args.bench](args, say))
     except ValueError as exc:  # a bad size, mode or suite entry: nothing has run yet
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return Exit.BAD_INPUT
     text = json.dumps(result, indent=None if args.json else 2)
     print(text)
     if args.out is not None:

@@ -29,9 +29,8 @@ from swarm.app.bench.timing import percentiles_us
 from swarm.app.launcher import Swarm, free_tcp_port
 from swarm.keys import Keys
 from swarm.messages import DecodeError, Odom
-from swarm.proc import sigterm_as_interrupt
+from swarm.proc import Exit, sigterm_as_interrupt
 from swarm.session import (
-    EXIT_NO_ROUTER,
     SessionError,
     add_session_arguments,
     client_config,
@@ -151,7 +150,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             echo(session, Keys(args.namespace), stop)
     except SessionError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_NO_ROUTER
+        return Exit.NO_ROUTER
     except KeyboardInterrupt:
         return 0
     return 0

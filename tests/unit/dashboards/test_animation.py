@@ -13,9 +13,10 @@ from PIL import Image
 
 from dashboards.animation import ANIMATION_FILE, LIDAR_COLOR, frame_ticks, write_animation
 from dashboards.report import REPORT_FILE, write_report
-from swarm.app.cli import EXIT_BAD_INPUT, main
+from swarm.app.cli import main
 from swarm.app.report import RecordedScans
 from swarm.app.runner import run_inprocess
+from swarm.proc import Exit
 from swarm.record import RECORD_FILE, Record, read_record
 from swarm.scenario import load_scenario, shipped_scenarios
 from tests.fakes.records import write_busy_record
@@ -136,7 +137,7 @@ def test_the_animation_draws_what_its_scan_source_returns(crowd: Path, tmp_path:
 
 def test_report_lidar_of(crowd: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     shutil.copy(crowd / RECORD_FILE, tmp_path / RECORD_FILE)
-    assert main(["report", str(tmp_path), "--lidar-of", "10"]) == EXIT_BAD_INPUT
+    assert main(["report", str(tmp_path), "--lidar-of", "10"]) == Exit.BAD_INPUT
     assert "lidar of robot 10" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == [tmp_path / RECORD_FILE]  # rejected before any writing
     with pytest.raises(ValueError, match="no scan source"):
