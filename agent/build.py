@@ -45,4 +45,7 @@ def build_controller(
         arena_min_m=None if arena is None else arena.min_m,
         arena_max_m=None if arena is None else arena.max_m,
         qp_plugin=qp_plugin,
+        perception=scenario.perception,
+        robotarium=scenario.robotarium,
+        orca=scenario.orca,
     )

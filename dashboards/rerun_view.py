@@ -57,7 +57,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from swarm.messages import Event, Scan, Telemetry, Truth
-from swarm.scenario import Scenario, parse_scenario
+from swarm.scenario import MovingObstacle, Scenario, StaticObstacle, parse_scenario
 
 SIM_TIME = "sim_time"  # timeline: seconds of simulated (or robot) time
 TICK = "tick"  # timeline: world tick
@@ -132,7 +132,7 @@ class SwarmView:
         self._trails: list[deque[tuple[float, float]]] = [
             deque(maxlen=TRAIL_POINTS) for _ in range(self.n)
         ]
-        self._moving = np.array([o.waypoints_m is not None for o in s.obstacles], dtype=bool)
+        self._moving = np.array([isinstance(o, MovingObstacle) for o in s.obstacles], dtype=bool)
         self._contacts: set[tuple[int, int]] = set()
         self._buf = _ColumnBuffer()
 
@@ -205,7 +205,7 @@ class SwarmView:
                 rr.Boxes2D(mins=[lo], sizes=[hi - lo], colors=[_GREY], draw_order=_Z_ARENA),
                 static=True,
             )
-        fixed = [o for o in s.obstacles if o.center_m is not None]
+        fixed = [o for o in s.obstacles if isinstance(o, StaticObstacle)]
         rec.log(
             "world/obstacles",
             rr.Points2D(

@@ -52,9 +52,7 @@ class WorldModel:
         self.obstacles = tuple(
             ObstaclePath(
                 radius_m=o.radius_m,
-                waypoints_m=np.array(
-                    [o.center_m] if o.center_m is not None else o.waypoints_m, dtype=float
-                ),
+                waypoints_m=np.array(o.path_m, dtype=float),
                 speed_mps=o.speed_mps,
                 loop=o.loop,
             )

@@ -218,6 +218,7 @@ class Controller:
         qp_plugin: str = "daqp",
         robotarium: RobotariumConfig | None = None,
         orca: OrcaConfig | None = None,
+        perception: PerceptionConfig | None = None,
     ) -> None:
         if mode not in CONTROLLER_MODES:
             raise ValueError(f"mode {mode!r} has no controller (available: {CONTROLLER_MODES})")
@@ -236,7 +237,7 @@ class Controller:
                 (float(arena_max_m[0]), float(arena_max_m[1])),
             )
         self._qp: DenseQp | None = None
-        self.perception = PerceptionConfig(robot_radius_m=robot.radius_m)
+        self.perception = perception or PerceptionConfig(robot_radius_m=robot.radius_m)
         if mode == "state":
             self._qp = DenseQp(n_rows=2 + self.config.max_neighbors + 4, plugin=qp_plugin)
         elif mode == "vision":

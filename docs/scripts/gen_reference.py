@@ -6,7 +6,7 @@
 * ``reference/summary.md``  every key ``swarm.metrics.summarize`` returns (read from its source)
 * ``reference/code/*.md``   the source files the theory pages link to, as they are
 * the field tables of the scenario guide, from the dataclasses of ``swarm.scenario`` and
-  ``swarm.config.control`` (:func:`scenario_fields`, put in place of the marker
+  ``swarm.config`` (:func:`scenario_fields`, put in place of the marker
   ``<!-- generated: scenario-fields -->`` by ``docs/scripts/hooks.py``)
 
 ``docs/scripts/hooks.py`` (listed under ``hooks:`` in ``mkdocs.yml``) calls these at every
@@ -37,7 +37,9 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import swarm.config.baselines as baseline_config
 import swarm.config.control as control_config
+import swarm.config.perception as perception_config
 import swarm.keys as keys_module
 import swarm.messages as messages
 import swarm.metrics as metrics
@@ -577,7 +579,7 @@ UNIT_SUFFIXES = (
     ("_s", "s"),
 )
 
-_VALIDATORS = {"_real", "_integer", "_string", "_point", "_coordinate", "_angle", "_boolean"}
+_VALIDATORS = {"real_field", "integer_field", "string_field", "point_field", "bool_field"}
 
 
 def unit_of(name: str) -> str:
@@ -594,6 +596,20 @@ def _num(x: float) -> str:
         return "−2π"
     text = f"{x:g}"
     return text.replace("-", "−")
+
+
+def _bounds_text(
+    lo: float | None, hi: float | None, *, lo_open: bool | None, hi_open: bool | None
+) -> str:
+    """The range of a real as the tables show it: ``(0, 5]``, ``≥ 1``, ``finite``."""
+    left, right = ("(" if lo_open else "["), (")" if hi_open else "]")
+    if lo is not None and hi is not None:
+        return f"{left}{_num(lo)}, {_num(hi)}{right}"
+    if lo is not None:
+        return ("> " if lo_open else "≥ ") + _num(lo)
+    if hi is not None:
+        return ("< " if hi_open else "≤ ") + _num(hi)
+    return "finite"
 
 
 def validation_rules(cls: type) -> dict[str, str]:
@@ -621,36 +637,21 @@ def validation_rules(cls: type) -> dict[str, str]:
             if k.arg
         }
         kind = node.func.id
-        if kind == "_real":
-            lo, hi = kw.get("lo"), kw.get("hi")
-            left = "(" if kw.get("lo_open") else "["
-            right = ")" if kw.get("hi_open") else "]"
-            if lo is not None and hi is not None:
-                rules[name] = f"{left}{_num(lo)}, {_num(hi)}{right}"
-            elif lo is not None:
-                rules[name] = ("> " if kw.get("lo_open") else "≥ ") + _num(lo)
-            elif hi is not None:
-                rules[name] = ("< " if kw.get("hi_open") else "≤ ") + _num(hi)
-            else:
-                rules[name] = "finite"
-        elif kind == "_integer":
+        if kind == "real_field":
+            rules[name] = _bounds_text(
+                kw.get("lo"), kw.get("hi"), lo_open=kw.get("lo_open"), hi_open=kw.get("hi_open")
+            )
+        elif kind == "integer_field":
             hi = kw.get("hi")
             rules[name] = (
                 f"integer in [{kw['lo']}, {hi}]" if hi is not None else f"integer ≥ {kw['lo']}"
             )
-        elif kind == "_string":
+        elif kind == "string_field":
             choices = kw.get("choices")
             rules[name] = "one of " + ", ".join(f'"{c}"' for c in choices) if choices else "string"
-        elif kind == "_point":
-            rules[name] = f"[x, y], each in [−{_num(scenario_module.COORD_LIMIT_M)}, "
-            rules[name] += f"{_num(scenario_module.COORD_LIMIT_M)}]"
-        elif kind == "_coordinate":
-            limit = _num(scenario_module.COORD_LIMIT_M)
-            rules[name] = f"[−{limit}, {limit}]"
-        elif kind == "_angle":
-            rules[name] = f"[−{_num(scenario_module.ANGLE_LIMIT_RAD)}, "
-            rules[name] += f"{_num(scenario_module.ANGLE_LIMIT_RAD)}]"
-        elif kind == "_boolean":
+        elif kind == "point_field":
+            rules[name] = f"[x, y], each in [−{_num(kw['limit'])}, {_num(kw['limit'])}]"
+        elif kind == "bool_field":
             rules[name] = "true or false"
     return rules
 
@@ -674,9 +675,7 @@ def _default_cell(f: dataclasses.Field[Any]) -> str:
 
 
 def _control_rules() -> dict[str, str]:
-    """ControlConfig's own checks: every number > 0, fractions ≤ 1, integers where an int."""
-    source = inspect.getsource(control_config.ControlConfig.__post_init__)
-    at_most_one = set(re.findall(r"self\.(\w+) > 1\.0", source))
+    """ControlConfig's own checks: every number > 0, some bounded above, integers where an int."""
     hints = typing.get_type_hints(control_config.ControlConfig)
     rules = {}
     for f in dataclasses.fields(control_config.ControlConfig):
@@ -684,11 +683,40 @@ def _control_rules() -> dict[str, str]:
         if kind is str:
             choices = control_config.TRAJECTORY_PROFILES
             rules[f.name] = "one of " + ", ".join(f'"{c}"' for c in choices)
-        elif kind is int:
+        elif kind is bool:
+            rules[f.name] = "true or false"
+        elif f.name in control_config.INTEGER_FIELDS:
             rules[f.name] = "integer ≥ 1"
         else:
-            rules[f.name] = "(0, 1]" if f.name in at_most_one else "> 0"
+            hi = control_config.UPPER_BOUNDS.get(f.name)
+            rules[f.name] = _bounds_text(0.0, hi, lo_open=True, hi_open=False)
     rules["k2_per_s2"] += ", k1² ≥ 4·k2"
+    return rules
+
+
+def _perception_rules() -> dict[str, str]:
+    """PerceptionConfig's checks, from its tables of integer minima and real bounds."""
+    rules = {}
+    for f in dataclasses.fields(perception_config.PerceptionConfig):
+        if f.name in perception_config.INTEGER_MINIMA:
+            rules[f.name] = f"integer ≥ {perception_config.INTEGER_MINIMA[f.name]}"
+        else:
+            bounds = perception_config.REAL_BOUNDS.get(f.name, {"lo": 0.0, "lo_open": True})
+            rules[f.name] = _bounds_text(
+                bounds.get("lo"),
+                bounds.get("hi"),
+                lo_open=bounds.get("lo_open"),
+                hi_open=bounds.get("hi_open"),
+            )
+    rules["edge_tolerance_m"] += ", < robot.radius_m"
+    return rules
+
+
+def _baseline_rules(cls: type) -> dict[str, str]:
+    """A baseline's checks: every field > 0, the projection distance bounded."""
+    limit = baseline_config.MAX_PROJECTION_DISTANCE_M
+    rules = {f.name: "> 0" for f in dataclasses.fields(cls)}
+    rules["projection_distance_m"] = _bounds_text(0.0, limit, lo_open=True, hi_open=False)
     return rules
 
 
@@ -728,41 +756,84 @@ def _rows(
 HEADER = ["field", "unit", "default", "valid", "meaning"]
 
 
+# The component configs the scenario carries as tables: (class, title, rules, skipped fields).
+def _config_tables() -> dict[str, tuple[type, str, dict[str, str], tuple[str, ...]]]:
+    derived = tuple(scenario_module.load.DERIVED_FIELDS.get("perception", {}))
+    return {
+        "control": (
+            control_config.ControlConfig,
+            "the controller's parameters",
+            _control_rules(),
+            (),
+        ),
+        "perception": (
+            perception_config.PerceptionConfig,
+            "mode vision's perception",
+            _perception_rules(),
+            derived,
+        ),
+        "robotarium": (
+            baseline_config.RobotariumConfig,
+            "the Robotarium baseline (mode robotarium)",
+            _baseline_rules(baseline_config.RobotariumConfig),
+            (),
+        ),
+        "orca": (
+            baseline_config.OrcaConfig,
+            "the ORCA baseline (mode orca)",
+            _baseline_rules(baseline_config.OrcaConfig),
+            (),
+        ),
+    }
+
+
+def _layout_field_names() -> list[str]:
+    """Every field of any layout kind, each once, in class then field order."""
+    names: list[str] = []
+    for cls in scenario_module.LAYOUTS.values():
+        names += [f.name for f in dataclasses.fields(cls) if f.name not in names]
+    return names
+
+
 def scenario_field_paths() -> list[str]:
     """Every dotted field path the scenario guide must show (for the tests)."""
-    paths = [f.name for f in dataclasses.fields(scenario_module.Scenario)]
-    tables = {
-        "timing": scenario_module.Timing,
-        "robot": scenario_module.RobotSpec,
-        "lidar": scenario_module.LidarSpec,
-        "goal": scenario_module.GoalSpec,
-        "layout": scenario_module.Layout,
-        "obstacles[]": scenario_module.ObstacleSpec,
-        "arena": scenario_module.Arena,
-        "control": control_config.ControlConfig,
+    sm = scenario_module
+    paths = [f.name for f in dataclasses.fields(sm.Scenario)]
+    tables: dict[str, tuple[type, ...]] = {
+        "timing": (sm.Timing,),
+        "robot": (sm.RobotSpec,),
+        "lidar": (sm.LidarSpec,),
+        "goal": (sm.GoalSpec,),
+        "obstacles[]": (sm.StaticObstacle, sm.MovingObstacle),
+        "arena": (sm.Arena,),
     }
-    for prefix, cls in tables.items():
-        paths += [f"{prefix}.{f.name}" for f in dataclasses.fields(cls)]
-    paths += [f"robots[].start.{f.name}" for f in dataclasses.fields(scenario_module.Pose2)]
+    for prefix, classes in tables.items():
+        for cls in classes:
+            paths += [f"{prefix}.{f.name}" for f in dataclasses.fields(cls)]
+    paths += [f"layout.{name}" for name in _layout_field_names()]
+    for name, (cls, _, _, skip) in _config_tables().items():
+        paths += [f"{name}.{f.name}" for f in dataclasses.fields(cls) if f.name not in skip]
+    paths += [f"robots[].start.{f.name}" for f in dataclasses.fields(sm.Pose2)]
     paths += ["robots[].goal.x_m", "robots[].goal.y_m"]
-    return paths
+    return list(dict.fromkeys(paths))
 
 
-def scenario_fields() -> str:
+def _top_level_rows() -> tuple[list[list[str]], set[str]]:
+    """The rows of the top-level keys, and the names of the tables."""
     sm = scenario_module
     hints = typing.get_type_hints(sm.Scenario)
-    required = set(getattr(sm, "_TOP_REQUIRED", ()))
+    required = set(sm.TOP_LEVEL_REQUIRED)
     top_docs = field_docs(sm.Scenario)
     top_rules = validation_rules(sm.Scenario)
-    top_rows = []
-    tables: list[tuple[str, str]] = []
+    rows = []
+    tables: set[str] = set()
     for f in dataclasses.fields(sm.Scenario):
         kind = hints[f.name]
-        if dataclasses.is_dataclass(kind) or f.name in ("robots", "obstacles", "arena"):
-            tables.append((f.name, f.name))
+        if dataclasses.is_dataclass(kind) or f.name in ("layout", "robots", "obstacles", "arena"):
+            tables.add(f.name)
             continue
         default = "required" if f.name in required else _default_cell(f)
-        top_rows.append(
+        rows.append(
             [
                 md_code(f.name),
                 unit_of(f.name),
@@ -771,6 +842,48 @@ def scenario_fields() -> str:
                 md_doc(note_of(f.name, top_docs[f.name].text if f.name in top_docs else "")),
             ]
         )
+    return rows, tables
+
+
+def _layout_section() -> list[str]:
+    sm = scenario_module
+    rows: list[list[str]] = []
+    seen: set[str] = set()
+    for cls in sm.LAYOUTS.values():
+        for row in _rows(cls, "layout."):
+            if row[0] not in seen:  # n (and kind) are in every kind: show them once
+                seen.add(row[0])
+                if row[0] == md_code("layout.kind"):
+                    row[2] = "required"
+                rows.append(row)
+    kind_rows = []
+    for kind in sm.LAYOUT_KINDS:
+        needs, optional = sm.layout_fields(kind)
+        kind_rows.append(
+            [
+                md_code(f'"{kind}"'),
+                ", ".join(map(md_code, needs)) or "—",
+                ", ".join(map(md_code, optional)) or "—",
+            ]
+        )
+    return [
+        "### `[layout]` — required\n",
+        table(HEADER, rows),
+        "Which `[layout]` fields each kind takes (any other is rejected):\n",
+        table(["kind", "required", "optional"], kind_rows),
+    ]
+
+
+def _obstacle_rows() -> list[list[str]]:
+    sm = scenario_module
+    rows = _rows(sm.StaticObstacle, "obstacles[].")
+    shown = {row[0] for row in rows}
+    return rows + [row for row in _rows(sm.MovingObstacle, "obstacles[].") if row[0] not in shown]
+
+
+def scenario_fields() -> str:
+    sm = scenario_module
+    top_rows, known = _top_level_rows()
     out = ["### Top level\n", table(HEADER, top_rows)]
     simple = {
         "timing": (sm.Timing, "`[timing]` — optional"),
@@ -780,25 +893,15 @@ def scenario_fields() -> str:
     }
     for name, (cls, title) in simple.items():
         out += [f"### {title}\n", table(HEADER, _rows(cls, f"{name}."))]
-    known = {name for name, _ in tables}
+    configs = _config_tables()
     expected = {"timing", "robot", "lidar", "goal", "layout", "robots", "obstacles", "arena"}
-    expected.add("control")
+    expected |= set(configs)
     if known != expected:
         raise ReferenceError(
             f"swarm.scenario.Scenario has tables {sorted(known)}; the scenario guide documents "
             f"{sorted(expected)}: update docs/scripts/gen_reference.py"
         )
-    out.append("### `[layout]` — required\n")
-    out.append(table(HEADER, _rows(sm.Layout, "layout.")))
-    required_by = getattr(sm, "_LAYOUT_REQUIRED", {})
-    allowed_by = getattr(sm, "_LAYOUT_ALLOWED", {})
-    kind_rows = []
-    for kind in sm.LAYOUT_KINDS:
-        needs = ", ".join(md_code(n) for n in required_by.get(kind, ())) or "—"
-        optional = [n for n in allowed_by.get(kind, ()) if n not in required_by.get(kind, ())]
-        kind_rows.append([md_code(f'"{kind}"'), needs, ", ".join(map(md_code, optional)) or "—"])
-    out.append("Which `[layout]` fields each kind takes (any other is rejected):\n")
-    out.append(table(["kind", "required", "optional"], kind_rows))
+    out += _layout_section()
     pose_rows = _rows(sm.Pose2, "robots[].start.")
     limit = _num(sm.COORD_LIMIT_M)
     goal_rows = [
@@ -817,17 +920,19 @@ def scenario_fields() -> str:
         "`start = { x_m = ..., y_m = ..., theta_rad = ... }`, `goal = { x_m = ..., y_m = ... }`.\n",
         table(HEADER, pose_rows + goal_rows),
         "### `[[obstacles]]` — optional, any number\n",
-        table(HEADER, _rows(sm.ObstacleSpec, "obstacles[].")),
+        "Static with `center_m`, moving with `waypoints_m` (and then `speed_mps`, `loop`).\n",
+        table(HEADER, _obstacle_rows()),
         "### `[arena]` — optional walls\n",
         table(HEADER, _rows(sm.Arena, "arena.")),
-        "### `[control]` — optional, the controller's parameters\n",
-        "Every robot runs the same `ControlConfig` ([source](../reference/code/"
-        "swarm.config.control.md)); the theory pages say what each group does.\n",
-        table(
-            HEADER,
-            _rows(control_config.ControlConfig, "control.", rules=_control_rules(), sections=True),
-        ),
     ]
+    for name, (cls, title, rules, skip) in configs.items():
+        module = cls.__module__
+        out += [
+            f"### `[{name}]` — optional, {title}\n",
+            f"Every robot runs the same `{cls.__name__}` ([source](../reference/code/"
+            f"{module}.md)); omitted fields keep the defaults below.\n",
+            table(HEADER, _rows(cls, f"{name}.", rules=rules, skip=skip, sections=True)),
+        ]
     return "\n".join(out)
 
 
@@ -843,8 +948,15 @@ SOURCE_FILES = (
     "agent/control/qp.py",
     "agent/control/controller.py",
     "agent/control/perception.py",
+    "swarm/config/validate.py",
     "swarm/config/control.py",
-    "swarm/scenario.py",
+    "swarm/config/perception.py",
+    "swarm/config/baselines.py",
+    "swarm/scenario/specs.py",
+    "swarm/scenario/layouts.py",
+    "swarm/scenario/obstacles.py",
+    "swarm/scenario/schema.py",
+    "swarm/scenario/load.py",
     "swarm/keys.py",
     "swarm/messages.py",
     "swarm/metrics.py",

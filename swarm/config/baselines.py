@@ -6,11 +6,10 @@ gains and lengths are validated here, by name, like every other configuration.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-from swarm.config.control import ConfigError
+from swarm.config.validate import real_field
 
 MAX_PROJECTION_DISTANCE_M = 0.5  # the controlled point must stay near the robot
 
@@ -20,15 +19,8 @@ def check_baseline_config(config: Any, *, name: str) -> None:
     every field a finite number > 0 and the projection distance at most
     :data:`MAX_PROJECTION_DISTANCE_M`; ConfigError naming ``name.field`` otherwise."""
     for f in fields(config):
-        value = getattr(config, f.name)
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if not (ok and math.isfinite(value) and value > 0):
-            raise ConfigError(f"{name}.{f.name}: must be a finite number > 0, got {value!r}")
-    if config.projection_distance_m > MAX_PROJECTION_DISTANCE_M:
-        raise ConfigError(
-            f"{name}.projection_distance_m: must be ≤ {MAX_PROJECTION_DISTANCE_M} (a point near "
-            f"the robot), got {config.projection_distance_m}"
-        )
+        hi = MAX_PROJECTION_DISTANCE_M if f.name == "projection_distance_m" else None
+        real_field(config, f.name, lo=0.0, lo_open=True, hi=hi, prefix=f"{name}.")
 
 
 @dataclass(frozen=True)
@@ -46,11 +38,9 @@ class RobotariumConfig:
 
 @dataclass(frozen=True)
 class OrcaConfig:
-    # τ: only collisions with other robots within this time constrain the velocity. RVO2's
-    # circle example scaled to a Burger would give ≈ 7.6 s (there τ·v_pref/R_pair = 10 s ·
-    # 1 m/s / 3 m ≈ 3.3; here 3.3 · 0.40 m / 0.176 m/s). Measured on random layouts in 3 × 3 m
-    # (seeds 1-6, 6-8 robots, 45 s): 2 s reached every goal, while 1 s, 5 s and 7.6 s each left
-    # robots short of their goals in one or both 8-robot layouts.
+    # τ: only collisions with other robots within this time constrain the velocity; short
+    # enough that far robots do not block the way, long enough to react in time at cruise speed
+    # (docs/decisions.md has the layouts it was chosen on).
     time_horizon_s: float = 2.0
     # τ_w: the same for the arena walls (RVO2's timeHorizonObst)
     time_horizon_walls_s: float = 2.0

@@ -7,15 +7,30 @@ rejected with the field's name before anything starts.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from typing import Any
 
+from swarm.config.validate import (
+    ConfigError,
+    bool_field,
+    check_keys,
+    integer_field,
+    real_field,
+    string_field,
+)
+
+__all__ = ["INTEGER_FIELDS", "TRAJECTORY_PROFILES", "UPPER_BOUNDS", "ConfigError", "ControlConfig"]
+
 TRAJECTORY_PROFILES = ("trapezoid", "sinusoid")
-
-
-class ConfigError(ValueError):
-    """A configuration value is out of range; the message names the field."""
+# Every other number is a finite real > 0; these are integers ≥ 1 ...
+INTEGER_FIELDS = ("max_neighbors", "vision_static_points", "brake_sectors")
+# ... and these reals have an upper bound too: fractions of a limit, and "ahead of the robot".
+UPPER_BOUNDS = {
+    "speed_fraction": 1.0,
+    "accel_fraction": 1.0,
+    "homing_speed_fraction": 1.0,
+    "keep_right_side_cone_deg": 90.0,
+}
 
 
 @dataclass(frozen=True)
@@ -65,50 +80,26 @@ class ControlConfig:
     brake_sectors: int = 12  # the closest scan point in each angular sector is a constraint
 
     def __post_init__(self) -> None:
-        if self.trajectory not in TRAJECTORY_PROFILES:
-            raise ConfigError(
-                f"control.trajectory: {self.trajectory!r} is not one of {TRAJECTORY_PROFILES}"
-            )
-        positive = [
-            f.name
-            for f in fields(self)
-            if f.type in ("float", "int") and f.name not in ("trajectory",)
-        ]
-        if not isinstance(self.contact_guard, bool):
-            raise ConfigError(
-                f"control.contact_guard: must be true or false, got {self.contact_guard!r}"
-            )
-        for name in positive:
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"control.{name}: must be a finite number > 0, got {value!r}")
-        if self.speed_fraction > 1.0:
-            raise ConfigError(f"control.speed_fraction: must be ≤ 1, got {self.speed_fraction}")
-        if self.homing_speed_fraction > 1.0:
-            raise ConfigError(
-                f"control.homing_speed_fraction: must be ≤ 1, got {self.homing_speed_fraction}"
-            )
-        if self.accel_fraction > 1.0:
-            raise ConfigError(f"control.accel_fraction: must be ≤ 1, got {self.accel_fraction}")
-        if self.keep_right_side_cone_deg > 90.0:
-            raise ConfigError(
-                "control.keep_right_side_cone_deg: must be ≤ 90 (ahead of the robot), got "
-                f"{self.keep_right_side_cone_deg}"
-            )
+        prefix = "control."
+        string_field(self, "trajectory", choices=TRAJECTORY_PROFILES, prefix=prefix)
+        bool_field(self, "contact_guard", prefix=prefix)
+        for f in fields(self):
+            if f.name in ("trajectory", "contact_guard"):
+                continue
+            if f.name in INTEGER_FIELDS:
+                integer_field(self, f.name, lo=1, prefix=prefix)
+            else:
+                hi = UPPER_BOUNDS.get(f.name)
+                real_field(self, f.name, lo=0.0, lo_open=True, hi=hi, prefix=prefix)
         if self.k1_per_s**2 < 4.0 * self.k2_per_s2:
             raise ConfigError(
-                "control.k1_per_s, control.k2_per_s2: need k1² ≥ 4·k2 so that the roots of "
-                f"s² + k1 s + k2 are real (got k1={self.k1_per_s}, k2={self.k2_per_s2})"
+                "control.k1_per_s, control.k2_per_s2",
+                "need k1² ≥ 4·k2 so that the roots of s² + k1 s + k2 are real "
+                f"(got k1={self.k1_per_s}, k2={self.k2_per_s2})",
             )
-        for name in ("max_neighbors", "brake_sectors", "vision_static_points"):
-            if not isinstance(getattr(self, name), int):
-                raise ConfigError(f"control.{name}: must be an integer")
 
     @classmethod
     def from_mapping(cls, table: dict[str, Any]) -> ControlConfig:
         """Build from a TOML table, rejecting unknown keys by name."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(table) - known)
-        if unknown:
-            raise ConfigError(f"control.{unknown[0]}: unknown field (known: {sorted(known)})")
+        check_keys(table, known=[f.name for f in fields(cls)], path="control")
         return cls(**table)

@@ -8,10 +8,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Any
 
-import numpy as np
+from swarm.config.validate import ConfigError, integer_field, real_field
 
-from swarm.config.control import ConfigError
+# Every other field is a finite real > 0; these are integers with a least value ...
+INTEGER_MINIMA = {
+    "max_gap_beams": 0,
+    "min_points": 3,
+    "fit_iterations": 1,
+    "max_tracks": 1,
+    "static_points_max": 0,
+}
+# ... and these reals have other bounds (check_real's keywords).
+REAL_BOUNDS: dict[str, dict[str, Any]] = {
+    "jump_spacing_factor": {"lo": 1.0},
+    "max_coast_s": {"lo": 0.0, "lo_open": True, "hi": 60.0},
+    "min_arc_rad": {"lo": 0.0, "lo_open": True, "hi": math.pi, "hi_open": True},
+}
 
 
 @dataclass(frozen=True)
@@ -42,37 +56,16 @@ class PerceptionConfig:
     inflation_max_m: float = 0.3  # cap on the uncertainty inflation of a disc's distance (m)
 
     def __post_init__(self) -> None:
-        ints_min = {"max_gap_beams": 0, "min_points": 3, "fit_iterations": 1, "max_tracks": 1}
-        ints_min["static_points_max"] = 0
+        prefix = "perception."
         for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name in ints_min:
-                if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                    raise ConfigError(f"perception.{f.name}: must be an integer, got {value!r}")
-                if value < ints_min[f.name]:
-                    raise ConfigError(
-                        f"perception.{f.name}: must be ≥ {ints_min[f.name]}, got {value}"
-                    )
-                continue
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, (int, float, np.integer, np.floating))
-                or not math.isfinite(value)
-                or value <= 0
-            ):
-                raise ConfigError(
-                    f"perception.{f.name}: must be a finite number > 0, got {value!r}"
-                )
-        if self.jump_spacing_factor < 1.0:
-            raise ConfigError(
-                f"perception.jump_spacing_factor: must be ≥ 1, got {self.jump_spacing_factor}"
-            )
+            if f.name in INTEGER_MINIMA:
+                integer_field(self, f.name, lo=INTEGER_MINIMA[f.name], prefix=prefix)
+            elif f.name in REAL_BOUNDS:
+                real_field(self, f.name, **REAL_BOUNDS[f.name], prefix=prefix)
+            else:
+                real_field(self, f.name, lo=0.0, lo_open=True, prefix=prefix)
         if self.edge_tolerance_m >= self.robot_radius_m:
             raise ConfigError(
-                f"perception.edge_tolerance_m: must be < robot_radius_m ({self.robot_radius_m}), "
-                f"got {self.edge_tolerance_m}"
+                "perception.edge_tolerance_m",
+                f"must be < robot_radius_m ({self.robot_radius_m}), got {self.edge_tolerance_m}",
             )
-        if self.max_coast_s > 60.0:
-            raise ConfigError(f"perception.max_coast_s: must be ≤ 60 s, got {self.max_coast_s}")
-        if self.min_arc_rad >= math.pi:
-            raise ConfigError(f"perception.min_arc_rad: must be < π, got {self.min_arc_rad}")

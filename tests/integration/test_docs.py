@@ -40,7 +40,9 @@ import pytest
 from agent.control.barriers import gain_roots, initial_condition_ok
 from swarm import scenario as scenario_module
 from swarm.app.cli import build_parser
+from swarm.config.baselines import OrcaConfig, RobotariumConfig
 from swarm.config.control import ConfigError, ControlConfig
+from swarm.config.perception import PerceptionConfig
 from swarm.scenario import RobotSpec, load_scenario, parse_scenario
 
 REPO = Path(__file__).resolve().parents[2]
@@ -120,20 +122,25 @@ def test_every_cli_command_and_flag_is_in_the_reference(gen: ModuleType) -> None
                 assert gen.md_text(action.help.split("%")[0])[:20] in section, (name, flag)
 
 
-def _table_prefixes() -> dict[str, type]:
-    """Scenario tables and the dataclass each maps onto, from the type hints of Scenario."""
+def _table_prefixes() -> dict[str, tuple[type, ...]]:
+    """Scenario tables and the dataclasses each maps onto (several for a tagged union: the
+    layout kinds, static or moving obstacles), from the type hints of Scenario."""
     hints = typing.get_type_hints(scenario_module.Scenario)
-    prefixes: dict[str, type] = {}
+    prefixes: dict[str, tuple[type, ...]] = {}
     for f in dataclasses.fields(scenario_module.Scenario):
         kind = hints[f.name]
-        args = [a for a in typing.get_args(kind) if a is not type(None) and a is not Ellipsis]
-        if dataclasses.is_dataclass(kind):
-            prefixes[f.name] = typing.cast(type, kind)
-        elif f.name == "robots":
+        if f.name == "robots":
             continue  # [[robots]]: start = Pose2, goal = {x_m, y_m}; checked below
-        elif args and dataclasses.is_dataclass(args[0]):
-            suffix = "[]" if typing.get_origin(kind) is tuple else ""
-            prefixes[f.name + suffix] = typing.cast(type, args[0])
+        if dataclasses.is_dataclass(kind):
+            prefixes[f.name] = (typing.cast(type, kind),)
+            continue
+        suffix = "[]" if typing.get_origin(kind) is tuple else ""
+        members = typing.get_args(kind)
+        if suffix:  # tuple[X, ...]: the members of X
+            members = typing.get_args(members[0]) or members[:1]
+        classes = tuple(a for a in members if isinstance(a, type) and dataclasses.is_dataclass(a))
+        if classes:
+            prefixes[f.name + suffix] = classes
     return prefixes
 
 
@@ -147,11 +154,21 @@ def test_every_scenario_field_is_in_the_scenario_guide(gen: ModuleType) -> None:
         for f in dataclasses.fields(scenario_module.Scenario)
         if f.name not in {p.removesuffix("[]") for p in tables} | {"robots"}
     ]
-    for prefix, cls in tables.items():
-        expected += [f"{prefix}.{f.name}" for f in dataclasses.fields(cls)]
+    derived = scenario_module.load.DERIVED_FIELDS
+    for prefix, classes in tables.items():
+        for cls in classes:
+            expected += [
+                f"{prefix}.{f.name}"
+                for f in dataclasses.fields(cls)
+                if f.name not in derived.get(prefix, {})
+            ]
     expected += [f"robots[].start.{f.name}" for f in dataclasses.fields(scenario_module.Pose2)]
     expected += ["robots[].goal.x_m", "robots[].goal.y_m"]
+    expected = list(dict.fromkeys(expected))
     assert "control.k1_per_s" in expected and "obstacles[].waypoints_m" in expected
+    assert "layout.min_spacing_m" in expected and "layout.angle_offset_rad" in expected
+    assert "perception.gate_m" in expected and "perception.robot_radius_m" not in expected
+    assert "orca.time_horizon_s" in expected and "robotarium.barrier_gain_per_m4_s" in expected
     missing = [path for path in expected if f"`{path}`" not in guide]
     assert not missing, f"scenario fields missing from guides/scenarios.md: {missing}"
     # Every table has its heading, and every key the loader accepts at the top level is there.
@@ -159,7 +176,8 @@ def test_every_scenario_field_is_in_the_scenario_guide(gen: ModuleType) -> None:
         name = prefix.removesuffix("[]")
         heading = f"### `[[{name}]]`" if prefix.endswith("[]") else f"### `[{name}]`"
         assert heading in guide, heading
-    for key in getattr(scenario_module, "_TOP_LEVEL", []):
+    assert "perception" in scenario_module.TOP_LEVEL_KEYS
+    for key in scenario_module.TOP_LEVEL_KEYS:
         assert f"`{key}" in guide or f"`[{key}]`" in guide or f"`[[{key}]]`" in guide, key
     # The generator's own list agrees (the test above does not rely on it).
     tables_as_paths = {p.removesuffix("[]") for p in tables} | {"robots"}
@@ -168,8 +186,12 @@ def test_every_scenario_field_is_in_the_scenario_guide(gen: ModuleType) -> None:
 
 def test_defaults_in_the_scenario_guide_are_the_code_defaults(gen: ModuleType) -> None:
     guide = gen.scenario_fields()
-    for prefix, cls in {"robot": RobotSpec, "control": ControlConfig}.items():
+    tables = {"robot": RobotSpec, "control": ControlConfig, "perception": PerceptionConfig}
+    tables |= {"robotarium": RobotariumConfig, "orca": OrcaConfig}
+    for prefix, cls in tables.items():
         for f in dataclasses.fields(cls):
+            if f.name in scenario_module.load.DERIVED_FIELDS.get(prefix, {}):
+                continue
             row = next(line for line in guide.splitlines() if f"`{prefix}.{f.name}`" in line)
             assert f"`{gen.toml_value(f.default)}`" in row, row
 
@@ -538,9 +560,7 @@ def test_every_equation_is_valid_katex(site: Path) -> None:
 def test_layout_kinds_table_matches_the_loader(gen: ModuleType) -> None:
     """The layout-kind table of the guide is the loader's: every kind with only its required
     fields loads (circle, random) or needs [[robots]] (explicit)."""
-    required = getattr(scenario_module, "_LAYOUT_REQUIRED", None)
-    if required is None:
-        pytest.skip("swarm.scenario no longer has _LAYOUT_REQUIRED")
+    required = {kind: scenario_module.layout_fields(kind)[0] for kind in scenario_module.LAYOUTS}
     values = {"n": 3, "radius_m": 2.0, "area_min_m": [-2, -2], "area_max_m": [2, 2]}
     values["min_spacing_m"] = 0.5
     for kind, fields in required.items():

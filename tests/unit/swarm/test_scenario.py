@@ -13,13 +13,13 @@ import pytest
 from swarm.config.control import ControlConfig
 from swarm.scenario import (
     MODES,
+    CircleLayout,
     GoalSpec,
-    Layout,
     LidarSpec,
-    ObstacleSpec,
     RobotSpec,
     Scenario,
     ScenarioError,
+    StaticObstacle,
     Timing,
     load_scenario,
     parse_scenario,
@@ -206,9 +206,7 @@ def test_contact_guard_is_a_boolean_switch(tmp_path: Path) -> None:
 @pytest.mark.parametrize("offset_rad", [0.0, 0.17, -1.0])
 @pytest.mark.parametrize("center_m", [(0.0, 0.0), (1.0, -0.5)])
 def test_circle_geometry(n: int, offset_rad: float, center_m: tuple[float, float]) -> None:
-    layout = Layout(
-        kind="circle", n=n, radius_m=2.5, center_m=center_m, angle_offset_rad=offset_rad
-    )
+    layout = CircleLayout(n=n, radius_m=2.5, center_m=center_m, angle_offset_rad=offset_rad)
     plans = layout.resolve(seed=0)
     assert len(plans) == n
     c = np.asarray(center_m)
@@ -289,7 +287,7 @@ max_m = [4.0, 4.0]
     )
     scenario = load_text(tmp_path, text)
     static, moving = scenario.obstacles
-    assert static == ObstacleSpec(radius_m=0.2, center_m=(0.0, 1.0))
+    assert static == StaticObstacle(radius_m=0.2, center_m=(0.0, 1.0))
     assert static.start_m == (0.0, 1.0)
     assert moving.waypoints_m == ((3.0, 1.0), (3.0, -1.0))
     assert (moving.speed_mps, moving.loop, moving.start_m) == (0.3, True, (3.0, 1.0))
