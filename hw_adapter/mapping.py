@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from swarm.config.validate import real_field, string_field
 from swarm.geometry import wrap_angle  # one angle convention, (−π, π], for the whole project
 from swarm.messages import Cmd, Odom, Scan
 
@@ -93,9 +94,7 @@ class Limits:
 
     def __post_init__(self) -> None:
         for name in ("v_max_mps", "omega_max_radps"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}: must be a finite number > 0, got {value!r}")
+            real_field(self, name, lo=0.0, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -119,14 +118,10 @@ class MappingConfig:
     cmd_frame_id: str = "base_link"  # header.frame_id of a TwistStamped
 
     def __post_init__(self) -> None:
-        if self.time_source not in TIME_SOURCES:
-            raise ValueError(f"time_source: {self.time_source!r} is not one of {TIME_SOURCES}")
-        if self.cmd_type not in CMD_TYPES:
-            raise ValueError(f"cmd_type: {self.cmd_type!r} is not one of {tuple(CMD_TYPES)}")
-        if not (math.isfinite(self.min_range_floor_m) and self.min_range_floor_m >= 0):
-            raise ValueError(f"min_range_floor_m: must be ≥ 0, got {self.min_range_floor_m!r}")
-        if not math.isfinite(self.scan_yaw_offset_rad):
-            raise ValueError("scan_yaw_offset_rad: must be finite")
+        string_field(self, "time_source", choices=TIME_SOURCES)
+        string_field(self, "cmd_type", choices=tuple(CMD_TYPES))
+        real_field(self, "min_range_floor_m", lo=0.0)
+        real_field(self, "scan_yaw_offset_rad")
 
 
 @dataclass(frozen=True)

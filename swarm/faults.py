@@ -27,6 +27,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from swarm.config.validate import ConfigError, check_real
+
 log = logging.getLogger("faults")
 
 ENV_LOSS = "SWARM_INJECT_LOSS"
@@ -35,8 +37,9 @@ ENV_SEED = "SWARM_INJECT_SEED"
 MAX_DELAY_S = 10.0
 
 
-class FaultConfigError(ValueError):
-    pass
+class FaultConfigError(ConfigError):
+    """A bad fault-injection setting; ``field`` names the setting (or its environment
+    variable)."""
 
 
 @dataclass(frozen=True)
@@ -46,12 +49,14 @@ class FaultConfig:
     seed: int = 0  # seeds the drop pattern
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.loss_share < 1.0:
-            raise FaultConfigError(f"inject loss: must be in [0, 1), got {self.loss_share}")
+        try:
+            check_real("inject loss", self.loss_share, lo=0.0, hi=1.0, hi_open=True)
+        except ConfigError as error:
+            raise FaultConfigError(error.field, error.reason) from None
         if not 0.0 <= self.delay_s <= MAX_DELAY_S:
             raise FaultConfigError(
-                f"inject delay: must be in [0, {MAX_DELAY_S * 1e3:.0f}] ms, "
-                f"got {self.delay_s * 1e3:g} ms"
+                "inject delay",
+                f"must be in [0, {MAX_DELAY_S * 1e3:.0f}] ms, got {self.delay_s * 1e3:g} ms",
             )
 
     @property
@@ -100,7 +105,7 @@ def fault_config_from_args(
         try:
             return kind(raw)
         except ValueError:
-            raise FaultConfigError(f"{var}={raw!r} is not a number") from None
+            raise FaultConfigError(var, f"{raw!r} is not a number") from None
 
     return FaultConfig(
         loss_share=pick(args.inject_loss, ENV_LOSS, float, 0.0),

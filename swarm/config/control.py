@@ -19,8 +19,6 @@ from swarm.config.validate import (
     string_field,
 )
 
-__all__ = ["INTEGER_FIELDS", "TRAJECTORY_PROFILES", "UPPER_BOUNDS", "ConfigError", "ControlConfig"]
-
 TRAJECTORY_PROFILES = ("trapezoid", "sinusoid")
 # Every other number is a finite real > 0; these are integers ≥ 1 ...
 INTEGER_FIELDS = ("max_neighbors", "vision_static_points", "brake_sectors")

@@ -1,7 +1,8 @@
 """Typed configuration of mode vision's perception (every field with its unit).
 
-The scenario's robots all have one radius, which the controller passes in as
-``robot_radius_m``; the other fields keep their defaults unless a caller sets them.
+The scenario file's optional ``[perception]`` table maps onto :class:`PerceptionConfig`, except
+``robot_radius_m``: the scenario's robots all have one radius, ``[robot] radius_m``, which the
+loader passes in (and rejects in the table by name).
 """
 
 from __future__ import annotations

@@ -41,8 +41,9 @@ from agent.control.barriers import gain_roots, initial_condition_ok
 from swarm import scenario as scenario_module
 from swarm.app.cli import build_parser
 from swarm.config.baselines import OrcaConfig, RobotariumConfig
-from swarm.config.control import ConfigError, ControlConfig
+from swarm.config.control import ControlConfig
 from swarm.config.perception import PerceptionConfig
+from swarm.config.validate import ConfigError
 from swarm.scenario import RobotSpec, load_scenario, parse_scenario
 
 REPO = Path(__file__).resolve().parents[2]

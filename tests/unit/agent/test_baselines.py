@@ -47,7 +47,7 @@ from agent.control.controller import CONTROLLER_MODES, Controller, Observation, 
 from agent.control.tracking import Limits
 from swarm.app.runner import run_inprocess
 from swarm.config.baselines import OrcaConfig, RobotariumConfig
-from swarm.config.control import ConfigError
+from swarm.config.validate import ConfigError
 from swarm.messages import Odom, Peer, QpStatus
 from swarm.metrics import summarize
 from swarm.record import Record, read_record

@@ -20,6 +20,7 @@ from swarm.config.validate import (
     check_real,
     check_string,
 )
+from swarm.faults import FaultConfig, FaultConfigError
 from swarm.scenario import ScenarioError, parse_scenario
 
 
@@ -130,3 +131,10 @@ def test_loader_keeps_the_config_errors_field() -> None:
         parse_scenario(table, source="mine.toml")
     assert (info.value.field, info.value.source) == ("control.k1_per_s", "mine.toml")
     assert info.value.reason == "must be > 0, got -1"
+
+
+def test_fault_config_errors_are_config_errors() -> None:
+    with pytest.raises(FaultConfigError) as info:
+        FaultConfig(loss_share=1.0)
+    assert isinstance(info.value, ConfigError)
+    assert (info.value.field, info.value.reason) == ("inject loss", "must be in [0, 1), got 1")
