@@ -579,7 +579,14 @@ UNIT_SUFFIXES = (
     ("_s", "s"),
 )
 
-_VALIDATORS = {"real_field", "integer_field", "string_field", "point_field", "bool_field"}
+_VALIDATORS = {
+    "real_field",
+    "integer_field",
+    "string_field",
+    "point_field",
+    "bool_field",
+    "box_fields",
+}
 
 
 def unit_of(name: str) -> str:
@@ -653,6 +660,11 @@ def validation_rules(cls: type) -> dict[str, str]:
             rules[name] = f"[x, y], each in [−{_num(kw['limit'])}, {_num(kw['limit'])}]"
         elif kind == "bool_field":
             rules[name] = "true or false"
+        elif kind == "box_fields":  # two corners (lo, hi) of a box: points, hi above lo
+            limit = _num(scenario_module.COORD_LIMIT_M)
+            upper = str(typing.cast(ast.Constant, node.args[2]).value)
+            rules[name] = f"[x, y], each in [−{limit}, {limit}]"
+            rules[upper] = f"[x, y], each in [−{limit}, {limit}], above {name}"
     return rules
 
 

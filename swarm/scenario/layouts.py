@@ -23,7 +23,14 @@ from swarm.config.validate import (
     point_field,
     real_field,
 )
-from swarm.scenario.specs import ANGLE_LIMIT_RAD, COORD_LIMIT_M, MAX_ROBOTS, Pose2, RobotPlan
+from swarm.scenario.specs import (
+    ANGLE_LIMIT_RAD,
+    COORD_LIMIT_M,
+    MAX_ROBOTS,
+    Pose2,
+    RobotPlan,
+    box_fields,
+)
 
 RANDOM_TRIES_PER_ROBOT = 1000  # rejection sampling budget of the random layout, per point
 
@@ -77,14 +84,7 @@ class RandomLayout:
 
     def __post_init__(self) -> None:
         integer_field(self, "n", lo=1, hi=MAX_ROBOTS)
-        lo = point_field(self, "area_min_m", limit=COORD_LIMIT_M)
-        hi = point_field(self, "area_max_m", limit=COORD_LIMIT_M)
-        for axis in (0, 1):
-            if not lo[axis] < hi[axis]:
-                raise ConfigError(
-                    f"area_max_m[{axis}]",
-                    f"must be > area_min_m[{axis}] = {fmt(lo[axis])}, got {fmt(hi[axis])}",
-                )
+        box_fields(self, "area_min_m", "area_max_m")
         real_field(self, "min_spacing_m", lo=0.0, hi=100.0, lo_open=True)
 
     def resolve(self, *, seed: int) -> tuple[RobotPlan, ...]:

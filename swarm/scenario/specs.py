@@ -33,6 +33,19 @@ ANGLE_LIMIT_RAD = 2.0 * math.pi  # |θ| bound on every angle given in a file
 ScenarioError = ConfigError
 
 
+def box_fields(obj: object, lo_name: str, hi_name: str) -> None:
+    """Two corner fields of an axis-aligned box: points, the upper one above the lower on both
+    axes."""
+    lo = point_field(obj, lo_name, limit=COORD_LIMIT_M)
+    hi = point_field(obj, hi_name, limit=COORD_LIMIT_M)
+    for axis in (0, 1):
+        if not lo[axis] < hi[axis]:
+            raise ConfigError(
+                f"{hi_name}[{axis}]",
+                f"must be > {lo_name}[{axis}] = {fmt(lo[axis])}, got {fmt(hi[axis])}",
+            )
+
+
 @dataclass(frozen=True)
 class Timing:
     control_hz: float = 50.0  # world tick and agent control rate
@@ -151,14 +164,7 @@ class Arena:
     max_m: tuple[float, float]
 
     def __post_init__(self) -> None:
-        lo = point_field(self, "min_m", limit=COORD_LIMIT_M)
-        hi = point_field(self, "max_m", limit=COORD_LIMIT_M)
-        for axis in (0, 1):
-            if not lo[axis] < hi[axis]:
-                raise ConfigError(
-                    f"max_m[{axis}]",
-                    f"must be > min_m[{axis}] = {fmt(lo[axis])}, got {fmt(hi[axis])}",
-                )
+        box_fields(self, "min_m", "max_m")
 
     def contains(self, point_m: tuple[float, float], *, radius_m: float) -> bool:
         """Whether a disc of ``radius_m`` at ``point_m`` lies inside the walls."""
