@@ -69,6 +69,7 @@ from hw_adapter.rmw_zenoh import (
     normalize_namespace,
     validate_node_name,
 )
+from swarm.config.flags import add_config_flags, config_values
 from swarm.keys import Keys
 from swarm.messages import Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
 from swarm.proc import RateLimitedLog
@@ -512,6 +513,16 @@ def rclpy_available() -> bool:
 # --- command line ------------------------------------------------------------------------------
 
 
+# MappingConfig fields set by a flag of the same name (its type and default from the class).
+MAPPING_FLAGS = (
+    "cmd_type",
+    "cmd_frame_id",
+    "time_source",
+    "min_range_floor_m",
+    "scan_yaw_offset_rad",
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="swarm hw", description=__doc__.splitlines()[0])
     add_hw_arguments(p)
@@ -543,8 +554,6 @@ def add_hw_arguments(p: argparse.ArgumentParser) -> None:
         help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else 0)",
     )
     p.add_argument("--node-name", default="safeswarm_hw_adapter", help="the ROS node's name")
-    p.add_argument("--cmd-type", choices=list(CMD_TYPES), default="twist_stamped")
-    p.add_argument("--cmd-frame-id", default="base_link", help="header.frame_id of cmd_vel")
     p.add_argument(
         "--v-max-mps", type=float, default=None, help="|v| limit (default: scenario, else 0.22)"
     )
@@ -572,14 +581,19 @@ def add_hw_arguments(p: argparse.ArgumentParser) -> None:
         help="use the odometry frame as the world frame (default: pose relative to the start, "
         "placed at the scenario's start pose)",
     )
-    p.add_argument("--time-source", choices=list(mapping.TIME_SOURCES), default="header")
-    p.add_argument(
-        "--min-range-m",
-        type=float,
-        default=0.05,
-        help="returns below max(range_min, this) are no return",
+    add_config_flags(
+        p,
+        MappingConfig,
+        names=MAPPING_FLAGS,
+        helps={
+            "cmd_type": "ROS type of cmd_vel: TwistStamped (Jazzy) or Twist",
+            "cmd_frame_id": "header.frame_id of cmd_vel",
+            "time_source": "t_s from the messages' header.stamp, or from their receive time",
+            "min_range_floor_m": "returns below max(range_min, this) are no return",
+            "scan_yaw_offset_rad": "lidar mount yaw in the body frame",
+        },
+        choices={"cmd_type": CMD_TYPES, "time_source": mapping.TIME_SOURCES},
     )
-    p.add_argument("--scan-yaw-offset-rad", type=float, default=0.0, help="lidar mount yaw")
 
 
 def run_from_args(args: argparse.Namespace) -> int:
@@ -641,11 +655,7 @@ def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
             limits=limits,
             relative_pose=not args.absolute_pose,
             start=start,
-            time_source=args.time_source,
-            min_range_floor_m=args.min_range_m,
-            scan_yaw_offset_rad=args.scan_yaw_offset_rad,
-            cmd_type=args.cmd_type,
-            cmd_frame_id=args.cmd_frame_id,
+            **config_values(args, MAPPING_FLAGS),
         ),
         watchdog_s=args.watchdog_s,
         scenario=scenario,
