@@ -18,6 +18,7 @@ from hw_adapter.transports import (
     rclpy_available,
 )
 from swarm.args import add_id_argument, add_scenario_argument, scenario_name
+from swarm.config.flags import add_config_flags, config_values
 from swarm.keys import DEFAULT_ENDPOINT, Keys
 from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
 from swarm.scenario import Scenario, ScenarioError, load_scenario
@@ -35,19 +36,13 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-# The MappingConfig fields set by a flag of the same meaning: (flag, field, help, choices); the
-# flag's default and type are the field's.
-_MAPPING_FLAGS: tuple[tuple[str, str, str, Sequence[str] | None], ...] = (
-    ("--cmd-type", "cmd_type", "the ROS message of cmd_vel", tuple(CMD_TYPES)),
-    ("--cmd-frame-id", "cmd_frame_id", "header.frame_id of cmd_vel", None),
-    ("--time-source", "time_source", "header: header.stamp; receive: arrival", TIME_SOURCES),
-    (
-        "--min-range-m",
-        "min_range_floor_m",
-        "returns below max(range_min, this) are no return",
-        None,
-    ),
-    ("--scan-yaw-offset-rad", "scan_yaw_offset_rad", "lidar mount yaw", None),
+# MappingConfig fields set by a flag of the same name (its type and default from the class).
+MAPPING_FLAGS = (
+    "cmd_type",
+    "cmd_frame_id",
+    "time_source",
+    "min_range_floor_m",
+    "scan_yaw_offset_rad",
 )
 
 
@@ -80,12 +75,19 @@ def add_hw_arguments(p: argparse.ArgumentParser) -> None:
         help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else 0)",
     )
     p.add_argument("--node-name", default=HwNodeConfig.node_name, help="the ROS node's name")
-    defaults = MappingConfig()
-    for flag, name, help, choices in _MAPPING_FLAGS:
-        default = getattr(defaults, name)
-        p.add_argument(
-            flag, dest=name, type=type(default), default=default, choices=choices, help=help
-        )
+    add_config_flags(
+        p,
+        MappingConfig,
+        names=MAPPING_FLAGS,
+        helps={
+            "cmd_type": "ROS type of cmd_vel: TwistStamped (Jazzy) or Twist",
+            "cmd_frame_id": "header.frame_id of cmd_vel",
+            "time_source": "t_s from the messages' header.stamp, or from their receive time",
+            "min_range_floor_m": "returns below max(range_min, this) are no return",
+            "scan_yaw_offset_rad": "lidar mount yaw in the body frame",
+        },
+        choices={"cmd_type": CMD_TYPES, "time_source": TIME_SOURCES},
+    )
     burger = Limits()
     p.add_argument(
         "--v-max-mps",
@@ -173,7 +175,7 @@ def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
             limits=_limits(args, scenario),
             relative_pose=not args.absolute_pose,
             start=_start_pose(scenario, robot_index),
-            **{name: getattr(args, name) for _, name, _, _ in _MAPPING_FLAGS},
+            **config_values(args, MAPPING_FLAGS),
         ),
         watchdog_s=args.watchdog_s,
         scenario=scenario,
