@@ -3,9 +3,9 @@
 decode → pure step (:class:`agent.control.controller.Controller`) → encode/publish, nothing
 else. The agent asks ``world/join`` for a robot (``--id auto``) or claims one (``--id K``); the
 reply carries the scenario, so the agent needs no files. It subscribes to ITS OWN ``odom`` and
-(modes vision, brake: :func:`~agent.control.controller.uses_scan`) ITS OWN ``scan`` only — and,
+(modes that read it: ``reads_scan`` in :mod:`swarm.modes`) ITS OWN ``scan`` only — and,
 in the modes that read neighbours (``state`` and the baselines ``robotarium``, ``orca``:
-:func:`~agent.control.controller.uses_peers`), to every robot's ``peer`` — and publishes its
+``reads_peers`` in :mod:`swarm.modes`), to every robot's ``peer`` — and publishes its
 ``cmd_vel``, ``peer`` (those modes) and ``telemetry``.
 Decentralization is a property of this wiring: the key expressions it declares are recorded
 in :attr:`AgentNode.declared` and logged at start.
@@ -37,13 +37,8 @@ from typing import Any
 import zenoh
 
 from agent.build import build_controller
-from agent.control.controller import (
-    AgentState,
-    Controller,
-    Observation,
-    uses_peers,
-    uses_scan,
-)
+from agent.control.controller import Controller
+from agent.control.pipeline import ModeState, Observation
 from agent.telemetry import telemetry_message
 from swarm.faults import (
     FaultConfig,
@@ -55,6 +50,7 @@ from swarm.faults import (
 )
 from swarm.geometry import integrate_pose  # pure kinematics, shared with the simulator
 from swarm.keys import Keys
+from swarm.modes import mode_spec
 from swarm.messages import Assignment, DecodeError, JoinRequest, Odom, Peer, Scan
 from swarm.proc import RateLimitedLog, sigterm_as_interrupt
 from swarm.scenario import ScenarioError, parse_scenario
@@ -315,9 +311,10 @@ class AgentNode:
             if self._faults is not None:
                 on_odom = self._faults.wrap(on_odom)
             self._subscribe(session, k.odom(rid), on_odom)
-            if uses_scan(scenario.mode):
+            spec = mode_spec(scenario.mode)
+            if spec.reads_scan:
                 self._scan_rx = self._channel(session, k.scan(rid), SCAN_QUEUE)
-            if uses_peers(scenario.mode):
+            if spec.reads_peers:
                 self._peer_rx = self._channel(session, k.robot("*", "peer"), PEER_QUEUE)
             session.liveliness().declare_subscriber(
                 k.alive("world", "*"), self._on_world_token, history=True
@@ -391,7 +388,7 @@ class AgentNode:
         pub_peer: Any,
         pub_tel: Any,
     ) -> None:
-        state: AgentState = controller.initial_state()
+        state: ModeState = controller.initial_state()
         peer_wait_s = PEER_WAIT_S if lockstep else 0.0
         last_tick = -1
         last_scan_tick = -1
@@ -449,7 +446,7 @@ class AgentNode:
             last_tick = odom.tick
             rest = (
                 []
-                if not uses_peers(mode)
+                if not mode_spec(mode).publishes_peer
                 else [(pub_peer, controller.peer_message(odom, state).encode())]
             )
             tel = telemetry_message(

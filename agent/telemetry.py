@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from agent.control.controller import Diagnostics
+from agent.control.pipeline import Diagnostics
 from swarm.messages import Cmd, Telemetry
 
 _NO_ESTIMATES = np.zeros((0, 3), dtype=np.float32)

@@ -57,6 +57,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from swarm.messages import Event, Scan, Telemetry, Truth
+from swarm.modes import find_mode
 from swarm.scenario import Scenario, parse_scenario
 
 SIM_TIME = "sim_time"  # timeline: seconds of simulated (or robot) time
@@ -345,7 +346,7 @@ class SwarmView:
             buf.add(_SCALARS, f"{r}/qp_us", at, tel.qp_us)
         buf.add(_SCALARS, f"{r}/control_us", at, tel.control_us)
         buf.add(_SCALARS, f"{r}/qp_status", at, float(tel.qp_status))
-        if tel.mode == "vision" or len(tel.estimates):
+        if _tracks_robots(tel.mode) or len(tel.estimates):
             est = np.array(tel.estimates, dtype=np.float64).reshape(-1, 3)
             buf.add(_POINTS, f"world/robots/{i}/estimates", at, (est[:, :2], est[:, 2]))
         self._maybe_flush()
@@ -378,6 +379,13 @@ class SwarmView:
         """Send every buffered row to the recording stream (the caller decides how often:
         rows wait here at most until the next flush, or until MAX_BUFFERED_ROWS are held)."""
         self._buf.send(self.rec)
+
+
+def _tracks_robots(mode: str) -> bool:
+    """Whether telemetry of ``mode`` carries perception's estimates (even when empty, which
+    clears the last ones drawn); an unknown mode (another version's) sends what it sends."""
+    spec = find_mode(mode)
+    return spec is not None and spec.tracks_robots
 
 
 def _present(value: float | None) -> bool:

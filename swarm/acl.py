@@ -35,6 +35,12 @@ A client without valid credentials is refused at the handshake (its session does
 
 Everything here is pure (builds dicts) but :func:`write_acl`, which writes the files, and the
 ``swarm acl`` command at the end. Every key expression comes from :class:`swarm.keys.Keys`.
+
+What an agent reads and sends beyond its odometry and commands follows the table of controller
+modes (:mod:`swarm.modes`): its ``scan`` only if a mode it may run reads one, every ``peer`` and
+a ``put`` on its own only if one reads or publishes them. By default that is every mode of the
+table (the world may run a scenario in another mode than its file's); the launcher, which knows
+the mode of its run, grants that mode's alone.
 """
 
 from __future__ import annotations
@@ -50,6 +56,7 @@ from pathlib import Path
 from typing import Any
 
 from swarm.keys import DEFAULT_NAMESPACE, Keys
+from swarm.modes import MODES, ModeSpec
 from swarm.scenario import ScenarioError, load_scenario
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
@@ -99,13 +106,17 @@ def _subscribed(receive: Sequence[str]) -> dict[str, tuple[str, ...]]:
     return {"put": tuple(receive)}
 
 
-def agent_grant(keys: Keys, robot_id: int) -> Grant:
+def agent_grant(keys: Keys, robot_id: int, *, modes: Sequence[ModeSpec] = MODES) -> Grant:
+    """Agent K running any of ``modes``: what those modes read and send (swarm.modes)."""
     k = robot_id
-    receive = (keys.scan(k), keys.odom(k), keys.robot("*", "peer"), keys.clock, keys.events)
+    scan = (keys.scan(k),) if any(m.reads_scan for m in modes) else ()
+    peers = (keys.robot("*", "peer"),) if any(m.reads_peers for m in modes) else ()
+    own_peer = (keys.peer(k),) if any(m.publishes_peer for m in modes) else ()
+    receive = (*scan, keys.odom(k), *peers, keys.clock, keys.events)
     return Grant(
         user=agent_user(k),
         ingress={
-            "put": (keys.cmd_vel(k), keys.peer(k), keys.telemetry(k)),
+            "put": (keys.cmd_vel(k), *own_peer, keys.telemetry(k)),
             "declare_subscriber": receive,
             "query": (keys.join,),
             "liveliness_token": (keys.alive("agent", k),),
@@ -169,12 +180,14 @@ def dashboard_grant(keys: Keys) -> Grant:
     )
 
 
-def swarm_grants(keys: Keys, n_robots: int, *, hardware: bool = True) -> list[Grant]:
-    """Every subject of a swarm of ``n_robots``: agents, the world, a dashboard and (if
-    ``hardware``) one hardware adapter per robot."""
+def swarm_grants(
+    keys: Keys, n_robots: int, *, hardware: bool = True, modes: Sequence[ModeSpec] = MODES
+) -> list[Grant]:
+    """Every subject of a swarm of ``n_robots``: agents (running any of ``modes``), the world,
+    a dashboard and (if ``hardware``) one hardware adapter per robot."""
     if n_robots < 1:
         raise ValueError(f"a swarm needs at least one robot, got {n_robots}")
-    grants = [agent_grant(keys, k) for k in range(n_robots)]
+    grants = [agent_grant(keys, k, modes=modes) for k in range(n_robots)]
     grants += [world_grant(keys), dashboard_grant(keys)]
     if hardware:
         grants += [hw_grant(keys, k) for k in range(n_robots)]

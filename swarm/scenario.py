@@ -29,10 +29,8 @@ from typing import Any
 import numpy as np
 
 from swarm.config.control import ConfigError, ControlConfig
+from swarm.modes import MODE_NAMES
 
-# Controller modes an agent can run (agent.control.controller.CONTROLLER_MODES; the last two are
-# baselines from the literature, for comparison only).
-MODES = ("tracking", "state", "vision", "brake", "robotarium", "orca")
 LAYOUT_KINDS = ("circle", "random", "explicit")
 
 
@@ -462,7 +460,7 @@ class Arena:
 @dataclass(frozen=True, kw_only=True)
 class Scenario:
     name: str  # letters, digits, "_", "-", "."; names the run folder
-    mode: str  # one of MODES
+    mode: str  # one of swarm.modes.MODE_NAMES
     duration_s: float  # simulated time of the run
     seed: int = 0  # random layout, lidar noise and dropout
     timing: Timing = field(default_factory=Timing)
@@ -485,7 +483,7 @@ class Scenario:
                 f"must be 1-64 letters, digits, '_', '-', '.' (starting with a letter or digit), "
                 f"got {name!r}",
             )
-        _string(self, "mode", choices=MODES)
+        _string(self, "mode", choices=MODE_NAMES)
         duration_s = _real(self, "duration_s", lo=0.0, hi=3600.0, lo_open=True)
         _integer(self, "seed", lo=0)
         for name_, cls in (

@@ -327,11 +327,12 @@ def bench_quality(
     import tempfile
     from pathlib import Path
 
-    from swarm.scenario import MODES, parse_scenario
+    from swarm.modes import MODE_NAMES
+    from swarm.scenario import parse_scenario
 
-    unknown = [m for m in modes if m not in MODES]
+    unknown = [m for m in modes if m not in MODE_NAMES]
     if unknown:
-        raise ValueError(f"unknown controller mode(s) {unknown} (available: {MODES})")
+        raise ValueError(f"unknown controller mode(s) {unknown} (available: {MODE_NAMES})")
     control = checked_control(control)
     suite = quality_suite(quick=quick)
     if only is not None:

@@ -29,6 +29,7 @@ from swarm.acl import agent_user, read_credentials, swarm_grants, write_acl
 from swarm.keys import Keys
 from swarm.messages import DecodeError, Truth
 from swarm.proc import INTERRUPTED
+from swarm.modes import mode_spec
 from swarm.scenario import Scenario
 from swarm.session import (
     DEFAULT_CONNECT_TIMEOUT_MS,
@@ -127,7 +128,7 @@ def run_zenoh(
         "--connect-timeout-ms",
         str(timeout_ms),
     ]
-    creds = _write_acl(run_dir / "acl", keys, len(scenario.robots), endpoint) if acl else {}
+    creds = _write_acl(run_dir / "acl", keys, scenario, endpoint) if acl else {}
 
     def login(user: str) -> list[str]:
         return ["--credentials", str(creds[user])] if acl else []
@@ -189,8 +190,10 @@ def _raise_if_interrupted() -> None:
         raise KeyboardInterrupt
 
 
-def _write_acl(out: Path, keys: Keys, n_robots: int, endpoint: str) -> dict[str, Path]:
-    grants = swarm_grants(keys, n_robots, hardware=False)
+def _write_acl(out: Path, keys: Keys, scenario: Scenario, endpoint: str) -> dict[str, Path]:
+    """The run's ACL: its agents may read and send what its mode does (swarm.modes)."""
+    modes = (mode_spec(scenario.mode),)
+    grants = swarm_grants(keys, len(scenario.robots), hardware=False, modes=modes)
     return write_acl(out, grants, listen=[endpoint])
 
 

@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from agent.build import build_controller
-from agent.control.controller import Observation, uses_peers, uses_scan
+from agent.control.pipeline import Observation
 from agent.telemetry import telemetry_message
+from swarm.modes import mode_spec
 from swarm.messages import Cmd, Odom, Peer, Scan, Telemetry
 from swarm.record import RECORD_FILE
 from swarm.scenario import Scenario
@@ -34,8 +35,8 @@ def run_inprocess(
     n = episode.n
     controllers = [build_controller(scenario, i) for i in range(n)]
     agent_states = [c.initial_state() for c in controllers]
-    with_scans = uses_scan(scenario.mode)
-    with_peers = uses_peers(scenario.mode)
+    spec = mode_spec(scenario.mode)
+    with_scans, with_peers = spec.reads_scan, spec.publishes_peer
     peers: list[bytes] = []
     try:
         running = True

@@ -43,7 +43,9 @@ from agent.control.baselines.unicycle import (
     unicycle_to_si,
     velocity_box,
 )
-from agent.control.controller import CONTROLLER_MODES, Controller, Observation, uses_peers
+from agent.control.controller import Controller, Observation
+from agent.control.modes import REGISTRY
+from agent.control.modes.baseline import baseline_neighbours
 from agent.control.tracking import Limits
 from swarm.app.runner import run_inprocess
 from swarm.config.baselines import OrcaConfig, RobotariumConfig
@@ -51,7 +53,8 @@ from swarm.config.control import ConfigError
 from swarm.messages import Odom, Peer, QpStatus
 from swarm.metrics import summarize
 from swarm.record import Record, read_record
-from swarm.scenario import MODES, Scenario, load_scenario, parse_scenario, scenario_to_dict
+from swarm.modes import MODE_NAMES, MODES, mode_spec
+from swarm.scenario import Scenario, load_scenario, parse_scenario, scenario_to_dict
 
 QP_TOL = 2e-6
 LP_TOL = 1e-9
@@ -65,11 +68,11 @@ H_TOL_M2 = 1e-3  # sampled-data slack of h ≥ 0 in closed loop (test_closed_loo
 
 
 def test_the_baselines_are_modes_everywhere() -> None:
-    assert MODES == CONTROLLER_MODES
-    assert {"robotarium", "orca"} <= set(MODES)
-    assert [m for m in MODES if uses_peers(m)] == ["state", "robotarium", "orca"]
+    assert tuple(REGISTRY) == MODE_NAMES
+    assert {"robotarium", "orca"} <= set(MODE_NAMES)
+    assert [m.name for m in MODES if m.reads_peers] == ["state", "robotarium", "orca"]
     with pytest.raises(ValueError, match="fly"):
-        uses_peers("fly")
+        mode_spec("fly")
 
 
 @pytest.mark.parametrize(
@@ -543,7 +546,7 @@ def test_a_silent_neighbour_stands_and_does_not_cooperate(baseline: Controller) 
     odom = _odom(t=5.0, x=0.0, y=0.0, theta=0.0, v=0.0)
     fresh = _peer(1, t=5.0 - DT, x=1.0, y=0.0, vx=-0.1)
     silent = _peer(2, t=3.0, x=0.0, y=1.0, vy=-0.1)  # 2 s old > peer_timeout_s
-    near = baseline._baseline_neighbours(odom, [fresh, silent])
+    near = baseline_neighbours(baseline.setup, odom, [fresh, silent])
     by_x = sorted(near)
     assert by_x[0].cooperative is False and (by_x[0].vx_mps, by_x[0].vy_mps) == (0.0, 0.0)
     assert by_x[0].y_m == pytest.approx(1.0 - 0.1 * baseline.config.peer_timeout_s)

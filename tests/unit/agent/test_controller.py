@@ -20,6 +20,8 @@ from hypothesis import strategies as st
 from agent.build import build_controller
 from agent.control.barriers import Disc, pair_row
 from agent.control.controller import Controller, Observation
+from agent.control.modes import CbfMode
+from agent.control.pipeline import stale_peer_margin_m
 from agent.control.tracking import homing_accel, to_body, turn_in_place_rate, z_bounds
 from swarm.messages import Odom, Peer, QpStatus, Scan
 from swarm.scenario import load_scenario
@@ -289,8 +291,6 @@ def test_silent_peer_is_predicted_no_further_than_the_timeout(headon: Controller
     """A Peer 10 s old, last seen moving: a standing disc where it would be after
     ``peer_timeout_s`` (its robot's watchdog stops it), not 10 s further along — widened by
     the stale-Peer margin, since it may have stopped anywhere on the way."""
-    from agent.control.controller import stale_peer_margin_m
-
     odom, _ = _head_on(headon, gap_m=1.0, v=0.2, v_peer=0.2)
     t, timeout = odom.t_s, headon.config.peer_timeout_s
     old = _peer(1, t - 10.0, odom.x_m + 2.0, 0.0, -0.1, 0.0)
@@ -445,8 +445,6 @@ def test_brake_without_obstacles_ahead_is_tracking(
 
 
 def test_stale_peer_margin_is_zero_for_one_period_and_bounds_a_stop_or_a_swerve() -> None:
-    from agent.control.controller import stale_peer_margin_m
-
     kw = {"period_s": DT, "speed_mps": 0.2, "accel_max_mps2": 1.0}
     assert stale_peer_margin_m(age_s=DT, **kw) == 0.0  # lockstep: the nominal case
     assert stale_peer_margin_m(age_s=DT * (1 + 1e-12), **kw) == 0.0  # tick-time rounding
@@ -516,8 +514,9 @@ def test_at_rest_facing_away_from_a_blocked_way_the_robot_turns_to_the_free_side
 def _counting_solves(ctrl: Controller) -> list[int]:
     """Wrap the controller's QP so that each solve is counted (``count[0]``)."""
     count = [0]
-    qp = ctrl._qp
-    assert qp is not None
+    impl = ctrl.impl
+    assert isinstance(impl, CbfMode)
+    qp = impl.qp
     solve = qp.solve
 
     def counted() -> Any:

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from swarm.config.control import ControlConfig
+from swarm.modes import MODE_NAMES
 from swarm.scenario import (
-    MODES,
     GoalSpec,
     Layout,
     LidarSpec,
@@ -81,7 +81,7 @@ def test_the_four_shipped_scenarios_exist() -> None:
 def test_every_shipped_scenario_loads_and_has_a_comment_header(name: str) -> None:
     scenario = load_scenario(name)
     assert scenario.name == name
-    assert scenario.mode in MODES
+    assert scenario.mode in MODE_NAMES
     path = Path(__file__).resolve().parents[3] / "scenarios" / f"{name}.toml"
     assert path.read_text().startswith("# ")
     assert load_scenario(str(path)) == scenario  # by path too

@@ -1,0 +1,114 @@
+"""Mode ``brake``: the relative-degree-one CBF-QP over u = (v, ω) (lab 2.1) on the closest
+scan point of each angular sector: ḣ ≥ −γ h along the unicycle, h = ‖p − o‖² − D².
+
+An infeasible solve stops the robot, is counted in the state and flagged in the diagnostics.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agent.control.pipeline import (
+    ACTIVE_TOL,
+    ControlSetup,
+    Diagnostics,
+    ModeState,
+    Observation,
+    applied_along_track,
+    command_from_z,
+    make_cmd,
+    nominal_input,
+    period,
+)
+from agent.control.qp import DenseQp
+from agent.control.tracking import clip_to_limits
+from swarm.messages import Cmd, Odom, QpStatus, Scan
+
+_EMPTY2 = np.zeros((0, 2))
+
+
+@dataclass(frozen=True)
+class BrakeState(ModeState):
+    """Mode brake's state: the common part and the last scan as world points."""
+
+    scan_points_world: np.ndarray = field(default_factory=lambda: _EMPTY2)  # (K, 2)
+
+
+def scan_to_world(scan: Scan, odom: Odom) -> np.ndarray:
+    """Finite returns of ``scan`` as world points, through world_from_body at the scan's
+    pose (the odometry of the same tick)."""
+    r = np.asarray(scan.ranges_m, dtype=np.float64)
+    i = np.flatnonzero(np.isfinite(r))
+    ang = odom.theta_rad + scan.angle_min_rad + scan.angle_increment_rad * i
+    return np.column_stack((odom.x_m + r[i] * np.cos(ang), odom.y_m + r[i] * np.sin(ang)))
+
+
+def sector_closest(pts_world: np.ndarray, odom: Odom, n_sectors: int) -> np.ndarray:
+    """The closest point of the last scan in each of ``n_sectors`` equal sectors."""
+    if len(pts_world) == 0:
+        return _EMPTY2
+    rel = pts_world - np.array([odom.x_m, odom.y_m])
+    d2 = np.einsum("ki,ki->k", rel, rel)
+    n = n_sectors
+    sector = ((np.arctan2(rel[:, 1], rel[:, 0]) + math.pi) * (n / (2 * math.pi))).astype(int)
+    sector = np.minimum(sector, n - 1)
+    order = np.lexsort((d2, sector))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = sector[order][1:] != sector[order][:-1]
+    return pts_world[order[first]]
+
+
+class BrakeMode:
+    def __init__(self, setup: ControlSetup) -> None:
+        self.setup = setup
+        self.qp = DenseQp(n_rows=2 + setup.config.brake_sectors, plugin=setup.qp_plugin)
+
+    def initial_state(self) -> BrakeState:
+        return BrakeState()
+
+    def step(self, state: BrakeState, obs: Observation) -> tuple[Cmd, BrakeState, Diagnostics]:
+        setup, odom, qp = self.setup, obs.odom, self.qp
+        cfg, rob = setup.config, setup.robot
+        dt = period(setup, state, odom)
+        z_track = nominal_input(setup, odom, dt)
+        # Only brake reads the scan as world points; vision folds it into its own tracks.
+        points = state.scan_points_world if obs.scan is None else scan_to_world(obs.scan, odom)
+        theta, v = odom.theta_rad, odom.v_mps
+        z = clip_to_limits(z_track, theta_rad=theta, v_mps=v, dt_s=dt, limits=rob.limits)
+        v_nom, w_nom = command_from_z(setup, z, odom, dt, heading_hint=z_track)
+        qp.set_cost(2.0, 0.0, 2.0, -2.0 * v_nom, -2.0 * w_nom)  # ‖u − u_nom‖²
+        v_max, w_max = rob.limits.v_max_mps, rob.limits.omega_max_radps
+        c, s = math.cos(theta), math.sin(theta)
+        dist2 = (rob.radius_m + rob.safety_margin_m) ** 2
+        barrier = []
+        for ox, oy in sector_closest(points, odom, cfg.brake_sectors).tolist():
+            dx, dy = odom.x_m - ox, odom.y_m - oy
+            h = dx * dx + dy * dy - dist2
+            # ḣ = 2 dᵀ (cos θ, sin θ) v for a static point: the row is linear in v only.
+            barrier.append((2.0 * (dx * c + dy * s), 0.0, -cfg.brake_gamma_per_s * h, h))
+        qp.set_rows(
+            [(1.0, 0.0, -v_max, v_max), (0.0, 1.0, -w_max, w_max)]
+            + [(a0, a1, b, math.inf) for a0, a1, b, _ in barrier]
+        )
+        res = qp.solve()
+        failures = state.qp_failures
+        if res.ok:
+            v_cmd, w_cmd = res.x
+            n_active = sum(1 for a0, _, b, _ in barrier if a0 * v_cmd - b < ACTIVE_TOL)
+            status = QpStatus.OK
+        else:
+            v_cmd, w_cmd, n_active = 0.0, 0.0, 0
+            status = QpStatus.INFEASIBLE
+            failures += 1
+        z_applied = applied_along_track(odom, v_cmd, dt)
+        min_h = min((row[3] for row in barrier), default=math.nan)
+        diag = Diagnostics(
+            status, res.solve_us, min_h, len(barrier), n_active, z_track, z_applied, (0.0, 0.0)
+        )
+        new_state = state.advanced(
+            z_applied=z_applied, qp_failures=failures, t_s=odom.t_s, scan_points_world=points
+        )
+        return make_cmd(odom, v_cmd, w_cmd), new_state, diag

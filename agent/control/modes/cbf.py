@@ -1,0 +1,383 @@
+"""Modes ``state`` and ``vision``: the deadlock-resolving CBF-QP over z (lab 1.3).
+
+Cost (z − z_nom)ᵀ Q (z − z_nom) with Q diagonal in the body frame (steering cheaper than
+braking), z_nom = z_track + the keep-right bias (symmetry.py); one second-order row per
+obstacle disc, four rows per arena wall, and the actuator bounds as rows. The two modes differ
+only in where the discs come from (an :class:`ObstacleSource`):
+
+* ``state``   :class:`PeerObstacles`: one disc per neighbour from its ``Peer`` message
+              (reciprocal half share).
+* ``vision``  :class:`ScanObstacles`: only the robot's own scan, through perception: every
+              tracked robot predicted to now and the closest static points.
+
+An infeasible solve is never silent: it brakes, is counted in the state and flagged in the
+diagnostics.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple, Protocol
+
+import numpy as np
+
+from agent.control.barriers import (
+    SLOW_GAP_MPS,
+    Disc,
+    Row,
+    contact_guard,
+    pair_row,
+    recovery_bound,
+    responsibility_share,
+    wall_rows,
+)
+from agent.control.perception import (
+    PerceptionState,
+    ScanRejected,
+    predict_discs,
+    static_points,
+)
+from agent.control.perception import initial_state as perception_initial_state
+from agent.control.perception import update as perception_update
+from agent.control.pipeline import (
+    ACTIVE_TOL,
+    ControlSetup,
+    Diagnostics,
+    ModeState,
+    Observation,
+    Vec2,
+    brake_z,
+    command_from_z,
+    make_cmd,
+    nominal_input,
+    period,
+    predicted_peers,
+)
+from agent.control.qp import DenseQp, QpResult
+from agent.control.symmetry import keep_right_bias
+from agent.control.tracking import to_body, to_world, turn_in_place_rate, z_bounds
+from swarm.messages import Cmd, Odom, QpStatus, Scan
+
+# The free answer replaces z_nom as the turn's aim only when it leaves z_nom's line by more than
+# this (sine of the angle): along the line it changes nothing but rounding, and an exactly
+# symmetric face-off must stay exactly symmetric (docs/theory/deadlock.md).
+HINT_SIN = 1e-3
+N_WALL_ROWS = 4
+QpRow = tuple[float, float, float, float]  # lo ≤ (a0, a1) · z ≤ hi
+
+
+@dataclass(frozen=True)
+class VisionState(ModeState):
+    """Mode vision's state: the common part and what perception keeps between scans."""
+
+    perception: PerceptionState = field(default_factory=perception_initial_state)
+    rejected_scans: int = 0  # scans perception refused (counted, never acted on)
+
+
+class Obstacles(NamedTuple):
+    discs: list[Disc]  # other robots: the keep-right rule and a barrier row each
+    points: list[Disc]  # static obstacles: a barrier row each
+    changes: dict[str, Any]  # the source's part of the next state
+
+
+class ObstacleSource(Protocol):
+    extra_rows: int  # QP rows beyond the neighbours, the walls and the box
+
+    def initial_state(self) -> ModeState: ...
+
+    def obstacles(self, state: Any, obs: Observation) -> Obstacles: ...
+
+
+_NO_CHANGES: dict[str, Any] = {}  # read only (unpacked into ModeState.advanced)
+
+
+class PeerObstacles:
+    """Mode state: the neighbours' ``Peer`` messages."""
+
+    extra_rows = 0
+
+    def __init__(self, setup: ControlSetup) -> None:
+        self.setup = setup
+
+    def initial_state(self) -> ModeState:
+        return ModeState()
+
+    def obstacles(self, state: ModeState, obs: Observation) -> Obstacles:
+        return Obstacles(neighbour_discs(self.setup, obs), [], _NO_CHANGES)
+
+
+def neighbour_discs(setup: ControlSetup, obs: Observation) -> list[Disc]:
+    """Neighbour discs (:func:`~agent.control.pipeline.predicted_peers`), each with its
+    responsibility share (:func:`agent.control.barriers.responsibility_share`)."""
+    odom = obs.odom
+    slow_self = setup.config.slow_mps
+    slow_peer = slow_self + setup.robot.limits.accel_max_mps2 * setup.dt_s + SLOW_GAP_MPS
+    ego_speed = abs(odom.v_mps)
+    discs = []
+    for p in predicted_peers(setup, odom, obs.peers):
+        q = p.peer
+        vx, vy, ax, ay = (0.0,) * 4 if p.silent else (q.vx_mps, q.vy_mps, q.ax_mps2, q.ay_mps2)
+        share = responsibility_share(
+            ego_slow=ego_speed < slow_self, other_slow=math.hypot(vx, vy) < slow_peer
+        )
+        discs.append(Disc(p.x_m, p.y_m, vx, vy, ax, ay, p.distance_m, share))
+    return discs
+
+
+class ScanObstacles:
+    """Mode vision: only this robot's own scan and odometry, through perception."""
+
+    def __init__(self, setup: ControlSetup) -> None:
+        self.setup = setup
+        self.extra_rows = setup.config.vision_static_points
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Run perception once on an empty scan: its compiled kernels load (or compile, the
+        first time on a machine) here, at start-up, not inside the first control tick."""
+        empty = Scan(
+            t_s=0.0,
+            tick=0,
+            angle_min_rad=0.0,
+            angle_increment_rad=2 * math.pi / 360,
+            range_min_m=0.12,
+            range_max_m=3.5,
+            ranges_m=np.full(360, np.inf, dtype=np.float32),
+        )
+        odom = Odom(t_s=0.0, tick=0, x_m=0.0, y_m=0.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0)
+        warm, _ = perception_update(perception_initial_state(), empty, odom, self.setup.perception)
+        rob = self.setup.robot
+        predict_discs(
+            warm,
+            0.0,
+            ego_radius_m=rob.radius_m,
+            safety_margin_m=rob.safety_margin_m,
+            config=self.setup.perception,
+        )
+
+    def initial_state(self) -> VisionState:
+        return VisionState()
+
+    def obstacles(self, state: VisionState, obs: Observation) -> Obstacles:
+        """Fold a new scan into the tracks, then the discs the QP must respect — every tracked
+        robot predicted to now (full responsibility, margin inflated by its uncertainty) and
+        the closest static points (walls, other obstacles) as standing discs of radius 0."""
+        setup, odom = self.setup, obs.odom
+        rob, cfg = setup.robot, setup.config
+        perception, rejected = state.perception, state.rejected_scans
+        if obs.scan is not None:
+            try:
+                perception, _ = perception_update(perception, obs.scan, odom, setup.perception)
+            except ScanRejected:
+                rejected += 1
+        discs = predict_discs(
+            perception,
+            odom.t_s,
+            ego_radius_m=rob.radius_m,
+            safety_margin_m=rob.safety_margin_m,
+            config=setup.perception,
+        )
+        discs = discs[: cfg.max_neighbors]
+        pts = static_points(perception)
+        points: list[Disc] = []
+        if len(pts):
+            d2 = (pts[:, 0] - odom.x_m) ** 2 + (pts[:, 1] - odom.y_m) ** 2
+            near = np.argsort(d2, kind="stable")[: cfg.vision_static_points]
+            point_dist = rob.radius_m + rob.safety_margin_m
+            points = [
+                Disc(float(x), float(y), 0.0, 0.0, 0.0, 0.0, point_dist, 1.0)
+                for x, y in pts[near].tolist()
+            ]
+        return Obstacles(discs, points, {"perception": perception, "rejected_scans": rejected})
+
+
+def _meets(rows: list[QpRow], z: Vec2) -> bool:
+    """Whether ``z`` satisfies every row lo ≤ a·z ≤ hi exactly."""
+    z0, z1 = z
+    return all(lo <= ax * z0 + ay * z1 <= hi for ax, ay, lo, hi in rows)
+
+
+def qp_rows(
+    barrier: list[Row], *, heading: Vec2, box: tuple[float, float, float, float]
+) -> list[QpRow]:
+    """The QP's rows: the box (z_t from lo to hi, z_n from zn_lo to zn_hi) in the body
+    frame of ``heading`` = (cos θ, sin θ), then one row per barrier."""
+    (c, s), (lo, hi, zn_lo, zn_hi) = heading, box
+    rows = [(c, s, lo, hi), (-s, c, zn_lo, zn_hi)]
+    for row in barrier:
+        ax, ay, b, h, _ = row
+        if h < 0.0:  # outside the safe set: bound the demand by the box's best a · z
+            at, an = ax * c + ay * s, -ax * s + ay * c
+            b = recovery_bound(row, at * (hi if at > 0 else lo) + an * (zn_hi if an > 0 else zn_lo))
+        rows.append((ax, ay, b, math.inf))
+    return rows
+
+
+class CbfMode:
+    """The CBF-QP over z against the discs of ``source``; the QP is built once here."""
+
+    def __init__(self, setup: ControlSetup, source: ObstacleSource) -> None:
+        self.setup = setup
+        self.source = source
+        n_rows = 2 + setup.config.max_neighbors + source.extra_rows + N_WALL_ROWS
+        self.qp = DenseQp(n_rows=n_rows, plugin=setup.qp_plugin)
+
+    def initial_state(self) -> ModeState:
+        return self.source.initial_state()
+
+    def step(self, state: ModeState, obs: Observation) -> tuple[Cmd, ModeState, Diagnostics]:
+        setup, odom = self.setup, obs.odom
+        dt = period(setup, state, odom)
+        z_track = nominal_input(setup, odom, dt)
+        found = self.source.obstacles(state, obs)
+        cfg, rob, qp = setup.config, setup.robot, self.qp
+        theta, v = odom.theta_rad, odom.v_mps
+        c, s = math.cos(theta), math.sin(theta)
+        p = (odom.x_m, odom.y_m)
+        bias = self._bias(p, odom.t_s, found.discs)
+        z_nom = (z_track[0] + bias[0], z_track[1] + bias[1])
+        self._set_cost(z_nom, heading=(c, s))
+        lo, hi, zn_max = z_bounds(v_mps=v, dt_s=dt, limits=rob.limits)
+        barrier = self._barrier(p, (v * c, v * s), found)
+        min_h = min((row.h for row in barrier), default=math.nan)
+        hint, zn_lo, zn_hi = z_nom, -zn_max, zn_max
+        if abs(v) < cfg.v_singular_mps:
+            hint = self._turn_aim(barrier, z_nom, heading=(c, s), box=(lo, hi))
+            # Below the singular speed the robot turns in place (tracking.py) and the lateral
+            # acceleration it really produces is v·ω_turn: pin z_n to it, so the QP predicts
+            # exactly the motion that will be commanded.
+            zn_lo = zn_hi = v * turn_in_place_rate(
+                heading_hint=hint,
+                theta_rad=theta,
+                heading_gain_per_s=cfg.heading_gain_per_s,
+                omega_max_radps=rob.limits.omega_max_radps,
+            )
+        rows = qp_rows(barrier, heading=(c, s), box=(lo, hi, zn_lo, zn_hi))
+        res = self._solve(rows, barrier, min_h)
+        if res.ok:
+            z = res.x
+            z0, z1 = z
+            n_active = sum(1 for ax, ay, b, _ in rows[2:] if ax * z0 + ay * z1 - b < ACTIVE_TOL)
+            status, failures = QpStatus.OK, state.qp_failures
+        else:
+            z, n_active = brake_z(setup, odom, dt), 0
+            status, failures = QpStatus.INFEASIBLE, state.qp_failures + 1
+        v_cmd, w_cmd = command_from_z(setup, z, odom, dt, heading_hint=hint)
+        if min_h < 0.0 and cfg.contact_guard:  # inside a margin
+            z, v_cmd = self._guarded(z, v_cmd, odom, barrier, dt)
+        diag = Diagnostics(status, res.solve_us, min_h, len(barrier), n_active, z_track, z, bias)
+        new_state = state.advanced(
+            z_applied=z, qp_failures=failures, t_s=odom.t_s, **found.changes
+        )
+        return make_cmd(odom, v_cmd, w_cmd), new_state, diag
+
+    def _bias(self, p: Vec2, t_s: float, discs: list[Disc]) -> Vec2:
+        """The keep-right bias (symmetry.py) towards the preferred velocity."""
+        cfg, cruise = self.setup.config, self.setup.trajectory.cruise_mps
+        v_pref = self._preferred_velocity(p, t_s)
+        return keep_right_bias(
+            p=p,
+            v_pref=v_pref,
+            urgency=min(1.0, math.hypot(*v_pref) / cruise) if cruise > 0 else 0.0,
+            discs=discs,
+            accel_mps2=cfg.keep_right_accel_mps2,
+            horizon_s=cfg.keep_right_horizon_s,
+            clearance_m=cfg.keep_right_clearance_m,
+            side_miss_m=cfg.keep_right_side_miss_m,
+            side_cone_rad=math.radians(cfg.keep_right_side_cone_deg),
+        )
+
+    def _preferred_velocity(self, p: Vec2, t_s: float) -> Vec2:
+        """Where the robot wants to go: at cruise speed towards its reference point one horizon
+        ahead (the goal once the reference has ended), slowing down within a metre of it."""
+        traj = self.setup.trajectory
+        target = traj.sample(t_s + self.setup.config.keep_right_horizon_s)[0]
+        dx, dy = target[0] - p[0], target[1] - p[1]
+        dist = math.hypot(dx, dy)
+        if dist < 1e-9:
+            return 0.0, 0.0
+        k = min(traj.cruise_mps, traj.cruise_mps * dist) / dist
+        return dx * k, dy * k
+
+    def _set_cost(self, z_nom: Vec2, *, heading: Vec2) -> None:
+        """Cost (z − z_nom)ᵀ Q (z − z_nom) = ½ zᵀ(2Q)z − (2Q z_nom)ᵀ z + const."""
+        c, s = heading
+        qt, qn = self.setup.config.q_tangent, self.setup.config.q_normal
+        q11, q12, q22 = qt * c * c + qn * s * s, (qt - qn) * c * s, qt * s * s + qn * c * c
+        self.qp.set_cost(
+            2 * q11,
+            2 * q12,
+            2 * q22,
+            -2 * (q11 * z_nom[0] + q12 * z_nom[1]),
+            -2 * (q12 * z_nom[0] + q22 * z_nom[1]),
+        )
+
+    def _barrier(self, p: Vec2, vw: Vec2, found: Obstacles) -> list[Row]:
+        """One row per disc and point, then the arena walls."""
+        cfg, rob, arena = self.setup.config, self.setup.robot, self.setup.arena
+        barrier = [
+            pair_row(p, vw, d, cfg.k1_per_s, cfg.k2_per_s2) for d in (*found.discs, *found.points)
+        ]
+        if arena is not None:
+            barrier += wall_rows(
+                p,
+                vw,
+                arena_min_m=arena[0],
+                arena_max_m=arena[1],
+                clearance_m=rob.radius_m + rob.safety_margin_m,
+                k1_per_s=cfg.k1_per_s,
+                k2_per_s2=cfg.k2_per_s2,
+            )
+        return barrier
+
+    def _turn_aim(
+        self, barrier: list[Row], z_nom: Vec2, *, heading: Vec2, box: tuple[float, float]
+    ) -> Vec2:
+        """What a robot below the singular speed turns towards. It turns towards z_nom or away
+        from it (to back up) — which, already facing along z_nom's line with a neighbour in
+        the way, is no turn at all, for good (a deadlock on random layouts). So it aims at
+        what the QP would answer a robot free to accelerate sideways: along the barrier."""
+        a = self.setup.robot.limits.accel_max_mps2
+        free_rows = qp_rows(barrier, heading=heading, box=(box[0], box[1], -a, a))
+        # z_nom is the cost's minimum: when it meets every row it is the free answer, on
+        # its own line, and there is nothing to solve (a robot parked at its goal).
+        if _meets(free_rows, z_nom):
+            return z_nom
+        self.qp.set_rows(free_rows)
+        free = self.qp.solve()
+        if free.ok:
+            fx, fy = float(free.x[0]), float(free.x[1])
+            off_line = abs(z_nom[0] * fy - z_nom[1] * fx)  # |z_nom × free|
+            if off_line > HINT_SIN * math.hypot(fx, fy) * math.hypot(*z_nom):
+                return (fx, fy)
+        return z_nom
+
+    def _solve(self, rows: list[QpRow], barrier: list[Row], min_h: float) -> QpResult:
+        qp = self.qp
+        qp.set_rows(rows)
+        res = qp.solve()
+        if not res.ok and min_h < 0.0:
+            # Jointly infeasible recovery (a robot pressed from several sides): fall back to the
+            # weakest acceptable demand on the intruded rows — the intrusions stop deepening —
+            # before giving up and braking. Everyone at rest satisfies it with z = 0, so a jam
+            # of stopped robots can still turn and creep out of it instead of freezing.
+            for i, row in enumerate(barrier, start=2):
+                if row.h < 0.0:
+                    rows[i] = (row.ax, row.ay, row.b_floor, math.inf)
+            qp.set_rows(rows)
+            res = qp.solve()
+        return res
+
+    def _guarded(
+        self, z: Vec2, v_cmd: float, odom: Odom, barrier: list[Row], dt: float
+    ) -> tuple[Vec2, float]:
+        """The contact guard on v inside a margin; when it changes v, the z that will really
+        be applied (for the Peer) changes with it."""
+        theta, v = odom.theta_rad, odom.v_mps
+        heading = (math.cos(theta), math.sin(theta))
+        dv = self.setup.robot.limits.accel_max_mps2 * dt
+        v_guarded = contact_guard(v_cmd, heading=heading, v_mps=v, rows=barrier, dv=dv)
+        if v_guarded == v_cmd:
+            return z, v_cmd
+        return to_world(((v_guarded - v) / dt, to_body(z, theta)[1]), theta), v_guarded

@@ -1,0 +1,276 @@
+"""The pieces every controller mode shares (DESIGN.md's pipeline):
+
+reference (p_d, ṗ_d, p̈_d) → z_track (:func:`nominal_input`) → the mode's safety filter →
+w = A(q̃)⁻¹ z, v integrated from w₁, ω = w₂, actuator limits (:func:`command_from_z`) → Cmd
+(:func:`make_cmd`); the braking fallback (:func:`brake_z`); what a robot tells its neighbours
+(:func:`peer_message`) and what it makes of theirs (:func:`predicted_peers`).
+
+Also the types a mode is written against: what it is built from (:class:`ControlSetup`), what
+it observes each tick (:class:`Observation`), its state's common part (:class:`ModeState`, whose
+:meth:`~ModeState.advanced` is the one way to build the next state) and its
+:class:`Diagnostics`. Pure: nothing here reads a clock or does I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, NamedTuple, Protocol, Self, TypeVar
+
+from agent.control.tracking import (
+    Limits,
+    TrackingGains,
+    homing_accel,
+    tracking_accel,
+    z_bounds,
+    z_to_command,
+)
+from agent.control.trajectory import Trajectory
+from swarm.config.baselines import OrcaConfig, RobotariumConfig
+from swarm.config.control import ControlConfig
+from swarm.config.perception import PerceptionConfig
+from swarm.messages import Cmd, Odom, Peer, QpStatus, Scan, assemble
+
+Vec2 = tuple[float, float]
+Arena = tuple[Vec2, Vec2]  # (min corner, max corner), world frame, m
+MAX_PERIOD_S = 0.25  # longest interval one command is integrated over (see :func:`period`)
+ACTIVE_TOL = 1e-6  # a row counts as active when its slack is below this (units of the row)
+STALE_AFTER_S = 1e-9  # a Peer older than one period by more than this is stale (rounding)
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """What the controller knows about its own robot."""
+
+    robot_id: int
+    radius_m: float
+    safety_margin_m: float
+    limits: Limits
+
+
+@dataclass(frozen=True)
+class ControlSetup:
+    """Everything a mode is built from; each mode reads the parts it needs."""
+
+    robot: RobotModel
+    trajectory: Trajectory
+    dt_s: float
+    config: ControlConfig
+    gains: TrackingGains
+    arena: Arena | None
+    qp_plugin: str
+    perception: PerceptionConfig
+    robotarium: RobotariumConfig
+    orca: OrcaConfig
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the robot knows at one tick: its own odometry, its own latest scan (if one arrived
+    this tick) and, in the modes that read peers (swarm.modes), its neighbours' ``Peer``
+    messages."""
+
+    odom: Odom
+    scan: Scan | None = None
+    peers: Sequence[Peer] = ()
+
+
+@dataclass(frozen=True)
+class ModeState:
+    """The part of a controller's state between ticks that every mode has; a mode's own
+    state is a subclass with its fields."""
+
+    z_applied: Vec2 = (0.0, 0.0)  # the z the last step applied (Peer accel)
+    qp_failures: int = 0  # infeasible or failed solves (each applied the braking fallback)
+    steps: int = 0
+    last_t_s: float | None = None  # sim time of the previous step (its odometry stamp)
+
+    def advanced(self, *, z_applied: Vec2, qp_failures: int, t_s: float, **changes: Any) -> Self:
+        """The state after one step, with the mode's own ``changes``. Hot path: a copy of this
+        state's fields without the frozen ``__init__`` (swarm.messages.assemble)."""
+        fields_ = dict(self.__dict__)
+        fields_.update(
+            z_applied=z_applied, qp_failures=qp_failures, steps=self.steps + 1, last_t_s=t_s
+        )
+        fields_.update(changes)
+        return assemble(type(self), fields_)
+
+
+class Diagnostics(NamedTuple):  # a NamedTuple: built every step, cheaper than a dataclass
+    qp_status: QpStatus
+    qp_us: float  # NaN when no QP ran
+    min_h: float  # smallest barrier value among the rows (NaN when none)
+    n_constraints: int  # barrier rows in the QP
+    n_active: int  # barrier rows holding with equality at the solution
+    z_track: Vec2
+    z_safe: Vec2
+    bias: Vec2
+
+
+S = TypeVar("S", bound=ModeState)
+
+
+class Mode(Protocol[S]):
+    """One controller mode: ``step(state, obs) -> (cmd, state, diagnostics)`` over its own
+    state, built once from a :class:`ControlSetup` (agent.control.modes registers them)."""
+
+    def initial_state(self) -> S: ...
+
+    def step(self, state: S, obs: Observation) -> tuple[Cmd, S, Diagnostics]: ...
+
+
+def period(setup: ControlSetup, state: ModeState, odom: Odom) -> float:
+    """The integration step of the dynamic extension: the time since the previous command.
+
+    In lockstep every tick is answered and this is the control period. In realtime an agent
+    that falls behind (a loaded machine) answers only every few ticks and each command then
+    stands for longer; integrating v over the real interval keeps the acceleration the QP
+    chose — braking included — instead of dividing it by the number of missed ticks.
+    """
+    if state.last_t_s is None:
+        return setup.dt_s
+    elapsed = odom.t_s - state.last_t_s
+    return min(max(elapsed, setup.dt_s), MAX_PERIOD_S) if elapsed > 0 else setup.dt_s
+
+
+def nominal_input(setup: ControlSetup, odom: Odom, dt: float) -> Vec2:
+    """z_track: the tracking law along the reference, the homing law once it has ended
+    (tracking.homing_accel: a robot held up goes home at speed, not on the PD's tail)."""
+    theta, v = odom.theta_rad, odom.v_mps
+    p = (odom.x_m, odom.y_m)
+    v_world = (v * math.cos(theta), v * math.sin(theta))
+    traj, cfg = setup.trajectory, setup.config
+    if odom.t_s >= traj.end_s:
+        return homing_accel(
+            p=p,
+            v_world=v_world,
+            goal=traj.goal_m,
+            speed_mps=cfg.homing_speed_fraction * setup.robot.limits.v_max_mps,
+            gain_per_s=cfg.homing_gain_per_s,
+            dt_s=dt,
+            feedback_max_mps2=cfg.tracking_feedback_max_mps2,
+        )
+    p_d, v_d, a_d = traj.sample(odom.t_s)
+    return tracking_accel(
+        p=p,
+        v_world=v_world,
+        p_d=p_d,
+        v_d=v_d,
+        a_d=a_d,
+        gains=setup.gains,
+        feedback_max_mps2=cfg.tracking_feedback_max_mps2,
+    )
+
+
+def command_from_z(
+    setup: ControlSetup, z: Vec2, odom: Odom, dt: float, *, heading_hint: Vec2
+) -> Vec2:
+    """(v, ω) from z: w = A⁻¹ z, v integrated from w₁, the actuator limits (tracking.py)."""
+    return z_to_command(
+        z,
+        theta_rad=odom.theta_rad,
+        v_mps=odom.v_mps,
+        dt_s=dt,
+        limits=setup.robot.limits,
+        heading_hint=heading_hint,
+        v_singular_mps=setup.config.v_singular_mps,
+        heading_gain_per_s=setup.config.heading_gain_per_s,
+    )
+
+
+def make_cmd(odom: Odom, v_mps: float, omega_radps: float) -> Cmd:
+    """The command of the tick of ``odom``. Hot path: no frozen ``__init__`` (assemble)."""
+    values = {"t_s": odom.t_s, "tick": odom.tick, "v_mps": v_mps, "omega_radps": omega_radps}
+    return assemble(Cmd, values)
+
+
+def brake_z(setup: ControlSetup, odom: Odom, dt: float) -> Vec2:
+    """Braking fallback: decelerate along the heading as hard as the limits allow."""
+    lo, hi, _ = z_bounds(v_mps=odom.v_mps, dt_s=dt, limits=setup.robot.limits)
+    zt = min(max(-odom.v_mps / dt, lo), hi)
+    return (zt * math.cos(odom.theta_rad), zt * math.sin(odom.theta_rad))
+
+
+def applied_along_track(odom: Odom, v_cmd: float, dt: float) -> Vec2:
+    """The z a command (v, ω) stands for when no z was solved for (modes over (v, ω) or
+    velocities): the along-track change of speed over the tick, for telemetry and the Peer."""
+    a = (v_cmd - odom.v_mps) / dt
+    return (a * math.cos(odom.theta_rad), a * math.sin(odom.theta_rad))
+
+
+def peer_message(robot: RobotModel, odom: Odom, state: ModeState) -> Peer:
+    """What this robot publishes for its neighbours (the modes that publish one)."""
+    c, s = math.cos(odom.theta_rad), math.sin(odom.theta_rad)
+    return Peer(
+        t_s=odom.t_s,
+        tick=odom.tick,
+        id=robot.robot_id,
+        x_m=odom.x_m,
+        y_m=odom.y_m,
+        vx_mps=odom.v_mps * c,
+        vy_mps=odom.v_mps * s,
+        ax_mps2=state.z_applied[0],
+        ay_mps2=state.z_applied[1],
+        radius_m=robot.radius_m,
+    )
+
+
+def stale_peer_margin_m(
+    *, age_s: float, period_s: float, speed_mps: float, accel_max_mps2: float
+) -> float:
+    """How far a neighbour may be from where its Peer message, predicted at constant velocity,
+    puts it — added to the pair distance.
+
+    A Peer one control period old (lockstep, a swarm keeping up) needs nothing: the pairwise
+    condition is split half-and-half for exactly that. An older one (an overloaded or stalled
+    neighbour, answering only every few ticks) may have been stopped by the world meanwhile
+    (``hold_max_s``, the watchdog: off by at most speed · s) or have accelerated or turned
+    (at most ½ a_max s²), s = age − period.
+    """
+    s = age_s - period_s
+    if s <= STALE_AFTER_S:  # one period (up to rounding of the tick times): the nominal case
+        return 0.0
+    return max(speed_mps * s, 0.5 * accel_max_mps2 * s * s)
+
+
+class PredictedPeer(NamedTuple):
+    """A neighbour's Peer predicted to now (:func:`predicted_peers`)."""
+
+    d2: float  # squared distance from the ego, m²
+    x_m: float
+    y_m: float
+    distance_m: float  # the pair distance, stale-Peer margin included
+    silent: bool  # older than peer_timeout_s: its robot stands
+    peer: Peer
+
+
+def predicted_peers(setup: ControlSetup, odom: Odom, peers: Sequence[Peer]) -> list[PredictedPeer]:
+    """Every neighbour within the sensing radius, predicted to now at constant velocity,
+    closest first, at most ``max_neighbors``, with its pair distance (the stale-Peer
+    margin included). A silent one (older than ``peer_timeout_s``: the world's watchdog
+    has stopped its robot) is predicted no further than the timeout and stands."""
+    me, t, cfg, dt_s = setup.robot, odom.t_s, setup.config, setup.dt_s
+    r2_max = cfg.sensing_radius_m**2
+    near: list[PredictedPeer] = []
+    for q in peers:
+        if q.id == me.robot_id:
+            continue
+        age = t - q.t_s
+        silent = age > cfg.peer_timeout_s
+        if silent:
+            age = cfg.peer_timeout_s
+        x, y = q.x_m + q.vx_mps * age, q.y_m + q.vy_mps * age
+        d2 = (x - odom.x_m) ** 2 + (y - odom.y_m) ** 2
+        if d2 <= r2_max:
+            dist = me.radius_m + q.radius_m + me.safety_margin_m
+            if age - dt_s > STALE_AFTER_S:  # else the margin is 0: skip the call
+                dist += stale_peer_margin_m(
+                    age_s=age,
+                    period_s=dt_s,
+                    speed_mps=math.hypot(q.vx_mps, q.vy_mps),
+                    accel_max_mps2=me.limits.accel_max_mps2,
+                )
+            near.append(PredictedPeer(d2, x, y, dist, silent, q))
+    near.sort(key=lambda item: item.d2)
+    return near[: cfg.max_neighbors]
