@@ -50,8 +50,8 @@ from swarm.faults import (
 )
 from swarm.geometry import integrate_pose  # pure kinematics, shared with the simulator
 from swarm.keys import Keys
-from swarm.modes import mode_spec
 from swarm.messages import Assignment, DecodeError, JoinRequest, Odom, Peer, Scan
+from swarm.modes import mode_spec
 from swarm.proc import RateLimitedLog, sigterm_as_interrupt
 from swarm.scenario import ScenarioError, parse_scenario
 from swarm.session import (
@@ -389,6 +389,7 @@ class AgentNode:
         pub_tel: Any,
     ) -> None:
         state: ModeState = controller.initial_state()
+        publishes_peer = mode_spec(mode).publishes_peer
         peer_wait_s = PEER_WAIT_S if lockstep else 0.0
         last_tick = -1
         last_scan_tick = -1
@@ -444,11 +445,9 @@ class AgentNode:
             pub_cmd.put(last_cmd)
             in_flight = (cmd.v_mps, cmd.omega_radps)
             last_tick = odom.tick
-            rest = (
-                []
-                if not mode_spec(mode).publishes_peer
-                else [(pub_peer, controller.peer_message(odom, state).encode())]
-            )
+            rest: list[tuple[Any, bytes]] = []
+            if publishes_peer:
+                rest.append((pub_peer, controller.peer_message(odom, state).encode()))
             tel = telemetry_message(
                 robot_id=rid, mode=mode, cmd=cmd, diag=diag, control_us=control_us
             )

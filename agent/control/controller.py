@@ -13,7 +13,7 @@ the diagnostics. Nothing here reads a clock except the solve-time diagnostics.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from agent.control.modes import build_mode
@@ -23,8 +23,8 @@ from agent.control.pipeline import (
     ModeState,
     Observation,
     RobotModel,
-    period,
     peer_message,
+    period,
 )
 from agent.control.tracking import TrackingGains
 from agent.control.trajectory import Trajectory
@@ -76,6 +76,9 @@ class Controller:
             orca=orca or OrcaConfig(),
         )
         self.impl = build_mode(mode, self.setup)
+        # step(state, obs) -> (cmd, state, diagnostics): one tick of the mode, over the mode's
+        # own state (from initial_state). The mode's bound method itself: no call in between.
+        self.step: Callable[[Any, Observation], tuple[Cmd, Any, Diagnostics]] = self.impl.step
         # The fields callers read, under their old names.
         self.robot, self.trajectory, self.dt_s = robot, trajectory, dt_s
         self.config, self.gains, self.arena = config, self.setup.gains, arena
@@ -84,10 +87,6 @@ class Controller:
         """The mode's own state (a :class:`ModeState` subclass: vision's carries perception,
         orca's its relaxation count), typed Any so that callers read the mode's fields."""
         return self.impl.initial_state()
-
-    def step(self, state: Any, obs: Observation) -> tuple[Cmd, Any, Diagnostics]:
-        """One tick of the mode; ``state`` is the mode's own (from :meth:`initial_state`)."""
-        return self.impl.step(state, obs)
 
     def period(self, state: ModeState, odom: Odom) -> float:
         """The integration step of this tick (:func:`agent.control.pipeline.period`)."""

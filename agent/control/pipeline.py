@@ -93,7 +93,8 @@ class ModeState:
         fields_.update(
             z_applied=z_applied, qp_failures=qp_failures, steps=self.steps + 1, last_t_s=t_s
         )
-        fields_.update(changes)
+        if changes:
+            fields_.update(changes)
         return assemble(type(self), fields_)
 
 

@@ -43,6 +43,7 @@ import swarm.messages as messages
 import swarm.metrics as metrics
 import swarm.scenario as scenario_module
 from swarm.app.cli import build_parser
+from swarm.modes import MODE_NAMES
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO_MARKER = "<!-- generated: scenario-fields -->"
@@ -477,7 +478,7 @@ def wire_reference() -> str:
 
 SUMMARY_FIELDS: dict[str, str] = {
     "scenario": "scenario name",
-    "mode": "controller mode (tracking, state, vision, brake)",
+    "mode": f"controller mode ({', '.join(MODE_NAMES)})",
     "transport": "zenoh (processes over Zenoh) or inprocess",
     "robots": "number of robots",
     "seed": "the scenario's seed (random layout, lidar noise and dropouts)",
@@ -842,9 +843,18 @@ SOURCE_FILES = (
     "agent/control/symmetry.py",
     "agent/control/qp.py",
     "agent/control/controller.py",
+    "agent/control/pipeline.py",
+    "agent/control/modes/__init__.py",
+    "agent/control/modes/tracking.py",
+    "agent/control/modes/cbf.py",
+    "agent/control/modes/brake.py",
+    "agent/control/modes/baseline.py",
+    "agent/control/modes/robotarium.py",
+    "agent/control/modes/orca.py",
     "agent/control/perception.py",
     "swarm/config/control.py",
     "swarm/scenario.py",
+    "swarm/modes.py",
     "swarm/keys.py",
     "swarm/messages.py",
     "swarm/metrics.py",

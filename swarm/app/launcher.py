@@ -28,8 +28,8 @@ from swarm.acl import WORLD as WORLD_USER
 from swarm.acl import agent_user, read_credentials, swarm_grants, write_acl
 from swarm.keys import Keys
 from swarm.messages import DecodeError, Truth
-from swarm.proc import INTERRUPTED
 from swarm.modes import mode_spec
+from swarm.proc import INTERRUPTED
 from swarm.scenario import Scenario
 from swarm.session import (
     DEFAULT_CONNECT_TIMEOUT_MS,

@@ -17,8 +17,8 @@ import numpy as np
 from agent.build import build_controller
 from agent.control.pipeline import Observation
 from agent.telemetry import telemetry_message
-from swarm.modes import mode_spec
 from swarm.messages import Cmd, Odom, Peer, Scan, Telemetry
+from swarm.modes import mode_spec
 from swarm.record import RECORD_FILE
 from swarm.scenario import Scenario
 from world.episode import Episode, Progress

@@ -60,9 +60,7 @@ class VelocityAnswer(NamedTuple):
     relaxed: bool  # ORCA's 3-D program chose u (the half-planes conflicted)
 
 
-def baseline_neighbours(
-    setup: ControlSetup, odom: Odom, peers: Sequence[Peer]
-) -> list[Neighbour]:
+def baseline_neighbours(setup: ControlSetup, odom: Odom, peers: Sequence[Peer]) -> list[Neighbour]:
     """The neighbours a baseline respects (:func:`~agent.control.pipeline.predicted_peers`),
     a silent one standing and not cooperating."""
     out = []
@@ -75,9 +73,7 @@ def baseline_neighbours(
 class BaselineMode:
     """The step of a baseline around its method (:meth:`solve`)."""
 
-    def __init__(
-        self, setup: ControlSetup, *, projection_m: float, goal_gain_per_s: float
-    ) -> None:
+    def __init__(self, setup: ControlSetup, *, projection_m: float, goal_gain_per_s: float) -> None:
         self.setup = setup
         self.projection_m = projection_m
         self.goal_gain_per_s = goal_gain_per_s

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -75,10 +75,10 @@ class VisionState(ModeState):
     rejected_scans: int = 0  # scans perception refused (counted, never acted on)
 
 
-class Obstacles(NamedTuple):
-    discs: list[Disc]  # other robots: the keep-right rule and a barrier row each
-    points: list[Disc]  # static obstacles: a barrier row each
-    changes: dict[str, Any]  # the source's part of the next state
+# What a source finds each tick: (discs, points, changes). Discs are other robots (the
+# keep-right rule and a barrier row each), points static obstacles (a barrier row each),
+# changes the source's part of the next state. A plain tuple: built every step.
+Obstacles = tuple[list[Disc], list[Disc], dict[str, Any]]
 
 
 class ObstacleSource(Protocol):
@@ -104,25 +104,21 @@ class PeerObstacles:
         return ModeState()
 
     def obstacles(self, state: ModeState, obs: Observation) -> Obstacles:
-        return Obstacles(neighbour_discs(self.setup, obs), [], _NO_CHANGES)
-
-
-def neighbour_discs(setup: ControlSetup, obs: Observation) -> list[Disc]:
-    """Neighbour discs (:func:`~agent.control.pipeline.predicted_peers`), each with its
-    responsibility share (:func:`agent.control.barriers.responsibility_share`)."""
-    odom = obs.odom
-    slow_self = setup.config.slow_mps
-    slow_peer = slow_self + setup.robot.limits.accel_max_mps2 * setup.dt_s + SLOW_GAP_MPS
-    ego_speed = abs(odom.v_mps)
-    discs = []
-    for p in predicted_peers(setup, odom, obs.peers):
-        q = p.peer
-        vx, vy, ax, ay = (0.0,) * 4 if p.silent else (q.vx_mps, q.vy_mps, q.ax_mps2, q.ay_mps2)
-        share = responsibility_share(
-            ego_slow=ego_speed < slow_self, other_slow=math.hypot(vx, vy) < slow_peer
-        )
-        discs.append(Disc(p.x_m, p.y_m, vx, vy, ax, ay, p.distance_m, share))
-    return discs
+        """Neighbour discs (:func:`~agent.control.pipeline.predicted_peers`), each with its
+        responsibility share (:func:`agent.control.barriers.responsibility_share`)."""
+        setup, odom = self.setup, obs.odom
+        slow_self = setup.config.slow_mps
+        slow_peer = slow_self + setup.robot.limits.accel_max_mps2 * setup.dt_s + SLOW_GAP_MPS
+        ego_speed = abs(odom.v_mps)
+        discs = []
+        for p in predicted_peers(setup, odom, obs.peers):
+            q = p.peer
+            vx, vy, ax, ay = (0.0,) * 4 if p.silent else (q.vx_mps, q.vy_mps, q.ax_mps2, q.ay_mps2)
+            share = responsibility_share(
+                ego_slow=ego_speed < slow_self, other_slow=math.hypot(vx, vy) < slow_peer
+            )
+            discs.append(Disc(p.x_m, p.y_m, vx, vy, ax, ay, p.distance_m, share))
+        return discs, [], _NO_CHANGES
 
 
 class ScanObstacles:
@@ -189,7 +185,7 @@ class ScanObstacles:
                 Disc(float(x), float(y), 0.0, 0.0, 0.0, 0.0, point_dist, 1.0)
                 for x, y in pts[near].tolist()
             ]
-        return Obstacles(discs, points, {"perception": perception, "rejected_scans": rejected})
+        return discs, points, {"perception": perception, "rejected_scans": rejected}
 
 
 def _meets(rows: list[QpRow], z: Vec2) -> bool:
@@ -230,16 +226,16 @@ class CbfMode:
         setup, odom = self.setup, obs.odom
         dt = period(setup, state, odom)
         z_track = nominal_input(setup, odom, dt)
-        found = self.source.obstacles(state, obs)
-        cfg, rob, qp = setup.config, setup.robot, self.qp
+        discs, points, changes = self.source.obstacles(state, obs)
+        cfg, rob = setup.config, setup.robot
         theta, v = odom.theta_rad, odom.v_mps
         c, s = math.cos(theta), math.sin(theta)
         p = (odom.x_m, odom.y_m)
-        bias = self._bias(p, odom.t_s, found.discs)
+        bias = self._bias(p, odom.t_s, discs)
         z_nom = (z_track[0] + bias[0], z_track[1] + bias[1])
         self._set_cost(z_nom, heading=(c, s))
         lo, hi, zn_max = z_bounds(v_mps=v, dt_s=dt, limits=rob.limits)
-        barrier = self._barrier(p, (v * c, v * s), found)
+        barrier = self._barrier(p, (v * c, v * s), discs, points)
         min_h = min((row.h for row in barrier), default=math.nan)
         hint, zn_lo, zn_hi = z_nom, -zn_max, zn_max
         if abs(v) < cfg.v_singular_mps:
@@ -267,9 +263,7 @@ class CbfMode:
         if min_h < 0.0 and cfg.contact_guard:  # inside a margin
             z, v_cmd = self._guarded(z, v_cmd, odom, barrier, dt)
         diag = Diagnostics(status, res.solve_us, min_h, len(barrier), n_active, z_track, z, bias)
-        new_state = state.advanced(
-            z_applied=z, qp_failures=failures, t_s=odom.t_s, **found.changes
-        )
+        new_state = state.advanced(z_applied=z, qp_failures=failures, t_s=odom.t_s, **changes)
         return make_cmd(odom, v_cmd, w_cmd), new_state, diag
 
     def _bias(self, p: Vec2, t_s: float, discs: list[Disc]) -> Vec2:
@@ -313,12 +307,10 @@ class CbfMode:
             -2 * (q12 * z_nom[0] + q22 * z_nom[1]),
         )
 
-    def _barrier(self, p: Vec2, vw: Vec2, found: Obstacles) -> list[Row]:
+    def _barrier(self, p: Vec2, vw: Vec2, discs: list[Disc], points: list[Disc]) -> list[Row]:
         """One row per disc and point, then the arena walls."""
         cfg, rob, arena = self.setup.config, self.setup.robot, self.setup.arena
-        barrier = [
-            pair_row(p, vw, d, cfg.k1_per_s, cfg.k2_per_s2) for d in (*found.discs, *found.points)
-        ]
+        barrier = [pair_row(p, vw, d, cfg.k1_per_s, cfg.k2_per_s2) for d in (*discs, *points)]
         if arena is not None:
             barrier += wall_rows(
                 p,

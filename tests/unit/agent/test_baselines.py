@@ -52,8 +52,8 @@ from swarm.config.baselines import OrcaConfig, RobotariumConfig
 from swarm.config.control import ConfigError
 from swarm.messages import Odom, Peer, QpStatus
 from swarm.metrics import summarize
-from swarm.record import Record, read_record
 from swarm.modes import MODE_NAMES, MODES, mode_spec
+from swarm.record import Record, read_record
 from swarm.scenario import Scenario, load_scenario, parse_scenario, scenario_to_dict
 
 QP_TOL = 2e-6

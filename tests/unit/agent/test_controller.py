@@ -569,4 +569,4 @@ def test_only_mode_brake_keeps_the_scan_as_world_points(brake: Controller) -> No
     assert braked.scan_points_world.shape[0] == np.isfinite(scan.ranges_m).sum() > 0
     vision = _controller("vision", mode="vision")
     _, seen, _ = vision.step(vision.initial_state(), Observation(odom=odom, scan=scan))
-    assert seen.scan_points_world.shape == (0, 2)
+    assert not hasattr(seen, "scan_points_world")  # its state has no room for them at all

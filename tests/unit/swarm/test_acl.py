@@ -14,6 +14,7 @@ from swarm import acl
 from swarm.app.cli import build_parser, main
 from swarm.app.router import config_from_args
 from swarm.keys import Keys
+from swarm.modes import MODES, mode_spec
 from swarm.session import SessionConfig, TlsConfig, session_from_args
 
 KEYS = Keys()
@@ -47,6 +48,28 @@ def test_an_agent_reads_only_its_own_sensors_every_peer_and_the_clock(
         assert set(g.ingress["declare_subscriber"]) == readable
         assert set(g.egress["put"]) == readable
         assert KEYS.truth not in g.egress["put"]
+
+
+def test_an_agent_is_granted_what_its_mode_reads_and_sends() -> None:
+    """With the run's mode known (the launcher), an agent gets that mode's keys only (the
+    table in swarm.modes); without it, every mode's (the default, tested above)."""
+    k = 1
+    for spec in MODES:
+        (g,) = [
+            g
+            for g in acl.swarm_grants(KEYS, 2, hardware=False, modes=(spec,))
+            if g.user == acl.agent_user(k)
+        ]
+        subscribed, puts = set(g.ingress["declare_subscriber"]), set(g.ingress["put"])
+        assert set(g.egress["put"]) == subscribed
+        assert (KEYS.scan(k) in subscribed) == spec.reads_scan, spec.name
+        assert (KEYS.robot("*", "peer") in subscribed) == spec.reads_peers, spec.name
+        assert (KEYS.peer(k) in puts) == spec.publishes_peer, spec.name
+        assert {KEYS.odom(k), KEYS.clock, KEYS.events} <= subscribed
+        assert {KEYS.cmd_vel(k), KEYS.telemetry(k)} <= puts
+    union = acl.agent_grant(KEYS, k, modes=(mode_spec("state"), mode_spec("vision")))
+    assert acl.agent_grant(KEYS, k) == acl.agent_grant(KEYS, k, modes=MODES)
+    assert set(union.ingress["put"]) == set(acl.agent_grant(KEYS, k).ingress["put"])
 
 
 def test_only_the_world_or_a_hardware_adapter_publishes_sensors_truth_and_serves_join(
