@@ -14,11 +14,11 @@ from swarm.config.baselines import OrcaConfig, RobotariumConfig
 from swarm.config.control import ControlConfig
 from swarm.config.perception import PerceptionConfig
 from swarm.config.validate import ConfigError, fmt, integer_field, real_field, string_field
+from swarm.modes import MODE_NAMES
 from swarm.scenario.layouts import ExplicitLayout, Layout, RandomLayout
 from swarm.scenario.obstacles import MovingObstacle, Obstacle, StaticObstacle
 from swarm.scenario.specs import (
     MAX_ROBOTS,
-    MODES,
     Arena,
     GoalSpec,
     LidarSpec,
@@ -33,7 +33,7 @@ _NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")  # names become run-fo
 @dataclass(frozen=True, kw_only=True)
 class Scenario:
     name: str  # letters, digits, "_", "-", "."; names the run folder
-    mode: str  # one of MODES
+    mode: str  # one of swarm.modes.MODE_NAMES
     duration_s: float  # simulated time of the run
     seed: int = 0  # random layout, lidar noise and dropout
     timing: Timing = field(default_factory=Timing)
@@ -60,7 +60,7 @@ class Scenario:
                 f"must be 1-64 letters, digits, '_', '-', '.' (starting with a letter or digit), "
                 f"got {name!r}",
             )
-        string_field(self, "mode", choices=MODES)
+        string_field(self, "mode", choices=MODE_NAMES)
         duration_s = real_field(self, "duration_s", lo=0.0, hi=3600.0, lo_open=True)
         integer_field(self, "seed", lo=0)
         self._check_types()

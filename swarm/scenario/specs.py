@@ -21,9 +21,6 @@ from swarm.config.validate import (
     type_name,
 )
 
-# Controller modes an agent can run (agent.control.controller.CONTROLLER_MODES; the last two are
-# baselines from the literature, for comparison only).
-MODES = ("tracking", "state", "vision", "brake", "robotarium", "orca")
 MAX_ROBOTS = 500
 COORD_LIMIT_M = 1000.0  # |x|, |y| bound on every position: catches mm-for-m slips
 ANGLE_LIMIT_RAD = 2.0 * math.pi  # |θ| bound on every angle given in a file

@@ -13,8 +13,9 @@ from typing import Any
 from swarm.app.bench.scenarios import circle_table, crossing_table, random_scenario_table
 from swarm.app.runner import run_inprocess
 from swarm.metrics import summarize
+from swarm.modes import MODE_NAMES
 from swarm.record import read_record
-from swarm.scenario import MODES, build_control, load_scenario, parse_scenario
+from swarm.scenario import build_control, load_scenario, parse_scenario
 
 
 def quality_suite(*, quick: bool = False) -> list[tuple[str, dict[str, Any] | str, bool]]:
@@ -46,9 +47,9 @@ def bench_quality(
     """Every scenario (or those labelled in ``only``) of :func:`quality_suite` with every
     controller (in-process, lockstep: the same trajectories as over Zenoh), summarized as the
     run summary does. ``control`` overrides mode state's ``[control]`` fields."""
-    unknown = [m for m in modes if m not in MODES]
+    unknown = [m for m in modes if m not in MODE_NAMES]
     if unknown:
-        raise ValueError(f"unknown controller mode(s) {unknown} (available: {MODES})")
+        raise ValueError(f"unknown controller mode(s) {unknown} (available: {MODE_NAMES})")
     control = checked_control(control)
     suite = quality_suite(quick=quick)
     if only is not None:
