@@ -44,9 +44,9 @@ def test_a_field_reaches_the_controller(mode: str, name: str, key: str, value: o
     scenario = parse_scenario(table(mode, **{name: {key: value}}))
     assert getattr(getattr(scenario, name), key) == value
     controller = build_controller(scenario, 0)
-    assert getattr(getattr(controller, name), key) == value
+    assert getattr(getattr(controller.setup, name), key) == value
     if name == "perception":
-        assert controller.perception.robot_radius_m == 0.12  # from [robot]
+        assert controller.setup.perception.robot_radius_m == 0.12  # from [robot]
 
 
 @pytest.mark.parametrize("name", ["perception", "robotarium", "orca", "control"])
