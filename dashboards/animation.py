@@ -32,9 +32,10 @@ from matplotlib.patches import Circle, Rectangle
 from PIL import Image
 
 from dashboards.plots import robot_colors
+from swarm.geometry import scan_points_world
 from swarm.record import Record
 from swarm.scenario import Scenario, parse_scenario
-from world.lidar import body_to_world, cast_scans, scan_points_body
+from world.lidar import cast_scans
 from world.obstacles import obstacle_radii
 from world.sim import WorldModel
 
@@ -169,7 +170,7 @@ class _LidarOf:
             arena_min_m=self._arena[0],
             arena_max_m=self._arena[1],
         )[0]
-        return body_to_world(scan_points_body(ranges, self._model), pose)
+        return scan_points_world(ranges, self._model, pose=pose)
 
 
 def write_animation(

@@ -7,7 +7,7 @@ one row per entry, named ``metric.entry``. The numbers are each run's ``summary.
 a run folder without one (a killed run that was never reported) is summarized from its record.
 
 The plot has two panels over sim time, one line per run: the minimum centre distance over all
-robot pairs at each tick (:func:`swarm.metrics.pairwise_min_distance_m`, the 2r contact distance
+robot pairs at each tick (:func:`swarm.geometry.pairwise_min_distance_m`, the 2r contact distance
 dashed) and the robots at their goal for good by that time (a robot counts from its
 ``time_to_goal_s`` on, :func:`swarm.metrics.summarize`; the curve therefore ends at the run's
 ``reached`` and steps to all robots at its ``makespan_s``). Both are computed from the record,
@@ -34,7 +34,8 @@ from rich.text import Text
 from dashboards.plots import DPI
 from dashboards.summary_table import _style as summary_style  # the run table's cell styles
 from dashboards.summary_table import format_value
-from swarm.metrics import SUMMARY_FILE, pairwise_min_distance_m, summarize
+from swarm.geometry import pairwise_min_distance_m
+from swarm.metrics import SUMMARY_FILE, summarize
 from swarm.record import RECORD_FILE, read_record
 
 COMPARE_FILE = "compare.png"

@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Rectangle
 
-from swarm.metrics import pairwise_min_distance_m
+from swarm.geometry import pairwise_min_distance_m
 from swarm.record import Record
 
 FIGSIZE_IN = (8.0, 5.0)

@@ -56,6 +56,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from swarm.geometry import scan_points_world
 from swarm.messages import Event, Scan, Telemetry, Truth
 from swarm.scenario import Scenario, parse_scenario
 
@@ -100,21 +101,6 @@ _Z_ARENA, _Z_OBSTACLE, _Z_MARGIN, _Z_TRAIL, _Z_SCAN, _Z_EST, _Z_ROBOT, _Z_GOAL =
 def robot_color(robot_id: int) -> tuple[int, int, int]:
     r, g, b = (int(c) for c in _PALETTE[robot_id % len(_PALETTE)])
     return (r, g, b)
-
-
-def world_from_body(pose: np.ndarray) -> np.ndarray:
-    """The (3, 3) homogeneous transform of a planar pose (x_m, y_m, theta_rad)."""
-    x, y, theta = (float(v) for v in pose[:3])
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
-
-
-def scan_points_body(scan: Scan) -> np.ndarray:
-    """(K, 2) returns of a scan in the body frame (no-return and out-of-range beams dropped)."""
-    r = np.asarray(scan.ranges_m, dtype=np.float64)
-    angle = scan.angle_min_rad + scan.angle_increment_rad * np.arange(len(r))
-    hit = np.isfinite(r) & (r >= scan.range_min_m) & (r <= scan.range_max_m)
-    return np.column_stack([r[hit] * np.cos(angle[hit]), r[hit] * np.sin(angle[hit])])
 
 
 class SwarmView:
@@ -355,11 +341,9 @@ class SwarmView:
         if not 0 <= robot_id < self.n or np.shape(pose) != (3,):
             self.frames_dropped += 1
             return
-        body = scan_points_body(scan)
-        body_h = np.column_stack([body, np.ones(len(body))])  # homogeneous, (K, 3)
-        p_world = body_h @ world_from_body(np.asarray(pose)).T
+        p_world = scan_points_world(scan.ranges_m, scan, pose=pose)
         at = (scan.tick, scan.t_s)
-        self._buf.add(_POINTS, f"world/robots/{robot_id}/scan", at, (p_world[:, :2], None))
+        self._buf.add(_POINTS, f"world/robots/{robot_id}/scan", at, (p_world, None))
         self._maybe_flush()
 
     def on_event(self, event: Event) -> None:
@@ -449,6 +433,4 @@ __all__ = [
     "TICK",
     "SwarmView",
     "robot_color",
-    "scan_points_body",
-    "world_from_body",
 ]

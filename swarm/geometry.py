@@ -1,7 +1,18 @@
-"""Unicycle kinematics of a differential-drive robot, integrated exactly over one step.
+"""Planar geometry shared by every floor: angles, unicycle kinematics, frames, scans, distances.
 
-Pure code: no I/O, no clock. The world simulator calls :func:`integrate_unicycle` once per tick
-with every robot's commanded (and already limited) velocities.
+Pure code: no I/O, no clock.
+
+- Angles: :func:`wrap_angle`, the one convention (−π, π].
+- Frames: a pose (x_m, y_m, theta_rad) of the body in the world *is* the transform
+  ``world_from_body`` (:func:`world_from_body`, a 3×3 homogeneous matrix):
+  p_world = R(θ)·p_body + (x_m, y_m). :func:`body_to_world` applies it to points.
+- Scans: :func:`is_return` is the one "no return" rule; :func:`scan_points_body` and
+  :func:`scan_points_world` turn the returns of a scan into points.
+- Distances: :func:`min_pair_distance_m` (one snapshot of N points) and
+  :func:`pairwise_min_distance_m` (a time series), both on squared distances dx² + dy².
+
+The world simulator calls :func:`integrate_unicycle` once per tick with every robot's commanded
+(and already limited) velocities; an agent predicts its own pose with :func:`integrate_pose`.
 
 Model, for each robot, with the command held constant over the step (zero-order hold)::
 
@@ -25,7 +36,8 @@ rounding at the switch-over and the result is smooth in ω.
 from __future__ import annotations
 
 import math
-from typing import overload
+from collections.abc import Iterator, Sequence
+from typing import Protocol, overload
 
 import numpy as np
 
@@ -140,3 +152,170 @@ def integrate_unicycle(
     out[:, 1] = pose_arr[:, 1] + chord_m * np.sin(heading_mid_rad)
     out[:, 2] = wrap_angle(theta + omega * dt_s)
     return out
+
+
+# ------------------------------------------------------------------------------------------------
+# Frames
+
+
+def world_from_body(pose: Sequence[float] | np.ndarray) -> np.ndarray:
+    """The (3, 3) homogeneous transform ``world_from_body`` of a planar pose (x_m, y_m, theta_rad):
+    [[cos θ, −sin θ, x], [sin θ, cos θ, y], [0, 0, 1]]. Only the first three entries are read."""
+    x_m, y_m, theta_rad = (float(v) for v in pose[:3])
+    c, s = math.cos(theta_rad), math.sin(theta_rad)
+    return np.array([[c, -s, x_m], [s, c, y_m], [0.0, 0.0, 1.0]])
+
+
+def body_to_world(points_body: np.ndarray, pose: Sequence[float] | np.ndarray) -> np.ndarray:
+    """(K, 2) body-frame points [x_m, y_m] → (K, 2) float64 world-frame points through
+    ``world_from_body(pose)``: p_world = R(θ)·p_body + (x_m, y_m).
+
+    Raises:
+        ValueError: ``points_body`` is not (K, 2) or ``pose`` has not three entries.
+    """
+    pts = np.asarray(points_body, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ValueError(f"points_body: expected shape (K, 2), got {pts.shape}")
+    if np.shape(pose) != (3,):
+        raise ValueError(f"pose: expected (x_m, y_m, theta_rad), got shape {np.shape(pose)}")
+    transform = world_from_body(pose)
+    return pts @ transform[:2, :2].T + transform[:2, 2]
+
+
+# ------------------------------------------------------------------------------------------------
+# Scans
+
+
+class BeamGeometry(Protocol):
+    """What turns a scan's ranges into points: a :class:`~swarm.messages.Scan` header, or the
+    simulator's LIDAR model. Beam i points at ``angle_min_rad + i·angle_increment_rad`` (body
+    frame, counter-clockwise from straight ahead)."""
+
+    @property
+    def angle_min_rad(self) -> float: ...
+    @property
+    def angle_increment_rad(self) -> float: ...
+    @property
+    def range_min_m(self) -> float: ...
+    @property
+    def range_max_m(self) -> float: ...
+
+
+@overload
+def is_return(range_m: float, range_min_m: float, range_max_m: float) -> bool: ...
+
+
+@overload
+def is_return(range_m: np.ndarray, range_min_m: float, range_max_m: float) -> np.ndarray: ...
+
+
+def is_return(
+    range_m: float | np.ndarray, range_min_m: float, range_max_m: float
+) -> bool | np.ndarray:
+    """The one "no return" rule: a range is a return when it is finite, within
+    [range_min_m, range_max_m] and not 0; everything else (NaN, ±inf, out of the band, and 0,
+    which real LIDARs report for nothing even when range_min_m is 0) is no return.
+
+    Elementwise on arrays; on floats it is plain Python, so numba can compile it too (the
+    perception kernels do). NaN fails every comparison, so it needs no test of its own.
+    """
+    return (range_m >= range_min_m) & (range_m <= range_max_m) & (range_m > 0.0)
+
+
+def beam_angles_rad(n_beams: int, beams: BeamGeometry) -> np.ndarray:
+    """(n_beams,) body-frame angle of every beam, ``angle_min_rad + i·angle_increment_rad``."""
+    angles = np.arange(n_beams) * float(beams.angle_increment_rad)
+    angles += float(beams.angle_min_rad)
+    return angles
+
+
+def scan_points_body(ranges_m: np.ndarray, beams: BeamGeometry) -> np.ndarray:
+    """The returns (:func:`is_return`) of one scan as (K, 2) float64 body-frame points [x_m, y_m]
+    (x forward, y left), in beam order. ``ranges_m`` (n,) holds one range per beam."""
+    r = np.asarray(ranges_m, dtype=np.float64)
+    if r.ndim != 1:
+        raise ValueError(f"ranges_m: expected 1-D, got shape {r.shape}")
+    hit = is_return(r, float(beams.range_min_m), float(beams.range_max_m))
+    angles = beam_angles_rad(r.size, beams)[hit]
+    r = r[hit]
+    return np.column_stack([r * np.cos(angles), r * np.sin(angles)])
+
+
+def scan_points_world(
+    ranges_m: np.ndarray, beams: BeamGeometry, *, pose: Sequence[float] | np.ndarray
+) -> np.ndarray:
+    """The returns of one scan as (K, 2) world-frame points, the sensor at ``pose``
+    (x_m, y_m, theta_rad): :func:`body_to_world` of :func:`scan_points_body`."""
+    return body_to_world(scan_points_body(ranges_m, beams), pose)
+
+
+# ------------------------------------------------------------------------------------------------
+# Pair distances
+
+# Work size of the chunked distance computations, in float64 values per temporary (1.6 MB: fits
+# in cache, which is faster than bigger chunks). Memory stays bounded whatever T is.
+_CHUNK_VALUES = 200_000
+
+
+def tick_chunks(n_ticks: int, values_per_tick: int) -> Iterator[slice]:
+    """Slices of ``range(n_ticks)`` with about 200 000 values per chunk of a time series whose
+    ticks hold ``values_per_tick`` values each (bounded memory for any length)."""
+    step = max(1, _CHUNK_VALUES // max(1, values_per_tick))
+    for start in range(0, n_ticks, step):
+        yield slice(start, min(start + step, n_ticks))
+
+
+def pairwise_min_distance_m(p_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centre distances between every pair of N points, reduced two ways, over T ticks.
+
+    ``p_world`` is (T, N, 2) positions. Returns ``(per_tick, per_pair)``: ``per_tick`` (T,) is
+    the smallest distance over all pairs at each tick, ``per_pair`` (P,) the smallest distance
+    over all ticks for each pair ``(i, j), i < j`` in ``np.triu_indices(N, 1)`` order.
+    Non-finite positions are ignored (their distances count as +inf); with fewer than two
+    points ``per_tick`` is all +inf and ``per_pair`` is empty.
+    """
+    n_ticks, n_robots = p_world.shape[0], p_world.shape[1]
+    per_tick_sq = np.full(n_ticks, np.inf)
+    per_pair_sq = np.full(n_robots * (n_robots - 1) // 2, np.inf)
+    # Per chunk of ticks, point a against points a+1 … N-1 at a time: contiguous slices of a
+    # (N, C) block instead of fancy-indexed (C, P) gathers, and squared distances throughout
+    # (one square root per result at the end). np.fmin skips NaN (non-finite positions).
+    for chunk in tick_chunks(n_ticks, n_robots):
+        x = np.ascontiguousarray(p_world[chunk, :, 0].T)  # (N, C)
+        y = np.ascontiguousarray(p_world[chunk, :, 1].T)
+        tick_min_sq = per_tick_sq[chunk]  # a view: updated in place
+        first_pair = 0
+        for a in range(n_robots - 1):
+            d_sq = x[a + 1 :] - x[a]  # (N-a-1, C)
+            dy = y[a + 1 :] - y[a]
+            d_sq *= d_sq
+            dy *= dy
+            d_sq += dy
+            np.fmin(tick_min_sq, np.fmin.reduce(d_sq, axis=0), out=tick_min_sq)
+            pairs = per_pair_sq[first_pair : first_pair + n_robots - a - 1]  # a view
+            np.fmin(pairs, np.fmin.reduce(d_sq, axis=1), out=pairs)
+            first_pair += n_robots - a - 1
+    per_tick = np.sqrt(np.where(np.isnan(per_tick_sq), np.inf, per_tick_sq))
+    per_pair = np.sqrt(np.where(np.isnan(per_pair_sq), np.inf, per_pair_sq))
+    return per_tick, per_pair
+
+
+def pair_distances_m(p: np.ndarray) -> np.ndarray:
+    """(N, N) centre distances √(dx² + dy²) between the (N, 2) points ``p`` (0 on the diagonal;
+    NaN where a point is not finite)."""
+    pts = np.asarray(p, dtype=np.float64)
+    dx = pts[:, None, 0] - pts[None, :, 0]
+    dy = pts[:, None, 1] - pts[None, :, 1]
+    d_sq = dx * dx
+    d_sq += dy * dy
+    return np.sqrt(d_sq)
+
+
+def min_pair_distance_m(p: np.ndarray) -> float:
+    """Smallest centre distance among the (N, 2) points ``p``; +inf for fewer than two.
+    Non-finite points are ignored, as in :func:`pairwise_min_distance_m`."""
+    n = len(p)
+    if n < 2:
+        return math.inf
+    d = np.fmin.reduce(pair_distances_m(p)[np.triu_indices(n, 1)])
+    return math.inf if math.isnan(d) else float(d)

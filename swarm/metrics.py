@@ -17,12 +17,13 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from swarm.geometry import pairwise_min_distance_m, tick_chunks
 from swarm.record import QpStatus, Record
 
 SUMMARY_FILE = "summary.json"
@@ -37,10 +38,6 @@ DEADLOCK_DISPLACEMENT_TOL_M = 0.02
 # Relative slack when checking commands against actuator limits, so that a command clipped
 # exactly to the limit (and rounded on its way through float32/float64) is not a violation.
 LIMIT_REL_TOL = 1e-9
-
-# Work size of the chunked distance computations, in float64 values per temporary (1.6 MB: fits
-# in cache, which is faster than bigger chunks). Memory stays bounded whatever T is.
-_CHUNK_VALUES = 200_000
 
 _WALL_NAMES = ("x_min", "x_max", "y_min", "y_max")
 
@@ -73,47 +70,6 @@ def _finite_max_abs(a: np.ndarray) -> float | None:
     return float(np.abs(finite).max()) if finite.size else None
 
 
-def _tick_chunks(n_ticks: int, values_per_tick: int) -> Iterator[slice]:
-    step = max(1, _CHUNK_VALUES // max(1, values_per_tick))
-    for start in range(0, n_ticks, step):
-        yield slice(start, min(start + step, n_ticks))
-
-
-def pairwise_min_distance_m(p_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Centre distances between every robot pair, reduced two ways, computed in chunks over time.
-
-    ``p_world`` is (T, N, 2) robot positions. Returns ``(per_tick, per_pair)``:
-    ``per_tick`` (T,) is the smallest distance over all pairs at each tick, ``per_pair`` (P,) the
-    smallest distance over all ticks for each pair ``(i, j), i < j`` in ``np.triu_indices(N, 1)``
-    order. Non-finite positions are ignored (their distances count as +inf); with fewer than two
-    robots ``per_tick`` is all +inf and ``per_pair`` is empty.
-    """
-    n_ticks, n_robots = p_world.shape[0], p_world.shape[1]
-    per_tick_sq = np.full(n_ticks, np.inf)
-    per_pair_sq = np.full(n_robots * (n_robots - 1) // 2, np.inf)
-    # Per chunk of ticks, robot a against robots a+1 … N-1 at a time: contiguous slices of a
-    # (N, C) block instead of fancy-indexed (C, P) gathers, and squared distances throughout
-    # (one square root per result at the end). np.fmin skips NaN (non-finite positions).
-    for chunk in _tick_chunks(n_ticks, n_robots):
-        x = np.ascontiguousarray(p_world[chunk, :, 0].T)  # (N, C)
-        y = np.ascontiguousarray(p_world[chunk, :, 1].T)
-        tick_min_sq = per_tick_sq[chunk]  # a view: updated in place
-        first_pair = 0
-        for a in range(n_robots - 1):
-            d_sq = x[a + 1 :] - x[a]  # (N-a-1, C)
-            dy = y[a + 1 :] - y[a]
-            d_sq *= d_sq
-            dy *= dy
-            d_sq += dy
-            np.fmin(tick_min_sq, np.fmin.reduce(d_sq, axis=0), out=tick_min_sq)
-            pairs = per_pair_sq[first_pair : first_pair + n_robots - a - 1]  # a view
-            np.fmin(pairs, np.fmin.reduce(d_sq, axis=1), out=pairs)
-            first_pair += n_robots - a - 1
-    per_tick = np.sqrt(np.where(np.isnan(per_tick_sq), np.inf, per_tick_sq))
-    per_pair = np.sqrt(np.where(np.isnan(per_pair_sq), np.inf, per_pair_sq))
-    return per_tick, per_pair
-
-
 def obstacle_clearance_m(
     p_world: np.ndarray,
     *,
@@ -140,7 +96,7 @@ def obstacle_clearance_m(
     per_pair = np.full((n_robots, n_obstacles + n_walls), np.inf)
     if n_robots == 0 or per_pair.shape[1] == 0:
         return per_tick, per_pair
-    for chunk in _tick_chunks(n_ticks, n_robots * (n_obstacles + n_walls)):
+    for chunk in tick_chunks(n_ticks, n_robots * (n_obstacles + n_walls)):
         p = p_world[chunk]  # (C, N, 2)
         parts = []
         if n_obstacles:

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from swarm.config.control import ConfigError, ControlConfig
+from swarm.geometry import pair_distances_m
 
 # Controller modes an agent can run (agent.control.controller.CONTROLLER_MODES; the last two are
 # baselines from the literature, for comparison only).
@@ -600,8 +601,7 @@ def _closest_pair_below(
     """The first pair (i < j, ordered by j then i) closer than ``min_distance_m``, or None."""
     if len(points) < 2:
         return None
-    p = np.asarray(points, dtype=float)
-    d = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
+    d = pair_distances_m(np.asarray(points, dtype=float))
     close = np.argwhere(np.tril(d < min_distance_m, k=-1))  # rows (j, i) with i < j, sorted
     if close.size == 0:
         return None

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from swarm.geometry import min_pair_distance_m
 from swarm.messages import Odom, QpStatus, Scan, Telemetry, Truth
 from swarm.record import RECORD_FILE, RecordWriter
 from swarm.scenario import Scenario, scenario_to_dict
@@ -32,14 +33,6 @@ class Progress:
     t_s: float
     reached: int
     min_separation_m: float
-
-
-def min_pair_distance(xy: np.ndarray) -> float:
-    """Smallest centre distance among N points (inf for fewer than two)."""
-    if len(xy) < 2:
-        return math.inf
-    d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
-    return float(d[np.triu_indices(len(xy), 1)].min())
 
 
 class Episode:
@@ -133,7 +126,7 @@ class Episode:
         for bad in np.flatnonzero(status == QpStatus.INFEASIBLE).tolist():
             self.counters["fallbacks"] += 1
             self.event("qp_infeasible", robot=bad)
-        self._min_sep = min(self._min_sep, min_pair_distance(st.pose[:, :2]))
+        self._min_sep = min(self._min_sep, min_pair_distance_m(st.pose[:, :2]))
         at_goal = self.at_goal()
         at_rest = np.abs(st.velocity[:, 0]) < REST_MPS
         settled = (at_goal & at_rest).all() and st.t_s >= self._obstacles_rest_s

@@ -26,6 +26,7 @@ import numpy as np
 from swarm.acl import DASHBOARD as DASHBOARD_USER
 from swarm.acl import WORLD as WORLD_USER
 from swarm.acl import agent_user, read_credentials, swarm_grants, write_acl
+from swarm.geometry import min_pair_distance_m
 from swarm.keys import Keys
 from swarm.messages import DecodeError, Truth
 from swarm.proc import INTERRUPTED
@@ -36,7 +37,7 @@ from swarm.session import (
     client_config,
     open_session,
 )
-from world.episode import Progress, min_pair_distance
+from world.episode import Progress
 
 GRACE_S = 2.0
 # How long the processes of a swarm whose router the launcher started itself wait for it: a
@@ -223,7 +224,7 @@ def _watch(
         if xy.shape != goals.shape:
             return
         with lock:
-            min_sep[0] = min(min_sep[0], min_pair_distance(xy))
+            min_sep[0] = min(min_sep[0], min_pair_distance_m(xy))
             reached = int((np.linalg.norm(xy - goals, axis=1) <= tol).sum())
             latest["p"] = Progress(t.tick, n_ticks, t.t_s, reached, min_sep[0])
 

@@ -19,7 +19,8 @@ from rerun.chunk import RrdReader
 
 from dashboards.node import DropOldestQueue, ScanMatcher
 from dashboards.node import main as dashboard_main
-from dashboards.rerun_view import SwarmView, scan_points_body, world_from_body
+from dashboards.rerun_view import SwarmView
+from swarm.geometry import scan_points_body, world_from_body
 from swarm.keys import Keys
 from swarm.messages import Event, QpStatus, Scan, Telemetry, Truth
 from swarm.record import read_record
@@ -190,7 +191,7 @@ def test_world_from_body_and_scan_points() -> None:
         range_max_m=3.5,
         ranges_m=ranges,
     )
-    body = scan_points_body(scan)
+    body = scan_points_body(scan.ranges_m, scan)
     np.testing.assert_allclose(body, [[1.0, 0.0], [-2.0, 0.0]], atol=1e-12)
     t = world_from_body(np.array([1.0, 2.0, math.pi / 2]))
     p_world = (np.column_stack([body, np.ones(2)]) @ t.T)[:, :2]

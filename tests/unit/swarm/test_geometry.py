@@ -1,12 +1,15 @@
-"""Unicycle integration (swarm/geometry.py) against independent oracles.
+"""swarm/geometry.py against independent oracles: unicycle integration, frames, scans, distances.
 
 Oracles: a fine forward-Euler integration (error bound derived below), the textbook arc formula
-evaluated in 50-digit decimal arithmetic, and the special cases v = 0 and ω = 0 in closed form.
+evaluated in 50-digit decimal arithmetic, and the special cases v = 0 and ω = 0 in closed form;
+hand-computed points for the frames and scans; brute force over all pairs for the distances.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
+from dataclasses import dataclass
 from decimal import Decimal, localcontext
 
 import numpy as np
@@ -14,7 +17,20 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarm.geometry import _SINC_SERIES_BELOW, integrate_pose, integrate_unicycle, wrap_angle
+from swarm.geometry import (
+    _SINC_SERIES_BELOW,
+    body_to_world,
+    integrate_pose,
+    integrate_unicycle,
+    is_return,
+    min_pair_distance_m,
+    pair_distances_m,
+    pairwise_min_distance_m,
+    scan_points_body,
+    scan_points_world,
+    world_from_body,
+    wrap_angle,
+)
 
 EPS = np.finfo(np.float64).eps
 
@@ -299,3 +315,134 @@ def test_scalar_wrap_angle_is_the_array_one(a: float) -> None:
     assert isinstance(scalar, float)
     # Both in (−π, π] and the same direction; they may differ by rounding (~ulp of a).
     assert float(angle_error(scalar, array)) <= 4e-12
+
+
+# --- frames, scans and pair distances -------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Beams:
+    """A scan header (swarm.geometry.BeamGeometry) without the rest of a Scan."""
+
+    angle_min_rad: float = 0.0
+    angle_increment_rad: float = math.pi / 2
+    range_min_m: float = 0.12
+    range_max_m: float = 3.5
+
+
+def test_world_from_body_hand_computed() -> None:
+    t = world_from_body((1.0, 2.0, math.pi / 2))  # facing north at (1, 2)
+    np.testing.assert_allclose(t, [[0.0, -1.0, 1.0], [1.0, 0.0, 2.0], [0.0, 0.0, 1.0]], atol=1e-15)
+    c, s = math.cos(0.3), math.sin(0.3)
+    t = world_from_body(np.array([-1.0, 0.5, 0.3, 99.0]))  # extra entries are not read
+    np.testing.assert_allclose(t, [[c, -s, -1.0], [s, c, 0.5], [0.0, 0.0, 1.0]], atol=0)
+
+
+def test_body_to_world() -> None:
+    pose = np.array([1.0, 2.0, math.pi / 2])  # world_from_body: facing north at (1, 2)
+    world = body_to_world(np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]), pose)
+    # Forward is north, left is west.
+    np.testing.assert_allclose(world, [[1.0, 3.0], [0.0, 2.0], [1.0, 2.0]], atol=1e-15)
+    assert body_to_world(np.zeros((0, 2)), pose).shape == (0, 2)
+    with pytest.raises(ValueError, match="points_body"):
+        body_to_world(np.zeros(2), pose)
+    with pytest.raises(ValueError, match="pose"):
+        body_to_world(np.zeros((1, 2)), np.zeros(2))
+    c, s = math.cos(0.3), math.sin(0.3)  # a point 2 m ahead and 1 m left of (1, 2, 0.3)
+    np.testing.assert_allclose(
+        body_to_world(np.array([[2.0, 1.0]]), (1.0, 2.0, 0.3)),
+        [[1.0 + 2 * c - s, 2.0 + 2 * s + c]],
+        atol=1e-15,
+    )
+
+
+@pytest.mark.parametrize(
+    ("range_m", "range_min_m", "expected"),
+    [
+        (1.0, 0.12, True),
+        (0.12, 0.12, True),  # both ends of the band are returns
+        (3.5, 0.12, True),
+        (0.05, 0.12, False),
+        (3.6, 0.12, False),
+        (math.nan, 0.12, False),
+        (math.inf, 0.12, False),
+        (-math.inf, 0.12, False),
+        (-1.0, 0.0, False),
+        (0.0, 0.0, False),  # a LIDAR's "nothing", even with a band from 0
+        (1e-300, 0.0, True),
+    ],
+)
+def test_is_return_one_rule(range_m: float, range_min_m: float, expected: bool) -> None:
+    assert bool(is_return(range_m, range_min_m, 3.5)) is expected
+    assert is_return(np.array([range_m]), range_min_m, 3.5).tolist() == [expected]
+
+
+def test_scan_points_body_hand_computed() -> None:
+    # Beams at 0, 90, 180, 270 degrees: ahead, none, behind, below range_min; then past max.
+    points = scan_points_body(np.array([1.0, np.inf, 2.0, 0.05]), Beams())
+    np.testing.assert_allclose(points, [[1.0, 0.0], [-2.0, 0.0]], atol=1e-15)
+    beams = Beams(angle_min_rad=-math.pi / 2, range_min_m=0.0)
+    ranges = np.array([0.5, 0.0, 4.0, np.nan, 3.0], dtype=np.float32)  # the wire's dtype
+    np.testing.assert_allclose(
+        scan_points_body(ranges, beams), [[0.0, -0.5], [0.0, -3.0]], atol=1e-7
+    )
+    assert scan_points_body(np.full(4, np.inf), Beams()).shape == (0, 2)
+    assert scan_points_body(np.zeros(0), Beams()).shape == (0, 2)
+    with pytest.raises(ValueError, match="ranges"):
+        scan_points_body(np.ones((2, 2)), Beams())
+
+
+def test_scan_points_world_hand_computed() -> None:
+    points = scan_points_world(
+        np.array([1.0, np.inf, 2.0, 0.05]), Beams(), pose=(1.0, 2.0, math.pi / 2)
+    )
+    np.testing.assert_allclose(points, [[1.0, 3.0], [1.0, 0.0]], atol=1e-15)
+
+
+def brute_min_pair(points: np.ndarray) -> float:
+    """The smallest math.dist over all pairs of finite points (inf for none)."""
+    finite = [p for p in points.tolist() if all(math.isfinite(v) for v in p)]
+    return min((math.dist(a, b) for a, b in itertools.combinations(finite, 2)), default=math.inf)
+
+
+_coords = st.floats(min_value=-100.0, max_value=100.0) | st.just(math.nan)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    p=st.lists(st.tuples(_coords, _coords), min_size=0, max_size=9).map(
+        lambda rows: np.array(rows, dtype=np.float64).reshape(-1, 2)
+    )
+)
+def test_min_pair_distance_against_brute_force(p: np.ndarray) -> None:
+    expected = brute_min_pair(p)
+    got = min_pair_distance_m(p)
+    assert got == pytest.approx(expected, rel=1e-12, abs=1e-12) or got == expected == math.inf
+    d = pair_distances_m(p)
+    assert d.shape == (len(p), len(p))
+    np.testing.assert_array_equal(d, d.T)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    t=st.integers(min_value=1, max_value=4),
+    n=st.integers(min_value=0, max_value=6),
+    seed=st.integers(min_value=0, max_value=2**32 - 1),
+)
+def test_pairwise_min_distance_against_brute_force(t: int, n: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(-5.0, 5.0, size=(t, n, 2))
+    p[rng.random((t, n)) < 0.2] = np.nan  # a few robots without a position
+    per_tick, per_pair = pairwise_min_distance_m(p)
+    np.testing.assert_allclose(per_tick, [brute_min_pair(p[k]) for k in range(t)], rtol=1e-12)
+    pairs = list(itertools.combinations(range(n), 2))
+    expected = [
+        min(
+            (math.dist(p[k, i], p[k, j]) for k in range(t) if np.isfinite(p[k, [i, j]]).all()),
+            default=math.inf,
+        )
+        for i, j in pairs
+    ]
+    np.testing.assert_allclose(per_pair, expected, rtol=1e-12)
+    for k in range(t):  # the snapshot function agrees bit for bit with the time series
+        assert min_pair_distance_m(p[k]) == per_tick[k]

@@ -10,10 +10,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from swarm import metrics
+from swarm import geometry, metrics
+from swarm.geometry import pairwise_min_distance_m
 from swarm.metrics import (
     obstacle_clearance_m,
-    pairwise_min_distance_m,
     summarize,
     write_summary,
 )
@@ -503,7 +503,7 @@ def test_missing_scenario_field_is_named(tmp_path: Path) -> None:
 
 
 def test_chunked_distances_match_brute_force(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(metrics, "_CHUNK_VALUES", 7)  # force many small chunks
+    monkeypatch.setattr(geometry, "_CHUNK_VALUES", 7)  # force many small chunks
     rng = np.random.default_rng(3)
     n_ticks, n_robots, n_obstacles = 23, 6, 2
     p = rng.uniform(-2.0, 2.0, size=(n_ticks, n_robots, 2))

@@ -17,8 +17,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from swarm.geometry import body_to_world, scan_points_body
 from world import lidar
-from world.lidar import LidarModel, body_to_world, cast_scans, scan_points_body
+from world.lidar import LidarModel, cast_scans
 
 TOL_M = 1e-9
 
@@ -571,29 +572,7 @@ def test_cast_scans_validation_names_the_argument(override: dict, field: str) ->
         cast_scans(model(8), **args)
 
 
-# --- scan points and the world_from_body transform -----------------------------------------
-
-
-def test_scan_points_body() -> None:
-    m = model(4)
-    points = scan_points_body(np.array([1.0, np.inf, 2.0, 0.5]), m)
-    assert points.shape == (3, 2)
-    np.testing.assert_allclose(points, [[1.0, 0.0], [-2.0, 0.0], [0.0, -0.5]], atol=1e-15)
-    assert scan_points_body(np.full(4, np.inf), m).shape == (0, 2)
-    with pytest.raises(ValueError, match="ranges"):
-        scan_points_body(np.ones(5), m)
-
-
-def test_body_to_world() -> None:
-    pose = np.array([1.0, 2.0, math.pi / 2])  # world_from_body: facing north at (1, 2)
-    world = body_to_world(np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]), pose)
-    # Forward is north, left is west.
-    np.testing.assert_allclose(world, [[1.0, 3.0], [0.0, 2.0], [1.0, 2.0]], atol=1e-15)
-    assert body_to_world(np.zeros((0, 2)), pose).shape == (0, 2)
-    with pytest.raises(ValueError, match="points_body"):
-        body_to_world(np.zeros(2), pose)
-    with pytest.raises(ValueError, match="pose"):
-        body_to_world(np.zeros((1, 2)), np.zeros(2))
+# --- scan points in the world (swarm.geometry's transforms, tested in tests/unit/swarm) ------
 
 
 def test_scan_points_land_on_the_surfaces() -> None:
