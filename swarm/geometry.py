@@ -222,10 +222,12 @@ def is_return(
     return (range_m >= range_min_m) & (range_m <= range_max_m) & (range_m > 0.0)
 
 
-def beam_angles_rad(n_beams: int, beams: BeamGeometry) -> np.ndarray:
+def beam_angles_rad(
+    n_beams: int, *, angle_min_rad: float, angle_increment_rad: float
+) -> np.ndarray:
     """(n_beams,) body-frame angle of every beam, ``angle_min_rad + i·angle_increment_rad``."""
-    angles = np.arange(n_beams) * float(beams.angle_increment_rad)
-    angles += float(beams.angle_min_rad)
+    angles = np.arange(n_beams) * float(angle_increment_rad)
+    angles += float(angle_min_rad)
     return angles
 
 
@@ -236,7 +238,9 @@ def scan_points_body(ranges_m: np.ndarray, beams: BeamGeometry) -> np.ndarray:
     if r.ndim != 1:
         raise ValueError(f"ranges_m: expected 1-D, got shape {r.shape}")
     hit = is_return(r, float(beams.range_min_m), float(beams.range_max_m))
-    angles = beam_angles_rad(r.size, beams)[hit]
+    angles = beam_angles_rad(
+        r.size, angle_min_rad=beams.angle_min_rad, angle_increment_rad=beams.angle_increment_rad
+    )[hit]
     r = r[hit]
     return np.column_stack([r * np.cos(angles), r * np.sin(angles)])
 

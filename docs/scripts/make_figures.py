@@ -34,13 +34,9 @@ from matplotlib.patches import Circle
 from agent.build import build_controller
 from agent.control.barriers import gain_roots
 from agent.control.perception import initial_state as perception_initial_state
-from agent.control.perception import (
-    predict_discs,
-    scan_to_points_body,
-    to_world,
-    update,
-)
+from agent.control.perception import predict_discs, update
 from swarm.config.perception import PerceptionConfig
+from swarm.geometry import scan_points_world
 from swarm.record import Record
 from swarm.scenario import Scenario, load_scenario
 from world.sim import WorldModel, WorldState
@@ -304,9 +300,7 @@ def fig_vision() -> None:
         odom = world.odom(ws, 0)
         state, _ = update(state, scan, odom, config)
     assert scan is not None and odom is not None
-    _, _, body = scan_to_points_body(scan)
-    finite = np.isfinite(body).all(axis=1)
-    pts = to_world(body[finite], odom)
+    pts = scan_points_world(scan.ranges_m, scan, pose=(odom.x_m, odom.y_m, odom.theta_rad))
     discs = predict_discs(
         state,
         odom.t_s,

@@ -35,11 +35,10 @@ from agent.control.perception import (
     predict_discs,
     scan_to_points_body,
     static_points,
-    to_world,
     update,
-    world_from_body,
 )
 from swarm.config.perception import PerceptionConfig
+from swarm.geometry import body_to_world, world_from_body
 from swarm.messages import Odom, Scan
 from world.lidar import LidarModel, cast_scans
 
@@ -158,17 +157,23 @@ def test_config_rejects_bad_values_by_name(field: str, value: object) -> None:
 
 def test_world_from_body_hand_computed() -> None:
     odom = Odom(t_s=0.0, tick=0, x_m=1.0, y_m=2.0, theta_rad=math.pi / 2, v_mps=0, omega_radps=0)
-    rot, t = world_from_body(odom)
+    pose = (odom.x_m, odom.y_m, odom.theta_rad)
+    transform = world_from_body(pose)
+    rot, t = transform[:2, :2], transform[:2, 2]
     np.testing.assert_allclose(rot, [[0.0, -1.0], [1.0, 0.0]], atol=1e-12)
     np.testing.assert_allclose(t, [1.0, 2.0], atol=1e-12)
     # Facing north (+y): 1 m ahead is north of the robot, 1 m to the left is west of it.
     np.testing.assert_allclose(
-        to_world(np.array([[1.0, 0.0], [0.0, 1.0]]), odom), [[1.0, 3.0], [0.0, 2.0]], atol=1e-12
+        body_to_world(np.array([[1.0, 0.0], [0.0, 1.0]]), pose),
+        [[1.0, 3.0], [0.0, 2.0]],
+        atol=1e-12,
     )
     odom30 = replace(odom, theta_rad=math.radians(30.0))
     c, s = math.sqrt(3) / 2, 0.5
     np.testing.assert_allclose(
-        to_world(np.array([[2.0, 1.0]]), odom30), [[1.0 + 2 * c - s, 2.0 + 2 * s + c]], atol=1e-12
+        body_to_world(np.array([[2.0, 1.0]]), (1.0, 2.0, odom30.theta_rad)),
+        [[1.0 + 2 * c - s, 2.0 + 2 * s + c]],
+        atol=1e-12,
     )
 
 
@@ -568,19 +573,27 @@ def test_random_scans_raise_only_scan_rejected_and_give_finite_discs(steps) -> N
 
 
 def test_module_is_pure() -> None:
-    """No clock, no I/O: perception imports neither time nor any I/O module."""
+    """No clock, no I/O: no module of the perception package imports time or an I/O module."""
     import ast
+    import importlib
     import inspect
+    import pkgutil
 
-    tree = ast.parse(inspect.getsource(pc))
+    modules = [pc] + [
+        importlib.import_module(info.name)
+        for info in pkgutil.iter_modules(pc.__path__, prefix=pc.__name__ + ".")
+    ]
+    assert len(modules) >= 5  # the package itself, types, scan, segmentation, tracking, ...
     imported = {
         alias.name.split(".")[0]
-        for node in ast.walk(tree)
+        for module in modules
+        for node in ast.walk(ast.parse(inspect.getsource(module)))
         if isinstance(node, (ast.Import, ast.ImportFrom))
         for alias in (
             node.names if isinstance(node, ast.Import) else [ast.alias(node.module or "")]
         )
     }
+    assert "numpy" in imported  # the walk did see the kernels' imports
     assert imported.isdisjoint({"time", "datetime", "os", "socket", "zenoh", "logging", "random"})
 
 
