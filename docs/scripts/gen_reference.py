@@ -842,7 +842,10 @@ SOURCE_FILES = (
     "agent/control/symmetry.py",
     "agent/control/qp.py",
     "agent/control/controller.py",
-    "agent/control/perception.py",
+    "agent/control/perception/__init__.py",
+    "agent/control/perception/segmentation.py",
+    "agent/control/perception/tracking.py",
+    "agent/control/perception/types.py",
     "swarm/config/control.py",
     "swarm/scenario.py",
     "swarm/keys.py",
@@ -853,7 +856,9 @@ SOURCE_FILES = (
 
 
 def source_page_path(path: str) -> str:
-    return "reference/code/" + path.removesuffix(".py").replace("/", ".") + ".md"
+    """A package's ``__init__.py`` gets the package's own page (agent.control.perception.md)."""
+    module = path.removesuffix(".py").removesuffix("/__init__")
+    return "reference/code/" + module.replace("/", ".") + ".md"
 
 
 def source_page(path: str) -> str:
