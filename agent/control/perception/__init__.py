@@ -33,6 +33,7 @@ kernels (:mod:`.kernel`); this module composes them.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -95,36 +96,52 @@ def static_points(state: PerceptionState) -> np.ndarray:
     return state.static_points_world
 
 
+# Kernel arguments per config object, looked up by identity: hashing a frozen dataclass of twenty
+# fields (what functools.cache does) costs more than the lookup is worth on every scan. Each
+# entry holds its config, so its id cannot be reused while the entry lives.
+_ARGS_BY_ID: dict[int, tuple[PerceptionConfig, tuple[tuple[Any, ...], tuple[Any, ...]]]] = {}
+_ARGS_BY_ID_MAX = 64
+
+
+def _kernel_args(config: PerceptionConfig) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    """The parameters as :func:`_update_kernel` is entered with them (plain tuples: see
+    :mod:`.kernel`), built once per config object."""
+    hit = _ARGS_BY_ID.get(id(config))
+    if hit is not None and hit[0] is config:
+        return hit[1]
+    args = (tuple(segmentation_params(config)), tuple(tracking_params(config)))
+    if len(_ARGS_BY_ID) >= _ARGS_BY_ID_MAX:  # a bound for callers that build configs in a loop
+        _ARGS_BY_ID.clear()
+    _ARGS_BY_ID[id(config)] = (config, args)
+    return args
+
+
 @JIT
 def _update_kernel(  # noqa: PLR0917 (a kernel: positional by necessity)
     raw: np.ndarray,
-    beams: BeamTable,
+    beam_args: tuple[Any, ...],
     pose: np.ndarray,
     tracks: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     t_s: float,
     dt: float,
-    seg_params: SegmentationParams,
-    track_params: TrackingParams,
+    seg_args: tuple[Any, ...],
+    track_args: tuple[Any, ...],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[int, ...]]:
     """One :func:`update` (steps 1–5) on arrays.
 
-    ``raw`` the scan's ranges; ``beams`` its table with ``ranges`` still unset (empty);
-    ``pose`` = [cos θ, sin θ, x, y] (world_from_body); the tracks as
-    :func:`~agent.control.perception.types.stacks` gives them. Returns the new tracks as
+    ``raw`` the scan's ranges; ``beam_args`` the fields of a
+    :class:`~agent.control.perception.segmentation.BeamTable` after ``ranges``; ``pose`` =
+    [cos θ, sin θ, x, y] (world_from_body); the tracks as
+    :func:`~agent.control.perception.types.stacks` gives them; ``seg_args``, ``track_args`` as
+    :func:`_kernel_args` gives them. Returns the new tracks as
     :func:`~agent.control.perception.tracking.filter_kernel` does, the static points (K, 2),
     and the counts [candidates, returns, segments, detections, associated, new, dropped,
     overflow].
     """
-    ranges = valid_ranges(raw, beams.range_min_m, beams.range_max_m)
-    beams = BeamTable(
-        ranges,
-        beams.cos,
-        beams.sin,
-        beams.circular,
-        beams.inc,
-        beams.range_min_m,
-        beams.range_max_m,
-    )
+    seg_params = SegmentationParams(*seg_args)
+    track_params = TrackingParams(*track_args)
+    _, _, _, _, range_min_m, range_max_m = beam_args
+    beams = BeamTable(valid_ranges(raw, range_min_m, range_max_m), *beam_args)
     xy, r, beam, starts, ends = segment_kernel(beams, seg_params)
     centers, covs, rng, seg, n_c = detect_kernel(xy, r, beam, starts, ends, beams, seg_params, pose)
     X, P, meta, last_seen, overflow, associated, n_new, dropped = filter_kernel(
@@ -140,9 +157,6 @@ def _update_kernel(  # noqa: PLR0917 (a kernel: positional by necessity)
     static = static_kernel(xy, r, starts, ends, robot_seg, seg_params.static_points_max, pose)
     counts = (n_c, r.size, starts.size, seg.size, associated, n_new, dropped, overflow.size)
     return X, P, meta, last_seen, static, counts
-
-
-_NO_RANGES = freeze(np.zeros(0))
 
 
 def update(
@@ -174,19 +188,19 @@ def update(
     _, cos, sin = beam_trig(raw.size, float(scan.angle_min_rad), inc_signed)
     inc = abs(inc_signed)
     circular = raw.size * inc >= 2.0 * math.pi - 0.5 * inc
-    beams = BeamTable(_NO_RANGES, cos, sin, circular, inc, rmin, rmax)
     theta = float(odom.theta_rad)
     pose = np.array([math.cos(theta), math.sin(theta), float(odom.x_m), float(odom.y_m)])
     dt = 0.0 if state.last_t_s is None else t_s - state.last_t_s
+    seg_args, track_args = _kernel_args(config)
     X, P, meta, last_seen, static_world, counts = _update_kernel(
         raw,
-        beams,
+        (cos, sin, circular, inc, rmin, rmax),
         pose,
         stacks(state),
         t_s,
         dt,
-        segmentation_params(config),
-        tracking_params(config),
+        seg_args,
+        track_args,
     )
     freeze(X)  # the tracks hold read-only views
     freeze(P)
@@ -266,7 +280,7 @@ def predict_discs(
         last_seen,
         t_now,
         max(t_now - state.last_t_s, 0.0),
-        tracking_params(config),
+        _kernel_args(config)[1],
         float(inflation_sigmas),
         float(config.inflation_max_m),
         ego_radius_m + config.robot_radius_m + safety_margin_m,

@@ -6,6 +6,11 @@ dominate. They compile with ``error_model="numpy"``: a division by zero gives in
 (degenerate fits then fail their acceptance tests) instead of raising. A cached kernel holds
 the kernels it calls compiled in: after editing a callee, clear ``__pycache__`` (numba does not
 track it).
+
+Parameters are NamedTuples, read by field name. A kernel called from Python takes them as plain
+tuples (``tuple(params)``) and rebuilds them with ``Params(*args)``: numba types a plain tuple
+argument in its C dispatcher but a NamedTuple in Python, a few microseconds per argument and
+call.
 """
 
 from __future__ import annotations

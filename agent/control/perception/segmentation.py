@@ -8,7 +8,6 @@ radius fixed (Gauss–Newton) and accepted by the tests of :func:`_accept_fit` a
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import NamedTuple
 
@@ -40,7 +39,6 @@ class SegmentationParams(NamedTuple):
     static_points_max: int
 
 
-@functools.cache
 def segmentation_params(config: PerceptionConfig) -> SegmentationParams:
     return SegmentationParams(
         robot_radius_m=float(config.robot_radius_m),

@@ -7,7 +7,6 @@ neighbour, globally greedy (see the package docstring). Numba kernels (see
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import NamedTuple
 
@@ -28,7 +27,6 @@ class TrackingParams(NamedTuple):
     max_tracks: int
 
 
-@functools.cache
 def tracking_params(config: PerceptionConfig) -> TrackingParams:
     return TrackingParams(
         jerk_psd=float(config.accel_noise_mps2**2),
@@ -120,11 +118,18 @@ def _associate(X: np.ndarray, det: np.ndarray, gate: float) -> tuple[np.ndarray,
 
 
 @JIT
-def _correct(X: np.ndarray, P: np.ndarray, t: int, z: np.ndarray, R: np.ndarray) -> None:
+def _correct(  # noqa: PLR0917 (a kernel: positional by necessity)
+    X: np.ndarray,
+    P: np.ndarray,
+    t: int,
+    z: np.ndarray,
+    R: np.ndarray,
+    scratch: tuple[np.ndarray, np.ndarray],
+) -> None:
     """Kalman update of track ``t`` in place with the position measurement ``z`` (2,) of
-    covariance ``R`` (2, 2); P is kept symmetric."""
-    K = np.empty((6, 2))
-    Pn = np.empty((6, 6))
+    covariance ``R`` (2, 2); P is kept symmetric. ``scratch`` = (6, 2) and (6, 6) work arrays
+    for the gain and the new covariance (allocated once per scan, not per track)."""
+    K, Pn = scratch
     s00 = P[t, 0, 0] + R[0, 0]
     s01 = P[t, 0, 1] + R[0, 1]
     s10 = P[t, 1, 0] + R[1, 0]
@@ -182,11 +187,12 @@ def filter_kernel(  # noqa: PLR0917 (a kernel: positional by necessity)
     track_det, det_track = _associate(X, det, params.gate_m)
     keep = np.zeros(n_t, np.bool_)
     n_keep = 0
+    scratch = (np.empty((6, 2)), np.empty((6, 6)))
     for t in range(n_t):
         j = track_det[t]
         seen = j >= 0
         if seen:
-            _correct(X, P, t, det[j], det_cov[j])
+            _correct(X, P, t, det[j], det_cov[j], scratch)
         last_seen = t_s if seen else last_seen0[t]
         # Deleted: unseen for longer than max_coast_s, or seen on one scan only and missed on
         # the next two (a one-scan phantom must not coast for max_coast_s), or overflowed.
@@ -236,13 +242,15 @@ def discs_kernel(  # noqa: PLR0917 (a kernel: positional by necessity)
     last_seen: np.ndarray,
     t_s: float,
     dt: float,
-    params: TrackingParams,
+    params_args: tuple[float, float, float, float, float, int],
     sigmas: float,
     cap: float,
     base: float,
 ) -> np.ndarray:
     """(T, 8) rows [px, py, vx, vy, ax, ay, distance, share = 1] of predict_discs, one per
-    track seen within ``max_coast_s`` of ``t_s``."""
+    track seen within ``max_coast_s`` of ``t_s``; ``params_args`` = ``tuple(TrackingParams)``
+    (see :mod:`.kernel`)."""
+    params = TrackingParams(*params_args)
     F = _transition(dt)
     q_pp = params.jerk_psd * dt**5 / 20.0  # position block of the process noise
     n = X0.shape[0]
