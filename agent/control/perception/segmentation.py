@@ -9,7 +9,7 @@ radius fixed (Gauss–Newton) and accepted by the tests of :func:`_accept_fit` a
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import NamedTuple, get_type_hints
 
 import numpy as np
 
@@ -40,19 +40,10 @@ class SegmentationParams(NamedTuple):
 
 
 def segmentation_params(config: PerceptionConfig) -> SegmentationParams:
-    return SegmentationParams(
-        robot_radius_m=float(config.robot_radius_m),
-        chord_tolerance_m=float(config.chord_tolerance_m),
-        fit_residual_max_m=float(config.fit_residual_max_m),
-        min_arc_rad=float(config.min_arc_rad),
-        edge_tolerance_m=float(config.edge_tolerance_m),
-        meas_std_m=float(config.meas_std_m),
-        jump_m=float(config.jump_m),
-        jump_spacing_factor=float(config.jump_spacing_factor),
-        min_points=int(config.min_points),
-        fit_iterations=int(config.fit_iterations),
-        max_gap_beams=int(config.max_gap_beams),
-        static_points_max=int(config.static_points_max),
+    """The fields of ``config`` the segmentation reads, under their own names, as float64 and
+    int64 (what the kernels are compiled for)."""
+    return SegmentationParams._make(
+        kind(getattr(config, name)) for name, kind in get_type_hints(SegmentationParams).items()
     )
 
 

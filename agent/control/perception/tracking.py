@@ -28,6 +28,7 @@ class TrackingParams(NamedTuple):
 
 
 def tracking_params(config: PerceptionConfig) -> TrackingParams:
+    """The filter's parameters from ``config`` (variances and the jerk PSD from the stds)."""
     return TrackingParams(
         jerk_psd=float(config.accel_noise_mps2**2),
         gate_m=float(config.gate_m),

@@ -37,6 +37,8 @@ from agent.control.perception import (
     static_points,
     update,
 )
+from agent.control.perception.segmentation import segmentation_params
+from agent.control.perception.tracking import tracking_params
 from swarm.config.perception import PerceptionConfig
 from swarm.geometry import body_to_world, world_from_body
 from swarm.messages import Odom, Scan
@@ -606,3 +608,21 @@ def test_a_track_seen_once_is_dropped_after_two_misses() -> None:
         state, diag = update(state, scan, odom, CFG)
         assert len(state.tracks) == (1 if k < 2 else 0), k
     assert diag.dropped == 0  # dropped on the scan before
+
+
+def test_kernel_parameters_are_the_config_fields_by_name() -> None:
+    """The kernels read their parameters by field name; each field is the config's value, typed
+    as the kernels are compiled for it (float64 or int64)."""
+    cfg = replace(CFG, jump_m=0.2, min_points=4, accel_noise_mps2=1.5, init_speed_std_mps=0.3)
+    seg = segmentation_params(cfg)
+    for name in seg._fields:
+        assert getattr(seg, name) == getattr(cfg, name), name
+    assert type(seg.min_points) is int and type(seg.jump_m) is float
+    trk = tracking_params(cfg)
+    assert trk.jerk_psd == pytest.approx(1.5**2)
+    assert trk.init_speed_var == pytest.approx(0.3**2)
+    assert (trk.gate_m, trk.max_coast_s, trk.max_tracks) == (
+        cfg.gate_m,
+        cfg.max_coast_s,
+        cfg.max_tracks,
+    )
