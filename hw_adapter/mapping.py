@@ -45,7 +45,10 @@ from typing import Any
 
 import numpy as np
 
-from swarm.geometry import wrap_angle  # one angle convention, (−π, π], for the whole project
+from swarm.geometry import (
+    is_return,  # the one "no return" rule
+    wrap_angle,  # one angle convention, (−π, π], for the whole project
+)
 from swarm.messages import Cmd, Odom, Scan
 
 LASER_SCAN = "sensor_msgs/msg/LaserScan"
@@ -243,7 +246,7 @@ def scan_from_ros(
             f"{range_min} m"
         )
     with np.errstate(invalid="ignore"):  # NaN compares False: no return
-        valid = (ranges >= range_min) & (ranges <= range_max)
+        valid = is_return(ranges, range_min, range_max)
     out = np.where(valid, ranges, np.float32(np.inf)).astype("<f4")
     t_s, state = _time(msg.header, state, config, receive_ns)
     scan = Scan(

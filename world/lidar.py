@@ -39,13 +39,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarm.geometry import is_return
+
 # Slack (m) of the range and occlusion culls. A computed range may undercut the disc's surface
 # distance by a few ulps, so a disc is dropped only when its surface is farther than the bound
 # (range_max_m, or the returns already found) by more than this: culled == brute force exactly.
 _CULL_SLACK_M = 1.0e-6
-
-# The smallest positive float: with range_min_m = 0 a range of exactly 0 is still no return.
-_SMALLEST_RANGE_M = math.ulp(0.0)
 
 # Entries (pair × beam) intersected per numpy call: large enough that the per-call overhead does
 # not matter, small enough that the temporaries stay in the CPU cache and below the allocator's
@@ -209,10 +208,9 @@ def _wall_ranges(
 
 
 def _in_band(ranges_m: np.ndarray, model: LidarModel) -> np.ndarray:
-    """Ranges outside [range_min_m, range_max_m], and 0 (a blind sensor), become inf."""
-    lowest_m = max(model.range_min_m, _SMALLEST_RANGE_M)
-    valid = (ranges_m >= lowest_m) & (ranges_m <= model.range_max_m)
-    return np.where(valid, ranges_m, np.inf)
+    """What is no return (swarm.geometry.is_return: out of [range_min_m, range_max_m], or 0,
+    a blind sensor) becomes inf."""
+    return np.where(is_return(ranges_m, model.range_min_m, model.range_max_m), ranges_m, np.inf)
 
 
 @dataclass(frozen=True, eq=False)

@@ -172,18 +172,7 @@ def update(
             finite or not later than the previous scan's, or the odometry pose is not finite.
             ``state`` is then still valid: keep it.
     """
-    t_s = scan.t_s
-    if not is_finite_number(t_s):
-        raise ScanRejected(f"Scan.t_s: not finite ({t_s!r})")
-    t_s = float(t_s)
-    if state.last_t_s is not None and not t_s > state.last_t_s:
-        raise ScanRejected(f"Scan.t_s: {t_s} is not after the previous scan ({state.last_t_s})")
-    if not (
-        is_finite_number(odom.x_m)
-        and is_finite_number(odom.y_m)
-        and is_finite_number(odom.theta_rad)
-    ):
-        raise ScanRejected("Odom: non-finite pose")
+    t_s = _checked_stamp(state, scan, odom)
     raw, inc_signed, rmin, rmax = checked(scan)
     _, cos, sin = beam_trig(raw.size, float(scan.angle_min_rad), inc_signed)
     inc = abs(inc_signed)
@@ -202,31 +191,7 @@ def update(
         seg_args,
         track_args,
     )
-    freeze(X)  # the tracks hold read-only views
-    freeze(P)
-    freeze(last_seen)
-    src, hits, misses = meta.tolist()
-    tracks = state.tracks
-    next_id = state.next_id
-    ids: list[int] = []
-    for s in src:
-        if s >= 0:
-            ids.append(tracks[s].id)
-        else:
-            ids.append(next_id)
-            next_id += 1
-    out = make_tracks(ids, X, P, last_seen=last_seen.tolist(), hits=hits, misses=misses)
-    # The tracks hold row views of the stacks; meta[1:] is [hits, misses].
-    new_state = build(
-        PerceptionState,
-        {
-            "tracks": tuple(out),
-            "next_id": next_id,
-            "last_t_s": t_s,
-            "static_points_world": freeze(static_world),
-            "_stacked": (X, P, last_seen, freeze(meta)[1:]),
-        },
-    )
+    new_state = _next_state(state, t_s, tracks=(X, P, meta, last_seen), static_world=static_world)
     n_c, returns, segments, detections, associated, new, dropped, overflow = counts
     diag = build(
         PerceptionDiag,
@@ -243,6 +208,60 @@ def update(
         },
     )
     return new_state, diag
+
+
+def _checked_stamp(state: PerceptionState, scan: Scan, odom: Odom) -> float:
+    """The scan's stamp, after checking it and the odometry pose (see :func:`update`)."""
+    t_s = scan.t_s
+    if not is_finite_number(t_s):
+        raise ScanRejected(f"Scan.t_s: not finite ({t_s!r})")
+    t_s = float(t_s)
+    if state.last_t_s is not None and not t_s > state.last_t_s:
+        raise ScanRejected(f"Scan.t_s: {t_s} is not after the previous scan ({state.last_t_s})")
+    if not (
+        is_finite_number(odom.x_m)
+        and is_finite_number(odom.y_m)
+        and is_finite_number(odom.theta_rad)
+    ):
+        raise ScanRejected("Odom: non-finite pose")
+    return t_s
+
+
+def _next_state(
+    state: PerceptionState,
+    t_s: float,
+    *,
+    tracks: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    static_world: np.ndarray,
+) -> PerceptionState:
+    """The state after a scan at ``t_s`` from the kernel's tracks (X, P, meta, last seen; see
+    :func:`_update_kernel`); new tracks get the next ids."""
+    X, P, meta, last_seen = tracks
+    freeze(X)  # the tracks hold read-only views
+    freeze(P)
+    freeze(last_seen)
+    src, hits, misses = meta.tolist()
+    tracks = state.tracks
+    next_id = state.next_id
+    ids: list[int] = []
+    for s in src:
+        if s >= 0:
+            ids.append(tracks[s].id)
+        else:
+            ids.append(next_id)
+            next_id += 1
+    out = make_tracks(ids, X, P, last_seen=last_seen.tolist(), hits=hits, misses=misses)
+    # The tracks hold row views of the stacks; meta[1:] is [hits, misses].
+    return build(
+        PerceptionState,
+        {
+            "tracks": tuple(out),
+            "next_id": next_id,
+            "last_t_s": t_s,
+            "static_points_world": freeze(static_world),
+            "_stacked": (X, P, last_seen, freeze(meta)[1:]),
+        },
+    )
 
 
 def predict_discs(
