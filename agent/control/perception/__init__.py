@@ -241,12 +241,12 @@ def _next_state(
     freeze(P)
     freeze(last_seen)
     src, hits, misses = meta.tolist()
-    tracks = state.tracks
+    old = state.tracks
     next_id = state.next_id
     ids: list[int] = []
     for s in src:
         if s >= 0:
-            ids.append(tracks[s].id)
+            ids.append(old[s].id)
         else:
             ids.append(next_id)
             next_id += 1
