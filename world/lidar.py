@@ -39,13 +39,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarm.geometry import is_return
+
 # Slack (m) of the range and occlusion culls. A computed range may undercut the disc's surface
 # distance by a few ulps, so a disc is dropped only when its surface is farther than the bound
 # (range_max_m, or the returns already found) by more than this: culled == brute force exactly.
 _CULL_SLACK_M = 1.0e-6
-
-# The smallest positive float: with range_min_m = 0 a range of exactly 0 is still no return.
-_SMALLEST_RANGE_M = math.ulp(0.0)
 
 # Entries (pair × beam) intersected per numpy call: large enough that the per-call overhead does
 # not matter, small enough that the temporaries stay in the CPU cache and below the allocator's
@@ -209,10 +208,9 @@ def _wall_ranges(
 
 
 def _in_band(ranges_m: np.ndarray, model: LidarModel) -> np.ndarray:
-    """Ranges outside [range_min_m, range_max_m], and 0 (a blind sensor), become inf."""
-    lowest_m = max(model.range_min_m, _SMALLEST_RANGE_M)
-    valid = (ranges_m >= lowest_m) & (ranges_m <= model.range_max_m)
-    return np.where(valid, ranges_m, np.inf)
+    """What is no return (swarm.geometry.is_return: out of [range_min_m, range_max_m], or 0,
+    a blind sensor) becomes inf."""
+    return np.where(is_return(ranges_m, model.range_min_m, model.range_max_m), ranges_m, np.inf)
 
 
 @dataclass(frozen=True, eq=False)
@@ -480,48 +478,3 @@ def cast_scans(
     if model.dropout_prob > 0.0:
         ranges_m = np.where(rng.random(ranges_m.shape) < model.dropout_prob, np.inf, ranges_m)
     return _in_band(ranges_m, model)
-
-
-def scan_points_body(ranges: np.ndarray, model: LidarModel) -> np.ndarray:
-    """The finite returns of one scan as body-frame points.
-
-    Args:
-        ranges: (beams,) ranges in metres, inf = no return.
-        model: the sensor that produced them (gives the beam angles).
-
-    Returns:
-        (K, 2) float64 [x_m, y_m] in the body frame (x forward, y left), one row per finite
-        range, in beam order.
-    """
-    ranges_arr = np.asarray(ranges, dtype=np.float64)
-    if ranges_arr.shape != (model.beams,):
-        raise ValueError(f"ranges: expected shape ({model.beams},), got {ranges_arr.shape}")
-    finite = np.isfinite(ranges_arr)
-    r = ranges_arr[finite]
-    angles_rad = model.beam_angles_rad[finite]
-    return np.column_stack([r * np.cos(angles_rad), r * np.sin(angles_rad)])
-
-
-def body_to_world(points_body: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    """Map body-frame points to the world frame with the transform ``world_from_body``.
-
-    ``pose`` = [x_m, y_m, theta_rad] of the body in the world *is* ``world_from_body``:
-    p_world = R(θ) · p_body + [x_m, y_m], with R(θ) the counter-clockwise rotation by θ.
-
-    Args:
-        points_body: (K, 2) points [x_m, y_m] in the body frame.
-        pose: (3,) the body's world pose.
-
-    Returns:
-        (K, 2) float64 points in the world frame.
-    """
-    pts = np.asarray(points_body, dtype=np.float64)
-    pose_arr = np.asarray(pose, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 2:
-        raise ValueError(f"points_body: expected shape (K, 2), got {pts.shape}")
-    if pose_arr.shape != (3,):
-        raise ValueError(f"pose: expected shape (3,), got {pose_arr.shape}")
-    c = math.cos(pose_arr[2])
-    s = math.sin(pose_arr[2])
-    world_from_body_rot = np.array([[c, -s], [s, c]])
-    return pts @ world_from_body_rot.T + pose_arr[None, :2]

@@ -970,7 +970,10 @@ SOURCE_FILES = (
     "agent/control/modes/baseline.py",
     "agent/control/modes/robotarium.py",
     "agent/control/modes/orca.py",
-    "agent/control/perception.py",
+    "agent/control/perception/__init__.py",
+    "agent/control/perception/segmentation.py",
+    "agent/control/perception/tracking.py",
+    "agent/control/perception/types.py",
     "swarm/config/validate.py",
     "swarm/config/control.py",
     "swarm/config/perception.py",
@@ -989,7 +992,9 @@ SOURCE_FILES = (
 
 
 def source_page_path(path: str) -> str:
-    return "reference/code/" + path.removesuffix(".py").replace("/", ".") + ".md"
+    """A package's ``__init__.py`` gets the package's own page (agent.control.perception.md)."""
+    module = path.removesuffix(".py").removesuffix("/__init__")
+    return "reference/code/" + module.replace("/", ".") + ".md"
 
 
 def source_page(path: str) -> str:

@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarm.geometry import scan_points_world
 from swarm.record import Record
 from swarm.scenario import parse_scenario
-from world.lidar import body_to_world, cast_scans, scan_points_body
+from world.lidar import cast_scans
 from world.obstacles import obstacle_radii
 from world.sim import WorldModel
 
@@ -55,4 +56,4 @@ class RecordedScans:
             arena_min_m=self._arena[0],
             arena_max_m=self._arena[1],
         )[0]
-        return body_to_world(scan_points_body(ranges, self._model), pose)
+        return scan_points_world(ranges, self._model, pose=pose)

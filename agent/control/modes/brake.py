@@ -25,6 +25,7 @@ from agent.control.pipeline import (
 )
 from agent.control.qp import DenseQp
 from agent.control.tracking import clip_to_limits
+from swarm.geometry import scan_points_world
 from swarm.messages import Cmd, Odom, QpStatus, Scan
 
 _EMPTY2 = np.zeros((0, 2))
@@ -38,12 +39,9 @@ class BrakeState(ModeState):
 
 
 def scan_to_world(scan: Scan, odom: Odom) -> np.ndarray:
-    """Finite returns of ``scan`` as world points, through world_from_body at the scan's
-    pose (the odometry of the same tick)."""
-    r = np.asarray(scan.ranges_m, dtype=np.float64)
-    i = np.flatnonzero(np.isfinite(r))
-    ang = odom.theta_rad + scan.angle_min_rad + scan.angle_increment_rad * i
-    return np.column_stack((odom.x_m + r[i] * np.cos(ang), odom.y_m + r[i] * np.sin(ang)))
+    """The returns of ``scan`` as world points, at the scan's pose (the odometry of the same
+    tick)."""
+    return scan_points_world(scan.ranges_m, scan, pose=(odom.x_m, odom.y_m, odom.theta_rad))
 
 
 def sector_closest(pts_world: np.ndarray, odom: Odom, n_sectors: int) -> np.ndarray:

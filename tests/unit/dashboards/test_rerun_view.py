@@ -16,7 +16,8 @@ from rerun.chunk import RrdReader
 
 from dashboards.node import DropOldestQueue, ScanMatcher
 from dashboards.node import main as dashboard_main
-from dashboards.rerun_view import SwarmView, scan_points_body, world_from_body
+from dashboards.rerun_view import SwarmView
+from swarm.geometry import scan_points_body, world_from_body
 from swarm.messages import Event, QpStatus, Scan, Telemetry, Truth
 from tests.rrd import rows, rows_by_entity, verify
 
@@ -153,7 +154,7 @@ def test_world_from_body_and_scan_points() -> None:
         range_max_m=3.5,
         ranges_m=ranges,
     )
-    body = scan_points_body(scan)
+    body = scan_points_body(scan.ranges_m, scan)
     np.testing.assert_allclose(body, [[1.0, 0.0], [-2.0, 0.0]], atol=1e-12)
     t = world_from_body(np.array([1.0, 2.0, math.pi / 2]))
     p_world = (np.column_stack([body, np.ones(2)]) @ t.T)[:, :2]
