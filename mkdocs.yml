@@ -73,6 +73,7 @@ extra_css:
 
 nav:
   - Home: index.md
+  - Architecture: architecture.md
   - Theory:
       - Overview and notation: theory/index.md
       - The unicycle and dynamic extension: theory/unicycle.md
@@ -91,6 +92,7 @@ nav:
       - Drive a real TurtleBot3: guides/turtlebot.md
       - Benchmark: guides/benchmark.md
   - Benchmarks (one run): BENCHMARKS.md
+  - Decisions: decisions.md
   - Reference:
       - CLI: reference/cli.md
       - Wire contract: reference/wire.md

@@ -43,6 +43,8 @@ import numpy as np
 
 TWO_PI = 2.0 * math.pi
 
+Vec2 = tuple[float, float]  # a plane vector or point (x, y); its frame is in the name using it
+
 # |u| below which sinc(u) = sin(u)/u is replaced by its Taylor series 1 − u²/6 + u⁴/120.
 # The first omitted term is u⁶/5040 ≈ 2e-22 here, far below double precision (1.1e-16), and for
 # |u| ≥ this threshold sin(u)/u is accurate to ~1 ulp, so the two branches agree to rounding.
@@ -323,3 +325,17 @@ def min_pair_distance_m(p: np.ndarray) -> float:
         return math.inf
     d = np.fmin.reduce(pair_distances_m(p)[np.triu_indices(n, 1)])
     return math.inf if math.isnan(d) else float(d)
+
+
+def vector_to_body(v_world: Vec2, theta_rad: float) -> Vec2:
+    """A world-frame vector (not a point) in the body frame of heading ``theta_rad``: its
+    components along the heading and to its left."""
+    c, s = math.cos(theta_rad), math.sin(theta_rad)
+    return c * v_world[0] + s * v_world[1], -s * v_world[0] + c * v_world[1]
+
+
+def vector_to_world(v_body: Vec2, theta_rad: float) -> Vec2:
+    """A body-frame vector (not a point) in the world frame: the rotation of ``world_from_body``
+    without its translation."""
+    c, s = math.cos(theta_rad), math.sin(theta_rad)
+    return c * v_body[0] - s * v_body[1], s * v_body[0] + c * v_body[1]

@@ -33,7 +33,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-Vec2 = tuple[float, float]
+from swarm.geometry import Vec2
 
 RECIPROCAL_SHARE = 0.5  # the ego robot's share of a pairwise condition with a cooperating robot
 SLOW_GAP_MPS = 0.005  # extra gap between the "slow" thresholds for self and for peers

@@ -30,12 +30,12 @@ from agent.control.trajectory import Trajectory
 from swarm.config.baselines import OrcaConfig, RobotariumConfig
 from swarm.config.control import ControlConfig
 from swarm.config.perception import PerceptionConfig
+from swarm.geometry import Vec2
 from swarm.messages import Cmd, Odom, Peer, QpStatus, Scan, assemble
 
-Vec2 = tuple[float, float]
 Arena = tuple[Vec2, Vec2]  # (min corner, max corner), world frame, m
 MAX_PERIOD_S = 0.25  # longest interval one command is integrated over (see :func:`period`)
-ACTIVE_TOL = 1e-6  # a row counts as active when its slack is below this (units of the row)
+ROW_ACTIVE_SLACK = 1e-6  # a row counts as active when its slack is below this (units of the row)
 STALE_AFTER_S = 1e-9  # a Peer older than one period by more than this is stale (rounding)
 
 

@@ -49,8 +49,7 @@ import math
 from collections.abc import Sequence
 
 from agent.control.barriers import Disc
-
-Vec2 = tuple[float, float]
+from swarm.geometry import Vec2
 
 
 def keep_right_bias(

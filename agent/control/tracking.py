@@ -33,9 +33,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from swarm.geometry import wrap_angle  # one angle convention, (−π, π], for the whole project
-
-Vec2 = tuple[float, float]
+from swarm.geometry import Vec2, vector_to_body, vector_to_world, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -137,22 +135,11 @@ def z_bounds(*, v_mps: float, dt_s: float, limits: Limits) -> tuple[float, float
     return lo, hi, abs(v_mps) * limits.omega_max_radps
 
 
-def to_body(z: Vec2, theta_rad: float) -> Vec2:
-    """(z_t, z_n): z expressed along the heading and to its left."""
-    c, s = math.cos(theta_rad), math.sin(theta_rad)
-    return c * z[0] + s * z[1], -s * z[0] + c * z[1]
-
-
-def to_world(z_body: Vec2, theta_rad: float) -> Vec2:
-    c, s = math.cos(theta_rad), math.sin(theta_rad)
-    return c * z_body[0] - s * z_body[1], s * z_body[0] + c * z_body[1]
-
-
 def clip_to_limits(z: Vec2, *, theta_rad: float, v_mps: float, dt_s: float, limits: Limits) -> Vec2:
     """The closest z within the actuator bounds in the body-frame box (tracking mode, fallback)."""
-    zt, zn = to_body(z, theta_rad)
+    zt, zn = vector_to_body(z, theta_rad)
     lo, hi, zn_max = z_bounds(v_mps=v_mps, dt_s=dt_s, limits=limits)
-    return to_world((min(max(zt, lo), hi), min(max(zn, -zn_max), zn_max)), theta_rad)
+    return vector_to_world((min(max(zt, lo), hi), min(max(zn, -zn_max), zn_max)), theta_rad)
 
 
 def turn_in_place_rate(
@@ -187,7 +174,7 @@ def z_to_command(
     Below it the lateral acceleration actually produced is v·ω_turn, not z_n: a safety filter
     must pin z_n to that value (see :func:`singular_zn`) for its prediction to hold.
     """
-    zt, zn = to_body(z, theta_rad)
+    zt, zn = vector_to_body(z, theta_rad)
     v_next = v_mps + zt * dt_s
     if abs(v_mps) >= v_singular_mps:
         omega = zn / v_mps

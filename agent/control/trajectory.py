@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
-Vec2 = tuple[float, float]
+from swarm.geometry import Vec2
 
 
 @dataclass(frozen=True)

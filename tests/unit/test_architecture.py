@@ -246,31 +246,17 @@ def hidden(imports: list[Import]) -> list[str]:
     ]
 
 
-# Modules still being moved into the floors (issue 19, landed in steps): each check skips their
-# findings, and a stale entry (a module that no longer breaks that rule) fails the last test.
-PENDING: dict[str, frozenset[str]] = {
-    "wrong_way": frozenset(),
-    "cycles": frozenset(),
-    "hidden": frozenset({}),
-}
-
-
-def _left(rule: str, findings: list[str]) -> list[str]:
-    return [f for f in findings if f.split(":")[0] not in PENDING.get(rule, frozenset())]
-
-
 @pytest.fixture(scope="module")
 def imports() -> list[Import]:
     return _all_imports()
 
 
 def test_arrows_only_run_down(imports: list[Import]) -> None:
-    assert _left("wrong_way", wrong_way(imports)) == []
+    assert wrong_way(imports) == []
 
 
 def test_no_import_cycles(imports: list[Import]) -> None:
-    left = [c for c in cycles(imports) if not set(c) & PENDING["cycles"]]
-    assert left == []
+    assert cycles(imports) == []
 
 
 def test_pure_code_does_no_io() -> None:
@@ -278,19 +264,7 @@ def test_pure_code_does_no_io() -> None:
 
 
 def test_imports_sit_at_the_top(imports: list[Import]) -> None:
-    assert _left("hidden", hidden(imports)) == []
-
-
-def test_pending_entries_are_not_stale(imports: list[Import]) -> None:
-    still = {
-        "wrong_way": {f.split(":")[0] for f in wrong_way(imports)},
-        "cycles": {m for c in cycles(imports) for m in c},
-        "hidden": {f.split(":")[0] for f in hidden(imports)},
-    }
-    stale = {
-        rule: sorted(mods - still[rule]) for rule, mods in PENDING.items() if mods - still[rule]
-    }
-    assert stale == {}
+    assert hidden(imports) == []
 
 
 # The checks themselves, on planted code: each must fail on what it exists to catch.

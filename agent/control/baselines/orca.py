@@ -64,7 +64,7 @@ from agent.control.baselines.unicycle import (
 from swarm.config.baselines import OrcaConfig
 
 EPS = 1e-12  # slack of the LPs' comparisons (m/s; the half-plane normals are unit vectors)
-ACTIVE_TOL = 1e-6  # a half-plane counts as active when the solution is within this of its edge
+ACTIVE_EDGE_MPS = 1e-6  # a half-plane is active when the velocity is within this of its edge (m/s)
 
 
 class HalfPlane(NamedTuple):
@@ -293,7 +293,7 @@ def orca_velocity(
     if relaxed:
         x, delta = solve_lp3(lines, n_hard=n_hard, start=k, radius=speed_max_mps, x=x)
     counted = lines[n_hard - n_walls :]  # penetrated half-planes count as active too
-    n_active = sum(1 for nx, ny, b in counted if nx * x[0] + ny * x[1] - b < ACTIVE_TOL)
+    n_active = sum(1 for nx, ny, b in counted if nx * x[0] + ny * x[1] - b < ACTIVE_EDGE_MPS)
     return OrcaResult(x, True, relaxed, delta, n_active)
 
 

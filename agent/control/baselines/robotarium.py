@@ -72,7 +72,7 @@ from agent.control.baselines.unicycle import (
 from agent.control.qp import DenseQp
 from swarm.config.baselines import RobotariumConfig
 
-ACTIVE_TOL = 1e-6  # a row counts as active when its slack is below this (m²/s)
+ACTIVE_SLACK_M2PS = 1e-6  # a row counts as active when its slack is below this (m²/s)
 N_WALLS = 4
 
 
@@ -182,7 +182,9 @@ class BarrierCertificate:
         res = qp.solve()
         u = res.x
         n_active = (
-            sum(1 for r in barrier if r.ax * u[0] + r.ay * u[1] - r.b < ACTIVE_TOL) if res.ok else 0
+            sum(1 for r in barrier if r.ax * u[0] + r.ay * u[1] - r.b < ACTIVE_SLACK_M2PS)
+            if res.ok
+            else 0
         )
         min_h = min((r.h for r in barrier), default=math.nan)
         return CertificateResult(u, res.ok, min_h, len(barrier), n_active, res.solve_us)

@@ -31,8 +31,8 @@ import math
 from typing import NamedTuple
 
 from agent.control.tracking import Limits
+from swarm.geometry import Vec2
 
-Vec2 = tuple[float, float]
 Arena = tuple[Vec2, Vec2]  # (min corner, max corner) of an axis-aligned arena, m
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agent.control.pipeline import (
-    ACTIVE_TOL,
+    ROW_ACTIVE_SLACK,
     ControlSetup,
     Diagnostics,
     ModeState,
@@ -95,7 +95,7 @@ class BrakeMode:
         failures = state.qp_failures
         if res.ok:
             v_cmd, w_cmd = res.x
-            n_active = sum(1 for a0, _, b, _ in barrier if a0 * v_cmd - b < ACTIVE_TOL)
+            n_active = sum(1 for a0, _, b, _ in barrier if a0 * v_cmd - b < ROW_ACTIVE_SLACK)
             status = QpStatus.OK
         else:
             v_cmd, w_cmd, n_active = 0.0, 0.0, 0

@@ -41,7 +41,7 @@ from agent.control.perception import (
 from agent.control.perception import initial_state as perception_initial_state
 from agent.control.perception import update as perception_update
 from agent.control.pipeline import (
-    ACTIVE_TOL,
+    ROW_ACTIVE_SLACK,
     ControlSetup,
     Diagnostics,
     ModeState,
@@ -56,7 +56,8 @@ from agent.control.pipeline import (
 )
 from agent.control.qp import DenseQp, QpResult
 from agent.control.symmetry import keep_right_bias
-from agent.control.tracking import to_body, to_world, turn_in_place_rate, z_bounds
+from agent.control.tracking import turn_in_place_rate, z_bounds
+from swarm.geometry import vector_to_body, vector_to_world
 from swarm.messages import Cmd, Odom, QpStatus, Scan
 
 # The free answer replaces z_nom as the turn's aim only when it leaves z_nom's line by more than
@@ -254,7 +255,9 @@ class CbfMode:
         if res.ok:
             z = res.x
             z0, z1 = z
-            n_active = sum(1 for ax, ay, b, _ in rows[2:] if ax * z0 + ay * z1 - b < ACTIVE_TOL)
+            n_active = sum(
+                1 for ax, ay, b, _ in rows[2:] if ax * z0 + ay * z1 - b < ROW_ACTIVE_SLACK
+            )
             status, failures = QpStatus.OK, state.qp_failures
         else:
             z, n_active = brake_z(setup, odom, dt), 0
@@ -372,4 +375,6 @@ class CbfMode:
         v_guarded = contact_guard(v_cmd, heading=heading, v_mps=v, rows=barrier, dv=dv)
         if v_guarded == v_cmd:
             return z, v_cmd
-        return to_world(((v_guarded - v) / dt, to_body(z, theta)[1]), theta), v_guarded
+        return vector_to_world(
+            ((v_guarded - v) / dt, vector_to_body(z, theta)[1]), theta
+        ), v_guarded

@@ -22,7 +22,8 @@ from agent.control.barriers import Disc, pair_row
 from agent.control.controller import Controller, Observation
 from agent.control.modes import CbfMode
 from agent.control.pipeline import stale_peer_margin_m
-from agent.control.tracking import homing_accel, to_body, turn_in_place_rate, z_bounds
+from agent.control.tracking import homing_accel, turn_in_place_rate, z_bounds
+from swarm.geometry import vector_to_body
 from swarm.messages import Odom, Peer, QpStatus, Scan
 from swarm.scenario import load_scenario
 
@@ -88,7 +89,10 @@ def test_tracking_at_rest_does_not_spike(tracking: Controller) -> None:
             assert cmd.omega_radps > 0.0
     # The exact law would ask for z_n / v: at v = 1e-6 that is ~10⁴ rad/s.
     cmd, _, diag = tracking.step(state, Observation(odom=_odom(t=DT, x=0, y=0, theta=0, v=1e-6)))
-    assert abs(to_body(diag.z_track, 0.0)[1] / 1e-6) > 100 * tracking.robot.limits.omega_max_radps
+    assert (
+        abs(vector_to_body(diag.z_track, 0.0)[1] / 1e-6)
+        > 100 * tracking.robot.limits.omega_max_radps
+    )
     _within_limits(tracking, cmd.v_mps, cmd.omega_radps)
 
 
@@ -207,7 +211,7 @@ def test_state_without_peers_is_tracking(
     assert cmd_s.omega_radps == pytest.approx(cmd_t.omega_radps, abs=QP_TOL / speed)
     # Strictly inside the box the QP is inactive: z_safe = z_track.
     lo, hi, zn_max = z_bounds(v_mps=v, dt_s=DT, limits=state_ctrl.robot.limits)
-    zt, zn = to_body(diag_s.z_track, theta)
+    zt, zn = vector_to_body(diag_s.z_track, theta)
     if lo + 1e-4 < zt < hi - 1e-4 and abs(zn) < zn_max - 1e-4:
         np.testing.assert_allclose(diag_s.z_safe, diag_s.z_track, rtol=0, atol=1e-9)
 
@@ -352,7 +356,7 @@ def test_every_command_is_within_limits(every_mode: list[Controller], obs: Obser
         if diag.qp_status == QpStatus.OK:
             # The QP's z respects the actuator bounds (to the feasibility tolerance).
             lo, hi, zn_max = z_bounds(v_mps=obs.odom.v_mps, dt_s=DT, limits=ctrl.robot.limits)
-            zt, zn = to_body(diag.z_safe, obs.odom.theta_rad)
+            zt, zn = vector_to_body(diag.z_safe, obs.odom.theta_rad)
             assert lo - 1e-5 <= zt <= hi + 1e-5
             assert abs(zn) <= zn_max + 1e-5
 

@@ -22,13 +22,11 @@ from agent.control.tracking import (
     TrackingGains,
     clip_to_limits,
     homing_accel,
-    to_body,
-    to_world,
     tracking_accel,
-    wrap_angle,
     z_bounds,
     z_to_command,
 )
+from swarm.geometry import vector_to_body, vector_to_world, wrap_angle
 
 LIMITS = Limits(v_max_mps=0.22, omega_max_radps=2.84, accel_max_mps2=1.0)
 HUGE = Limits(v_max_mps=1e9, omega_max_radps=1e9, accel_max_mps2=1e9)
@@ -189,14 +187,18 @@ def test_homing_brings_a_late_robot_home_at_speed(d0: float, v0: float, lateral:
 @given(z=zs, theta=angles)
 def test_body_world_round_trip(z: tuple[float, float], theta: float) -> None:
     tol = 4 * np.finfo(float).eps * (1 + np.hypot(*z))
-    np.testing.assert_allclose(to_world(to_body(z, theta), theta), z, rtol=0, atol=tol)
-    np.testing.assert_allclose(to_body(to_world(z, theta), theta), z, rtol=0, atol=tol)
+    np.testing.assert_allclose(
+        vector_to_world(vector_to_body(z, theta), theta), z, rtol=0, atol=tol
+    )
+    np.testing.assert_allclose(
+        vector_to_body(vector_to_world(z, theta), theta), z, rtol=0, atol=tol
+    )
 
 
 def test_body_frame_axes() -> None:
     # Heading +y: a world +y acceleration is along-track, world −x is to the left.
-    np.testing.assert_allclose(to_body((0.0, 1.0), math.pi / 2), (1.0, 0.0), atol=1e-15)
-    np.testing.assert_allclose(to_body((-1.0, 0.0), math.pi / 2), (0.0, 1.0), atol=1e-15)
+    np.testing.assert_allclose(vector_to_body((0.0, 1.0), math.pi / 2), (1.0, 0.0), atol=1e-15)
+    np.testing.assert_allclose(vector_to_body((-1.0, 0.0), math.pi / 2), (0.0, 1.0), atol=1e-15)
 
 
 # --- A(q̃)⁻¹ z ---------------------------------------------------------------------------------
@@ -346,12 +348,12 @@ def test_z_bounds_outside_the_speed_range_decelerate(v: float) -> None:
 def test_clip_to_limits_respects_the_bounds(z: tuple[float, float], theta: float, v: float) -> None:
     out = clip_to_limits(z, theta_rad=theta, v_mps=v, dt_s=DT, limits=LIMITS)
     lo, hi, zn_max = z_bounds(v_mps=v, dt_s=DT, limits=LIMITS)
-    zt, zn = to_body(out, theta)
+    zt, zn = vector_to_body(out, theta)
     tol = 1e-12
     assert lo - tol <= zt <= hi + tol
     assert abs(zn) <= zn_max + tol
     # Per axis: unchanged where inside, at the bound where outside.
-    zt0, zn0 = to_body(z, theta)
+    zt0, zn0 = vector_to_body(z, theta)
     assert zt == pytest.approx(min(max(zt0, lo), hi), abs=tol)
     assert zn == pytest.approx(min(max(zn0, -zn_max), zn_max), abs=tol)
 
@@ -368,6 +370,6 @@ def test_clip_to_limits_is_the_identity_inside(
 ) -> None:
     lo, hi, zn_max = z_bounds(v_mps=v, dt_s=DT, limits=LIMITS)
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    z = to_world((mid + ft * half, fn * zn_max), theta)
+    z = vector_to_world((mid + ft * half, fn * zn_max), theta)
     out = clip_to_limits(z, theta_rad=theta, v_mps=v, dt_s=DT, limits=LIMITS)
     np.testing.assert_allclose(out, z, rtol=0, atol=1e-14)
