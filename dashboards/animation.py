@@ -19,6 +19,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -135,47 +136,50 @@ class ScanSource(Protocol):
         ...
 
 
-def write_animation(
-    record: Record,
-    path: Path,
-    *,
-    fps: int = 10,
-    lidar_of: int | None = None,
-    scans: ScanSource | None = None,
-    max_seconds: float | None = None,
-    on_frame: Callable[[int, int], None] | None = None,
-) -> Path:
-    """Write the animation of ``record`` to ``path`` (a ``.gif``, or a run folder: then
-    ``path/animation.gif``); returns the file written.
+@dataclass
+class _Artists:
+    """What changes from frame to frame, and what :func:`_draw_frame` needs to redraw it."""
 
-    ``lidar_of``: also draw the LIDAR returns of that robot, taken from ``scans`` (ValueError if
-    no such robot, or no ``scans``).
-    ``max_seconds`` limits the animation to the first that many simulated seconds.
-    ``on_frame(i, n)`` is called after each frame (progress)."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / ANIMATION_FILE
-    if not (isinstance(fps, int) and fps > 0):
-        raise ValueError(f"fps must be a positive integer, got {fps!r}")
-    frames = frame_ticks(record, fps, max_seconds)
-    if len(frames) == 0:
-        raise ValueError("the record holds no tick: nothing to animate")
-    scenario = parse_scenario(record.scenario, source="record header")
-    n = record.n_robots
+    record: Record
+    n: int
+    radius_m: float
+    rgba: np.ndarray  # (n, 3) robot colours
+    trail_ticks: int
+    lidar_of: int | None
+    scans: ScanSource | None
+    obstacle_patches: list[Circle]
+    trails: LineCollection
+    margins: list[Circle]
+    bodies: list[Circle]
+    headings: LineCollection
+    lidar_rays: LineCollection
+    lidar_dots: Any  # the PathCollection of ax.scatter
+    text: Any  # matplotlib.text.Text
+    partial: str
+
+    def animated(self) -> list[Artist]:
+        return [
+            *self.obstacle_patches,
+            self.trails,
+            *self.margins,
+            *self.bodies,
+            self.headings,
+            self.lidar_rays,
+            self.lidar_dots,
+            self.text,
+        ]
+
+
+def _check_lidar(lidar_of: int | None, scans: ScanSource | None, n: int) -> None:
     if lidar_of is not None:
         if not 0 <= lidar_of < n:
             raise ValueError(f"lidar_of: robot {lidar_of} is not in this run (robots 0 … {n - 1})")
         if scans is None:
             raise ValueError("lidar_of: no scan source to draw the returns from")
-    radius_m = scenario.robot.radius_m
-    margin_m = radius_m + 0.5 * scenario.robot.safety_margin_m
-    colors = robot_colors(n)
-    rgba = np.array([tuple(c)[:3] for c in colors], dtype=np.float64)
-    dt_s = float(record.header["dt_s"])
-    trail_ticks = max(2, round(TRAIL_S / dt_s))
 
-    fig = Figure(figsize=FIGSIZE_IN, dpi=DPI)
-    FigureCanvasAgg(fig)
+
+def _axes(fig: Figure, record: Record, scenario: Any, *, lidar_of: int | None) -> Any:
+    """The square, tick-less axes over the view box, titled with the run's name and mode."""
     ax = fig.add_axes((0.02, 0.02, 0.96, 0.92))
     x0, x1, y0, y1 = _view_box(record, scenario)
     ax.set_xlim(x0, x1)
@@ -186,7 +190,26 @@ def write_animation(
     name = record.scenario.get("name", "run")
     mode = record.scenario.get("mode", "?")
     lidar_title = "" if lidar_of is None else f", LIDAR of robot {lidar_of}"
-    ax.set_title(f"{name} [{mode}, {n} robots{lidar_title}]", fontsize=9, pad=2)
+    ax.set_title(f"{name} [{mode}, {record.n_robots} robots{lidar_title}]", fontsize=9, pad=2)
+    return ax
+
+
+def _add_artists(
+    ax: Any,
+    record: Record,
+    scenario: Any,
+    *,
+    lidar_of: int | None,
+    scans: ScanSource | None,
+) -> _Artists:
+    """Add the arena and goals (static), then every per-frame artist, in drawing order."""
+    n = record.n_robots
+    radius_m = scenario.robot.radius_m
+    margin_m = radius_m + 0.5 * scenario.robot.safety_margin_m
+    colors = robot_colors(n)
+    rgba = np.array([tuple(c)[:3] for c in colors], dtype=np.float64)
+    dt_s = float(record.header["dt_s"])
+    trail_ticks = max(2, round(TRAIL_S / dt_s))
 
     if scenario.arena is not None:
         lo = np.asarray(scenario.arena.min_m)
@@ -231,70 +254,118 @@ def write_animation(
         family="monospace",
         bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none", "pad": 2},
     )
-    partial = " (partial record)" if record.partial else ""
+    return _Artists(
+        record=record,
+        n=n,
+        radius_m=radius_m,
+        rgba=rgba,
+        trail_ticks=trail_ticks,
+        lidar_of=lidar_of,
+        scans=scans,
+        obstacle_patches=obstacle_patches,
+        trails=trails,
+        margins=margins,
+        bodies=bodies,
+        headings=headings,
+        lidar_rays=lidar_rays,
+        lidar_dots=lidar_dots,
+        text=text,
+        partial=" (partial record)" if record.partial else "",
+    )
 
-    def draw(k: int) -> None:
-        pose = record.pose[k]
-        # Trails: the last trail_ticks ticks in TRAIL_BANDS polylines, alpha rising with recency
-        # (one path per band instead of one per segment: the same picture, a fraction of the
-        # drawing time).
-        lo = max(0, k - trail_ticks)
-        edges = np.unique(np.linspace(lo, k, TRAIL_BANDS + 1).round().astype(int))
-        polylines, band_colors = [], []
-        for a, b in itertools.pairwise(edges.tolist()):
-            alpha = max(0.1, 1.0 - (k - b) / trail_ticks)
-            for i in range(n):
-                xy = record.pose[a : b + 1, i, :2]
-                xy = xy[np.isfinite(xy).all(axis=1)]
-                if len(xy) >= 2:
-                    polylines.append(xy)
-                    band_colors.append((*rgba[i], alpha))
-        trails.set_segments(polylines)
-        if polylines:
-            trails.set_color(band_colors)
-        tips = []
+
+def _draw_trails(art: _Artists, k: int) -> None:
+    """The last trail_ticks ticks in TRAIL_BANDS polylines, alpha rising with recency (one path
+    per band instead of one per segment: the same picture, a fraction of the drawing time)."""
+    record, n, trail_ticks = art.record, art.n, art.trail_ticks
+    lo = max(0, k - trail_ticks)
+    edges = np.unique(np.linspace(lo, k, TRAIL_BANDS + 1).round().astype(int))
+    polylines, band_colors = [], []
+    for a, b in itertools.pairwise(edges.tolist()):
+        alpha = max(0.1, 1.0 - (k - b) / trail_ticks)
         for i in range(n):
-            x, y, th = (float(v) for v in pose[i])
-            visible = math.isfinite(x) and math.isfinite(y)
-            for patch in (margins[i], bodies[i]):
-                patch.set_visible(visible)
-                if visible:
-                    patch.set_center((x, y))
-            if visible and math.isfinite(th):
-                tips.append([(x, y), (x + radius_m * math.cos(th), y + radius_m * math.sin(th))])
-        headings.set_segments(tips)
-        for j, patch in enumerate(obstacle_patches):
-            if record.obstacles.shape[1] > j:
-                patch.set_center(tuple(record.obstacles[k, j]))
-        if scans is not None and lidar_of is not None:
-            hits = scans.points_world(k, lidar_of)
-            lidar_dots.set_offsets(hits)
-            origin = record.pose[k, lidar_of, :2]
-            lidar_rays.set_segments([np.array([origin, h]) for h in hits])
-        xy_now = pose[:, :2]
-        if n >= 2:
-            d = np.linalg.norm(xy_now[:, None] - xy_now[None, :], axis=-1)
-            sep = np.nanmin(d[np.triu_indices(n, 1)])
-            sep_text = f"min sep {sep:5.3f} m"
-        else:
-            sep_text = "min sep  —"
-        text.set_text(f"t = {float(record.t_s[k]):6.2f} s{partial}\n{sep_text}")
+            xy = record.pose[a : b + 1, i, :2]
+            xy = xy[np.isfinite(xy).all(axis=1)]
+            if len(xy) >= 2:
+                polylines.append(xy)
+                band_colors.append((*art.rgba[i], alpha))
+    art.trails.set_segments(polylines)
+    if polylines:
+        art.trails.set_color(band_colors)
+
+
+def _draw_frame(art: _Artists, k: int) -> None:
+    """Move every animated artist to record index ``k``."""
+    record, n, radius_m = art.record, art.n, art.radius_m
+    pose = record.pose[k]
+    _draw_trails(art, k)
+    tips = []
+    for i in range(n):
+        x, y, th = (float(v) for v in pose[i])
+        visible = math.isfinite(x) and math.isfinite(y)
+        for patch in (art.margins[i], art.bodies[i]):
+            patch.set_visible(visible)
+            if visible:
+                patch.set_center((x, y))
+        if visible and math.isfinite(th):
+            tips.append([(x, y), (x + radius_m * math.cos(th), y + radius_m * math.sin(th))])
+    art.headings.set_segments(tips)
+    for j, patch in enumerate(art.obstacle_patches):
+        if record.obstacles.shape[1] > j:
+            patch.set_center(tuple(record.obstacles[k, j]))
+    if art.scans is not None and art.lidar_of is not None:
+        hits = art.scans.points_world(k, art.lidar_of)
+        art.lidar_dots.set_offsets(hits)
+        origin = record.pose[k, art.lidar_of, :2]
+        art.lidar_rays.set_segments([np.array([origin, h]) for h in hits])
+    xy_now = pose[:, :2]
+    if n >= 2:
+        d = np.linalg.norm(xy_now[:, None] - xy_now[None, :], axis=-1)
+        sep = np.nanmin(d[np.triu_indices(n, 1)])
+        sep_text = f"min sep {sep:5.3f} m"
+    else:
+        sep_text = "min sep  —"
+    art.text.set_text(f"t = {float(record.t_s[k]):6.2f} s{art.partial}\n{sep_text}")
+
+
+def write_animation(
+    record: Record,
+    path: Path,
+    *,
+    fps: int = 10,
+    lidar_of: int | None = None,
+    scans: ScanSource | None = None,
+    max_seconds: float | None = None,
+    on_frame: Callable[[int, int], None] | None = None,
+) -> Path:
+    """Write the animation of ``record`` to ``path`` (a ``.gif``, or a run folder: then
+    ``path/animation.gif``); returns the file written.
+
+    ``lidar_of``: also draw the LIDAR returns of that robot, taken from ``scans`` (ValueError if
+    no such robot, or no ``scans``).
+    ``max_seconds`` limits the animation to the first that many simulated seconds.
+    ``on_frame(i, n)`` is called after each frame (progress)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / ANIMATION_FILE
+    if not (isinstance(fps, int) and fps > 0):
+        raise ValueError(f"fps must be a positive integer, got {fps!r}")
+    frames = frame_ticks(record, fps, max_seconds)
+    if len(frames) == 0:
+        raise ValueError("the record holds no tick: nothing to animate")
+    scenario = parse_scenario(record.scenario, source="record header")
+    _check_lidar(lidar_of, scans, record.n_robots)
+
+    fig = Figure(figsize=FIGSIZE_IN, dpi=DPI)
+    FigureCanvasAgg(fig)
+    ax = _axes(fig, record, scenario, lidar_of=lidar_of)
+    art = _add_artists(ax, record, scenario, lidar_of=lidar_of, scans=scans)
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    animated: list[Artist] = [
-        *obstacle_patches,
-        trails,
-        *margins,
-        *bodies,
-        headings,
-        lidar_rays,
-        lidar_dots,
-        text,
-    ]
-    writer = _PaletteGifWriter(fps=fps, animated=animated)
+    writer = _PaletteGifWriter(fps=fps, animated=art.animated())
     with writer.saving(fig, str(path), DPI):
         for idx, k in enumerate(frames):
-            draw(int(k))
+            _draw_frame(art, int(k))
             writer.grab_frame()
             if on_frame is not None:
                 on_frame(idx + 1, len(frames))

@@ -171,6 +171,13 @@ class SwarmView:
 
     def log_static(self) -> None:
         """Goals, arena, static obstacles, and every entity's fixed appearance."""
+        self._log_world_static()
+        for i in range(self.n):
+            self._log_robot_static(i)
+            self._log_series_static(i)
+
+    def _log_world_static(self) -> None:
+        """Goals, arena and static obstacles; the look of the moving obstacles."""
         s, rec = self.scenario, self.rec
         ids = list(range(self.n))
         goals = np.array([p.goal_m for p in s.robots], dtype=np.float64)
@@ -209,63 +216,68 @@ class SwarmView:
                 rr.Points2D.from_fields(colors=[(90, 90, 90)], draw_order=_Z_OBSTACLE),
                 static=True,
             )
-        for i in ids:
-            color = robot_color(i)
-            w = f"world/robots/{i}"
-            rec.log(
-                f"{w}/pose",
-                rr.Points2D.from_fields(
-                    radii=[self.radius_m],
-                    colors=[color],
-                    labels=[str(i)],
-                    show_labels=True,
-                    draw_order=_Z_ROBOT,
-                ),
-                static=True,
-            )
-            rec.log(
-                f"{w}/heading",
-                rr.Arrows2D.from_fields(
-                    colors=[(20, 20, 20)], radii=[0.01], draw_order=_Z_ROBOT + 1
-                ),
-                static=True,
-            )
-            rec.log(
-                f"{w}/margin",
-                rr.Points2D.from_fields(
-                    radii=[self.margin_radius_m], colors=[(*color, 60)], draw_order=_Z_MARGIN
-                ),
-                static=True,
-            )
-            rec.log(
-                f"{w}/trail",
-                rr.LineStrips2D.from_fields(colors=[color], radii=[0.01], draw_order=_Z_TRAIL),
-                static=True,
-            )
-            rec.log(
-                f"{w}/scan",
-                rr.Points2D.from_fields(colors=[(*color, 160)], radii=[0.015], draw_order=_Z_SCAN),
-                static=True,
-            )
-            rec.log(
-                f"{w}/estimates",
-                rr.Points2D.from_fields(colors=[(*color, 110)], draw_order=_Z_EST),
-                static=True,
-            )
-            r = f"robots/{i}"
-            for topic, names, colors in (
-                ("v_mps", "v", [color]),
-                ("v_max", "v_max", [_GREY]),
-                ("omega_radps", "ω", [color]),
-                ("omega_max", "ω_max", [_GREY]),
-                ("min_h", "min h", [color]),
-                ("z_track", ["z_track x", "z_track y"], [(120, 120, 220), (120, 200, 120)]),
-                ("z_safe", ["z_safe x", "z_safe y"], [(30, 30, 180), (30, 140, 30)]),
-                ("qp_us", "QP µs", [color]),
-                ("control_us", "control µs", [_GREY]),
-                ("qp_status", "QP status", [color]),
-            ):
-                rec.log(f"{r}/{topic}", rr.SeriesLines(names=names, colors=colors), static=True)
+
+    def _log_robot_static(self, i: int) -> None:
+        """The look of robot ``i``'s entities in the world view."""
+        rec = self.rec
+        color = robot_color(i)
+        w = f"world/robots/{i}"
+        rec.log(
+            f"{w}/pose",
+            rr.Points2D.from_fields(
+                radii=[self.radius_m],
+                colors=[color],
+                labels=[str(i)],
+                show_labels=True,
+                draw_order=_Z_ROBOT,
+            ),
+            static=True,
+        )
+        rec.log(
+            f"{w}/heading",
+            rr.Arrows2D.from_fields(colors=[(20, 20, 20)], radii=[0.01], draw_order=_Z_ROBOT + 1),
+            static=True,
+        )
+        rec.log(
+            f"{w}/margin",
+            rr.Points2D.from_fields(
+                radii=[self.margin_radius_m], colors=[(*color, 60)], draw_order=_Z_MARGIN
+            ),
+            static=True,
+        )
+        rec.log(
+            f"{w}/trail",
+            rr.LineStrips2D.from_fields(colors=[color], radii=[0.01], draw_order=_Z_TRAIL),
+            static=True,
+        )
+        rec.log(
+            f"{w}/scan",
+            rr.Points2D.from_fields(colors=[(*color, 160)], radii=[0.015], draw_order=_Z_SCAN),
+            static=True,
+        )
+        rec.log(
+            f"{w}/estimates",
+            rr.Points2D.from_fields(colors=[(*color, 110)], draw_order=_Z_EST),
+            static=True,
+        )
+
+    def _log_series_static(self, i: int) -> None:
+        """The names and colours of robot ``i``'s time series."""
+        color = robot_color(i)
+        r = f"robots/{i}"
+        for topic, names, colors in (
+            ("v_mps", "v", [color]),
+            ("v_max", "v_max", [_GREY]),
+            ("omega_radps", "ω", [color]),
+            ("omega_max", "ω_max", [_GREY]),
+            ("min_h", "min h", [color]),
+            ("z_track", ["z_track x", "z_track y"], [(120, 120, 220), (120, 200, 120)]),
+            ("z_safe", ["z_safe x", "z_safe y"], [(30, 30, 180), (30, 140, 30)]),
+            ("qp_us", "QP µs", [color]),
+            ("control_us", "control µs", [_GREY]),
+            ("qp_status", "QP status", [color]),
+        ):
+            self.rec.log(f"{r}/{topic}", rr.SeriesLines(names=names, colors=colors), static=True)
 
     # --- messages ------------------------------------------------------------------------------
     def on_truth(self, truth: Truth) -> None:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -166,16 +167,26 @@ def _deadlocked(
     return ~reached & (excursion_m.max(axis=0) < DEADLOCK_DISPLACEMENT_TOL_M)
 
 
-def summarize(record: Record, *, wall_time_s: float | None = None) -> dict[str, Any]:
-    """The run summary of DESIGN.md, key for key, plus ``partial`` and ``min_barrier_h``.
+@dataclass(frozen=True)
+class _RunSpec:
+    """The scenario fields a summary is judged against, read from the record header."""
 
-    ``wall_time_s`` overrides the record's own (from its ``end`` item; None for a partial run).
-    Scenario fields are read from the record header (the resolved scenario); a missing field
-    raises ValueError naming it.
-    """
+    radius_m: float
+    v_max_mps: float
+    omega_max_radps: float
+    tolerance_m: float
+    window_s: float
+    goal_m: np.ndarray  # (N, 2)
+    obstacle_radii_m: np.ndarray  # (M,)
+    arena_min_m: np.ndarray | None
+    arena_max_m: np.ndarray | None
+
+
+def _run_spec(record: Record) -> _RunSpec:
+    """The record's scenario fields; a missing field, or tables that do not match the record's
+    robots and obstacles, raise ValueError."""
     scenario = record.scenario
     n_robots = record.n_robots
-    n_ticks = int(record.t_s.shape[0])
     radius_m = float(_field(scenario, "robot", "radius_m"))
     v_max_mps = float(_field(scenario, "robot", "v_max_mps"))
     omega_max_radps = float(_field(scenario, "robot", "omega_max_radps"))
@@ -195,76 +206,84 @@ def summarize(record: Record, *, wall_time_s: float | None = None) -> dict[str, 
         )
     obstacle_radii_m = np.array([float(o["radius_m"]) for o in obstacles_table], dtype=float)
     arena = scenario.get("arena")
-    arena_min_m = np.asarray(arena["min_m"], dtype=float) if arena else None
-    arena_max_m = np.asarray(arena["max_m"], dtype=float) if arena else None
+    return _RunSpec(
+        radius_m=radius_m,
+        v_max_mps=v_max_mps,
+        omega_max_radps=omega_max_radps,
+        tolerance_m=tolerance_m,
+        window_s=window_s,
+        goal_m=goal_m,
+        obstacle_radii_m=obstacle_radii_m,
+        arena_min_m=np.asarray(arena["min_m"], dtype=float) if arena else None,
+        arena_max_m=np.asarray(arena["max_m"], dtype=float) if arena else None,
+    )
 
+
+def _contacts(record: Record, spec: _RunSpec) -> dict[str, Any]:
+    """Robot-robot separation, and robot-obstacle and robot-wall clearance."""
     p_world = record.pose[:, :, :2]
-
-    # Robot-robot.
     _, pair_min_m = pairwise_min_distance_m(p_world)
-    collisions = int(np.count_nonzero(pair_min_m < 2.0 * radius_m))
-    min_separation_m = _finite_or_none(pair_min_m.min()) if pair_min_m.size else None
-
-    # Robot-obstacle and robot-wall.
     _, clearance_pair_m = obstacle_clearance_m(
         p_world,
-        robot_radius_m=radius_m,
+        robot_radius_m=spec.radius_m,
         obstacle_centers_m=record.obstacles,
-        obstacle_radii_m=obstacle_radii_m,
-        arena_min_m=arena_min_m,
-        arena_max_m=arena_max_m,
+        obstacle_radii_m=spec.obstacle_radii_m,
+        arena_min_m=spec.arena_min_m,
+        arena_max_m=spec.arena_max_m,
     )
-    obstacle_contacts = int(np.count_nonzero(clearance_pair_m < 0.0))
-    min_clearance_m = _finite_or_none(clearance_pair_m.min()) if clearance_pair_m.size else None
+    return {
+        "collisions": int(np.count_nonzero(pair_min_m < 2.0 * spec.radius_m)),
+        "min_separation_m": _finite_or_none(pair_min_m.min()) if pair_min_m.size else None,
+        "obstacle_contacts": int(np.count_nonzero(clearance_pair_m < 0.0)),
+        "min_obstacle_clearance_m": (
+            _finite_or_none(clearance_pair_m.min()) if clearance_pair_m.size else None
+        ),
+    }
 
-    # Goals and deadlocks.
-    to_goal_m = p_world - goal_m[None]  # (T, N, 2)
+
+def _goals(record: Record, spec: _RunSpec) -> dict[str, Any]:
+    """Who reached their goal, when, and who is deadlocked."""
+    p_world = record.pose[:, :, :2]
+    to_goal_m = p_world - spec.goal_m[None]  # (T, N, 2)
     dist_to_goal_m = np.hypot(to_goal_m[..., 0], to_goal_m[..., 1])  # (T, N)
     # Judged at the last tick (no tick at all: nobody reached).
-    reached_mask = (dist_to_goal_m[-1:] <= tolerance_m).any(axis=0)
-    time_to_goal_s = _time_to_goal_s(record.t_s, dist_to_goal_m, tolerance_m)
+    reached_mask = (dist_to_goal_m[-1:] <= spec.tolerance_m).any(axis=0)
+    time_to_goal_s = _time_to_goal_s(record.t_s, dist_to_goal_m, spec.tolerance_m)
     makespan_s = (
         max(t for t in time_to_goal_s if t is not None)
-        if n_robots and all(t is not None for t in time_to_goal_s)
+        if record.n_robots and all(t is not None for t in time_to_goal_s)
         else None
     )
-    deadlocks = int(np.count_nonzero(_deadlocked(record.t_s, p_world, reached_mask, window_s)))
+    deadlocked = _deadlocked(record.t_s, p_world, reached_mask, spec.window_s)
+    return {
+        "reached": int(np.count_nonzero(reached_mask)),
+        "time_to_goal_s": time_to_goal_s,
+        "makespan_s": makespan_s,
+        "deadlocks": int(np.count_nonzero(deadlocked)),
+    }
 
-    # Commands against actuator limits (NaN = no command: never a violation).
+
+def _limits(record: Record, spec: _RunSpec) -> dict[str, Any]:
+    """Commands against actuator limits (NaN = no command: never a violation)."""
     v_cmd = record.cmd[:, :, 0]
     omega_cmd = record.cmd[:, :, 1]
-    over = (np.abs(v_cmd) > v_max_mps * (1.0 + LIMIT_REL_TOL)) | (
-        np.abs(omega_cmd) > omega_max_radps * (1.0 + LIMIT_REL_TOL)
+    over = (np.abs(v_cmd) > spec.v_max_mps * (1.0 + LIMIT_REL_TOL)) | (
+        np.abs(omega_cmd) > spec.omega_max_radps * (1.0 + LIMIT_REL_TOL)
     )
-    limit_violations = int(np.count_nonzero(over))
+    return {
+        "max_speed_mps": _finite_max_abs(v_cmd),
+        "max_omega_radps": _finite_max_abs(omega_cmd),
+        "limit_violations": int(np.count_nonzero(over)),
+    }
 
+
+def _timing_and_counters(record: Record) -> dict[str, Any]:
+    """Step and solve times, and the counters and transport measurements of the ``end`` item."""
     counters: Mapping[str, Any] = (record.end or {}).get("counters") or {}
     extra: Mapping[str, Any] = (record.end or {}).get("extra") or {}
     n_commanded = int(np.isfinite(record.cmd[:, :, 0]).sum())
     qp_failures = int(np.count_nonzero(record.qp_status == QpStatus.INFEASIBLE))
-    if wall_time_s is None and record.end is not None:
-        wall_time_s = record.end.get("wall_time_s")
-
     return {
-        "scenario": scenario.get("name"),
-        "mode": scenario.get("mode"),
-        "transport": record.header.get("transport"),
-        "robots": n_robots,
-        "seed": scenario.get("seed"),
-        "sim_time_s": float(record.t_s[-1]) if n_ticks else 0.0,
-        "wall_time_s": _finite_or_none(wall_time_s),
-        "ticks": n_ticks,
-        "collisions": collisions,
-        "min_separation_m": min_separation_m,
-        "obstacle_contacts": obstacle_contacts,
-        "min_obstacle_clearance_m": min_clearance_m,
-        "reached": int(np.count_nonzero(reached_mask)),
-        "time_to_goal_s": time_to_goal_s,
-        "makespan_s": makespan_s,
-        "deadlocks": deadlocks,
-        "max_speed_mps": _finite_max_abs(v_cmd),
-        "max_omega_radps": _finite_max_abs(omega_cmd),
-        "limit_violations": limit_violations,
         "control_step_us": _percentiles_us(record.control_us, ("p50", "p99", "max")),
         "qp_solve_us": _percentiles_us(record.qp_us, ("p50", "p99")),
         "qp_failures": qp_failures,
@@ -280,6 +299,34 @@ def summarize(record: Record, *, wall_time_s: float | None = None) -> dict[str, 
         "late_command_share": (
             extra["late_commands"] / max(1, n_commanded) if "late_commands" in extra else None
         ),
+    }
+
+
+def summarize(record: Record, *, wall_time_s: float | None = None) -> dict[str, Any]:
+    """The run summary of DESIGN.md, key for key, plus ``partial`` and ``min_barrier_h``.
+
+    ``wall_time_s`` overrides the record's own (from its ``end`` item; None for a partial run).
+    Scenario fields are read from the record header (the resolved scenario); a missing field
+    raises ValueError naming it.
+    """
+    spec = _run_spec(record)
+    scenario = record.scenario
+    n_ticks = int(record.t_s.shape[0])
+    if wall_time_s is None and record.end is not None:
+        wall_time_s = record.end.get("wall_time_s")
+    return {
+        "scenario": scenario.get("name"),
+        "mode": scenario.get("mode"),
+        "transport": record.header.get("transport"),
+        "robots": record.n_robots,
+        "seed": scenario.get("seed"),
+        "sim_time_s": float(record.t_s[-1]) if n_ticks else 0.0,
+        "wall_time_s": _finite_or_none(wall_time_s),
+        "ticks": n_ticks,
+        **_contacts(record, spec),
+        **_goals(record, spec),
+        **_limits(record, spec),
+        **_timing_and_counters(record),
         "partial": bool(record.partial),
         "min_barrier_h": _finite_min(record.min_h),
     }
