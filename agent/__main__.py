@@ -1,5 +1,5 @@
 import sys
 
-from agent.node import main
+from agent.cli import main
 
 sys.exit(main())

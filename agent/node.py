@@ -22,15 +22,13 @@ scan, peer) goes through a fault injector first.
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 import math
 import queue
-import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,29 +37,23 @@ import zenoh
 from agent.build import build_controller
 from agent.control.controller import Controller
 from agent.control.pipeline import ModeState, Observation
+from agent.outbox import PUBLISH_PHASE, READ_PHASE, PhasedOutbox
 from agent.telemetry import telemetry_message
-from swarm.args import add_id_argument
 from swarm.faults import (
     FaultConfig,
-    FaultConfigError,
     FaultInjector,
     SampleBuffer,
-    add_fault_arguments,
-    fault_config_from_args,
 )
 from swarm.geometry import integrate_pose  # pure kinematics, shared with the simulator
 from swarm.keys import Keys
 from swarm.messages import Assignment, DecodeError, JoinRequest, Odom, Peer, Scan
 from swarm.modes import mode_spec
-from swarm.proc import Exit, RateLimitedLog, add_log_arguments, setup_logging, stop_on_signals
-from swarm.scenario import ScenarioError, parse_scenario
+from swarm.proc import Exit, RateLimitedLog
+from swarm.scenario import parse_scenario
 from swarm.session import (
     SessionConfig,
-    SessionError,
-    add_session_arguments,
     open_session,
     publisher_options,
-    session_from_args,
 )
 
 log = logging.getLogger("agent")
@@ -69,13 +61,6 @@ PEER_WAIT_S = 0.5  # lockstep: longest wait for a neighbour's Peer of the previo
 PEER_POLL_S = 0.0002  # lockstep: poll period while waiting for a straggler's Peer
 PEER_QUEUE = 4096  # Peer messages buffered between two steps (N neighbours × a few ticks)
 SCAN_QUEUE = 4  # scans kept between two steps (the latest wins)
-# Realtime: a step's Peer and telemetry are published at this fraction of the control period
-# after the tick began (PhasedOutbox), the same moment for every agent.
-PUBLISH_PHASE = 0.5
-# Realtime: the neighbours' Peers (sent at PUBLISH_PHASE) are decoded at this fraction of the
-# period, while the agent would otherwise wait, so that the next tick's path from odometry to
-# command holds the step and the few Peers that came in later, not all of them.
-READ_PHASE = 0.75
 # Realtime: odometry is predicted forward by its age, at most this far (older data means a
 # stalled link or clocks that disagree, and is logged): a bound on a skewed clock's harm.
 MAX_ODOM_AGE_S = 0.25
@@ -83,55 +68,6 @@ MAX_ODOM_AGE_S = 0.25
 
 class JoinRefusedError(RuntimeError):
     pass
-
-
-@dataclass
-class PhasedOutbox:
-    """A step's messages held until a common phase of the control period, and the moment to
-    read the neighbours' (realtime).
-
-    Every agent's Peer goes to every other agent: N² deliveries a tick. Published as each agent
-    finishes its step they reach a subscriber one by one, and each one wakes its Zenoh worker;
-    published at the same moment by everyone (``due`` is the tick's start, from the odometry's
-    Zenoh timestamp, plus a fixed phase) they arrive together and are read in a few batches,
-    which costs a receiver several times less per message (docs/BENCHMARKS.md). Nothing is
-    fresher either way: a neighbour reads Peers when its next tick begins, after the phase. The
-    command is not held (the world waits for it), and the messages go out at once if the next
-    odometry comes first.
-
-    ``read_due`` is when the loop decodes the Peers that came in at that phase (``take_read``),
-    instead of when the next odometry arrives: the same work, off the path from odometry to
-    command (``swarm bench e2e --agents 20`` shows the gain).
-    """
-
-    pending: list[tuple[Any, bytes]] = field(default_factory=list)  # (publisher, payload)
-    due: float = math.inf  # time.monotonic() at which they go
-    read_due: float = math.inf  # time.monotonic() at which the neighbours' Peers are read
-
-    def hold(
-        self, due: float, messages: list[tuple[Any, bytes]], *, read_due: float = math.inf
-    ) -> None:
-        self.flush()
-        self.pending, self.due, self.read_due = messages, due, read_due
-
-    def wait_s(self, now: float, longest_s: float) -> float:
-        """How long the loop may block before the held messages or the reading are due."""
-        first = min(self.due if self.pending else math.inf, self.read_due)
-        return min(longest_s, max(0.0, first - now))
-
-    def flush(self, now: float = math.inf) -> None:
-        """Publish what is held if it is due by ``now`` (by default: whatever is held)."""
-        if self.pending and now >= self.due:
-            for publisher, payload in self.pending:
-                publisher.put(payload)
-            self.pending, self.due = [], math.inf
-
-    def take_read(self, now: float) -> bool:
-        """True once, when the reading is due by ``now``."""
-        if now >= self.read_due:
-            self.read_due = math.inf
-            return True
-        return False
 
 
 @dataclass(frozen=True)
@@ -387,82 +323,121 @@ class AgentNode:
         pub_peer: Any,
         pub_tel: Any,
     ) -> None:
-        state: ModeState = controller.initial_state()
-        publishes_peer = mode_spec(mode).publishes_peer
-        peer_wait_s = PEER_WAIT_S if lockstep else 0.0
-        last_tick = -1
-        last_scan_tick = -1
-        last_cmd = b""
-        in_flight: tuple[float, float] | None = None  # the last command sent (realtime)
-        outbox = PhasedOutbox()
+        loop = _LoopState(state=controller.initial_state())
         while not stop.is_set():
             if self._rejoin.is_set():  # a new world: claim our robot again, start afresh
                 self._rejoin.clear()
                 if self.join(session, rid, rejoin=True, stop=stop) is None:
                     break
-                state, last_tick, last_scan_tick = controller.initial_state(), -1, -1
-                in_flight = None
-            try:
-                odom, stamp_s = self._odom.get(timeout=outbox.wait_s(time.monotonic(), 0.2))
-            except queue.Empty:
-                now = time.monotonic()
-                outbox.flush(now)
-                if outbox.take_read(now):
-                    self._drain_peers()
+                loop.state, loop.last_tick, loop.last_scan_tick = controller.initial_state(), -1, -1
+                loop.in_flight = None
+            latest = self._latest_odom(loop.outbox)
+            if latest is None:
                 continue
-            outbox.flush()  # a new tick: nothing of the last one waits any longer
-            while True:  # latest odometry wins (realtime); lockstep has one pending at most
-                try:
-                    odom, stamp_s = self._odom.get_nowait()
-                except queue.Empty:
-                    break
+            odom, stamp_s = latest
             if not self._world_alive.is_set():
-                in_flight = None
+                loop.in_flight = None
                 continue
-            if odom.tick == last_tick:  # the world repeated a tick: repeat our answer
-                pub_cmd.put(last_cmd)
+            if odom.tick == loop.last_tick:  # the world repeated a tick: repeat our answer
+                pub_cmd.put(loop.last_cmd)
                 continue
-            if odom.tick < last_tick:  # a restarted world: its clock starts again
-                state, last_scan_tick = controller.initial_state(), -1
-                in_flight = None
-            scan = self._latest_scan()
-            peers = self._peers_before(odom.tick, wait_s=peer_wait_s)
-            fresh_scan = scan if scan is not None and scan.tick != last_scan_tick else None
-            age_s = 0.0 if lockstep else self._odom_age_s(stamp_s)
-            tick_began = time.monotonic() - age_s
-            if not lockstep and in_flight is not None:
-                odom = predict_in_flight(odom, in_flight, controller.dt_s + age_s)
-            obs = Observation(odom=odom, scan=fresh_scan, peers=[q for q in peers if q.id != rid])
-            t0 = time.perf_counter_ns()
-            cmd, state, diag = controller.step(state, obs)
-            control_us = (time.perf_counter_ns() - t0) * 1e-3
-            if fresh_scan is not None:
-                last_scan_tick = fresh_scan.tick
-            # The command first: it is what the world waits for (e2e latency); the neighbours'
-            # Peer next; telemetry, read by no robot, last. In realtime those two wait for the
-            # common publishing phase (PhasedOutbox); lockstep neighbours wait for the Peer.
-            last_cmd = cmd.encode()
-            pub_cmd.put(last_cmd)
-            in_flight = (cmd.v_mps, cmd.omega_radps)
-            last_tick = odom.tick
-            rest: list[tuple[Any, bytes]] = []
-            if publishes_peer:
-                rest.append((pub_peer, controller.peer_message(odom, state).encode()))
-            tel = telemetry_message(
-                robot_id=rid, mode=mode, cmd=cmd, diag=diag, control_us=control_us
+            if odom.tick < loop.last_tick:  # a restarted world: its clock starts again
+                loop.state, loop.last_scan_tick = controller.initial_state(), -1
+                loop.in_flight = None
+            self._step(
+                loop,
+                odom,
+                stamp_s,
+                controller=controller,
+                rid=rid,
+                mode=mode,
+                lockstep=lockstep,
+                pubs=(pub_cmd, pub_peer, pub_tel),
             )
-            rest.append((pub_tel, tel.encode()))
-            if lockstep:
-                outbox.hold(tick_began, rest)
-            else:
-                outbox.hold(
-                    tick_began + PUBLISH_PHASE * controller.dt_s,
-                    rest,
-                    read_due=tick_began + READ_PHASE * controller.dt_s
-                    if self._peer_rx is not None
-                    else math.inf,
-                )
-            outbox.flush(time.monotonic())
+
+    def _latest_odom(self, outbox: PhasedOutbox) -> tuple[Odom, float | None] | None:
+        """The latest odometry and its stamp; None when none came within the outbox's wait (then
+        what is due is published, and the neighbours' Peers read if their phase has come)."""
+        try:
+            odom, stamp_s = self._odom.get(timeout=outbox.wait_s(time.monotonic(), 0.2))
+        except queue.Empty:
+            now = time.monotonic()
+            outbox.flush(now)
+            if outbox.take_read(now):
+                self._drain_peers()
+            return None
+        outbox.flush()  # a new tick: nothing of the last one waits any longer
+        while True:  # latest odometry wins (realtime); lockstep has one pending at most
+            try:
+                odom, stamp_s = self._odom.get_nowait()
+            except queue.Empty:
+                break
+        return odom, stamp_s
+
+    def _step(
+        self,
+        loop: _LoopState,
+        odom: Odom,
+        stamp_s: float | None,
+        *,
+        controller: Controller,
+        rid: int,
+        mode: str,
+        lockstep: bool,
+        pubs: tuple[Any, Any, Any],
+    ) -> None:
+        """One control step on a new tick's odometry, and its command, Peer and telemetry."""
+        pub_cmd, pub_peer, pub_tel = pubs
+        peer_wait_s = PEER_WAIT_S if lockstep else 0.0
+        scan = self._latest_scan()
+        peers = self._peers_before(odom.tick, wait_s=peer_wait_s)
+        fresh_scan = scan if scan is not None and scan.tick != loop.last_scan_tick else None
+        age_s = 0.0 if lockstep else self._odom_age_s(stamp_s)
+        tick_began = time.monotonic() - age_s
+        if not lockstep and loop.in_flight is not None:
+            odom = predict_in_flight(odom, loop.in_flight, controller.dt_s + age_s)
+        obs = Observation(odom=odom, scan=fresh_scan, peers=[q for q in peers if q.id != rid])
+        t0 = time.perf_counter_ns()
+        cmd, loop.state, diag = controller.step(loop.state, obs)
+        control_us = (time.perf_counter_ns() - t0) * 1e-3
+        if fresh_scan is not None:
+            loop.last_scan_tick = fresh_scan.tick
+        # The command first: it is what the world waits for (e2e latency); the neighbours'
+        # Peer next; telemetry, read by no robot, last. In realtime those two wait for the
+        # common publishing phase (PhasedOutbox); lockstep neighbours wait for the Peer.
+        loop.last_cmd = cmd.encode()
+        pub_cmd.put(loop.last_cmd)
+        loop.in_flight = (cmd.v_mps, cmd.omega_radps)
+        loop.last_tick = odom.tick
+        rest: list[tuple[Any, bytes]] = []
+        if mode_spec(mode).publishes_peer:
+            rest.append((pub_peer, controller.peer_message(odom, loop.state).encode()))
+        tel = telemetry_message(robot_id=rid, mode=mode, cmd=cmd, diag=diag, control_us=control_us)
+        rest.append((pub_tel, tel.encode()))
+        outbox = loop.outbox
+        if lockstep:
+            outbox.hold(tick_began, rest)
+        else:
+            outbox.hold(
+                tick_began + PUBLISH_PHASE * controller.dt_s,
+                rest,
+                read_due=tick_began + READ_PHASE * controller.dt_s
+                if self._peer_rx is not None
+                else math.inf,
+            )
+        outbox.flush(time.monotonic())
+
+
+@dataclass
+class _LoopState:
+    """What the agent's loop carries from one tick to the next."""
+
+    state: ModeState
+    last_tick: int = -1
+    last_scan_tick: int = -1
+    last_cmd: bytes = b""
+    in_flight: tuple[float, float] | None = None  # the last command sent (realtime)
+    outbox: PhasedOutbox = field(default_factory=PhasedOutbox)
 
 
 def predict_in_flight(odom: Odom, cmd: tuple[float, float], dt_s: float) -> Odom:
@@ -491,58 +466,3 @@ def predict_in_flight(odom: Odom, cmd: tuple[float, float], dt_s: float) -> Odom
         v_mps=v,
         omega_radps=w,
     )
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="swarm agent", description=__doc__.splitlines()[0])
-    add_agent_arguments(p)
-    return p
-
-
-def add_agent_arguments(p: argparse.ArgumentParser) -> None:
-    add_log_arguments(p)
-    add_id_argument(p, auto=True, help="robot id to drive, or 'auto' for any free one (default)")
-    add_session_arguments(p)
-    p.add_argument("--name", default=None, help="a name for the world's log")
-    p.add_argument(
-        "--join-timeout-s",
-        type=float,
-        default=AgentNodeConfig.join_timeout_s,
-        help="give up (exit 4) when no world answers world/join this long",
-    )
-    add_fault_arguments(p)
-
-
-def run_from_args(args: argparse.Namespace) -> int:
-    setup_logging("agent", args.log_level)
-    want: int | None = args.id
-    try:
-        faults = fault_config_from_args(args)
-        session = session_from_args(args)
-    except (FaultConfigError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return Exit.BAD_INPUT
-    config = AgentNodeConfig(
-        session=session,
-        want_id=want,
-        name=args.name or f"agent-{want if want is not None else 'auto'}",
-        keys=Keys(args.namespace),
-        join_timeout_s=args.join_timeout_s,
-        faults=faults,
-    )
-    try:
-        return AgentNode(config).run(stop_on_signals())
-    except SessionError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return Exit.NO_ROUTER
-    except (JoinRefusedError, ScenarioError) as exc:
-        print(f"error: join refused: {exc}", file=sys.stderr)
-        return Exit.JOIN_REFUSED
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    return run_from_args(build_parser().parse_args(argv))
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

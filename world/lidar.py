@@ -30,6 +30,9 @@ behind nearer returns is skipped. The work is therefore close to the number of (
 visible disc) triples instead of N · beams · C, and the result is exactly the brute-force one.
 The (robot, disc) distance test is dense, N × C; beyond a few thousand discs a uniform grid
 would be the next step.
+
+One module over 500 lines on purpose: the sensor model and its culled ray caster are one
+algorithm, whose private stages share one pair layout (``_Pairs``) and sit behind ``cast_scan``.
 """
 
 from __future__ import annotations
@@ -334,18 +337,51 @@ def _circle_ranges_culled(
     blind = (candidate & (clearance_sq <= 0.0)).any(axis=1)
     candidate &= ~blind[:, None]
     robot_idx, disc_idx = np.nonzero(candidate)
+    pairs = _sector_pairs(
+        robot_idx=robot_idx,
+        disc_idx=disc_idx,
+        rel_x=rel_x,
+        rel_y=rel_y,
+        dist_m=dist_m,
+        radii_m=radii_m,
+        radius_sq=radius_sq,
+        clearance_sq=clearance_sq,
+        surface_m=surface_m,
+        model=model,
+    )
+    passes = _occlusion_passes(
+        pairs=pairs, candidate=candidate, surface_m=surface_m, disc_idx=disc_idx, beams=beams
+    )
+    nearest = _nearest_by_passes(pairs=pairs, passes=passes, model=model, other_m=other_m)
+    return np.where(blind[:, None], 0.0, np.minimum(_fold(nearest, beams), other_m))
+
+
+def _sector_pairs(
+    *,
+    robot_idx: np.ndarray,
+    disc_idx: np.ndarray,
+    rel_x: np.ndarray,
+    rel_y: np.ndarray,
+    dist_m: np.ndarray,
+    radii_m: np.ndarray,
+    radius_sq: np.ndarray,
+    clearance_sq: np.ndarray,
+    surface_m: np.ndarray,
+    model: LidarModel,
+) -> _Pairs:
+    """The candidate (robot, disc) pairs with the sector [bearing − half_width, bearing +
+    half_width] each disc covers, in beam units, widened by one beam on each side. The (N, M)
+    grids are indexed by ``robot_idx``, ``disc_idx``."""
+    beams = model.beams
     rel_x = rel_x[robot_idx, disc_idx]
     rel_y = rel_y[robot_idx, disc_idx]
     dist_m = dist_m[robot_idx, disc_idx]
-
-    # The sector [bearing − half_width, bearing + half_width] each disc covers, in beam units,
-    # widened by one beam on each side.
     inv_increment = 1.0 / model.angle_increment_rad
     half_width_rad = np.arcsin(np.minimum(radii_m[disc_idx] / dist_m, 1.0))
     bearing_rad = np.arctan2(rel_y, rel_x) - model.angle_min_rad
     first = np.floor((bearing_rad - half_width_rad) * inv_increment).astype(np.int64) - 1
     last = np.floor((bearing_rad + half_width_rad) * inv_increment).astype(np.int64) + 2
-    pairs = _Pairs(
+    return _Pairs(
         robot=robot_idx,
         rel_x=rel_x,
         rel_y=rel_y,
@@ -356,19 +392,37 @@ def _circle_ranges_culled(
         counts=np.minimum(last - first + 1, beams),
     )
 
-    if int(pairs.counts.sum()) <= _OCCLUSION_MIN_OVERLAP * n * beams:
-        passes = [np.arange(robot_idx.size)]  # little overlap: occlusion tests would not pay
-    else:
-        # Pass of each pair: by the rank of its surface distance among the robot's candidates.
-        ranked = np.where(candidate, surface_m, np.inf)
-        pass_grid = np.zeros(candidate.shape, dtype=np.int8)
-        for rank in _PASS_RANKS:
-            if rank < candidate.shape[1]:
-                kth_m = np.partition(ranked, rank - 1, axis=1)[:, rank - 1]
-                pass_grid += surface_m > kth_m[:, None]
-        pass_of = pass_grid[robot_idx, disc_idx]
-        passes = [np.flatnonzero(pass_of == k) for k in range(len(_PASS_RANKS) + 1)]
 
+def _occlusion_passes(
+    *,
+    pairs: _Pairs,
+    candidate: np.ndarray,
+    surface_m: np.ndarray,
+    disc_idx: np.ndarray,
+    beams: int,
+) -> list[np.ndarray]:
+    """The pairs split into passes by the rank of their surface distance among the robot's
+    candidates (see _PASS_RANKS); one pass of all pairs where sectors overlap little."""
+    n = candidate.shape[0]
+    if int(pairs.counts.sum()) <= _OCCLUSION_MIN_OVERLAP * n * beams:
+        return [np.arange(pairs.robot.size)]  # little overlap: occlusion tests would not pay
+    ranked = np.where(candidate, surface_m, np.inf)
+    pass_grid = np.zeros(candidate.shape, dtype=np.int8)
+    for rank in _PASS_RANKS:
+        if rank < candidate.shape[1]:
+            kth_m = np.partition(ranked, rank - 1, axis=1)[:, rank - 1]
+            pass_grid += surface_m > kth_m[:, None]
+    pass_of = pass_grid[pairs.robot, disc_idx]
+    return [np.flatnonzero(pass_of == k) for k in range(len(_PASS_RANKS) + 1)]
+
+
+def _nearest_by_passes(
+    *, pairs: _Pairs, passes: list[np.ndarray], model: LidarModel, other_m: np.ndarray
+) -> np.ndarray:
+    """(N·2·beams,) nearest disc return per doubled beam index, pass by pass; from the second
+    pass on, a disc is skipped where every beam of its sector already has a nearer return."""
+    n = other_m.shape[0]
+    beams = model.beams
     # Beam index b and b + beams are the same beam, so a sector wrapping past the last beam stays
     # contiguous: first + j < 2·beams for j < count ≤ beams.
     cos_beam, sin_beam = _beam_unit_vectors(model)
@@ -384,7 +438,7 @@ def _circle_ranges_culled(
             folded = np.minimum(folded, model.range_max_m + _CULL_SLACK_M)
             bound = np.concatenate([folded, folded], axis=1).reshape(-1)
         _merge_pairs(nearest=nearest, pairs=pairs, select=select, beam_dirs=beam_dirs, bound=bound)
-    return np.where(blind[:, None], 0.0, np.minimum(_fold(nearest, beams), other_m))
+    return nearest
 
 
 def _as_float_array(value: object, *, name: str, shape: tuple[int | None, ...]) -> np.ndarray:

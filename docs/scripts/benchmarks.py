@@ -507,7 +507,7 @@ def reading_section() -> list[str]:
             "Two changes cut it, measured A/B on this machine (`swarm bench e2e --agents 20 "
             "--seconds 20`, the previous and the new tree alternating, two runs each): every "
             "agent publishing its Peer and telemetry at the same phase of the period "
-            "(`agent.node.PhasedOutbox`: they arrive together and are read in batches — 20 "
+            "(`agent.outbox.PhasedOutbox`: they arrive together and are read in batches — 20 "
             "processes exchanging messages this way cost 11.7 µs of CPU per message received, "
             "44.4 µs when they published at spread-out moments) together with Zenoh's receive "
             "path on one worker thread: e2e p50 15.0 → 9.8 ms, late commands 15–16 % → "

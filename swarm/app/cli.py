@@ -20,8 +20,8 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.text import Text
 
-from agent.node import add_agent_arguments
-from agent.node import run_from_args as run_agent
+from agent.cli import add_agent_arguments
+from agent.cli import run_from_args as run_agent
 from dashboards.compare import (
     NotARunError,
     compare_json,

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from agent.node import PUBLISH_PHASE, READ_PHASE, PhasedOutbox
+from agent.outbox import PUBLISH_PHASE, READ_PHASE, PhasedOutbox
 
 
 class Recorder:
