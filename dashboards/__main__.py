@@ -1,5 +1,5 @@
 import sys
 
-from dashboards.node import main
+from dashboards.cli import main
 
 sys.exit(main())

@@ -21,7 +21,6 @@ queued, flushes the recording and prints a one-line summary (frames logged per r
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 import math
@@ -31,7 +30,7 @@ import threading
 import time
 import urllib.parse
 from collections import OrderedDict, deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -39,17 +38,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import zenoh
 
-from swarm.args import add_scenario_argument, add_scenario_overrides, scenario_from_args
 from swarm.keys import Keys
 from swarm.messages import DecodeError, Event, Message, Scan, Telemetry, Truth
-from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
-from swarm.scenario import Scenario, ScenarioError, scenario_to_dict
+from swarm.scenario import Scenario, scenario_to_dict
 from swarm.session import (
     SessionConfig,
-    SessionError,
-    add_session_arguments,
     open_session,
-    session_from_args,
 )
 
 if TYPE_CHECKING:
@@ -402,116 +396,3 @@ class DashboardNode:
             )
             view.on_event(msg)
         return warned
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="swarm dashboard", description=__doc__.splitlines()[0])
-    add_dashboard_arguments(p)
-    return p
-
-
-def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:
-    add_log_arguments(p)
-    add_scenario_argument(
-        p,
-        alias=True,
-        help="the scenario the world runs: a shipped name or a .toml path (e.g. RUN/scenario.toml)",
-    )
-    add_scenario_overrides(p)
-    add_session_arguments(p)
-    add_sink_arguments(p.add_argument_group("sinks (any combination, at least one)"))
-    p.add_argument(
-        "--duration-s", type=float, default=None, help="stop after this many seconds of wall time"
-    )
-    p.add_argument(
-        "--queue-size",
-        type=int,
-        default=DashboardConfig.queue_size,
-        help="messages buffered before the oldest drop",
-    )
-    p.add_argument(
-        "--flush-period-s",
-        type=float,
-        default=None,
-        help=f"how often rows are sent (default {LIVE_FLUSH_PERIOD_S} s with a viewer, "
-        f"{FILE_FLUSH_PERIOD_S} s with only --save)",
-    )
-
-
-def add_sink_arguments(
-    g: argparse._ArgumentGroup | argparse.ArgumentParser, *, ports: bool = True, when: str = ""
-) -> None:
-    """The rerun sink flags of the dashboard, the replay and (``ports=False``, ``when="with
-    --dashboard: "``) ``swarm run --dashboard``: --save, --spawn, --serve-web and their ports."""
-    g.add_argument(
-        "--save", type=Path, default=None, metavar="FILE.rrd", help=f"{when}write a .rrd"
-    )
-    g.add_argument("--spawn", action="store_true", help=f"{when}start the native rerun viewer")
-    g.add_argument(
-        "--serve-web", action="store_true", help=f"{when}serve the web viewer (prints the URL)"
-    )
-    if not ports:
-        return
-    g.add_argument("--viewer-port", type=int, default=VIEWER_PORT, help="the spawned viewer's port")
-    g.add_argument("--web-port", type=int, default=WEB_PORT, help="web viewer HTTP port")
-    g.add_argument("--grpc-port", type=int, default=GRPC_PORT, help="gRPC port of the web viewer")
-    g.add_argument(
-        "--web-host",
-        default=WEB_HOST,
-        help="host name a browser uses to reach this machine (in the printed URL)",
-    )
-    g.add_argument(
-        "--server-memory-limit",
-        default=SERVER_MEMORY_LIMIT,
-        help="gRPC server buffer for late viewers, e.g. 256MB or 10%% (oldest data goes first)",
-    )
-
-
-def run_from_args(args: argparse.Namespace) -> int:
-    setup_logging("dashboard", args.log_level)
-    try:
-        scenario = scenario_from_args(args)
-        config = DashboardConfig(
-            scenario=scenario,
-            session=session_from_args(args),
-            keys=Keys(args.namespace),
-            spawn=args.spawn,
-            viewer_port=args.viewer_port,
-            serve_web=args.serve_web,
-            web_port=args.web_port,
-            grpc_port=args.grpc_port,
-            web_host=args.web_host,
-            save=args.save,
-            server_memory_limit=args.server_memory_limit,
-            duration_s=args.duration_s,
-            queue_size=args.queue_size,
-            flush_period_s=args.flush_period_s,
-        )
-    except (ScenarioError, FileNotFoundError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return Exit.BAD_INPUT
-    stop = stop_on_signals()  # a clean stop: close Zenoh, log what is queued, flush the recording
-    node = DashboardNode(config)
-    try:
-        summary = node.run(stop)
-    except SessionError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return Exit.NO_ROUTER
-    except ModuleNotFoundError as exc:
-        if exc.name != "rerun":
-            raise
-        print(
-            "error: the dashboard needs rerun-sdk: pip install 'safeswarm[dashboards]'",
-            file=sys.stderr,
-        )
-        return Exit.BAD_INPUT
-    print(f"dashboard summary {json.dumps(summary)}", flush=True)
-    return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    return run_from_args(build_parser().parse_args(argv))
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

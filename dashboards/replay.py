@@ -30,7 +30,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dashboards.node import add_sink_arguments, attach_sinks
+from dashboards.cli import add_sink_arguments
+from dashboards.node import attach_sinks
 from swarm.messages import Event, Telemetry, Truth
 from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
 from swarm.record import Record, read_record

@@ -52,6 +52,13 @@ def add_hw_arguments(p: argparse.ArgumentParser) -> None:
     add_id_argument(p, auto=False, help="robot id K (keys robot/K/...)")
     p.add_argument("--backend", choices=BACKENDS, default=HwNodeConfig.backend)
     add_session_arguments(p)  # the swarm's router: --connect, credentials, TLS
+    _add_ros_arguments(p)
+    _add_limit_arguments(p)
+    _add_stand_in_arguments(p)
+
+
+def _add_ros_arguments(p: argparse.ArgumentParser) -> None:
+    """The robot's side: its ROS graph and how its messages map to ours."""
     p.add_argument(
         "--ros-connect",
         action="append",
@@ -88,6 +95,10 @@ def add_hw_arguments(p: argparse.ArgumentParser) -> None:
         },
         choices={"cmd_type": CMD_TYPES, "time_source": TIME_SOURCES},
     )
+
+
+def _add_limit_arguments(p: argparse.ArgumentParser) -> None:
+    """The actuator limits and the command watchdog."""
     burger = Limits()
     p.add_argument(
         "--v-max-mps",
@@ -107,6 +118,10 @@ def add_hw_arguments(p: argparse.ArgumentParser) -> None:
         default=HwNodeConfig.watchdog_s,
         help="stale cmd_vel → zero command",
     )
+
+
+def _add_stand_in_arguments(p: argparse.ArgumentParser) -> None:
+    """The stand-in world (a scenario given) and where the robot starts in it."""
     add_scenario_argument(
         p,
         alias=True,

@@ -22,6 +22,8 @@ from rich.text import Text
 
 from agent.cli import add_agent_arguments
 from agent.cli import run_from_args as run_agent
+from dashboards.cli import add_dashboard_arguments, add_sink_arguments
+from dashboards.cli import run_from_args as run_dashboard
 from dashboards.compare import (
     NotARunError,
     compare_json,
@@ -29,8 +31,6 @@ from dashboards.compare import (
     load_runs,
     write_compare_plot,
 )
-from dashboards.node import add_dashboard_arguments, add_sink_arguments
-from dashboards.node import run_from_args as run_dashboard
 from dashboards.replay import add_replay_arguments
 from dashboards.replay import run_from_args as run_replay
 from dashboards.report import write_report

@@ -130,46 +130,20 @@ def run_zenoh(
         str(timeout_ms),
     ]
     creds = _write_acl(run_dir / "acl", keys, scenario, endpoint) if acl else {}
-
-    def login(user: str) -> list[str]:
-        return ["--credentials", str(creds[user])] if acl else []
-
     try:
-        if connect is None:
-            router = ["-m", "swarm", "router", "--listen", endpoint]
-            swarm.spawn("router", [*router, *(["--acl", str(run_dir / "acl")] if acl else [])])
-        if dashboard is not None:  # before the world, so that it sees tick 0
-            swarm.spawn(
-                "dashboard",
-                [
-                    *("-m", "dashboards", str(scenario_file)),
-                    *common,
-                    *login(DASHBOARD_USER),
-                    *dashboard,
-                ],
-            )
-        world = swarm.spawn(
-            "world",
-            [
-                "-m",
-                "world",
-                str(scenario_file),
-                "--out",
-                str(run_dir),
-                *common,
-                *login(WORLD_USER),
-                *(["--realtime", "--wait-for", str(len(scenario.robots))] if realtime else []),
-            ],
+        world = _spawn_nodes(
+            swarm,
+            scenario,
+            scenario_file,
+            run_dir,
+            endpoint=endpoint,
+            common=common,
+            creds=creds,
+            own_router=connect is None,
+            realtime=realtime,
+            dashboard=dashboard,
+            acl=acl,
         )
-        for i in range(len(scenario.robots)):
-            swarm.spawn(
-                f"agent{i}",
-                [
-                    *("-m", "agent", "--id", str(i), "--name", f"agent{i}"),
-                    *common,
-                    *login(agent_user(i)),
-                ],
-            )
         watcher = client_config([endpoint], timeout_ms=timeout_ms)
         if acl:  # the progress bar reads world/truth, as a dashboard does
             user, password = read_credentials(creds[DASHBOARD_USER])
@@ -177,13 +151,76 @@ def run_zenoh(
         _watch(scenario, world, watcher, keys, on_progress)
         return world.proc.wait()
     finally:
-        world_first = [c for c in swarm.children if c.name == "world"]
-        swarm.stop(world_first)  # the world first: it writes the end of the record
-        swarm.stop([c for c in swarm.children if c.name not in ("world", "dashboard")])
-        dash = [c for c in swarm.children if c.name == "dashboard"]
-        if dash:
-            time.sleep(DASHBOARD_LINGER_S)  # let it take in the last messages
-            swarm.stop(dash)
+        _stop_swarm(swarm)
+
+
+def _spawn_nodes(
+    swarm: Swarm,
+    scenario: Scenario,
+    scenario_file: Path,
+    run_dir: Path,
+    *,
+    endpoint: str,
+    common: list[str],
+    creds: dict[str, Path],
+    own_router: bool,
+    realtime: bool,
+    dashboard: list[str] | None,
+    acl: bool,
+) -> Child:
+    """Start the router (``own_router``), the dashboard, the world and one agent per robot;
+    returns the world's child."""
+
+    def login(user: str) -> list[str]:
+        return ["--credentials", str(creds[user])] if acl else []
+
+    if own_router:
+        router = ["-m", "swarm", "router", "--listen", endpoint]
+        swarm.spawn("router", [*router, *(["--acl", str(run_dir / "acl")] if acl else [])])
+    if dashboard is not None:  # before the world, so that it sees tick 0
+        swarm.spawn(
+            "dashboard",
+            [
+                *("-m", "dashboards", str(scenario_file)),
+                *common,
+                *login(DASHBOARD_USER),
+                *dashboard,
+            ],
+        )
+    world = swarm.spawn(
+        "world",
+        [
+            "-m",
+            "world",
+            str(scenario_file),
+            "--out",
+            str(run_dir),
+            *common,
+            *login(WORLD_USER),
+            *(["--realtime", "--wait-for", str(len(scenario.robots))] if realtime else []),
+        ],
+    )
+    for i in range(len(scenario.robots)):
+        swarm.spawn(
+            f"agent{i}",
+            [
+                *("-m", "agent", "--id", str(i), "--name", f"agent{i}"),
+                *common,
+                *login(agent_user(i)),
+            ],
+        )
+    return world
+
+
+def _stop_swarm(swarm: Swarm) -> None:
+    """Stop every child, the dashboard last."""
+    world_first = [c for c in swarm.children if c.name == "world"]
+    swarm.stop(world_first)  # the world first: it writes the end of the record
+    swarm.stop([c for c in swarm.children if c.name not in ("world", "dashboard")])
+    dash = [c for c in swarm.children if c.name == "dashboard"]
+    if dash:
+        time.sleep(DASHBOARD_LINGER_S)  # let it take in the last messages
+        swarm.stop(dash)
 
 
 def _raise_if_interrupted() -> None:

@@ -14,8 +14,8 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
+from dashboards.cli import main as dashboard_main
 from dashboards.node import DropOldestQueue, ScanMatcher
-from dashboards.node import main as dashboard_main
 from dashboards.rerun_view import SwarmView
 from swarm.geometry import scan_points_body, world_from_body
 from swarm.messages import Event, QpStatus, Scan, Telemetry, Truth
