@@ -9,7 +9,7 @@ import sys
 from collections.abc import Sequence
 
 from hw_adapter import node
-from hw_adapter.mapping import CMD_TYPES, TIME_SOURCES, Limits, MappingConfig, Pose2D
+from hw_adapter.mapping import CMD_TYPES, TIME_SOURCES, CommandLimits, MappingConfig
 from hw_adapter.node import HwNode, HwNodeConfig
 from hw_adapter.transports import (
     BACKENDS,
@@ -19,6 +19,7 @@ from hw_adapter.transports import (
 )
 from swarm.args import add_id_argument, add_scenario_argument, scenario_name
 from swarm.config.flags import add_config_flags, config_values
+from swarm.geometry import Pose2
 from swarm.keys import DEFAULT_ENDPOINT, Keys
 from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
 from swarm.scenario import Scenario, ScenarioError, load_scenario
@@ -99,7 +100,7 @@ def _add_ros_arguments(p: argparse.ArgumentParser) -> None:
 
 def _add_limit_arguments(p: argparse.ArgumentParser) -> None:
     """The actuator limits and the command watchdog."""
-    burger = Limits()
+    burger = CommandLimits()
     p.add_argument(
         "--v-max-mps",
         type=float,
@@ -199,11 +200,13 @@ def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
     )
 
 
-def _limits(args: argparse.Namespace, scenario: Scenario | None) -> Limits:
+def _limits(args: argparse.Namespace, scenario: Scenario | None) -> CommandLimits:
     """The flags' limits, else the scenario's robot's, else the Burger's."""
     robot = scenario.robot if scenario is not None else None
-    default = Limits() if robot is None else Limits(robot.v_max_mps, robot.omega_max_radps)
-    return Limits(
+    default = (
+        CommandLimits() if robot is None else CommandLimits(robot.v_max_mps, robot.omega_max_radps)
+    )
+    return CommandLimits(
         v_max_mps=default.v_max_mps if args.v_max_mps is None else args.v_max_mps,
         omega_max_radps=(
             default.omega_max_radps if args.omega_max_radps is None else args.omega_max_radps
@@ -211,12 +214,12 @@ def _limits(args: argparse.Namespace, scenario: Scenario | None) -> Limits:
     )
 
 
-def _start_pose(scenario: Scenario | None, robot_index: int) -> Pose2D:
+def _start_pose(scenario: Scenario | None, robot_index: int) -> Pose2:
     """Where the scenario starts robot ``robot_index`` (the origin without a scenario)."""
     if scenario is None or not 0 <= robot_index < len(scenario.robots):
-        return Pose2D()
+        return Pose2()
     s = scenario.robots[robot_index].start
-    return Pose2D(x_m=s.x_m, y_m=s.y_m, theta_rad=s.theta_rad)
+    return Pose2(x_m=s.x_m, y_m=s.y_m, theta_rad=s.theta_rad)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

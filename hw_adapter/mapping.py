@@ -47,6 +47,7 @@ import numpy as np
 
 from swarm.config.validate import real_field, string_field
 from swarm.geometry import (
+    Pose2,
     is_return,  # the one "no return" rule
     wrap_angle,  # one angle convention, (−π, π], for the whole project
 )
@@ -89,7 +90,7 @@ def jazzy_typestore() -> Any:
 
 
 @dataclass(frozen=True)
-class Limits:
+class CommandLimits:
     """The robot's actuator limits; every command is clamped to them (TurtleBot3 Burger)."""
 
     v_max_mps: float = 0.22
@@ -101,19 +102,12 @@ class Limits:
 
 
 @dataclass(frozen=True)
-class Pose2D:
-    x_m: float = 0.0
-    y_m: float = 0.0
-    theta_rad: float = 0.0
-
-
-@dataclass(frozen=True)
 class MappingConfig:
-    limits: Limits = field(default_factory=Limits)
+    limits: CommandLimits = field(default_factory=CommandLimits)
     # Odometry: pose relative to the first odometry, placed at `start` (world frame); or, with
     # relative_pose=False, the odometry frame is the world frame.
     relative_pose: bool = True
-    start: Pose2D = field(default_factory=Pose2D)
+    start: Pose2 = field(default_factory=Pose2)
     time_source: str = "header"  # "header": header.stamp; "receive": the caller's receive time
     min_range_floor_m: float = 0.05  # returns below max(range_min, this) are no return
     scan_yaw_offset_rad: float = 0.0  # yaw of the laser frame in the body frame (mounting)
@@ -130,7 +124,7 @@ class MappingConfig:
 @dataclass(frozen=True)
 class MappingState:
     t0_ns: int | None = None  # stamp of the first message mapped: t_s counts from it
-    odom_origin: Pose2D | None = None  # the first odometry pose, in the odometry frame
+    odom_origin: Pose2 | None = None  # the first odometry pose, in the odometry frame
     odom_tick: int = 0  # tick of the next Odom
     scan_tick: int = 0  # tick of the next Scan
 
@@ -145,25 +139,6 @@ def yaw_from_quaternion(*, x: float, y: float, z: float, w: float) -> float:
         raise MappingError(f"pose.orientation: not a rotation ({x}, {y}, {z}, {w})")
     x, y, z, w = x / norm, y / norm, z / norm, w / norm
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
-def compose(a: Pose2D, b: Pose2D) -> Pose2D:
-    """``a ∘ b``: the pose ``b`` given in frame ``a``, expressed in ``a``'s parent frame."""
-    c, s = math.cos(a.theta_rad), math.sin(a.theta_rad)
-    return Pose2D(
-        x_m=a.x_m + c * b.x_m - s * b.y_m,
-        y_m=a.y_m + s * b.x_m + c * b.y_m,
-        theta_rad=wrap_angle(a.theta_rad + b.theta_rad),
-    )
-
-
-def inverse(a: Pose2D) -> Pose2D:
-    c, s = math.cos(a.theta_rad), math.sin(a.theta_rad)
-    return Pose2D(
-        x_m=-(c * a.x_m + s * a.y_m),
-        y_m=s * a.x_m - c * a.y_m,
-        theta_rad=wrap_angle(-a.theta_rad),
-    )
 
 
 def _finite(name: str, value: Any) -> float:
@@ -264,7 +239,7 @@ def odom_from_ros(
 ) -> tuple[Odom, MappingState]:
     """A nav_msgs/Odometry (object) as our planar Odom, and the next state."""
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
-    pose = Pose2D(
+    pose = Pose2(
         x_m=_finite("Odometry.pose.pose.position.x", p.x),
         y_m=_finite("Odometry.pose.pose.position.y", p.y),
         theta_rad=yaw_from_quaternion(
@@ -281,7 +256,7 @@ def odom_from_ros(
         if state.odom_origin is None:
             state = replace(state, odom_origin=pose)
         assert state.odom_origin is not None
-        pose = compose(config.start, compose(inverse(state.odom_origin), pose))
+        pose = config.start.compose(state.odom_origin.inverse().compose(pose))
     odom = Odom(
         t_s=t_s,
         tick=state.odom_tick,
@@ -321,7 +296,7 @@ def rosbags_types() -> RosTypes:
     )
 
 
-def clamp_cmd(cmd: Cmd, limits: Limits) -> tuple[float, float]:
+def clamp_cmd(cmd: Cmd, limits: CommandLimits) -> tuple[float, float]:
     """(v_mps, omega_radps) of ``cmd`` clamped to the limits; a non-finite value becomes 0."""
 
     def clamp(value: float, bound: float) -> float:

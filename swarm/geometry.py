@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from typing import Protocol, overload
 
 import numpy as np
@@ -339,3 +340,32 @@ def vector_to_world(v_body: Vec2, theta_rad: float) -> Vec2:
     without its translation."""
     c, s = math.cos(theta_rad), math.sin(theta_rad)
     return c * v_body[0] - s * v_body[1], s * v_body[0] + c * v_body[1]
+
+
+@dataclass(frozen=True)
+class Pose2:
+    """A planar pose (x_m, y_m, theta_rad) of a frame in its parent: the transform
+    ``parent_from_frame``."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    theta_rad: float = 0.0
+
+    def compose(self, other: Pose2) -> Pose2:
+        """``self ∘ other``: the pose ``other`` given in this frame, expressed in this frame's
+        parent."""
+        c, s = math.cos(self.theta_rad), math.sin(self.theta_rad)
+        return Pose2(
+            x_m=self.x_m + c * other.x_m - s * other.y_m,
+            y_m=self.y_m + s * other.x_m + c * other.y_m,
+            theta_rad=wrap_angle(self.theta_rad + other.theta_rad),
+        )
+
+    def inverse(self) -> Pose2:
+        """The parent's pose in this frame (``frame_from_parent``)."""
+        c, s = math.cos(self.theta_rad), math.sin(self.theta_rad)
+        return Pose2(
+            x_m=-(c * self.x_m + s * self.y_m),
+            y_m=s * self.x_m - c * self.y_m,
+            theta_rad=wrap_angle(-self.theta_rad),
+        )

@@ -828,7 +828,7 @@ def scenario_field_paths() -> list[str]:
     paths += [f"layout.{name}" for name in _layout_field_names()]
     for name, (cls, _, _, skip) in _config_tables().items():
         paths += [f"{name}.{f.name}" for f in dataclasses.fields(cls) if f.name not in skip]
-    paths += [f"robots[].start.{f.name}" for f in dataclasses.fields(sm.Pose2)]
+    paths += [f"robots[].start.{f.name}" for f in dataclasses.fields(sm.StartPose)]
     paths += ["robots[].goal.x_m", "robots[].goal.y_m"]
     return list(dict.fromkeys(paths))
 
@@ -917,7 +917,7 @@ def scenario_fields() -> str:
             f"{sorted(expected)}: update docs/scripts/gen_reference.py"
         )
     out += _layout_section()
-    pose_rows = _rows(sm.Pose2, "robots[].start.")
+    pose_rows = _rows(sm.StartPose, "robots[].start.")
     limit = _num(sm.COORD_LIMIT_M)
     goal_rows = [
         [

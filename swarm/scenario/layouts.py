@@ -27,8 +27,8 @@ from swarm.scenario.specs import (
     ANGLE_LIMIT_RAD,
     COORD_LIMIT_M,
     MAX_ROBOTS,
-    Pose2,
     RobotPlan,
+    StartPose,
     box_fields,
 )
 
@@ -63,7 +63,7 @@ class CircleLayout:
             heading = math.atan2(cy - y, cx - x)  # towards the centre, in (-π, π]
             plans.append(
                 RobotPlan(
-                    start=Pose2(x_m=x, y_m=y, theta_rad=heading),
+                    start=StartPose(x_m=x, y_m=y, theta_rad=heading),
                     goal_x_m=2.0 * cx - x,  # diametrically opposite
                     goal_y_m=2.0 * cy - y,
                 )
@@ -94,7 +94,7 @@ class RandomLayout:
         goals = self._sample_spaced(rng, what="goals")
         return tuple(
             RobotPlan(
-                start=Pose2(x_m=sx, y_m=sy, theta_rad=math.atan2(gy - sy, gx - sx)),
+                start=StartPose(x_m=sx, y_m=sy, theta_rad=math.atan2(gy - sy, gx - sx)),
                 goal_x_m=gx,
                 goal_y_m=gy,
             )

@@ -22,10 +22,10 @@ from swarm.scenario.specs import (
     Arena,
     GoalSpec,
     LidarSpec,
-    Pose2,
     RobotPlan,
     RobotSpec,
     ScenarioError,
+    StartPose,
     Timing,
 )
 
@@ -108,7 +108,7 @@ def _build_flat(cls: Any, table: object, path: str) -> Any:
 
 def _build_robot_plan(table: Mapping[str, Any], path: str) -> RobotPlan:
     check_keys(table, known=["start", "goal"], required=["start", "goal"], path=path)
-    start = _build_flat(Pose2, table["start"], f"{path}.start")
+    start = _build_flat(StartPose, table["start"], f"{path}.start")
     goal = _table(table["goal"], f"{path}.goal")
     check_keys(goal, known=["x_m", "y_m"], required=["x_m", "y_m"], path=f"{path}.goal")
     with _within(path):

@@ -119,7 +119,10 @@ class GoalSpec:
 
 
 @dataclass(frozen=True)
-class Pose2:
+class StartPose:
+    """A robot's start pose as the scenario file gives it, validated; the frame transform
+    itself is :class:`swarm.geometry.Pose2`."""
+
     x_m: float
     y_m: float
     theta_rad: float  # heading, counter-clockwise from world x
@@ -134,13 +137,13 @@ class Pose2:
 class RobotPlan:
     """One robot's start pose and goal position (``[[robots]]`` in the file)."""
 
-    start: Pose2
+    start: StartPose
     goal_x_m: float
     goal_y_m: float
 
     def __post_init__(self) -> None:
-        if not isinstance(self.start, Pose2):
-            raise ConfigError("start", f"must be a Pose2, got {type_name(self.start)}")
+        if not isinstance(self.start, StartPose):
+            raise ConfigError("start", f"must be a StartPose, got {type_name(self.start)}")
         # In the file these are goal = {x_m, y_m}; name the errors that way.
         for axis in ("x_m", "y_m"):
             value = check_real(

@@ -131,7 +131,7 @@ def _table_prefixes() -> dict[str, tuple[type, ...]]:
     for f in dataclasses.fields(scenario_module.Scenario):
         kind = hints[f.name]
         if f.name == "robots":
-            continue  # [[robots]]: start = Pose2, goal = {x_m, y_m}; checked below
+            continue  # [[robots]]: start = StartPose, goal = {x_m, y_m}; checked below
         if dataclasses.is_dataclass(kind):
             prefixes[f.name] = (typing.cast(type, kind),)
             continue
@@ -163,7 +163,7 @@ def test_every_scenario_field_is_in_the_scenario_guide(gen: ModuleType) -> None:
                 for f in dataclasses.fields(cls)
                 if f.name not in derived.get(prefix, {})
             ]
-    expected += [f"robots[].start.{f.name}" for f in dataclasses.fields(scenario_module.Pose2)]
+    expected += [f"robots[].start.{f.name}" for f in dataclasses.fields(scenario_module.StartPose)]
     expected += ["robots[].goal.x_m", "robots[].goal.y_m"]
     expected = list(dict.fromkeys(expected))
     assert "control.k1_per_s" in expected and "obstacles[].waypoints_m" in expected

@@ -12,12 +12,12 @@ import pytest
 
 from hw_adapter import mapping
 from hw_adapter.mapping import (
-    Limits,
+    CommandLimits,
     MappingConfig,
     MappingError,
     MappingState,
-    Pose2D,
 )
+from swarm.geometry import Pose2
 from swarm.messages import Cmd, Odom, Scan
 from tests.fakes.ros import STAMP_NS, TS, laser_scan, odometry
 
@@ -201,7 +201,7 @@ def test_bad_quaternion_is_refused() -> None:
 
 def test_pose_is_relative_to_the_start_and_placed_at_the_start_pose() -> None:
     """The robot's odometry frame starts at (1, −0.5, 0.3); the scenario start is (−2, 0, 0)."""
-    config = MappingConfig(start=Pose2D(x_m=-2.0, y_m=0.0, theta_rad=0.0))
+    config = MappingConfig(start=Pose2(x_m=-2.0, y_m=0.0, theta_rad=0.0))
     x0, y0, th0 = 1.0, -0.5, 0.3
     first, state = mapping.odom_from_ros(odometry(x=x0, y=y0, yaw=th0), MappingState(), config)
     assert (first.x_m, first.y_m, first.theta_rad) == pytest.approx((-2.0, 0.0, 0.0), abs=1e-12)
@@ -216,12 +216,12 @@ def test_pose_is_relative_to_the_start_and_placed_at_the_start_pose() -> None:
     assert (odom.x_m, odom.y_m, odom.theta_rad) == pytest.approx((-2.0, 1.0, 0.0), abs=1e-12)
     # headings wrap to (−π, π]
     turned = odometry(x=x0, y=y0, yaw=th0 + 3.0, stamp_ns=STAMP_NS + 3 * 10**9)
-    odom, _ = mapping.odom_from_ros(turned, state, MappingConfig(start=Pose2D(0.0, 0.0, 1.0)))
+    odom, _ = mapping.odom_from_ros(turned, state, MappingConfig(start=Pose2(0.0, 0.0, 1.0)))
     assert odom.theta_rad == pytest.approx(4.0 - 2 * math.pi)
 
 
 def test_absolute_pose_and_body_twist() -> None:
-    config = MappingConfig(relative_pose=False, start=Pose2D(5.0, 5.0, 1.0))  # start unused
+    config = MappingConfig(relative_pose=False, start=Pose2(5.0, 5.0, 1.0))  # start unused
     odom, _ = mapping.odom_from_ros(
         odometry(x=0.4, y=-0.2, yaw=0.1, v=0.15, omega=-0.7), MappingState(), config
     )
@@ -234,7 +234,7 @@ def test_absolute_pose_and_body_twist() -> None:
 
 
 def test_cmd_to_twist_stamped_is_clamped_and_stamped() -> None:
-    config = MappingConfig(limits=Limits(v_max_mps=0.22, omega_max_radps=2.84))
+    config = MappingConfig(limits=CommandLimits(v_max_mps=0.22, omega_max_radps=2.84))
     cmd = Cmd(t_s=1.0, tick=3, v_mps=1.0, omega_radps=-5.0)
     msg = mapping.cmd_to_ros(cmd, config, stamp_ns=STAMP_NS, types=mapping.rosbags_types())
     assert msg.__msgtype__ == mapping.TWIST_STAMPED
@@ -254,7 +254,9 @@ def test_cmd_to_twist_stamped_is_clamped_and_stamped() -> None:
 
 
 def test_cmd_to_twist() -> None:
-    config = MappingConfig(cmd_type="twist", limits=Limits(v_max_mps=0.1, omega_max_radps=1.0))
+    config = MappingConfig(
+        cmd_type="twist", limits=CommandLimits(v_max_mps=0.1, omega_max_radps=1.0)
+    )
     msg = mapping.cmd_to_ros(
         Cmd(t_s=0.0, tick=0, v_mps=0.05, omega_radps=2.0),
         config,
