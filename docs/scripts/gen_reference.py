@@ -526,18 +526,31 @@ SUMMARY_FIELDS: dict[str, str] = {
 
 
 def summary_keys() -> list[str]:
-    """The keys of the dict literal ``swarm.metrics.summarize`` returns, in order."""
-    tree = ast.parse(inspect.getsource(metrics.summarize))
+    """The keys of the dict literal ``swarm.metrics.summarize`` returns, in order; a
+    ``**helper(...)`` entry contributes the keys of the dict literal that helper returns."""
+    keys = _returned_keys(metrics.summarize)
+    if not keys:
+        raise ReferenceError("swarm.metrics.summarize: no `return {...}` dict literal found")
+    return keys
+
+
+def _returned_keys(function: Any) -> list[str]:
+    tree = ast.parse(inspect.getsource(function))
     found: list[str] = []
     for node in ast.walk(tree):
-        if isinstance(node, ast.Return) and isinstance(node.value, ast.Dict):
-            found = [
-                k.value
-                for k in node.value.keys
-                if isinstance(k, ast.Constant) and isinstance(k.value, str)
-            ]
-    if not found:
-        raise ReferenceError("swarm.metrics.summarize: no `return {...}` dict literal found")
+        if not (isinstance(node, ast.Return) and isinstance(node.value, ast.Dict)):
+            continue
+        found = []
+        for key, value in zip(node.value.keys, node.value.values, strict=True):
+            if isinstance(key, ast.Constant) and isinstance(key.value, str):
+                found.append(key.value)
+            elif (
+                key is None
+                and isinstance(value, ast.Call)
+                and isinstance(value.func, ast.Name)
+                and hasattr(metrics, value.func.id)
+            ):
+                found += _returned_keys(getattr(metrics, value.func.id))
     return found
 
 

@@ -219,6 +219,7 @@ class CbfMode:
         self.source = source
         n_rows = 2 + setup.config.max_neighbors + source.extra_rows + N_WALL_ROWS
         self.qp = DenseQp(n_rows=n_rows, plugin=setup.qp_plugin)
+        self._side_cone_rad = math.radians(setup.config.keep_right_side_cone_deg)
 
     def initial_state(self) -> ModeState:
         return self.source.initial_state()
@@ -251,7 +252,10 @@ class CbfMode:
                 omega_max_radps=rob.limits.omega_max_radps,
             )
         rows = qp_rows(barrier, heading=(c, s), box=(lo, hi, zn_lo, zn_hi))
-        res = self._solve(rows, barrier, min_h)
+        self.qp.set_rows(rows)
+        res = self.qp.solve()
+        if not res.ok and min_h < 0.0:
+            res = self._recover(rows, barrier)
         if res.ok:
             z = res.x
             z0, z1 = z
@@ -282,7 +286,7 @@ class CbfMode:
             horizon_s=cfg.keep_right_horizon_s,
             clearance_m=cfg.keep_right_clearance_m,
             side_miss_m=cfg.keep_right_side_miss_m,
-            side_cone_rad=math.radians(cfg.keep_right_side_cone_deg),
+            side_cone_rad=self._side_cone_rad,
         )
 
     def _preferred_velocity(self, p: Vec2, t_s: float) -> Vec2:
@@ -348,21 +352,16 @@ class CbfMode:
                 return (fx, fy)
         return z_nom
 
-    def _solve(self, rows: list[QpRow], barrier: list[Row], min_h: float) -> QpResult:
-        qp = self.qp
-        qp.set_rows(rows)
-        res = qp.solve()
-        if not res.ok and min_h < 0.0:
-            # Jointly infeasible recovery (a robot pressed from several sides): fall back to the
-            # weakest acceptable demand on the intruded rows — the intrusions stop deepening —
-            # before giving up and braking. Everyone at rest satisfies it with z = 0, so a jam
-            # of stopped robots can still turn and creep out of it instead of freezing.
-            for i, row in enumerate(barrier, start=2):
-                if row.h < 0.0:
-                    rows[i] = (row.ax, row.ay, row.b_floor, math.inf)
-            qp.set_rows(rows)
-            res = qp.solve()
-        return res
+    def _recover(self, rows: list[QpRow], barrier: list[Row]) -> QpResult:
+        """Jointly infeasible inside a margin (a robot pressed from several sides): solve again
+        with the weakest acceptable demand on the intruded rows — the intrusions stop deepening
+        — before giving up and braking. Everyone at rest satisfies it with z = 0, so a jam of
+        stopped robots can still turn and creep out of it instead of freezing."""
+        for i, row in enumerate(barrier, start=2):
+            if row.h < 0.0:
+                rows[i] = (row.ax, row.ay, row.b_floor, math.inf)
+        self.qp.set_rows(rows)
+        return self.qp.solve()
 
     def _guarded(
         self, z: Vec2, v_cmd: float, odom: Odom, barrier: list[Row], dt: float
