@@ -98,7 +98,6 @@ services:
     command:
       - swarm
       - dashboard
-      - --scenario
       - ${SCENARIO:-circle}
       - --connect
       - ${ROUTER:-tcp/router:7447}

@@ -125,8 +125,7 @@ def test_services_ports_replicas_and_pinned_router() -> None:
     assert int(_flag(world, "--wait-for")) == replicas
 
     # The dashboard serves the web viewer on published ports, the same numbers inside and out.
-    assert dash[:2] == ["swarm", "dashboard"] and "--serve-web" in dash
-    assert _flag(dash, "--scenario") == "circle"
+    assert dash[:3] == ["swarm", "dashboard", "circle"] and "--serve-web" in dash
     web, grpc = _flag(dash, "--web-port"), _flag(dash, "--grpc-port")
     assert s["dashboard"]["ports"] == [f"{web}:{web}", f"{grpc}:{grpc}"]
     assert (web, grpc) == ("9090", "9877")
@@ -137,7 +136,7 @@ def test_environment_variables_drive_the_deployment() -> None:
     assert int(s["agent"]["deploy"]["replicas"]) == 10
     assert _flag(s["world"]["command"], "--wait-for") == "10"
     assert s["world"]["command"][2] == "circle10"
-    assert _flag(s["dashboard"]["command"], "--scenario") == "circle10"
+    assert s["dashboard"]["command"][2] == "circle10"
     for name in CLIENTS:
         assert _flag(s[name]["command"], "--connect") == "tcp/lab-pc:7447"
     s = load_compose(env={"DASHBOARD_WEB_PORT": "8080", "DASHBOARD_GRPC_PORT": "8081"})
