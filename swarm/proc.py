@@ -25,6 +25,17 @@ class Exit(IntEnum):
     INTERRUPTED = 130  # Ctrl-C or SIGTERM (128 + SIGINT, the shell's convention)
 
 
+# What each status means to a user; the CLI reference is generated from this.
+EXIT_MEANING: dict[Exit, str] = {
+    Exit.OK: "success",
+    Exit.FAILED: "failed (a process of the run died, or a node could not do its job)",
+    Exit.BAD_INPUT: "bad input (scenario file, arguments, a missing optional dependency)",
+    Exit.NO_ROUTER: "no router reachable",
+    Exit.JOIN_REFUSED: "join refused",
+    Exit.INTERRUPTED: "interrupted (Ctrl-C or SIGTERM)",
+}
+
+
 # --- logging: one format for every node, which tests and log readers parse ---------------------
 
 LOG_LEVELS = ("debug", "info", "warning", "error")

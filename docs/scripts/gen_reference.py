@@ -46,6 +46,7 @@ import swarm.metrics as metrics
 import swarm.scenario as scenario_module
 from swarm.app.cli import build_parser
 from swarm.modes import MODE_NAMES
+from swarm.proc import EXIT_MEANING
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO_MARKER = "<!-- generated: scenario-fields -->"
@@ -288,8 +289,7 @@ def cli_reference() -> str:
         generated_note("`swarm.app.cli.build_parser()`"),
         "Every command is `swarm COMMAND ...`; every node is also runnable as "
         "`python -m world`, `python -m agent`, `python -m hw_adapter`.\n",
-        "Exit status: 0 success, 2 bad input (scenario file, arguments), 3 no router reachable, "
-        "4 join refused, 130 interrupted (Ctrl-C or SIGTERM).\n",
+        "Exit status: " + ", ".join(f"{int(c)} {m}" for c, m in EXIT_MEANING.items()) + ".\n",
     ]
     commands = list(walk_parser(parser))
     out.append("| command | what it does |\n|---|---|")

@@ -1,8 +1,8 @@
 """The front door: ``swarm run | world | agent | ... | bench``, dispatched from :data:`COMMANDS`.
 
-Exit status: :class:`swarm.proc.Exit` (0 success, 2 bad input, 3 no router, 4 join refused,
-130 interrupted). A run that finished but failed its safety checks is not an error: the
-summary says so.
+Exit status: :class:`swarm.proc.Exit` (0 success, 1 a process of the run died, 2 bad input,
+3 no router, 4 join refused, 130 interrupted). A run that finished but failed its safety checks
+is not an error: the summary says so.
 """
 
 from __future__ import annotations
@@ -161,11 +161,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 info=f"t={p.t_s:6.1f} s  reached {p.reached}/{len(scenario.robots)}  min sep {sep}",
             )
 
+        failed = False  # a process of the run died (Zenoh transport)
         try:
             if args.transport == "inprocess":
                 run_inprocess(scenario, out, on_progress=on_progress)
             else:
-                status = run_zenoh(
+                outcome = run_zenoh(
                     scenario,
                     out / "scenario.toml",
                     out,
@@ -175,13 +176,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     dashboard=_dashboard_sinks(args, out),
                     acl=args.acl,
                 )
-                if status != 0:
+                failed = not outcome.ok
+                if outcome.world_status != 0:
                     console.print(
-                        f"[bold red]the world exited with status {status}[/] "
+                        f"[bold red]the world exited with status {outcome.world_status}[/] "
                         f"(logs in {out / 'logs'})"
                     )
                     if not (out / "record.msgpack").exists():
-                        return status
+                        return Exit.FAILED if outcome.world_status < 0 else outcome.world_status
+                for name in outcome.died:
+                    console.print(
+                        f"[bold red]{name} died during the run[/] (logs in {out / 'logs'})"
+                    )
         except KeyboardInterrupt:
             console.print("[yellow]interrupted: writing the summary of what ran[/]")
             write_report(out, wall_time_s=time.perf_counter() - wall0)
@@ -189,7 +195,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     summary = write_report(out, wall_time_s=time.perf_counter() - wall0, animation=args.animation)
     print_summary(summary, Console())
     console.print(f"run folder: [bold]{out}[/] (report.md, summary.json, plots)")
-    return 0
+    # The report is written either way; a run in which a process died is not a success.
+    return Exit.FAILED if failed else Exit.OK
 
 
 def _dashboard_sinks(args: argparse.Namespace, run_dir: Path) -> list[str] | None:

@@ -101,6 +101,19 @@ class Swarm:
             c.log.close()
 
 
+@dataclass(frozen=True)
+class RunOutcome:
+    """How a run over Zenoh ended: the world's exit status and every other process of the run
+    that had died (with a non-zero status) before the world ended."""
+
+    world_status: int
+    died: tuple[str, ...] = ()  # "agent2 (status -9)", in start order
+
+    @property
+    def ok(self) -> bool:
+        return self.world_status == 0 and not self.died
+
+
 def run_zenoh(
     scenario: Scenario,
     scenario_file: Path,
@@ -112,8 +125,8 @@ def run_zenoh(
     on_progress: Callable[[Progress], None] | None = None,
     dashboard: list[str] | None = None,
     acl: bool = False,
-) -> int:
-    """Run the swarm over Zenoh; returns the world's exit status. ``dashboard``: the sink
+) -> RunOutcome:
+    """Run the swarm over Zenoh; returns how it ended. ``dashboard``: the sink
     arguments of a `swarm dashboard` to start beside it (None: no dashboard). ``acl``: the
     embedded router enforces `swarm acl`'s access control (written to RUN_DIR/acl) and every
     process connects with its own credentials."""
@@ -149,7 +162,15 @@ def run_zenoh(
             user, password = read_credentials(creds[DASHBOARD_USER])
             watcher = replace(watcher, user=user, password=password)
         _watch(scenario, world, watcher, keys, on_progress)
-        return world.proc.wait()
+        world_status = world.proc.wait()
+        # Polled before the swarm is stopped: a process that ended on its own with a non-zero
+        # status died during the run (a crash, a kill); SIGTERM at the end is not that.
+        died = tuple(
+            f"{c.name} (status {c.proc.returncode})"
+            for c in swarm.children
+            if c is not world and c.proc.poll() not in (None, 0)
+        )
+        return RunOutcome(world_status, died)
     finally:
         _stop_swarm(swarm)
 

@@ -150,7 +150,9 @@ def run_realtime(
             said[0] = now
             on_progress(f"N={n}: t={p.t_s:5.1f}/{seconds:.0f} s, reached {p.reached}/{n}")
 
-    status = run_zenoh(scenario, scenario_file, run_dir, realtime=True, on_progress=progress)
+    status = run_zenoh(
+        scenario, scenario_file, run_dir, realtime=True, on_progress=progress
+    ).world_status
     summary_file = run_dir / "summary.json"
     if not summary_file.exists():  # the world died before writing its summary: from the record
         write_summary(summarize(read_record(run_dir)), summary_file)

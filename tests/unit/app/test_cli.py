@@ -60,10 +60,19 @@ def test_every_command_exits_bad_input_before_opening_a_session(
 
 def test_exit_codes_are_the_documented_ones() -> None:
     readme = (Path(__file__).parents[3] / "README.md").read_text()
-    documented = "0 success, 2 bad input (scenario file, arguments), 3 no router, 4 join refused"
-    assert documented in readme.replace("\n", " ")
-    assert (Exit.OK, Exit.BAD_INPUT, Exit.NO_ROUTER, Exit.JOIN_REFUSED) == (0, 2, 3, 4)
-    assert Exit.INTERRUPTED == 130
+    flat = " ".join(readme.split())
+    documented = {
+        Exit.OK: "0 success",
+        Exit.FAILED: "1 failed",
+        Exit.BAD_INPUT: "2 bad input",
+        Exit.NO_ROUTER: "3 no router",
+        Exit.JOIN_REFUSED: "4 join refused",
+        Exit.INTERRUPTED: "130 interrupted",
+    }
+    assert set(documented) == set(Exit)
+    for code, text in documented.items():
+        assert text in flat, text
+        assert text.startswith(f"{int(code)} ")
 
 
 def test_a_bad_robot_id_is_an_argument_error(capsys: pytest.CaptureFixture[str]) -> None:

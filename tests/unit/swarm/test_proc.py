@@ -12,9 +12,11 @@ import pytest
 import zenoh
 
 from swarm.proc import (
+    EXIT_MEANING,
     LOG_FORMAT,
     LOG_LINE,
     LOG_TIME_FORMAT,
+    Exit,
     add_log_arguments,
     setup_logging,
     stop_on_signals,
@@ -71,3 +73,8 @@ def test_publisher_options_block_only_in_lockstep(
 ) -> None:
     opts = publisher_options(lockstep=lockstep)
     assert opts == {"congestion_control": congestion, "reliability": zenoh.Reliability.RELIABLE}
+
+
+def test_every_exit_status_has_its_meaning() -> None:
+    assert list(EXIT_MEANING) == list(Exit)  # the CLI reference lists them in this order
+    assert all(meaning.strip() for meaning in EXIT_MEANING.values())
