@@ -39,6 +39,7 @@ from agent.control.controller import Controller
 from agent.control.pipeline import ModeState, Observation
 from agent.outbox import PUBLISH_PHASE, READ_PHASE, PhasedOutbox
 from agent.telemetry import telemetry_message
+from swarm.counters import Counters
 from swarm.faults import (
     FaultConfig,
     FaultInjector,
@@ -85,7 +86,7 @@ class AgentNode:
         self.cfg = config
         self.keys = config.keys
         self.declared: list[str] = []  # every key expression this node subscribed to
-        self.decode_errors = 0
+        self.counters = Counters(log)  # dropped, implausible, faults: reported in telemetry
         self._odom: queue.Queue[tuple[Odom, float | None]] = queue.Queue()  # (odom, stamp)
         self._faults = FaultInjector(config.faults) if config.faults.active else None
         self._stale = RateLimitedLog(log)
@@ -96,6 +97,10 @@ class AgentNode:
         self._world_alive = threading.Event()
         self._world_seen = False
         self._rejoin = threading.Event()
+
+    @property
+    def decode_errors(self) -> int:
+        return self.counters["decode_errors"]
 
     # --- joining ------------------------------------------------------------------------------
     def join(
@@ -117,8 +122,7 @@ class AgentNode:
                 try:
                     a = Assignment.decode(reply.ok.payload.to_bytes())
                 except DecodeError as exc:
-                    self.decode_errors += 1
-                    log.warning("bad assignment: %s", exc)
+                    self.counters.count("decode_errors", self.keys.join, f"bad assignment: {exc}")
                     continue
                 if not a.ok:
                     raise JoinRefusedError(a.error)
@@ -146,9 +150,7 @@ class AgentNode:
             try:
                 msg = decode(sample.payload.to_bytes())
             except DecodeError as exc:
-                with self._lock:
-                    self.decode_errors += 1
-                log.debug("dropped %s: %s", sample.key_expr, exc)
+                self.counters.count("decode_errors", str(sample.key_expr), str(exc))
                 return
             if stamped:
                 ts = sample.timestamp
@@ -182,8 +184,7 @@ class AgentNode:
             try:
                 out.append(decode(sample.payload.to_bytes()))
             except DecodeError as exc:
-                self.decode_errors += 1
-                log.debug("dropped %s: %s", sample.key_expr, exc)
+                self.counters.count("decode_errors", str(sample.key_expr), str(exc))
         return out
 
     def _drain_peers(self) -> None:
