@@ -3,303 +3,116 @@
 Exit status: :class:`swarm.proc.Exit` (0 success, 1 a process of the run died, 2 bad input,
 3 no router, 4 join refused, 130 interrupted). A run that finished but failed its safety checks
 is not an error: the summary says so.
+
+Each command names the module that implements it, imported only when that command runs (or
+when the whole parser is built, for ``swarm --help`` and the generated reference): importing
+every command costs ~2 s, and ``swarm router`` or ``swarm agent`` is started once per process
+of every run. This is the one place where project modules are imported by name (see
+docs/architecture.md); a unit test keeps the names true.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import importlib
 import sys
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
-
-import tomli_w
-from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-from rich.text import Text
-
-from agent.cli import add_agent_arguments
-from agent.cli import run_from_args as run_agent
-from dashboards.cli import add_dashboard_arguments, add_sink_arguments
-from dashboards.cli import run_from_args as run_dashboard
-from dashboards.compare import (
-    NotARunError,
-    compare_json,
-    compare_table,
-    load_runs,
-    write_compare_plot,
-)
-from dashboards.replay import add_replay_arguments
-from dashboards.replay import run_from_args as run_replay
-from dashboards.report import write_report
-from dashboards.summary_table import print_summary
-from hw_adapter.cli import add_hw_arguments
-from hw_adapter.cli import run_from_args as run_hw
-from swarm.app.bench.cli import add_bench_arguments, run_bench
-from swarm.app.launcher import run_zenoh
-from swarm.app.report import RecordedScans
-from swarm.app.router import add_router_arguments
-from swarm.app.router import run_from_args as run_router
-from swarm.app.runner import run_inprocess
-from swarm.app.security import add_acl_arguments, add_certs_arguments, run_acl, run_certs
-from swarm.args import add_scenario_argument, add_scenario_overrides, scenario_from_args
-from swarm.proc import Exit, sigterm_as_interrupt
-from swarm.scenario import ScenarioError, scenario_to_dict, shipped_scenarios
-from world.episode import Progress as RunProgress
-from world.node import add_world_arguments
-from world.node import run_from_args as run_world
-
-
-def _add_run_arguments(run: argparse.ArgumentParser) -> None:
-    add_scenario_argument(run)
-    add_scenario_overrides(run)
-    run.add_argument(
-        "--transport",
-        choices=["zenoh", "inprocess"],
-        default="zenoh",
-        help="zenoh: router, world and one process per agent (default); "
-        "inprocess: world and controllers stepped in one process",
-    )
-    run.add_argument(
-        "--connect",
-        default=None,
-        metavar="ENDPOINT",
-        help="use this router instead of starting an embedded one",
-    )
-    run.add_argument("--realtime", action="store_true", help="wall-clock ticks (default: lockstep)")
-    run.add_argument(
-        "--acl",
-        action="store_true",
-        help="the embedded router enforces access control: each process gets its own "
-        "credentials (RUN_DIR/acl, written by the same code as `swarm acl`)",
-    )
-    run.add_argument(
-        "--dashboard",
-        action="store_true",
-        help="start the rerun dashboard beside the swarm (Zenoh transport); its sinks are "
-        "--save, --spawn and --serve-web (default: --save RUN_DIR/dashboard.rrd)",
-    )
-    add_sink_arguments(run, ports=False, when="with --dashboard: ")
-    run.add_argument(
-        "--out", type=Path, default=None, help="run folder (default: runs/<scenario>-<UTC time>)"
-    )
-    run.add_argument("--quiet", action="store_true", help="no progress bar")
-    run.add_argument(
-        "--animation", action="store_true", help="also write animation.gif (10–40 s more)"
-    )
-
-
-def _add_report_arguments(report: argparse.ArgumentParser) -> None:
-    report.add_argument("run_dir", type=Path)
-    report.add_argument("--no-animation", action="store_true", help="skip animation.gif")
-    report.add_argument(
-        "--lidar-of",
-        type=int,
-        default=None,
-        metavar="K",
-        help="draw robot K's LIDAR returns in animation.gif (ray-cast from the recorded poses)",
-    )
-
-
-def _add_compare_arguments(compare: argparse.ArgumentParser) -> None:
-    compare.add_argument(
-        "run_dirs", type=Path, nargs="+", metavar="RUN_DIR", help="run folders (of swarm run)"
-    )
-    compare.add_argument(
-        "--out",
-        type=Path,
-        default=Path("compare.png"),
-        metavar="FILE.png",
-        help="the plot: min separation and robots reached over time (default: ./compare.png)",
-    )
-    compare.add_argument("--json", action="store_true", help="print the table as JSON only")
-
-
-def _no_arguments(p: argparse.ArgumentParser) -> None:
-    pass
-
-
-def _cmd_run(args: argparse.Namespace) -> int:
-    console = Console(stderr=True)
-    sigterm_as_interrupt()  # SIGTERM ends the run like Ctrl-C does
-    if args.acl and (args.connect is not None or args.transport != "zenoh"):
-        console.print(
-            "[bold red]error:[/] --acl configures the embedded router: not with --connect "
-            "(configure that router with `swarm acl`) or --transport inprocess"
-        )
-        return Exit.BAD_INPUT
-    try:
-        scenario = scenario_from_args(args)
-    except (ScenarioError, FileNotFoundError, ValueError) as exc:
-        console.print(f"[bold red]error:[/] {exc}")
-        return Exit.BAD_INPUT
-    out = (
-        args.out
-        or Path("runs") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}"
-    )
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "scenario.toml").write_text(tomli_w.dumps(scenario_to_dict(scenario)))
-    wall0 = time.perf_counter()
-    with Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        TextColumn("{task.fields[info]}"),
-        TimeRemainingColumn(),
-        console=console,
-        disable=args.quiet,
-        transient=True,
-    ) as bar:
-        task = bar.add_task(scenario.name, total=1.0, info="")
-
-        def on_progress(p: RunProgress) -> None:
-            sep = "—" if p.min_separation_m == float("inf") else f"{p.min_separation_m:.3f} m"
-            bar.update(
-                task,
-                completed=(p.tick + 1) / p.n_ticks,
-                info=f"t={p.t_s:6.1f} s  reached {p.reached}/{len(scenario.robots)}  min sep {sep}",
-            )
-
-        failed = False  # a process of the run died (Zenoh transport)
-        try:
-            if args.transport == "inprocess":
-                run_inprocess(scenario, out, on_progress=on_progress)
-            else:
-                outcome = run_zenoh(
-                    scenario,
-                    out / "scenario.toml",
-                    out,
-                    connect=args.connect,
-                    realtime=args.realtime,
-                    on_progress=on_progress,
-                    dashboard=_dashboard_sinks(args, out),
-                    acl=args.acl,
-                )
-                failed = not outcome.ok
-                if outcome.world_status != 0:
-                    console.print(
-                        f"[bold red]the world exited with status {outcome.world_status}[/] "
-                        f"(logs in {out / 'logs'})"
-                    )
-                    if not (out / "record.msgpack").exists():
-                        return Exit.FAILED if outcome.world_status < 0 else outcome.world_status
-                for name in outcome.died:
-                    console.print(
-                        f"[bold red]{name} died during the run[/] (logs in {out / 'logs'})"
-                    )
-        except KeyboardInterrupt:
-            console.print("[yellow]interrupted: writing the summary of what ran[/]")
-            write_report(out, wall_time_s=time.perf_counter() - wall0)
-            return Exit.INTERRUPTED
-    summary = write_report(out, wall_time_s=time.perf_counter() - wall0, animation=args.animation)
-    print_summary(summary, Console())
-    console.print(f"run folder: [bold]{out}[/] (report.md, summary.json, plots)")
-    # The report is written either way; a run in which a process died is not a success.
-    return Exit.FAILED if failed else Exit.OK
-
-
-def _dashboard_sinks(args: argparse.Namespace, run_dir: Path) -> list[str] | None:
-    """The `swarm dashboard` sink arguments for ``swarm run --dashboard ...`` (None: none)."""
-    if not args.dashboard:
-        return None
-    sinks = ["--spawn"] if args.spawn else []
-    sinks += ["--serve-web"] if args.serve_web else []
-    if args.save is not None or not sinks:
-        sinks += ["--save", str((args.save or run_dir / "dashboard.rrd").resolve())]
-    return sinks
-
-
-def _cmd_report(args: argparse.Namespace) -> int:
-    try:
-        summary = write_report(
-            args.run_dir,
-            animation=not args.no_animation,
-            lidar_of=args.lidar_of,
-            scans_of=RecordedScans,
-        )
-    except (FileNotFoundError, ValueError) as exc:
-        Console(stderr=True).print(f"[bold red]error:[/] {exc}")
-        return Exit.BAD_INPUT
-    print_summary(summary, Console())
-    if summary["partial"]:
-        Console().print(
-            f"[yellow]partial record[/]: the run did not end cleanly; reported up to "
-            f"t = {summary['sim_time_s']:.2f} s ({summary['ticks']} ticks)"
-        )
-    return 0
-
-
-def _cmd_compare(args: argparse.Namespace) -> int:
-    try:
-        runs = load_runs(args.run_dirs)
-    except NotARunError as exc:
-        Console(stderr=True, soft_wrap=True).print(Text.assemble(("error: ", "bold red"), str(exc)))
-        return Exit.BAD_INPUT
-    plot = write_compare_plot(runs, args.out)
-    if args.json:
-        print(json.dumps(compare_json(runs, plot_path=plot)))
-    else:
-        console = Console()
-        console.print(compare_table(runs))
-        console.print(Text(f"plot written to {plot}"))
-    return 0
-
-
-def _cmd_scenarios(args: argparse.Namespace) -> int:
-    print("\n".join(shipped_scenarios()))
-    return Exit.OK
 
 
 @dataclass(frozen=True)
 class Command:
     help: str
-    add_arguments: Callable[[argparse.ArgumentParser], None]
-    run: Callable[[argparse.Namespace], int]
+    module: str  # the module that implements it
+    add: str = "add_arguments"  # its function that declares the flags
+    runs: str = "run_from_args"  # its function that runs the parsed arguments
+
+    def _attr(self, name: str) -> Callable[..., object]:
+        fn: Callable[..., object] = getattr(importlib.import_module(self.module), name)
+        return fn
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        self._attr(self.add)(parser)
+
+    def run(self, args: argparse.Namespace) -> int:
+        status = self._attr(self.runs)(args)
+        assert isinstance(status, int)
+        return status
 
 
-# Every subcommand: its help line, its flags and what runs it (in `swarm --help` order).
+# Every subcommand: its help line and where it lives (in `swarm --help` order).
 COMMANDS: dict[str, Command] = {
-    "run": Command("run a scenario and write its run folder", _add_run_arguments, _cmd_run),
-    "world": Command("the world simulator node", add_world_arguments, run_world),
-    "agent": Command("one robot's agent node", add_agent_arguments, run_agent),
-    "router": Command("an embedded Zenoh router", add_router_arguments, run_router),
-    "hw": Command("hardware adapter: one real TurtleBot over ROS 2", add_hw_arguments, run_hw),
+    "run": Command(
+        "run a scenario and write its run folder",
+        "swarm.app.commands",
+        "add_run_arguments",
+        "run_run",
+    ),
+    "world": Command("the world simulator node", "world.node", "add_world_arguments"),
+    "agent": Command("one robot's agent node", "agent.cli", "add_agent_arguments"),
+    "router": Command("an embedded Zenoh router", "swarm.app.router", "add_router_arguments"),
+    "hw": Command(
+        "hardware adapter: one real TurtleBot over ROS 2", "hw_adapter.cli", "add_hw_arguments"
+    ),
     "dashboard": Command(
-        "live rerun view of a running swarm (read-only)", add_dashboard_arguments, run_dashboard
+        "live rerun view of a running swarm (read-only)",
+        "dashboards.cli",
+        "add_dashboard_arguments",
     ),
     "report": Command(
         "(re)write summary.json, plots, animation.gif and report.md",
-        _add_report_arguments,
-        _cmd_report,
+        "swarm.app.commands",
+        "add_report_arguments",
+        "run_report",
     ),
     "compare": Command(
         "runs side by side: one summary table and one plot over time",
-        _add_compare_arguments,
-        _cmd_compare,
+        "swarm.app.commands",
+        "add_compare_arguments",
+        "run_compare",
     ),
     "replay": Command(
-        "replay a run folder into rerun (.rrd, viewer)", add_replay_arguments, run_replay
+        "replay a run folder into rerun (.rrd, viewer)", "dashboards.replay", "add_replay_arguments"
     ),
-    "acl": Command("router access control and per-process credentials", add_acl_arguments, run_acl),
-    "certs": Command("a private CA and TLS certificates (test)", add_certs_arguments, run_certs),
-    "scenarios": Command("list the shipped scenarios", _no_arguments, _cmd_scenarios),
-    "bench": Command("benchmarks (JSON out)", add_bench_arguments, run_bench),
+    "acl": Command(
+        "router access control and per-process credentials",
+        "swarm.app.security",
+        "add_acl_arguments",
+        "run_acl",
+    ),
+    "certs": Command(
+        "a private CA and TLS certificates (test)",
+        "swarm.app.security",
+        "add_certs_arguments",
+        "run_certs",
+    ),
+    "scenarios": Command(
+        "list the shipped scenarios", "swarm.app.commands", "no_arguments", "run_scenarios"
+    ),
+    "bench": Command(
+        "benchmarks (JSON out)", "swarm.app.bench.cli", "add_bench_arguments", "run_bench"
+    ),
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The whole CLI; with ``only``, the flags of that one command only (the others are
+    listed, without their flags, so that their modules are not imported)."""
     parser = argparse.ArgumentParser(
         prog="swarm", description="Safe, decentralized control of a TurtleBot swarm with CBFs."
     )
     sub = parser.add_subparsers(dest="command", required=True)
     for name, command in COMMANDS.items():
-        command.add_arguments(sub.add_parser(name, help=command.help))
+        p = sub.add_parser(name, help=command.help)
+        if only is None or name == only:
+            command.add_arguments(p)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    only = argv[0] if argv and argv[0] in COMMANDS else None
+    args = build_parser(only).parse_args(argv)
     return COMMANDS[args.command].run(args)
 
 

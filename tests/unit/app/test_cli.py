@@ -104,3 +104,43 @@ def test_agent_id_is_auto_or_k() -> None:
     assert build_parser().parse_args(["agent"]).id is None
     assert build_parser().parse_args(["agent", "--id", "auto"]).id is None
     assert build_parser().parse_args(["agent", "--id", "3"]).id == 3
+
+
+def test_every_command_resolves_to_its_module() -> None:
+    """The table names modules and functions as strings (imported on dispatch): each must exist,
+    take a parser and a Namespace, and live on the roof or in a node package."""
+    import importlib
+
+    from swarm.app.cli import COMMANDS
+
+    for name, command in COMMANDS.items():
+        module = importlib.import_module(command.module)
+        assert command.module.split(".")[0] in {
+            "swarm",
+            "agent",
+            "world",
+            "hw_adapter",
+            "dashboards",
+        }
+        assert callable(getattr(module, command.add)), (name, command.add)
+        assert callable(getattr(module, command.runs)), (name, command.runs)
+
+
+def test_one_command_parses_without_importing_the_others() -> None:
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import sys\nfrom swarm.app.cli import build_parser\n"
+            "build_parser('router')\n"
+            "print(','.join(m for m in ('agent.node', 'world.node', 'dashboards.report', "
+            "'swarm.app.bench.cli', 'casadi') if m in sys.modules))",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert out.stdout.strip() == ""
