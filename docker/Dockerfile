@@ -38,14 +38,16 @@ ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     MPLBACKEND=Agg \
     NUMBA_CACHE_DIR=/tmp/numba-cache
+# /data/acl: the compose volume of credentials takes its owner and mode (0700) from here.
 RUN useradd --create-home --uid 1000 --shell /bin/sh swarm \
- && mkdir -p /data/runs \
- && chown -R swarm:swarm /data
+ && mkdir -p /data/runs /data/acl \
+ && chown -R swarm:swarm /data \
+ && chmod 0700 /data/acl
 COPY --from=build /opt/venv /opt/venv
 COPY docker/healthcheck.py /usr/local/bin/swarm-healthcheck
 RUN chmod 0755 /usr/local/bin/swarm-healthcheck
 USER swarm
-# Run folders go to /data/runs (a named volume in docker-compose.yml).
+# Run folders go to /data/runs, credentials to /data/acl (named volumes in docker-compose.yml).
 WORKDIR /data
 # 7447: Zenoh (router); 9090, 9877: the dashboard's web viewer and its gRPC stream.
 EXPOSE 7447 9090 9877

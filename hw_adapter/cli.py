@@ -4,6 +4,7 @@ flags → :class:`hw_adapter.node.HwNodeConfig`, then :class:`hw_adapter.node.Hw
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import sys
 from collections.abc import Sequence
@@ -17,6 +18,7 @@ from hw_adapter.transports import (
     BackendUnavailableError,
     rclpy_available,
 )
+from swarm.acl import run_grants
 from swarm.args import add_id_argument, add_scenario_argument, scenario_name
 from swarm.config.flags import add_config_flags, config_values
 from swarm.geometry import Pose2
@@ -27,8 +29,11 @@ from swarm.session import (
     SessionConfig,
     SessionError,
     add_session_arguments,
+    secure_listener,
     session_from_args,
 )
+
+log = logging.getLogger("hw")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -52,7 +57,9 @@ def add_hw_arguments(p: argparse.ArgumentParser) -> None:
     # K, not auto: the adapter bridges one physical robot, whose id is the operator's choice.
     add_id_argument(p, auto=False, help="robot id K (keys robot/K/...)")
     p.add_argument("--backend", choices=BACKENDS, default=HwNodeConfig.backend)
-    add_session_arguments(p)  # the swarm's router: --connect, credentials, TLS
+    # The swarm's router (--connect, credentials, TLS), or the adapter listens as one itself on
+    # the robot (--listen: with access control unless --insecure-open).
+    add_session_arguments(p, listen=True)
     _add_ros_arguments(p)
     _add_limit_arguments(p)
     _add_stand_in_arguments(p)
@@ -174,15 +181,24 @@ def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
     domain_id = args.domain_id
     if domain_id is None:
         domain_id = int(os.environ.get("ROS_DOMAIN_ID") or 0)
+    keys = Keys(args.namespace)
+    n_robots = max(args.id + 1, len(scenario.robots) if scenario is not None else 0)
+    swarm_session = secure_listener(
+        session_from_args(args),
+        lambda: run_grants(keys, n_robots, hardware=True),
+        acl_dir=args.acl_dir,
+        insecure_open=args.insecure_open,
+        log=log,
+    )
     return HwNodeConfig(
         robot_id=args.id,
-        swarm_session=session_from_args(args),
+        swarm_session=swarm_session,
         ros_session=SessionConfig(
             mode=args.ros_mode,
             connect=tuple(args.ros_connect or [DEFAULT_ENDPOINT]),
             connect_timeout_ms=args.connect_timeout_ms,
         ),
-        keys=Keys(args.namespace),
+        keys=keys,
         backend=args.backend,
         ros_namespace=args.ros_namespace,
         domain_id=domain_id,

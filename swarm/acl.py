@@ -33,8 +33,14 @@ tells it of a matching subscriber, see :func:`with_listeners`).
 
 A client without valid credentials is refused at the handshake (its session does not open).
 
-Everything here is pure (builds dicts) but :func:`write_acl`, which writes the files, and the
-``swarm acl`` command at the end. Every key expression comes from :class:`swarm.keys.Keys`.
+Wherever a node listens beyond loopback (``swarm router``, ``swarm world --listen``, ``swarm hw
+--listen``) access control is on by default (:func:`access_decision`): the node writes
+credentials and this access control to a folder (:func:`default_acl_dir`) and enforces it;
+``--insecure-open`` turns it off, with a warning.
+
+Everything here is pure (builds dicts) but the files section at the end: :func:`write_acl`, which
+writes the files, reading them back, and :func:`claim_agent_credentials`. Every key expression
+comes from :class:`swarm.keys.Keys`.
 
 What an agent reads and sends beyond its odometry and commands follows the table of controller
 modes (:mod:`swarm.modes`): its ``scan`` only if a mode it may run reads one, every ``peer`` and
@@ -45,22 +51,27 @@ the mode of its run, grants that mode's alone.
 
 from __future__ import annotations
 
+import fcntl
+import ipaddress
 import json
 import os
 import secrets
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from swarm.keys import DEFAULT_ENDPOINT, Keys
-from swarm.modes import MODES, ModeSpec
+from swarm.modes import MODES, ModeSpec, mode_spec
 
 DEFAULT_LISTEN = DEFAULT_ENDPOINT  # the router listens where the nodes look for it
 WORLD = "world"
 DASHBOARD = "dashboard"
 ROUTER_CONFIG_FILE = "router.json5"
 DICTIONARY_FILE = "credentials.txt"  # the router's user:password list
+# `swarm router` does not know the swarm it routes for: its generated access control has
+# subjects for this many robots (agent-K and hw-K, K < 16; every shipped scenario has at most 10).
+DEFAULT_ROBOTS = 16
 MESSAGES = (
     "put",
     "delete",
@@ -191,6 +202,15 @@ def swarm_grants(
     return with_listeners(grants)
 
 
+def run_grants(
+    keys: Keys, n_robots: int, *, mode: str | None = None, hardware: bool = False
+) -> list[Grant]:
+    """The subjects of one run: its agents granted what ``mode`` reads and sends (every mode
+    if None), the world, a dashboard, and (``hardware``) the hardware adapters."""
+    modes = MODES if mode is None else (mode_spec(mode),)
+    return swarm_grants(keys, n_robots, hardware=hardware, modes=modes)
+
+
 def intersects(a: str, b: str) -> bool:
     """Whether two key expressions with whole-chunk ``*`` wildcards (ours) share a key."""
     ca, cb = a.split("/"), b.split("/")
@@ -276,8 +296,15 @@ def new_password() -> str:
     return secrets.token_urlsafe(24)
 
 
-def passwords(users: Iterable[str], *, make: Callable[[], str] = new_password) -> dict[str, str]:
-    out = {u: make() for u in users}
+def passwords(
+    users: Iterable[str],
+    *,
+    make: Callable[[], str] = new_password,
+    known: Mapping[str, str] | None = None,
+) -> dict[str, str]:
+    """One password per user: its ``known`` one, else a new one."""
+    known = known or {}
+    out = {u: known[u] if u in known else make() for u in users}
     for user, password in out.items():
         if ":" in password or "\n" in password or not password:
             raise ValueError(f"{user}: a password must be non-empty, without ':' or newline")
@@ -307,15 +334,109 @@ def read_credentials(path: Path) -> tuple[str, str]:
     return user, password
 
 
+# --- who must have access control: a node listening beyond loopback ---------------------------
+
+OPEN_LOOPBACK = "loopback"  # only this machine can reach the listener: open, as ever
+CONFIGURED = "configured"  # the operator gave an access control (swarm router --acl/--config)
+GENERATE = "generate"  # beyond loopback: generated credentials and access control
+INSECURE_OPEN = "insecure-open"  # beyond loopback, open on an explicit flag (with a warning)
+LOCAL_PROTOCOLS = ("unixsock-stream", "unixpipe")  # file-system locators: this machine only
+
+
+def is_loopback(endpoint: str) -> bool:
+    """Whether only this machine can reach a listener on ``endpoint`` (``proto/host:port``,
+    optionally ``#params``): 127.0.0.0/8, ``::1``, ``localhost``, or a Unix socket. An
+    unspecified (0.0.0.0, ``[::]``), LAN or named address is not: a name could resolve
+    anywhere, and this check looks nothing up."""
+    proto, _, rest = endpoint.partition("/")
+    if proto in LOCAL_PROTOCOLS:
+        return True
+    host, sep, _port = rest.split("#", 1)[0].rpartition(":")
+    if not sep:
+        return False
+    host = host.removeprefix("[").removesuffix("]")
+    if host.lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def beyond_loopback(listen: Iterable[str]) -> list[str]:
+    """The endpoints of ``listen`` that another machine may reach."""
+    return [ep for ep in listen if not is_loopback(ep)]
+
+
+def access_decision(listen: Sequence[str], *, configured: bool, insecure_open: bool) -> str:
+    """How a node listening on ``listen`` is protected (issue 24: wherever a node listens
+    beyond loopback, access control is on by default): :data:`CONFIGURED`,
+    :data:`OPEN_LOOPBACK`, :data:`GENERATE` or :data:`INSECURE_OPEN`. ValueError when an
+    access control is configured and ``insecure_open`` asks for none."""
+    if configured and insecure_open:
+        raise ValueError("--insecure-open contradicts the access control given (--acl/--config)")
+    if configured:
+        return CONFIGURED
+    if not beyond_loopback(listen):
+        return OPEN_LOOPBACK
+    return INSECURE_OPEN if insecure_open else GENERATE
+
+
+def listener_overrides(acl_dir: Path, grants: Iterable[Grant]) -> dict[str, str]:
+    """The Zenoh configuration (json5 path → json5 value) that makes a listening session
+    enforce ``grants`` against the dictionary in ``acl_dir`` (written by :func:`write_acl`)."""
+    return {
+        "access_control": json.dumps(access_control(grants)),
+        "transport/auth/usrpwd/dictionary_file": json.dumps(
+            str((acl_dir / DICTIONARY_FILE).resolve())
+        ),
+    }
+
+
+def default_acl_dir() -> Path:
+    """Where a listening node writes its generated credentials: ``$XDG_CONFIG_HOME/safeswarm/
+    acl`` (``~/.config/safeswarm/acl``), the same folder across restarts so that the clients'
+    credentials stay valid."""
+    base = os.environ.get("XDG_CONFIG_HOME") or str(Path.home() / ".config")
+    return Path(base) / "safeswarm" / "acl"
+
+
+def robot_of(user: str) -> int | None:
+    """K of an ``agent-K`` user name, else None."""
+    prefix = agent_user(0)[:-1]
+    rest = user.removeprefix(prefix)
+    return int(rest) if rest != user and rest.isdigit() else None
+
+
 # --- files (the only I/O here) -----------------------------------------------------------------
 
 
 def _write_private(path: Path, text: str) -> None:
-    """Write ``text`` to a file only its owner can read (0600 from creation, never wider)."""
+    """Write ``text`` to a file only its owner can read (0600 from creation, never wider). A
+    file that has that text already is left as it is: an agent's lock on it stays valid
+    (:func:`claim_agent_credentials`)."""
+    try:
+        if path.read_text() == text and path.stat().st_mode & 0o777 == 0o600:
+            return
+    except (OSError, UnicodeDecodeError):
+        pass
     path.unlink(missing_ok=True)
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     with os.fdopen(fd, "w") as f:
         f.write(text)
+
+
+def known_passwords(out_dir: Path, users: Iterable[str]) -> dict[str, str]:
+    """The passwords of ``users`` whose credentials file is in ``out_dir`` already."""
+    out = {}
+    for user in users:
+        path = out_dir / f"{user}.json"
+        if path.exists():
+            name, password = read_credentials(path)
+            if name != user:
+                raise ValueError(f"{path}: the credentials of {name!r}, not of {user!r}")
+            out[user] = password
+    return out
 
 
 def write_acl(
@@ -324,11 +445,28 @@ def write_acl(
     *,
     listen: Sequence[str],
     make_password: Callable[[], str] = new_password,
+    keep: bool = False,
 ) -> dict[str, Path]:
     """Write ``router.json5``, ``credentials.txt`` (the router's dictionary) and one
-    ``USER.json`` credentials file per subject, all mode 0600; returns name → path."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    creds = passwords([g.user for g in grants], make=make_password)
+    ``USER.json`` credentials file per subject, all mode 0600; returns name → path.
+    ``keep``: a subject whose credentials file exists keeps its password (a node restarted, a
+    compose file brought up again: the running clients' credentials stay valid)."""
+    out_dir.mkdir(parents=True, exist_ok=True, mode=0o700)  # a new folder: its owner's only
+    lock = os.open(out_dir, os.O_RDONLY)  # the folder itself: one writer at a time
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        users = [g.user for g in grants]
+        known = known_passwords(out_dir, users) if keep else {}
+        return _write_files(
+            out_dir, grants, passwords(users, make=make_password, known=known), listen
+        )
+    finally:
+        os.close(lock)  # and so the lock
+
+
+def _write_files(
+    out_dir: Path, grants: Sequence[Grant], creds: Mapping[str, str], listen: Sequence[str]
+) -> dict[str, Path]:
     written = {
         "router": out_dir / ROUTER_CONFIG_FILE,
         "dictionary": out_dir / DICTIONARY_FILE,
@@ -341,3 +479,24 @@ def write_acl(
         _write_private(path, json.dumps(client_credentials(user, password), indent=2) + "\n")
         written[user] = path
     return written
+
+
+def claim_agent_credentials(acl_dir: Path) -> tuple[int, Path, IO[str]] | None:
+    """The lowest K whose ``agent-K.json`` in ``acl_dir`` no other live process holds, its
+    path and the open file that holds it (an exclusive ``flock``, released when the file is
+    closed or the process dies, also across containers sharing the folder); None if every
+    agent's credentials are held. How replicas started alike (compose) get one robot each."""
+    found = sorted(
+        (k, p)
+        for p in acl_dir.glob(f"{agent_user(0)[:-1]}*.json")
+        if (k := robot_of(p.stem)) is not None
+    )
+    for k, path in found:
+        f = path.open()
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.close()
+            continue
+        return k, path, f
+    return None

@@ -20,15 +20,26 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import zenoh
 
-from swarm.acl import read_credentials
+from swarm.acl import (
+    GENERATE,
+    INSECURE_OPEN,
+    Grant,
+    access_decision,
+    beyond_loopback,
+    default_acl_dir,
+    listener_overrides,
+    read_credentials,
+    write_acl,
+)
 from swarm.keys import DEFAULT_ENDPOINT, DEFAULT_NAMESPACE
 
 DEFAULT_CONNECT_TIMEOUT_MS = 10_000
@@ -59,8 +70,9 @@ class SessionError(RuntimeError):
 
 # Paths in a Zenoh configuration file that name other files: ``swarm router --config FILE``
 # resolves them relative to FILE's folder (zenohd would take them relative to its cwd).
+DICTIONARY_KEY = "transport/auth/usrpwd/dictionary_file"
 _FILE_KEYS = (
-    "transport/auth/usrpwd/dictionary_file",
+    DICTIONARY_KEY,
     "transport/link/tls/root_ca_certificate",
     "transport/link/tls/listen_certificate",
     "transport/link/tls/listen_private_key",
@@ -167,6 +179,57 @@ def file_endpoints(path: Path, which: str) -> list[str]:
     return list(json.loads(_load_file(path).get_json(f"{which}/endpoints")) or [])
 
 
+def file_has_access_control(path: Path) -> bool:
+    """Whether a Zenoh configuration file enables access control or user authentication."""
+    conf = _load_file(path)
+    enabled = json.loads(conf.get_json("access_control/enabled"))
+    return bool(enabled) or json.loads(conf.get_json(DICTIONARY_KEY)) is not None
+
+
+def secure_listener(
+    config: SessionConfig,
+    grants: Callable[[], Sequence[Grant]],
+    *,
+    acl_dir: Path | None,
+    insecure_open: bool,
+    configured: bool = False,
+    log: logging.Logger,
+) -> SessionConfig:
+    """``config`` as it may listen (issue 24): beyond loopback and without a ``configured``
+    access control, with ``grants()`` enforced against credentials written to ``acl_dir``
+    (default :func:`~swarm.acl.default_acl_dir`; passwords already there are kept), and where
+    they are logged; open on ``insecure_open``, with a warning. ValueError on contradictory
+    flags."""
+    decision = access_decision(config.listen, configured=configured, insecure_open=insecure_open)
+    exposed = ", ".join(beyond_loopback(config.listen))
+    if decision == INSECURE_OPEN:
+        log.warning(
+            "listening on %s with NO access control (--insecure-open): anyone who reaches it "
+            "can command every robot and read every sensor",
+            exposed,
+        )
+    if decision != GENERATE:
+        return config
+    folder = acl_dir or default_acl_dir()
+    granted = grants()
+    try:
+        written = write_acl(folder, granted, listen=config.listen, keep=True)
+    except OSError as exc:
+        raise ValueError(f"{folder}: cannot write the credentials ({exc.strerror})") from None
+    log.info(
+        "access control on: %s is reachable from other machines, so only the %d users in %s "
+        "(files 0600) may connect, each to its own keys; a client connects with --credentials "
+        "%s (agent-K, world, dashboard, hw-K), e.g. swarm agent --id 0 --connect tcp/HOST:PORT "
+        "--credentials %s; --insecure-open turns this off",
+        exposed,
+        len(granted),
+        folder,
+        folder / "USER.json",
+        written.get("agent-0", folder / "agent-0.json"),
+    )
+    return replace(config, extra={**config.extra, **listener_overrides(folder, granted)})
+
+
 def router_config(listen: Sequence[str]) -> SessionConfig:
     return SessionConfig(mode="router", listen=tuple(listen), connect=())
 
@@ -248,6 +311,7 @@ def add_session_arguments(p: argparse.ArgumentParser, *, listen: bool = False) -
             metavar="ENDPOINT",
             help="listen as a router on these endpoints (no separate router needed)",
         )
+        add_listener_arguments(g)
     g.add_argument(
         "--connect-timeout-ms",
         type=int,
@@ -278,6 +342,24 @@ def add_session_arguments(p: argparse.ArgumentParser, *, listen: bool = False) -
     )
     g.add_argument(
         "--tls-key", type=_existing_file, default=None, metavar="PEM", help="its private key"
+    )
+
+
+def add_listener_arguments(g: argparse._ActionsContainer) -> None:
+    """The access control flags of a node that listens (``swarm router``, ``--listen``)."""
+    g.add_argument(
+        "--acl-dir",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="where a listener beyond loopback writes its generated credentials and access "
+        "control (default $XDG_CONFIG_HOME/safeswarm/acl, i.e. ~/.config/safeswarm/acl)",
+    )
+    g.add_argument(
+        "--insecure-open",
+        action="store_true",
+        help="listen beyond loopback WITHOUT access control: anyone who reaches the port may "
+        "drive every robot",
     )
 
 

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from swarm.acl import run_grants
 from swarm.args import add_scenario_argument, add_scenario_overrides, scenario_from_args
 from swarm.join import ClaimTable, JoinServer
 from swarm.keys import Keys
@@ -62,6 +63,7 @@ from swarm.session import (
     add_session_arguments,
     open_session,
     publisher_options,
+    secure_listener,
     session_from_args,
 )
 from world.episode import Episode
@@ -422,7 +424,13 @@ def run_from_args(args: argparse.Namespace) -> int:
     realtime_gil()
     try:
         scenario = scenario_from_args(args)
-        session = session_from_args(args)  # a router with --listen, else a client
+        session = secure_listener(
+            session_from_args(args),  # a router with --listen, else a client
+            lambda: run_grants(Keys(args.namespace), len(scenario.robots), mode=scenario.mode),
+            acl_dir=args.acl_dir,
+            insecure_open=args.insecure_open,
+            log=log,
+        )
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return Exit.BAD_INPUT

@@ -4,6 +4,10 @@
 access control and the user dictionary; file paths in it are relative to its folder);
 ``--acl DIR`` is ``--config DIR/router.json5``. ``--listen`` replaces the file's endpoints;
 ``--tls-cert/--tls-key`` (and ``--tls-ca --mtls``) serve ``tls/`` endpoints.
+
+Listening beyond loopback without an access control of its own (``--acl``, or a ``--config``
+with one), the router generates credentials for ``--robots`` robots and enforces them
+(:func:`swarm.session.secure_listener`); ``--insecure-open`` keeps it open, with a warning.
 """
 
 from __future__ import annotations
@@ -12,15 +16,19 @@ import argparse
 import logging
 from pathlib import Path
 
-from swarm.acl import ROUTER_CONFIG_FILE
+from swarm.acl import DEFAULT_ROBOTS, ROUTER_CONFIG_FILE, run_grants
+from swarm.keys import DEFAULT_NAMESPACE, Keys
 from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
 from swarm.session import (
     DEFAULT_ENDPOINT,
     SessionConfig,
     SessionError,
     TlsConfig,
+    add_listener_arguments,
     file_endpoints,
+    file_has_access_control,
     open_session,
+    secure_listener,
 )
 
 log = logging.getLogger("router")
@@ -56,6 +64,15 @@ def add_router_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--mtls", action="store_true", help="accept only clients with a certificate from --tls-ca"
     )
+    add_listener_arguments(p)
+    p.add_argument(
+        "--robots",
+        type=int,
+        default=DEFAULT_ROBOTS,
+        metavar="N",
+        help="robots 0..N-1 of the generated access control (agent-K, hw-K)",
+    )
+    p.add_argument("--namespace", default=DEFAULT_NAMESPACE, help="key expression namespace")
 
 
 def config_from_args(args: argparse.Namespace) -> SessionConfig:
@@ -72,7 +89,17 @@ def config_from_args(args: argparse.Namespace) -> SessionConfig:
             private_key=args.tls_key,
             mutual=args.mtls,
         )
-    return SessionConfig(mode="router", listen=tuple(listen), connect=(), tls=tls, base_file=base)
+    config = SessionConfig(mode="router", listen=tuple(listen), connect=(), tls=tls, base_file=base)
+    if args.robots < 1:
+        raise ValueError(f"--robots {args.robots}: at least 1")
+    return secure_listener(
+        config,
+        lambda: run_grants(Keys(args.namespace), args.robots, hardware=True),
+        acl_dir=args.acl_dir,
+        insecure_open=args.insecure_open,
+        configured=base is not None and file_has_access_control(base),
+        log=log,
+    )
 
 
 def run_from_args(args: argparse.Namespace) -> int:

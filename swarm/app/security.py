@@ -36,6 +36,12 @@ def add_acl_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-hw", action="store_true", help="no hw-K subjects (simulation only: world only)"
     )
+    p.add_argument(
+        "--keep",
+        action="store_true",
+        help="keep the password of every subject whose USER.json is in --out already (running "
+        "clients stay valid; docker compose brought up again)",
+    )
 
 
 def run_acl(args: argparse.Namespace) -> int:
@@ -46,7 +52,13 @@ def run_acl(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return Exit.BAD_INPUT
     grants = swarm_grants(keys, len(scenario.robots), hardware=not args.no_hw)
-    written = write_acl(args.out, grants, listen=args.listen or [DEFAULT_LISTEN])
+    try:
+        written = write_acl(
+            args.out, grants, listen=args.listen or [DEFAULT_LISTEN], keep=args.keep
+        )
+    except (OSError, ValueError) as exc:
+        print(f"error: {args.out}: {exc}", file=sys.stderr)
+        return Exit.BAD_INPUT
     print(f"{len(grants)} subjects for {len(scenario.robots)} robots of {scenario.name}:")
     for name, path in written.items():
         print(f"  {name:12s} {path}")

@@ -1,5 +1,7 @@
 """docker-compose.yml: its wiring, its validity for Compose, and its command lines run as local
-processes without Docker (the router replaced by the embedded Python router on loopback)."""
+processes without Docker (the router replaced by the embedded Python router on loopback, as in
+docker-compose.local.yml), access control included: the `acl` service writes the credentials,
+the router enforces them, every client logs in with its own."""
 
 from __future__ import annotations
 
@@ -19,8 +21,10 @@ from typing import Any
 import pytest
 import yaml
 
+from swarm.acl import run_grants, write_acl
 from swarm.app.cli import build_parser
 from swarm.app.launcher import free_tcp_port
+from swarm.keys import Keys
 from swarm.metrics import summarize
 from swarm.record import read_record
 from swarm.scenario import load_scenario
@@ -32,6 +36,8 @@ COMPOSE = ROOT / "docker-compose.yml"
 LOCAL = ROOT / "docker-compose.local.yml"
 HEALTHCHECK = ROOT / "docker" / "healthcheck.py"
 ROUTER_EP = "tcp/router:7447"  # what every client connects to inside the compose network
+ROUTER_LISTEN = "tcp/0.0.0.0:7447"
+ACL_DIR = "/data/acl"  # the credentials volume, where every service mounts it
 CLIENTS = ("world", "agent", "dashboard")
 
 # Compose's variable syntax: $$ (a literal $), ${VAR}, ${VAR:-default} (unset or empty),
@@ -76,6 +82,19 @@ def load_compose(*files: Path, env: Mapping[str, str] | None = None) -> dict[str
     return interpolate(services, env or {})
 
 
+def _parses(cmd: list[str], acl: Path) -> None:
+    """A service's command line parses (argparse exits otherwise), its credentials files read
+    from ``acl`` in place of the container's volume."""
+    build_parser().parse_args([a.replace(ACL_DIR, str(acl)) for a in cmd[1:]])
+
+
+@pytest.fixture
+def acl(tmp_path: Path) -> Path:
+    """Credentials for circle, as the `acl` service writes them."""
+    write_acl(tmp_path / "acl", run_grants(Keys(), 5, hardware=True), listen=[ROUTER_LISTEN])
+    return tmp_path / "acl"
+
+
 def _flag(cmd: list[str], name: str) -> str:
     assert name in cmd, f"{name} missing from {cmd}"
     return cmd[cmd.index(name) + 1]
@@ -89,13 +108,14 @@ def _environment(spec: Mapping[str, Any]) -> dict[str, str]:
 
 
 # --- (a) the file itself ----------------------------------------------------------------------
-def test_services_ports_replicas_and_pinned_router() -> None:
+def test_services_ports_replicas_and_pinned_router(acl: Path) -> None:
     s = load_compose()
-    assert set(s) == {"router", "world", "agent", "dashboard"}
+    assert set(s) == {"acl", "router", "world", "agent", "dashboard"}
     for name, spec in s.items():
         assert spec["init"] is True, name  # Python as PID 1 would ignore SIGTERM
-        assert spec["healthcheck"]["test"][0] in ("CMD", "CMD-SHELL"), name
         assert spec.get("restart") in ("on-failure", "unless-stopped", "always"), name
+        if name != "acl":  # a one-shot: nothing to watch
+            assert spec["healthcheck"]["test"][0] in ("CMD", "CMD-SHELL"), name
 
     # The router: the zenohd release of the Python package we pin, on 7447, no multicast.
     pinned = version("eclipse-zenoh")
@@ -103,7 +123,7 @@ def test_services_ports_replicas_and_pinned_router() -> None:
     assert f"eclipse-zenoh=={pinned}" in pyproject["project"]["dependencies"]
     router = s["router"]
     assert router["image"] == f"eclipse/zenoh:{pinned}"
-    assert _flag(router["command"], "--listen") == "tcp/0.0.0.0:7447"
+    assert _flag(router["command"], "--listen") == ROUTER_LISTEN
     assert "--no-multicast-scouting" in router["command"]
     assert "7447:7447" in router["ports"]
 
@@ -113,7 +133,7 @@ def test_services_ports_replicas_and_pinned_router() -> None:
         assert cmd[0] == "swarm", name
         assert _flag(cmd, "--connect") == ROUTER_EP, name
         assert int(_flag(cmd, "--connect-timeout-ms")) >= 10_000, name
-        build_parser().parse_args(cmd[1:])  # the flags exist (argparse exits otherwise)
+        _parses(cmd, acl)
         assert s[name]["image"] == s["world"]["image"]
     world, agent, dash = (s[n]["command"] for n in CLIENTS)
     assert world[:3] == ["swarm", "world", "circle"] and "--realtime" in world
@@ -129,6 +149,31 @@ def test_services_ports_replicas_and_pinned_router() -> None:
     web, grpc = _flag(dash, "--web-port"), _flag(dash, "--grpc-port")
     assert s["dashboard"]["ports"] == [f"{web}:{web}", f"{grpc}:{grpc}"]
     assert (web, grpc) == ("9090", "9877")
+
+
+def test_access_control_is_on_by_default(acl: Path) -> None:
+    """The router listens beyond loopback (published 7447): the one-shot `acl` writes the
+    scenario's credentials into the shared volume before anyone starts, the router enforces
+    them, and every client logs in with its own (the agents each take a free agent-K.json)."""
+    s = load_compose()
+    acl_cmd = s["acl"]["command"]
+    assert acl_cmd[:3] == ["swarm", "acl", "circle"] and "--keep" in acl_cmd
+    assert _flag(acl_cmd, "--out") == ACL_DIR and _flag(acl_cmd, "--listen") == ROUTER_LISTEN
+    _parses(acl_cmd, acl)
+    assert s["acl"]["volumes"] == [f"acl:{ACL_DIR}"]  # the only writer
+    router = s["router"]
+    assert _flag(router["command"], "--config") == f"{ACL_DIR}/router.json5"
+    assert router["working_dir"] == ACL_DIR  # zenohd opens credentials.txt from its cwd
+    done = {"condition": "service_completed_successfully"}
+    for name in ("router", *CLIENTS):
+        assert f"acl:{ACL_DIR}:ro" in s[name]["volumes"], name
+        assert s[name]["depends_on"]["acl"] == done, name
+    world, agent, dash = (s[n]["command"] for n in CLIENTS)
+    assert _flag(world, "--credentials") == f"{ACL_DIR}/world.json"
+    assert _flag(dash, "--credentials") == f"{ACL_DIR}/dashboard.json"
+    assert _flag(agent, "--credentials-dir") == ACL_DIR
+    assert "--insecure-open" not in " ".join(str(v) for spec in s.values() for v in spec["command"])
+    assert "acl" in yaml.safe_load(COMPOSE.read_text())["volumes"]
 
 
 def test_environment_variables_drive_the_deployment() -> None:
@@ -147,12 +192,13 @@ def test_environment_variables_drive_the_deployment() -> None:
     ]
 
 
-def test_local_override_runs_our_router() -> None:
+def test_local_override_runs_our_router(acl: Path) -> None:
     s = load_compose(COMPOSE, LOCAL)
     router = s["router"]
     assert router["image"] == s["world"]["image"]
-    assert router["command"] == ["swarm", "router", "--listen", "tcp/0.0.0.0:7447"]
-    build_parser().parse_args(router["command"][1:])
+    assert router["command"] == ["swarm", "router", "--acl", ACL_DIR, "--listen", ROUTER_LISTEN]
+    _parses(router["command"], acl)
+    assert router["depends_on"]["acl"] == {"condition": "service_completed_successfully"}
     assert router["healthcheck"]["test"] == ["CMD", "swarm-healthcheck", "--listening", "7447"]
     assert router["init"] is True and "7447:7447" in router["ports"]
 
@@ -194,7 +240,10 @@ def test_docker_compose_config(files: tuple[Path, ...]) -> None:
     assert resolved["agent"]["deploy"]["replicas"] == 3
     for name in ours:
         assert resolved[name]["command"] == ours[name]["command"], name
-        assert resolved[name]["healthcheck"]["test"] == ours[name]["healthcheck"]["test"], name
+        if "healthcheck" in ours[name]:
+            assert resolved[name]["healthcheck"]["test"] == ours[name]["healthcheck"]["test"]
+        # Compose 1.29 keeps the start conditions (the credentials exist before anyone starts).
+        assert resolved[name].get("depends_on") == ours[name].get("depends_on"), name
 
 
 # --- the healthcheck script -------------------------------------------------------------------
@@ -239,32 +288,63 @@ def _argv(cmd: list[str]) -> list[str]:
 
 @pytest.mark.timeout(300)
 def test_compose_topology_runs_the_scenario_without_docker(tmp_path: Path) -> None:
-    """Each service's command with its environment, replicas as processes, the router replaced
-    by ``swarm router`` on loopback: the swarm completes circle collision-free."""
+    """Each service's command with its environment, replicas as processes, the router that of
+    docker-compose.local.yml on loopback, under the access control the `acl` service writes:
+    the swarm completes circle collision-free; one agent more than robots finds every
+    agent-K.json held (exit 4, Docker's standby); a client without credentials cannot connect."""
     web, grpc = free_tcp_port(), free_tcp_port()
-    s = load_compose(env={"DASHBOARD_WEB_PORT": str(web), "DASHBOARD_GRPC_PORT": str(grpc)})
+    env = {"DASHBOARD_WEB_PORT": str(web), "DASHBOARD_GRPC_PORT": str(grpc)}
+    s = load_compose(COMPOSE, LOCAL, env=env)
     ep = endpoint()
+    acl = tmp_path / "acl"
 
     def local(cmd: list[str]) -> list[str]:
-        return [a.replace(ROUTER_EP, ep) for a in cmd]
+        swaps = ((ROUTER_EP, ep), (ROUTER_LISTEN, ep), (ACL_DIR, str(acl)))
+        out = []
+        for a in cmd:
+            for container, here in swaps:
+                a = a.replace(container, here)
+            out.append(a)
+        return out
 
+    # The one-shot first (compose: the others depend on its successful completion).
+    r = subprocess.run(
+        [sys.executable, *_argv(local(s["acl"]["command"]))],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=ENV,
+        check=False,
+    )
+    assert r.returncode == 0, r.stderr
+    assert {p.name for p in acl.glob("agent-*.json")} == {f"agent-{k}.json" for k in range(5)}
+    assert all(p.stat().st_mode & 0o777 == 0o600 for p in acl.iterdir())
     replicas = int(s["agent"]["deploy"]["replicas"])
     with processes(tmp_path) as procs:
 
         def start(name: str, service: str) -> Proc:
             spec = s[service]
-            assert ROUTER_EP in spec["command"], service
             env = {**ENV, **_environment(spec)}
             p = Proc(name, _argv(local(spec["command"])), tmp_path, env=env, cwd=tmp_path)
             procs.append(p)
             return p
 
-        router = Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path)
-        procs.append(router)
+        router = start("router", "router")
+        router.wait_log("listening on", timeout_s=60)
         dashboard = start("dashboard", "dashboard")
         world = start("world", "world")
         agents = [start(f"agent.{i + 1}", "agent") for i in range(replicas)]
         world.wait_log("run_started", timeout_s=150)
+        standby = start("standby", "agent")  # --scale agent=6
+        assert standby.popen.wait(timeout=60) == 4, standby.log()[-2000:]
+        assert "is held by a running agent" in standby.log()
+        intruder = Proc(
+            "intruder",
+            ["-m", "swarm", "agent", "--connect", ep, "--connect-timeout-ms", "2000"],
+            tmp_path,
+        )
+        procs.append(intruder)
+        assert intruder.popen.wait(timeout=60) == 3, intruder.log()[-2000:]
         dashboard.wait_log(f"dashboard: open http://localhost:{web}/?url=", timeout_s=60)
         # The healthchecks people's containers run, on the same processes.
         for service in CLIENTS:
