@@ -186,6 +186,15 @@ def file_has_access_control(path: Path) -> bool:
     return bool(enabled) or json.loads(conf.get_json(DICTIONARY_KEY)) is not None
 
 
+def subjects_summary(users: Sequence[str]) -> str:
+    """``agent-0…agent-4, world, dashboard, hw-0…hw-4``: numbered users as ranges."""
+    groups: dict[str, list[str]] = {}
+    for user in users:
+        stem, _, number = user.rpartition("-")
+        groups.setdefault(f"{stem}-" if number.isdigit() else user, []).append(user)
+    return ", ".join(g[0] if len(g) == 1 else f"{g[0]}…{g[-1]}" for g in groups.values())
+
+
 def secure_listener(
     config: SessionConfig,
     grants: Callable[[], Sequence[Grant]],
@@ -216,16 +225,18 @@ def secure_listener(
         written = write_acl(folder, granted, listen=config.listen, keep=True)
     except OSError as exc:
         raise ValueError(f"{folder}: cannot write the credentials ({exc.strerror})") from None
+    users = [g.user for g in granted]
     log.info(
-        "access control on: %s is reachable from other machines, so only the %d users in %s "
-        "(files 0600) may connect, each to its own keys; a client connects with --credentials "
-        "%s (agent-K, world, dashboard, hw-K), e.g. swarm agent --id 0 --connect tcp/HOST:PORT "
-        "--credentials %s; --insecure-open turns this off",
+        "access control on: %s is reachable from other machines, so only %s may connect, each "
+        "to its own keys; their credentials are in %s (files 0600): a client connects with "
+        "--credentials %s, e.g. swarm agent --connect tcp/HOST:%s --credentials %s; "
+        "--insecure-open turns this off",
         exposed,
-        len(granted),
+        subjects_summary(users),
         folder,
         folder / "USER.json",
-        written.get("agent-0", folder / "agent-0.json"),
+        beyond_loopback(config.listen)[0].rsplit(":", 1)[-1].split("#")[0],
+        written.get(users[0], folder / f"{users[0]}.json"),
     )
     return replace(config, extra={**config.extra, **listener_overrides(folder, granted)})
 
