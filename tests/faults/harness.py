@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from swarm.acl import beyond_loopback
 from swarm.metrics import summarize
 from swarm.record import Record, read_record
 from tests.integration.procs import Proc, endpoint, processes
@@ -106,6 +107,10 @@ class Swarm:
         args = ["-m", "swarm", "router"]
         for ep in listen:
             args += ["--listen", ep]
+        if beyond_loopback(listen):
+            # The namespaces' veth links (hosts()) are this test's own; the faults are the
+            # subject here, access control has its tests (tests/integration/test_acl*.py).
+            args.append("--insecure-open")
         return self.add(Proc(name, args, self.log_dir))
 
     def world(
