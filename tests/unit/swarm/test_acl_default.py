@@ -15,7 +15,7 @@ import pytest
 from agent.cli import NoFreeCredentialsError, _robot_from_credentials
 from hw_adapter.cli import _config_from_args as hw_config_from_args
 from swarm import acl
-from swarm.app.cli import build_parser
+from swarm.app.cli import build_parser, main
 from swarm.app.router import config_from_args
 from swarm.keys import Keys
 from swarm.session import SessionConfig, secure_listener
@@ -241,3 +241,16 @@ def test_replicas_each_claim_a_free_agents_credentials(tmp_path: Path) -> None:
         _robot_from_credentials(_agent_args("--id", "1", "--credentials-dir", str(tmp_path)))
     with pytest.raises(ValueError, match="no such folder"):
         _robot_from_credentials(_agent_args("--credentials-dir", str(tmp_path / "none")))
+
+
+def test_swarm_acl_keep_keeps_the_passwords(tmp_path: Path) -> None:
+    """What the compose `acl` service runs on every `up`: --keep reuses the passwords already
+    in the folder (adding the subjects a larger scenario needs); without it they are new."""
+    out = tmp_path / "acl"
+    assert main(["acl", "headon", "--out", str(out), "--keep"]) == 0
+    first = acl.read_credentials(out / "agent-1.json")
+    assert main(["acl", "circle", "--out", str(out), "--keep"]) == 0
+    assert acl.read_credentials(out / "agent-1.json") == first
+    assert (out / "agent-4.json").exists()
+    assert main(["acl", "headon", "--out", str(out)]) == 0
+    assert acl.read_credentials(out / "agent-1.json") != first
