@@ -413,7 +413,14 @@ class AgentNode:
         rest: list[tuple[Any, bytes]] = []
         if mode_spec(mode).publishes_peer:
             rest.append((pub_peer, controller.peer_message(odom, loop.state).encode()))
-        tel = telemetry_message(robot_id=rid, mode=mode, cmd=cmd, diag=diag, control_us=control_us)
+        tel = telemetry_message(
+            robot_id=rid,
+            mode=mode,
+            cmd=cmd,
+            diag=diag,
+            control_us=control_us,
+            counters=self.counters.nonzero(),
+        )
         rest.append((pub_tel, tel.encode()))
         outbox = loop.outbox
         if lockstep:

@@ -20,7 +20,9 @@ def telemetry_message(
     diag: Diagnostics,
     control_us: float,
     estimates: np.ndarray = _NO_ESTIMATES,
+    counters: dict[str, int] | None = None,
 ) -> Telemetry:
+    """The Telemetry of one step; ``counters``: the agent's non-zero counts so far."""
     return Telemetry(
         t_s=cmd.t_s,
         tick=cmd.tick,
@@ -37,4 +39,5 @@ def telemetry_message(
         z_track=np.array(diag.z_track),
         z_safe=np.array(diag.z_safe),
         estimates=estimates,
+        counters={} if counters is None else counters,
     )

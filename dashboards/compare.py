@@ -32,8 +32,8 @@ from rich.table import Table
 from rich.text import Text
 
 from dashboards.plots import DPI
+from dashboards.summary_table import PER_PROCESS, format_value
 from dashboards.summary_table import _style as summary_style  # the run table's cell styles
-from dashboards.summary_table import format_value
 from swarm.geometry import pairwise_min_distance_m
 from swarm.metrics import SUMMARY_FILE, summarize
 from swarm.record import RECORD_FILE, read_record
@@ -133,11 +133,14 @@ def load_runs(run_dirs: Sequence[Path]) -> list[RunSeries]:
 
 def compare_rows(runs: Sequence[RunSeries]) -> list[tuple[str, list[Any]]]:
     """``(metric, one value per run)`` for every metric of any run, in summary order; a
-    mapping-valued metric becomes ``metric.entry`` rows. A run without a metric gets None."""
+    mapping-valued metric becomes ``metric.entry`` rows. A run without a metric gets None. The
+    per-process counters are left out: their totals are rows of their own."""
     keys: dict[str, None] = {}
     entries: dict[str, dict[str, None]] = {}
     for run in runs:
         for key, value in run.summary.items():
+            if key == PER_PROCESS:
+                continue
             keys.setdefault(key)
             if isinstance(value, Mapping):
                 for entry in value:

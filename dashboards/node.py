@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import zenoh
 
+from swarm.counters import Counters
 from swarm.keys import Keys
 from swarm.messages import DecodeError, Event, Message, Scan, Telemetry, Truth
 from swarm.scenario import Scenario, scenario_to_dict
@@ -235,11 +236,10 @@ class DashboardNode:
         self.keys = config.keys
         self.declared: list[str] = []  # every key expression this node subscribed to
         self.queue = DropOldestQueue(config.queue_size)
-        self.decode_errors = 0
+        self.counters = Counters(log)  # what it dropped: in the summary it prints at the end
         self.missed_ticks = 0  # Truth ticks that never arrived (a gap in the sequence)
         self._last_truth_tick = -1
         self._lock = threading.Lock()
-        self._bad_logged: dict[str, float] = {}
         self.web_url: str | None = None
 
     # --- callbacks (Zenoh threads): decode and queue, nothing else ----------------------------
@@ -266,14 +266,12 @@ class DashboardNode:
 
         return on_sample
 
+    @property
+    def decode_errors(self) -> int:
+        return self.counters["decode_errors"]
+
     def _count_bad(self, key: str, why: str) -> None:
-        with self._lock:
-            self.decode_errors += 1
-            now = time.monotonic()
-            if now - self._bad_logged.get(key, -math.inf) < 1.0:
-                return
-            self._bad_logged[key] = now
-        log.warning("%s: dropped a bad message: %s", key, why)
+        self.counters.count("decode_errors", key, f"dropped a bad message: {why}")
 
     # --- rerun ---------------------------------------------------------------------------------
     def _attach_sinks(self, rec: rr.RecordingStream, blueprint: Any) -> None:
@@ -355,6 +353,7 @@ class DashboardNode:
             "refused": view.frames_dropped,
             "unplaced_scans": matcher.unplaced,
             "decode_errors": self.decode_errors,
+            "counters": self.counters.nonzero(),  # every name of swarm.counters that is not 0
             "wall_time_s": round(time.monotonic() - wall0, 3),
         }
         return summary

@@ -8,7 +8,8 @@ from typing import Any
 
 from dashboards.animation import ScanSource, write_animation
 from dashboards.plots import write_plots
-from dashboards.summary_table import format_value
+from dashboards.summary_table import ALL_ZERO, PER_PROCESS, counters_rows, format_value
+from swarm.counters import COUNTERS
 from swarm.metrics import SUMMARY_FILE, summarize, write_summary
 from swarm.record import Record, read_record
 
@@ -42,9 +43,12 @@ def write_report(
         f"{format_value(summary['sim_time_s'])} s simulated"
         + (" — **partial record** (the run did not end cleanly)" if summary["partial"] else ""),
         "",
+        *counters_section(summary),
+        "## Summary",
+        "",
         "| metric | value |",
         "|---|---|",
-        *(f"| {k} | {format_value(v)} |" for k, v in summary.items()),
+        *(f"| {k} | {format_value(v)} |" for k, v in summary.items() if k != PER_PROCESS),
         "",
     ]
     if animation:
@@ -55,3 +59,18 @@ def write_report(
         lines += [f"## {path.stem}", "", f"![{path.stem}]({path.name})", ""]
     (run_dir / REPORT_FILE).write_text("\n".join(lines), encoding="utf-8")
     return summary
+
+
+def counters_section(summary: dict[str, Any]) -> list[str]:
+    """report.md's counters: the non-zero ones per process, first thing after the title."""
+    rows = counters_rows(summary)
+    if not rows:
+        return ["## Counters", "", f"{ALL_ZERO.capitalize()}.", ""]
+    return [
+        "## Counters",
+        "",
+        "| process | counter | count | meaning |",
+        "|---|---|---|---|",
+        *(f"| {p} | {name} | {n} | {COUNTERS.get(name, '')} |" for p, name, n in rows),
+        "",
+    ]

@@ -59,10 +59,10 @@ from hw_adapter.transports import (
     RosTransport,
     open_transport,
 )
+from swarm.counters import Counters
 from swarm.join import ClaimTable, JoinServer
 from swarm.keys import Keys
 from swarm.messages import CMD_WATCHDOG_S, Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
-from swarm.proc import RateLimitedLog
 from swarm.scenario import Scenario, scenario_to_dict
 from swarm.session import (
     SessionConfig,
@@ -117,15 +117,8 @@ class HwNode:
     def __init__(self, config: HwNodeConfig) -> None:
         self.cfg = config
         self.keys = config.keys
-        self.counters = {
-            "scans": 0,
-            "odoms": 0,
-            "cmds": 0,
-            "watchdog_stops": 0,
-            "decode_errors": 0,
-            "mapping_errors": 0,
-            "joins": 0,
-        }
+        self.counters = Counters(log)  # what it dropped or stopped for (swarm.counters)
+        self.traffic = {"scans": 0, "odoms": 0, "cmds": 0, "joins": 0}  # what it passed on
         self._cond = threading.Condition()
         self._state = MappingState()
         self._last_t_s: float | None = None  # t_s of the latest Odom
@@ -141,7 +134,6 @@ class HwNode:
         )
         self._pub_scan: Any = None
         self._pub_odom: Any = None
-        self._bad = RateLimitedLog(log)
 
     # --- ROS → swarm (backend threads) --------------------------------------------------------
     def on_ros_scan(self, msg: Any, *, receive_ns: int) -> None:
@@ -151,10 +143,9 @@ class HwNode:
                     msg, self._state, self.cfg.mapping, receive_ns=receive_ns
                 )
             except MappingError as exc:
-                self.counters["mapping_errors"] += 1
-                self._bad.warn("/scan", str(exc))
+                self.counters.count("mapping_errors", "/scan", str(exc))
                 return
-            self.counters["scans"] += 1
+            self.traffic["scans"] += 1
         self._publish(self._pub_scan, scan)
 
     def on_ros_odom(self, msg: Any, *, receive_ns: int) -> None:
@@ -164,10 +155,9 @@ class HwNode:
                     msg, self._state, self.cfg.mapping, receive_ns=receive_ns
                 )
             except MappingError as exc:
-                self.counters["mapping_errors"] += 1
-                self._bad.warn("/odom", str(exc))
+                self.counters.count("mapping_errors", "/odom", str(exc))
                 return
-            self.counters["odoms"] += 1
+            self.traffic["odoms"] += 1
             self._last_t_s = odom.t_s
         self._publish(self._pub_odom, odom)
 
@@ -194,9 +184,7 @@ class HwNode:
             pub.put(msg.encode())
 
     def _count_bad(self, key: str, why: str) -> None:
-        with self._cond:
-            self.counters["decode_errors"] += 1
-        self._bad.warn(key, why)
+        self.counters.count("decode_errors", key, why)
 
     # --- swarm → ROS (Zenoh threads) ----------------------------------------------------------
     def _on_cmd(self, sample: zenoh.Sample) -> None:
@@ -207,7 +195,7 @@ class HwNode:
             return
         with self._cond:
             self._send_locked(cmd)
-            self.counters["cmds"] += 1
+            self.traffic["cmds"] += 1
             self._last_cmd_mono = time.monotonic()
             self._cmd_active = True
             self._cond.notify_all()
@@ -232,7 +220,7 @@ class HwNode:
                     continue
                 self._send_locked(ZERO_CMD)
                 self._cmd_active = False
-                self.counters["watchdog_stops"] += 1
+                self.counters.count("watchdog_stops", f"robot {self.cfg.robot_id}")
             log.warning(
                 "%s",
                 json.dumps(
@@ -260,7 +248,7 @@ class HwNode:
         t0_s = 0.0
         if rid is not None and req is not None:
             with self._cond:
-                self.counters["joins"] += 1
+                self.traffic["joins"] += 1
                 t0_s = (self._last_t_s or 0.0) + self.cfg.start_delay_s
             log.info("join: %s drives robot %d (trajectory from t = %.2f s)", req.name, rid, t0_s)
         scenario = self.cfg.scenario
@@ -335,7 +323,8 @@ class HwNode:
                         self._transport = None
                     for token in tokens:
                         token.undeclare()
-                    log.info("%s", json.dumps({"event": "stopped", **self.counters}))
+                    stopped = {"event": "stopped", **self.traffic, **self.counters.snapshot()}
+                    log.info("%s", json.dumps(stopped))
         return 0
 
 

@@ -28,7 +28,20 @@ COUNTERS: Mapping[str, str] = {
     "late_ticks": "a world tick that started later than one control period behind schedule",
     "stale_commands": "a command whose stamp was too far behind the current tick: robot braked",
     "commanded_excess": "a command beyond the robot's limits (clamped by the base before use)",
+    "fallbacks": "a tick whose QP was infeasible or failed: the agent applied its braking fallback",
+    "watchdog_stops": "a robot stopped because its last command was older than the watchdog",
+    "hold_stops": "a robot-tick held at rest: its last command was older than --hold-max-s",
+    "mapping_errors": "a ROS 2 message the hardware adapter could not map (bad frame or values)",
 }
+# The counters whose one count is one message received and not acted upon: their sum over the
+# run's processes is the summary's ``dropped_messages``.
+DROPPED: tuple[str, ...] = (
+    "decode_errors",
+    "implausible",
+    "spoofed_commands",
+    "stale_commands",
+    "mapping_errors",
+)
 
 
 class Counters:
@@ -39,6 +52,7 @@ class Counters:
         self._period_s = period_s
         self._counts: dict[str, int] = dict.fromkeys(COUNTERS, 0)
         self._last_log: dict[tuple[str, str], float] = {}
+        self._nonzero: dict[str, int] | None = {}
         self._lock = threading.Lock()
 
     def count(self, name: str, key: str = "", why: str = "", *, n: int = 1) -> None:
@@ -49,6 +63,7 @@ class Counters:
         now = time.monotonic()
         with self._lock:
             self._counts[name] += n
+            self._nonzero = None
             total = self._counts[name]
             last = self._last_log.get((name, key), -math.inf)
             due = now - last >= self._period_s
@@ -60,9 +75,72 @@ class Counters:
 
     def __getitem__(self, name: str) -> int:
         with self._lock:
+            if name not in self._counts:
+                raise KeyError(f"unknown counter {name!r}: add it to swarm.counters.COUNTERS")
             return self._counts[name]
+
+    def __setitem__(self, name: str, value: int) -> None:
+        """``counters[name] += 1`` counts (and logs) the increase, as ``count(name, n=1)``.
+
+        :meth:`count` is the way to count: it names the key and the reason in the log line.
+        This exists so the ``+=`` style of plain-dict counters keeps working; it reads then
+        writes, so it is atomic only under the caller's own lock (the world's, the adapter's).
+        """
+        delta = value - self[name]
+        if delta < 0:
+            raise ValueError(f"counter {name!r}: counts only go up ({self[name]} → {value})")
+        if delta:
+            self.count(name, n=delta)
 
     def snapshot(self) -> dict[str, int]:
         """Every counter's value now (all of :data:`COUNTERS`, zeros included)."""
         with self._lock:
             return dict(self._counts)
+
+    def nonzero(self) -> dict[str, int]:
+        """The counters that are not zero: what a node sends in its Telemetry each tick. The
+        dict is rebuilt only after a count (a good run sends the same empty dict every tick);
+        do not change it."""
+        cached = self._nonzero  # one attribute read, atomic: no lock on the per-tick path
+        if cached is not None:
+            return cached
+        with self._lock:
+            if self._nonzero is None:
+                self._nonzero = {k: v for k, v in self._counts.items() if v}
+            return self._nonzero
+
+
+class ReportedCounts:
+    """What each robot's agent reported of its counters (cumulative, in its Telemetry), kept by
+    the world for the run's summary.
+
+    The latest report of each robot stays after its agent left or died. An agent restarted for
+    the same robot counts from zero again: a report lower than the last one for any name starts
+    a new process, and what the previous ones counted is kept on top. Names this build does not
+    know (a newer agent) are ignored: the summary has the names of :data:`COUNTERS`.
+    """
+
+    def __init__(self) -> None:
+        self._latest: dict[int, Mapping[str, int]] = {}
+        self._before: dict[int, dict[str, int]] = {}  # counted by earlier agents of the robot
+
+    def update(self, robot: int, counts: Mapping[str, int]) -> None:
+        """Robot ``robot``'s agent reports ``counts`` (its non-zero counters); cheap when
+        nothing changed (the same dict, or an equal one, every tick)."""
+        last = self._latest.get(robot)
+        if last is counts or last == counts:
+            return
+        if last is not None and any(counts.get(k, 0) < v for k, v in last.items()):
+            before = self._before.setdefault(robot, {})
+            for k, v in last.items():
+                before[k] = before.get(k, 0) + v
+        self._latest[robot] = counts
+
+    def snapshot(self) -> dict[str, dict[str, int]]:
+        """Robot id (as a string, a JSON key) → every counter of :data:`COUNTERS`, for each
+        robot whose agent ever reported."""
+        out = {}
+        for robot in sorted(self._latest):
+            latest, before = self._latest[robot], self._before.get(robot, {})
+            out[str(robot)] = {k: latest.get(k, 0) + before.get(k, 0) for k in COUNTERS}
+        return out

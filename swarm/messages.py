@@ -123,6 +123,22 @@ def _int_or_nil(value: int | None) -> int | None:
     return None if value is None else int(value)
 
 
+MAX_COUNTERS = 64  # names in a message's counters map
+MAX_COUNTER_NAME = 64  # characters of one name
+
+
+def _check_counts(where: str, counts: dict) -> None:
+    """A map of counter name → count: at most MAX_COUNTERS short string names, each count an
+    integer in [0, 2⁶³)."""
+    if len(counts) > MAX_COUNTERS:
+        raise DecodeError(f"{where}: {len(counts)} entries exceed the limit of {MAX_COUNTERS}")
+    for name, n in counts.items():
+        if type(name) is not str or len(name) > MAX_COUNTER_NAME:
+            raise DecodeError(f"{where}: a name is not a string of ≤ {MAX_COUNTER_NAME} chars")
+        if type(n) is not int or not 0 <= n < 2**63:
+            raise DecodeError(f"{where}.{name}: expected a count, got {n!r:.40}")
+
+
 _unpackb = msgpack.unpackb
 
 M = TypeVar("M", bound="Message")
@@ -366,12 +382,17 @@ class Telemetry(Message):
     z_track: np.ndarray = field(metadata={"cols": 0})  # (2,) world frame, m/s²
     z_safe: np.ndarray = field(metadata={"cols": 0})  # (2,)
     estimates: np.ndarray = field(metadata={"cols": 3})  # (K, 3) x_m, y_m, radius_m (vision)
+    # The agent's non-zero counters (swarm.counters), cumulative since it started: the world
+    # keeps each robot's latest for the run's summary. Sparse, so a good run sends {} (1 byte).
+    counters: dict = field(default_factory=dict)
 
     def check(self) -> None:
         if self.qp_status not in _QP_STATUSES:
             raise DecodeError(f"Telemetry.qp_status: unknown status {self.qp_status}")
         if self.z_track.shape != (2,) or self.z_safe.shape != (2,):
             raise DecodeError("Telemetry.z_track/z_safe: expected 2 values each")
+        if self.counters:
+            _check_counts("Telemetry.counters", self.counters)
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from swarm.counters import COUNTERS, DROPPED
 from swarm.geometry import pairwise_min_distance_m, tick_chunks
 from swarm.record import QpStatus, Record
 
@@ -263,35 +264,36 @@ def _goals(record: Record, spec: _RunSpec) -> dict[str, Any]:
     }
 
 
-def _limits(record: Record, spec: _RunSpec) -> dict[str, Any]:
-    """Commands against actuator limits (NaN = no command: never a violation)."""
-    v_cmd = record.cmd[:, :, 0]
-    omega_cmd = record.cmd[:, :, 1]
-    over = (np.abs(v_cmd) > spec.v_max_mps * (1.0 + LIMIT_REL_TOL)) | (
-        np.abs(omega_cmd) > spec.omega_max_radps * (1.0 + LIMIT_REL_TOL)
+def commands_beyond(
+    commands: np.ndarray, *, v_max_mps: float, omega_max_radps: float
+) -> np.ndarray:
+    """(…,) True where a (…, 2) command (v, ω) exceeds the actuator limits (NaN: never)."""
+    return (np.abs(commands[..., 0]) > v_max_mps * (1.0 + LIMIT_REL_TOL)) | (
+        np.abs(commands[..., 1]) > omega_max_radps * (1.0 + LIMIT_REL_TOL)
     )
+
+
+def _limits(record: Record, spec: _RunSpec) -> dict[str, Any]:
+    """What the robots did against their actuator limits (``applied``: after the base clamped
+    the command), and the largest commands the agents asked for (``cmd``; NaN = none)."""
+    limits = {"v_max_mps": spec.v_max_mps, "omega_max_radps": spec.omega_max_radps}
     return {
-        "max_speed_mps": _finite_max_abs(v_cmd),
-        "max_omega_radps": _finite_max_abs(omega_cmd),
-        "limit_violations": int(np.count_nonzero(over)),
+        "max_speed_mps": _finite_max_abs(record.applied[:, :, 0]),
+        "max_omega_radps": _finite_max_abs(record.applied[:, :, 1]),
+        "limit_violations": int(np.count_nonzero(commands_beyond(record.applied, **limits))),
+        "max_commanded_speed_mps": _finite_max_abs(record.cmd[:, :, 0]),
+        "max_commanded_omega_radps": _finite_max_abs(record.cmd[:, :, 1]),
     }
 
 
-def _timing_and_counters(record: Record) -> dict[str, Any]:
-    """Step and solve times, and the counters and transport measurements of the ``end`` item."""
-    counters: Mapping[str, Any] = (record.end or {}).get("counters") or {}
+def _timing(record: Record) -> dict[str, Any]:
+    """Step and solve times, and the transport measurements of the ``end`` item."""
     extra: Mapping[str, Any] = (record.end or {}).get("extra") or {}
     n_commanded = int(np.isfinite(record.cmd[:, :, 0]).sum())
-    qp_failures = int(np.count_nonzero(record.qp_status == QpStatus.INFEASIBLE))
     return {
         "control_step_us": _percentiles_us(record.control_us, ("p50", "p99", "max")),
         "qp_solve_us": _percentiles_us(record.qp_us, ("p50", "p99")),
-        "qp_failures": qp_failures,
-        "fallbacks": int(counters.get("fallbacks", qp_failures)),
-        "watchdog_stops": int(counters.get("watchdog_stops", 0)),
-        "hold_stops": int(counters.get("hold_stops", 0)),
-        "decode_errors": int(counters.get("decode_errors", 0)),
-        "dropped_messages": int(counters.get("dropped_messages", 0)),
+        "qp_failures": int(np.count_nonzero(record.qp_status == QpStatus.INFEASIBLE)),
         # Transport measurements (Zenoh runs): odom published → matching cmd_vel received at
         # the world, and in realtime the ticks whose command was not the one stamped for them.
         "e2e_latency_us": extra.get("e2e_latency_us"),
@@ -300,6 +302,43 @@ def _timing_and_counters(record: Record) -> dict[str, Any]:
             extra["late_commands"] / max(1, n_commanded) if "late_commands" in extra else None
         ),
     }
+
+
+def _counts(table: Any, *, default: Mapping[str, int] | None = None) -> dict[str, int]:
+    """Every name of COUNTERS from a record's name → count table (other names are ignored);
+    a name the table lacks takes its ``default`` (else 0)."""
+    table = table if isinstance(table, Mapping) else {}
+    default = default or {}
+    return {name: int(table.get(name, default.get(name, 0))) for name in COUNTERS}
+
+
+def _counters(record: Record, spec: _RunSpec) -> dict[str, Any]:
+    """The counters of the ``end`` item: one top-level total per name of :data:`COUNTERS`
+    (the world plus every agent), and per process under ``counters``.
+
+    What the record itself shows stands in for the world's counts it lacks (a killed run has no
+    end item, an older record fewer names): its QP fallbacks and its commands beyond limits."""
+    end = record.end or {}
+    limits = {"v_max_mps": spec.v_max_mps, "omega_max_radps": spec.omega_max_radps}
+    seen = {
+        "fallbacks": int(np.count_nonzero(record.qp_status == QpStatus.INFEASIBLE)),
+        "commanded_excess": int(np.count_nonzero(commands_beyond(record.cmd, **limits))),
+    }
+    world = _counts(end.get("counters"), default=seen)
+    reported = end.get("agent_counters")
+    agents = {
+        str(k): _counts(v) for k, v in (reported if isinstance(reported, Mapping) else {}).items()
+    }
+    return {
+        **(totals := _totals(world, agents)),
+        "dropped_messages": sum(totals[name] for name in DROPPED),
+        "counters": {"world": world, "agents": agents},
+    }
+
+
+def _totals(world: Mapping[str, int], agents: Mapping[str, Mapping[str, int]]) -> dict[str, int]:
+    """Each counter of :data:`COUNTERS` summed over the world and every agent."""
+    return {name: world[name] + sum(a[name] for a in agents.values()) for name in COUNTERS}
 
 
 def summarize(record: Record, *, wall_time_s: float | None = None) -> dict[str, Any]:
@@ -326,7 +365,8 @@ def summarize(record: Record, *, wall_time_s: float | None = None) -> dict[str, 
         **_contacts(record, spec),
         **_goals(record, spec),
         **_limits(record, spec),
-        **_timing_and_counters(record),
+        **_timing(record),
+        **_counters(record, spec),
         "partial": bool(record.partial),
         "min_barrier_h": _finite_min(record.min_h),
     }

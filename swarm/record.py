@@ -11,7 +11,9 @@ A record is a sequence of msgpack maps, one per item, each with a ``kind``:
             agent reported, NaN where none), ``qp_status`` (N; :class:`QpStatus` codes),
             ``control_us`` and ``qp_us`` (N; NaN where not measured).
 ``event``   a world event (``t_s``, ``tick``, ``type``, fields of the event).
-``end``     once, last, if the run ended cleanly: ``wall_time_s`` and ``counters``.
+``end``     once, last, if the run ended cleanly: ``wall_time_s``, ``counters`` (the world's,
+            name → count, :data:`swarm.counters.COUNTERS`), ``agent_counters`` (robot id as a
+            string → the latest counts its agent reported) and ``extra``.
 
 Arrays travel as raw little-endian float64 bytes (the record is the ground truth used to compare
 transports to 1e-9, so it keeps full precision). A process killed mid-run leaves a readable prefix:
@@ -111,11 +113,22 @@ class RecordWriter:
         self._write({"kind": "event", "tick": tick, "t_s": t_s, "type": type, **fields})
 
     def end(
-        self, *, wall_time_s: float, counters: dict[str, int], extra: dict[str, Any] | None = None
+        self,
+        *,
+        wall_time_s: float,
+        counters: dict[str, int],
+        agent_counters: dict[str, dict[str, int]] | None = None,
+        extra: dict[str, Any] | None = None,
     ) -> None:
         """The clean end of a run; ``extra`` holds transport measurements (e.g. latency)."""
         self._write(
-            {"kind": "end", "wall_time_s": wall_time_s, "counters": counters, "extra": extra or {}}
+            {
+                "kind": "end",
+                "wall_time_s": wall_time_s,
+                "counters": counters,
+                "agent_counters": agent_counters or {},
+                "extra": extra or {},
+            }
         )
         self.close()
 

@@ -9,6 +9,7 @@ end-of-run rule; a transport (the in-process runner, the Zenoh world node) only 
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -16,8 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
+from swarm.counters import Counters, ReportedCounts
 from swarm.geometry import min_pair_distance_m
 from swarm.messages import Odom, QpStatus, Scan, Telemetry, Truth
+from swarm.metrics import commands_beyond
 from swarm.record import RECORD_FILE, RecordWriter
 from swarm.scenario import Scenario, scenario_to_dict
 from world.sim import WorldModel, WorldState
@@ -53,18 +56,15 @@ class Episode:
             dt_s=self.world.dt_s,
             transport=transport,
         )
-        self.counters: dict[str, int] = {
-            "fallbacks": 0,
-            "watchdog_stops": 0,
-            "hold_stops": 0,
-            "decode_errors": 0,
-            "dropped_messages": 0,
-        }
+        self.counters = Counters(logging.getLogger("world"))  # the world's own
+        self.agent_counters = ReportedCounts()  # each robot's agent's, from its telemetry
         self._settled_ticks = 0
         self._min_sep = math.inf
         self._wall0 = time.perf_counter()
         self._closed = False
         self._obstacles_rest_s = self.world.obstacles_at_rest_after()
+        robot = scenario.robot
+        self._limits = {"v_max_mps": robot.v_max_mps, "omega_max_radps": robot.omega_max_radps}
 
     @property
     def tick(self) -> int:
@@ -105,6 +105,8 @@ class Episode:
         control_us = np.full(n, np.nan)
         qp_us = np.full(n, np.nan)
         for i, tel in enumerate(telemetry):
+            if tel is not None:
+                self.agent_counters.update(i, tel.counters)
             if tel is not None and tel.tick == st.tick:
                 min_h[i] = np.nan if tel.min_h is None else tel.min_h
                 status[i] = tel.qp_status
@@ -123,8 +125,13 @@ class Episode:
             control_us=control_us,
             qp_us=qp_us,
         )
+        beyond = commands_beyond(commands, **self._limits)
+        if beyond.any():  # the base clamps them (WorldModel.saturate); the agent asked for more
+            for i in np.flatnonzero(beyond).tolist():
+                v, w = commands[i]
+                self.counters.count("commanded_excess", f"robot {i}", f"v {v:g} m/s, ω {w:g} rad/s")
         for bad in np.flatnonzero(status == QpStatus.INFEASIBLE).tolist():
-            self.counters["fallbacks"] += 1
+            self.counters.count("fallbacks", f"robot {bad}", "QP infeasible: braking fallback")
             self.event("qp_infeasible", robot=bad)
         self._min_sep = min(self._min_sep, min_pair_distance_m(st.pose[:, :2]))
         at_goal = self.at_goal()
@@ -151,11 +158,14 @@ class Episode:
         )
 
     def close(self, *, extra: dict[str, float] | None = None) -> None:
-        """Write the end item (counters, wall time) and close the record; idempotent."""
+        """Write the end item (the world's and the agents' counters, wall time) and close the
+        record; idempotent."""
         if self._closed:
             return
         self._closed = True
-        counters = dict(self.counters)
         self.writer.end(
-            wall_time_s=time.perf_counter() - self._wall0, counters=counters, extra=extra or {}
+            wall_time_s=time.perf_counter() - self._wall0,
+            counters=self.counters.snapshot(),
+            agent_counters=self.agent_counters.snapshot(),
+            extra=extra or {},
         )

@@ -48,7 +48,6 @@ from swarm.messages import (
 from swarm.metrics import summarize, write_summary
 from swarm.proc import (
     Exit,
-    RateLimitedLog,
     add_log_arguments,
     realtime_gil,
     setup_logging,
@@ -118,7 +117,6 @@ class WorldNode:
         self._odom_wall = 0.0
         self._latency_us: list[float] = []
         self._late = 0
-        self._bad = RateLimitedLog(log)
         self._stop = threading.Event()  # set by the caller of run() to end the run early
 
     # --- callbacks (Zenoh threads) ------------------------------------------------------------
@@ -166,9 +164,7 @@ class WorldNode:
         return list(self._telemetry)
 
     def _count_bad(self, key: str, why: str) -> None:
-        with self._cond:
-            self.episode.counters["decode_errors"] += 1
-        self._bad.warn(key, why)
+        self.episode.counters.count("decode_errors", key, why)
 
     def _on_agent_token(self, sample: zenoh.Sample) -> None:
         rid = self.keys.robot_id_of(str(sample.key_expr))
@@ -344,10 +340,10 @@ class WorldNode:
                             if c.tick != tick:  # applied, but answered for an earlier tick
                                 self._late += 1
                         else:  # held too long: at rest until the agent answers again
-                            ep.counters["hold_stops"] += 1
+                            ep.counters.count("hold_stops", f"robot {i}", f"{age_s:.3f} s old")
                     elif c is not None and i not in self._stopped:
                         self._stopped.add(i)
-                        ep.counters["watchdog_stops"] += 1
+                        ep.counters.count("watchdog_stops", f"robot {i}", f"{age_s:.3f} s old")
                         newly_stopped.append(i)
                 telemetry = self._latest_telemetry()
             for i in newly_stopped:

@@ -33,7 +33,7 @@ import re
 import sys
 import textwrap
 import typing
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +45,7 @@ import swarm.messages as messages
 import swarm.metrics as metrics
 import swarm.scenario as scenario_module
 from swarm.app.cli import build_parser
+from swarm.counters import COUNTERS, DROPPED
 from swarm.modes import MODE_NAMES
 from swarm.proc import EXIT_MEANING
 
@@ -501,19 +502,24 @@ SUMMARY_FIELDS: dict[str, str] = {
     "makespan_s": "the largest time_to_goal_s (s); null unless every robot reached",
     "deadlocks": "robots not at their goal whose centre moved less than 2 cm over the last "
     "goal.deadlock_window_s",
-    "max_speed_mps": "largest |v| commanded by any agent (m/s)",
-    "max_omega_radps": "largest |ω| commanded by any agent (rad/s)",
-    "limit_violations": "commands beyond robot.v_max_mps or robot.omega_max_radps (the world "
-    "saturates them; the count says an agent asked)",
+    "max_speed_mps": "largest |v| a robot moved at: the command as the base applied it, "
+    "clamped to robot.v_max_mps (m/s)",
+    "max_omega_radps": "largest |ω| a robot turned at, as applied (rad/s)",
+    "limit_violations": "robot-ticks that moved beyond robot.v_max_mps or robot.omega_max_radps "
+    "(the simulated base clamps: 0 unless the world's dynamics let a robot exceed them); "
+    "commands beyond the limits are `commanded_excess`",
+    "max_commanded_speed_mps": "largest |v| any agent asked for, before the clamp (m/s)",
+    "max_commanded_omega_radps": "largest |ω| any agent asked for, before the clamp (rad/s)",
     "control_step_us": "agent compute per tick, measured inside the agent: {p50, p99, max} (µs)",
     "qp_solve_us": "CasADi QP call time: {p50, p99} (µs)",
-    "qp_failures": "ticks whose QP was infeasible or failed (each applied the braking fallback)",
-    "fallbacks": "braking fallbacks applied",
-    "watchdog_stops": "robots stopped by the world's command watchdog (realtime)",
-    "hold_stops": "robot-ticks held at rest because the last command was older than the world's "
-    "--hold-max-s (realtime; an agent that fell behind)",
-    "decode_errors": "messages the world could not decode (dropped)",
-    "dropped_messages": "messages the world received but did not act on, other than decode errors",
+    "qp_failures": "ticks whose QP was infeasible or failed, as the record shows them (each "
+    "applied the braking fallback)",
+    "dropped_messages": "messages some process of the run received and did not act on: the sum "
+    "of " + ", ".join(f"`{name}`" for name in DROPPED) + " (total of the world and every agent)",
+    "counters": "per process: `{world: {name: count}, agents: {robot id: {name: count}}}` with "
+    "every counter below; an agent's are the latest its telemetry reported (they stay after it "
+    "left or died; a restarted agent's add to its predecessor's); the top-level counter keys "
+    "are their totals",
     "e2e_latency_us": "Zenoh runs: odometry published → its cmd_vel received at the world, "
     "{p50, p99, samples} (µs); null in process",
     "late_commands": "Zenoh runs: commands applied at a tick they were not stamped for (realtime "
@@ -538,10 +544,20 @@ def _returned_keys(function: Any) -> list[str]:
     tree = ast.parse(inspect.getsource(function))
     found: list[str] = []
     for node in ast.walk(tree):
+        if isinstance(node, ast.Return) and isinstance(node.value, ast.DictComp):
+            # ``{name: … for name in TABLE}`` over a table of swarm.metrics: the table's keys
+            source = node.value.generators[0].iter
+            if isinstance(source, ast.Name) and isinstance(
+                getattr(metrics, source.id, None), Mapping
+            ):
+                found = [str(k) for k in getattr(metrics, source.id)]
+            continue
         if not (isinstance(node, ast.Return) and isinstance(node.value, ast.Dict)):
             continue
         found = []
         for key, value in zip(node.value.keys, node.value.values, strict=True):
+            if isinstance(value, ast.NamedExpr):  # ``**(totals := helper(...))``
+                value = value.value
             if isinstance(key, ast.Constant) and isinstance(key.value, str):
                 found.append(key.value)
             elif (
@@ -556,14 +572,23 @@ def _returned_keys(function: Any) -> list[str]:
 
 def summary_reference() -> str:
     keys = summary_keys()
-    undocumented = [k for k in keys if k not in SUMMARY_FIELDS]
-    stale = [k for k in SUMMARY_FIELDS if k not in keys]
-    if undocumented or stale:
+    counted = [k for k in keys if k in COUNTERS]
+    undocumented = [k for k in keys if k not in SUMMARY_FIELDS and k not in COUNTERS]
+    stale = [k for k in SUMMARY_FIELDS if k not in keys or k in COUNTERS]
+    if undocumented or stale or counted != list(COUNTERS):
         raise ReferenceError(
             f"docs/scripts/gen_reference.py SUMMARY_FIELDS: keys without a description "
-            f"{undocumented}, described keys summarize() no longer returns {stale}"
+            f"{undocumented}, described keys summarize() no longer returns (or that are "
+            f"counters, described in swarm.counters.COUNTERS) {stale}; counter totals "
+            f"{counted} (expected every name of COUNTERS)"
         )
-    rows = [[md_code(k), md_text(SUMMARY_FIELDS[k])] for k in keys]
+    described = {
+        **SUMMARY_FIELDS,
+        **{
+            name: f"total over the world and every agent: {what}" for name, what in COUNTERS.items()
+        },
+    }
+    rows = [[md_code(k), md_text(described[k])] for k in keys]
     return "\n".join(
         [
             "# `summary.json`\n",
@@ -573,6 +598,10 @@ def summary_reference() -> str:
             "what an agent believed. Every float is finite or `null`. Distances are between "
             "robot centres; robots are discs of radius r = `robot.radius_m`. "
             "`swarm report RUN_DIR` writes it again from the record. "
+            'Counters (the keys whose meaning begins "total over") are named in '
+            "`swarm.counters.COUNTERS`: each process counts what it dropped, refused or braked "
+            "for, logs the first of each at WARNING, and the world's record ends with its own "
+            "and every agent's counts. "
             "Code: [swarm/metrics.py](code/swarm.metrics.md).\n",
             table(["field", "meaning"], rows),
         ]

@@ -61,6 +61,7 @@ SAMPLES: list[Message] = [
         z_track=np.array([0.1, 0.0]),
         z_safe=np.array([0.05, 0.02]),
         estimates=np.zeros((2, 3)),
+        counters={"decode_errors": 2, "implausible": 1},
     ),
     Truth(
         t_s=1.0,

@@ -301,7 +301,7 @@ def test_join_tokens_clamp_and_watchdog_in_process() -> None:
             delay_s = stops[0][0] - sent[-1][0]
             print(f"\nin-process watchdog: zero {delay_s * 1e3:.1f} ms after the last command")
             assert 0.4 < delay_s < 0.5
-            assert node.counters["watchdog_stops"] == 1 and node.counters["cmds"] == 25
+            assert node.counters["watchdog_stops"] == 1 and node.traffic["cmds"] == 25
         finally:
             stop.set()
             thread.join(5.0)
@@ -367,7 +367,7 @@ def test_odom_and_scan_reach_the_swarm_keys() -> None:
             thread.join(5.0)
         assert len(scans) == 1 and odoms == []
         np.testing.assert_array_equal(scans[0].ranges_m, np.float32([1.0, np.inf, np.inf]))
-        assert node.counters["decode_errors"] == 1 and node.counters["scans"] == 1
+        assert node.counters["decode_errors"] == 1 and node.traffic["scans"] == 1
 
 
 def test_rclpy_backend_without_ros_exits_2() -> None:

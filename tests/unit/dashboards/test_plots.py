@@ -12,7 +12,15 @@ from PIL import Image
 from rich.console import Console
 
 from dashboards.plots import DPI, FIGSIZE_IN, write_plots
-from dashboards.summary_table import format_value, print_summary, summary_table
+from dashboards.summary_table import (
+    ALL_ZERO,
+    counters_rows,
+    counters_table,
+    format_value,
+    print_summary,
+    summary_table,
+)
+from swarm.counters import COUNTERS
 from swarm.metrics import summarize
 from swarm.record import RECORD_FILE, QpStatus, Record, RecordWriter, read_record
 
@@ -160,13 +168,35 @@ def test_summary_table_lists_every_metric(tmp_path: Path) -> None:
     summary = summarize(record)
     table = summary_table(summary)
     assert [c.header for c in table.columns] == ["metric", "value"]
-    assert table.row_count == len(summary)
+    assert table.row_count == len(summary) - 1  # the per-process counters: a table of their own
     console = Console(record=True, width=140, color_system=None)
     print_summary(summary, console)
     text = console.export_text()
     for key in summary:
         assert key in text
     assert "12 values" in text  # time_to_goal_s, summarized
+    assert ALL_ZERO in text  # nothing was counted
+
+
+def test_counters_table_lists_the_non_zero_counters_per_process() -> None:
+    world = {**dict.fromkeys(COUNTERS, 0), "late_ticks": 3}
+    agents = {
+        "10": {**dict.fromkeys(COUNTERS, 0), "decode_errors": 1, "implausible": 2},
+        "2": dict.fromkeys(COUNTERS, 0),
+        "9": {**dict.fromkeys(COUNTERS, 0), "decode_errors": 4},
+    }
+    summary = {"counters": {"world": world, "agents": agents}}
+    assert counters_rows(summary) == [
+        ("world", "late_ticks", 3),
+        ("agent 9", "decode_errors", 4),  # by robot id, not as text
+        ("agent 10", "decode_errors", 1),
+        ("agent 10", "implausible", 2),
+    ]
+    console = Console(record=True, width=200, color_system=None)
+    console.print(counters_table(summary))
+    text = console.export_text()
+    assert COUNTERS["late_ticks"] in text and "agent 10" in text and ALL_ZERO not in text
+    assert counters_rows({}) == []  # a summary of an older build
 
 
 @pytest.mark.parametrize(

@@ -6,7 +6,7 @@ import logging
 
 import pytest
 
-from swarm.counters import COUNTERS, Counters
+from swarm.counters import COUNTERS, DROPPED, Counters, ReportedCounts
 
 
 def test_counts_and_snapshot_lists_every_counter() -> None:
@@ -34,3 +34,48 @@ def test_logs_first_of_each_key_then_rate_limited(caplog: pytest.LogCaptureFixtu
 def test_unknown_counter_is_refused() -> None:
     with pytest.raises(KeyError, match="unknown counter 'implausable'"):
         Counters(logging.getLogger("t")).count("implausable")
+
+
+def test_plus_equals_counts_through_count(caplog: pytest.LogCaptureFixture) -> None:
+    """``counters[name] += 1`` (the style of the plain dicts it replaced) counts and logs."""
+    c = Counters(logging.getLogger("t"))
+    with caplog.at_level(logging.WARNING, logger="t"):
+        c["late_ticks"] += 1
+        c["late_ticks"] += 2
+    assert c["late_ticks"] == 3
+    assert [r.getMessage() for r in caplog.records] == [
+        f"late_ticks: {COUNTERS['late_ticks']} (1 so far)"
+    ]
+    with pytest.raises(ValueError, match="only go up"):
+        c["late_ticks"] = 1
+    with pytest.raises(KeyError, match="unknown counter"):
+        c["late_tick"] += 1
+
+
+def test_nonzero_is_rebuilt_only_after_a_count() -> None:
+    c = Counters(logging.getLogger("t"))
+    empty = c.nonzero()
+    assert empty == {} and c.nonzero() is empty  # the same dict every tick of a good run
+    c.count("overruns")
+    assert c.nonzero() == {"overruns": 1} and c.nonzero() is c.nonzero()
+
+
+def test_dropped_names_are_counters() -> None:
+    assert set(DROPPED) <= set(COUNTERS)
+
+
+def test_reported_counts_keep_the_last_report_and_add_a_restarted_agents() -> None:
+    r = ReportedCounts()
+    r.update(0, {"decode_errors": 2})
+    r.update(0, {"decode_errors": 5, "implausible": 1})
+    r.update(3, {})
+    assert r.snapshot()["0"] == {**dict.fromkeys(COUNTERS, 0), "decode_errors": 5, "implausible": 1}
+    assert r.snapshot()["3"] == dict.fromkeys(COUNTERS, 0)
+    # Robot 0's agent restarts and counts from zero: its predecessor's counts stay.
+    r.update(0, {})
+    r.update(0, {"decode_errors": 1})
+    assert r.snapshot()["0"]["decode_errors"] == 6 and r.snapshot()["0"]["implausible"] == 1
+    # A name this build does not know (a newer agent) is not in the snapshot.
+    r.update(1, {"a_newer_counter": 4})
+    assert r.snapshot()["1"] == dict.fromkeys(COUNTERS, 0)
+    assert list(r.snapshot()) == ["0", "1", "3"]

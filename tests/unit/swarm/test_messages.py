@@ -13,6 +13,8 @@ from hypothesis import strategies as st
 
 from swarm.messages import (
     MAX_ARRAY_VALUES,
+    MAX_COUNTER_NAME,
+    MAX_COUNTERS,
     Assignment,
     Clock,
     Cmd,
@@ -86,6 +88,29 @@ def test_schema_and_shape_checks() -> None:
         Odom.decode(b"\xc1")
     with pytest.raises(DecodeError, match="qp_status"):
         Telemetry.decode(msgpack.packb({**msgpack.unpackb(SAMPLES[4].encode()), "qp_status": 9}))
+
+
+@pytest.mark.parametrize(
+    ("counters", "why"),
+    [
+        ({"decode_errors": -1}, "decode_errors: expected a count"),
+        ({"decode_errors": 1.0}, "decode_errors: expected a count"),
+        ({"decode_errors": True}, "decode_errors: expected a count"),
+        ({"decode_errors": "x" * 1000}, "decode_errors: expected a count"),
+        ({"x" * (MAX_COUNTER_NAME + 1): 1}, "a name is not a string"),
+        ({b"decode_errors": 1}, "a name is not a string"),
+        ({f"c{i}": 1 for i in range(MAX_COUNTERS + 1)}, "exceed the limit"),
+        ([1, 2], "expected dict"),
+    ],
+)
+def test_telemetry_counters_are_names_and_counts(counters: object, why: str) -> None:
+    obj = msgpack.unpackb(SAMPLES[4].encode())
+    assert obj["counters"] == {"decode_errors": 2, "implausible": 1}
+    with pytest.raises(DecodeError, match=f"Telemetry.counters.*{why}"):
+        Telemetry.decode(msgpack.packb({**obj, "counters": counters}))
+    # A name this build does not know is passed on (a newer agent): the summary drops it.
+    unknown = Telemetry.decode(msgpack.packb({**obj, "counters": {"a_newer_counter": 3}}))
+    assert unknown.counters == {"a_newer_counter": 3}
 
 
 @settings(max_examples=2000)

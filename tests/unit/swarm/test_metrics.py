@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from swarm import geometry, metrics
+from swarm.counters import COUNTERS, DROPPED
 from swarm.geometry import pairwise_min_distance_m
 from swarm.metrics import (
     obstacle_clearance_m,
@@ -47,17 +48,17 @@ SUMMARY_KEYS = [
     "max_speed_mps",
     "max_omega_radps",
     "limit_violations",
+    "max_commanded_speed_mps",
+    "max_commanded_omega_radps",
     "control_step_us",
     "qp_solve_us",
     "qp_failures",
-    "fallbacks",
-    "watchdog_stops",
-    "hold_stops",
-    "decode_errors",
-    "dropped_messages",
     "e2e_latency_us",
     "late_commands",
     "late_command_share",
+    *COUNTERS,  # each counter's total over the world and every agent
+    "dropped_messages",
+    "counters",
     "partial",
     "min_barrier_h",
 ]
@@ -112,21 +113,28 @@ def write_run(
     t_s: np.ndarray,
     xy_m: np.ndarray,
     cmd: np.ndarray | None = None,
+    applied: np.ndarray | None = None,
     obstacles_m: np.ndarray | None = None,
     min_h: np.ndarray | None = None,
     qp_status: np.ndarray | None = None,
     control_us: np.ndarray | None = None,
     qp_us: np.ndarray | None = None,
     counters: dict[str, int] | None = None,
+    agent_counters: dict[str, dict[str, int]] | None = None,
     wall_time_s: float = 1.5,
     end: bool = True,
 ) -> tuple[Path, list[int]]:
-    """Write a record; return its path and the file size after each tick (flushed)."""
+    """Write a record; return its path and the file size after each tick (flushed).
+    ``applied`` defaults to ``cmd`` as the simulated base applies it: clamped, none = stop."""
     n_ticks, n_robots = xy_m.shape[:2]
     n_obstacles = len(scenario["obstacles"])
     pose = np.concatenate([xy_m, np.zeros((n_ticks, n_robots, 1))], axis=2)
     nan_n = np.full((n_ticks, n_robots), np.nan)
     cmd = np.zeros((n_ticks, n_robots, 2)) if cmd is None else cmd
+    if applied is None:
+        applied = np.nan_to_num(cmd, nan=0.0)
+        applied[..., 0] = np.clip(applied[..., 0], -V_MAX_MPS, V_MAX_MPS)
+        applied[..., 1] = np.clip(applied[..., 1], -OMEGA_MAX_RADPS, OMEGA_MAX_RADPS)
     obstacles_m = np.zeros((n_ticks, n_obstacles, 2)) if obstacles_m is None else obstacles_m
     min_h = nan_n if min_h is None else min_h
     qp_status = np.full((n_ticks, n_robots), QpStatus.OK) if qp_status is None else qp_status
@@ -143,7 +151,7 @@ def write_run(
             tick=k,
             t_s=float(t_s[k]),
             pose=pose[k],
-            applied=cmd[k],
+            applied=applied[k],
             cmd=cmd[k],
             obstacles=obstacles_m[k],
             min_h=min_h[k],
@@ -154,7 +162,7 @@ def write_run(
         writer.flush()
         sizes.append(path.stat().st_size)
     if end:
-        writer.end(wall_time_s=wall_time_s, counters=counters or {})
+        writer.end(wall_time_s=wall_time_s, counters=counters or {}, agent_counters=agent_counters)
     else:
         writer.close()
     return path, sizes
@@ -305,27 +313,56 @@ def test_no_deadlock_in_a_run_shorter_than_the_window(tmp_path: Path) -> None:
 # --- commands ------------------------------------------------------------------------------------
 
 
-def test_limit_violations_and_max_commands(tmp_path: Path) -> None:
+def _beyond_limits_commands() -> np.ndarray:
     v, w = V_MAX_MPS, OMEGA_MAX_RADPS
     nan = math.nan
-    cmd = np.array(
+    return np.array(
         [
             [[v, w], [-v, -w]],  # exactly at the limits: fine
             [[v * (1 + 1e-6), 0.0], [nan, nan]],  # v over; no command: fine
-            [[0.0, -w * 1.1], [1.5 * v, 2.0 * w]],  # ω over; both over (one violation)
+            [[0.0, -w * 1.1], [1.5 * v, 2.0 * w]],  # ω over; both over (one robot-tick)
             [[v * (1 + 1e-12), 0.0], [nan, nan]],  # within the 1e-9 slack: fine
         ]
     )
+
+
+def test_speeds_are_what_the_robots_did_and_excess_is_commanded(tmp_path: Path) -> None:
+    """The base clamped every command (as WorldModel.saturate does): the robots moved within
+    their limits, so no violation; the agents' asks beyond them are commanded_excess."""
+    s = summarize_run(
+        tmp_path,
+        scenario=make_scenario(goals_m=[(5.0, 0.0), (5.0, 5.0)]),
+        t_s=np.arange(4) * 0.1,
+        xy_m=static_xy([(0.0, 0.0), (0.0, 5.0)], 4),
+        cmd=_beyond_limits_commands(),
+        end=False,  # no world counts: commanded_excess is read from the record's commands
+    )
+    assert s["limit_violations"] == 0
+    assert s["max_speed_mps"] == V_MAX_MPS
+    assert s["max_omega_radps"] == OMEGA_MAX_RADPS
+    assert s["commanded_excess"] == 3
+    assert s["counters"]["world"]["commanded_excess"] == 3
+    assert s["max_commanded_speed_mps"] == pytest.approx(1.5 * V_MAX_MPS, rel=1e-15)
+    assert s["max_commanded_omega_radps"] == pytest.approx(2.0 * OMEGA_MAX_RADPS, rel=1e-15)
+
+
+def test_limit_violations_count_what_was_applied(tmp_path: Path) -> None:
+    """A base that applied a command beyond its limits (no clamp): those robot-ticks are the
+    violations, whatever was commanded; the world's count of commanded excess is taken."""
+    cmd = _beyond_limits_commands()
     s = summarize_run(
         tmp_path,
         scenario=make_scenario(goals_m=[(5.0, 0.0), (5.0, 5.0)]),
         t_s=np.arange(4) * 0.1,
         xy_m=static_xy([(0.0, 0.0), (0.0, 5.0)], 4),
         cmd=cmd,
+        applied=np.nan_to_num(cmd, nan=0.0),
+        counters={"commanded_excess": 3},
     )
     assert s["limit_violations"] == 3
-    assert s["max_speed_mps"] == pytest.approx(1.5 * v, rel=1e-15)
-    assert s["max_omega_radps"] == pytest.approx(2.0 * w, rel=1e-15)
+    assert s["max_speed_mps"] == pytest.approx(1.5 * V_MAX_MPS, rel=1e-15)
+    assert s["max_omega_radps"] == pytest.approx(2.0 * OMEGA_MAX_RADPS, rel=1e-15)
+    assert s["commanded_excess"] == 3
 
 
 def test_no_commands_at_all(tmp_path: Path) -> None:
@@ -336,9 +373,11 @@ def test_no_commands_at_all(tmp_path: Path) -> None:
         xy_m=static_xy([(0.0, 0.0)], 3),
         cmd=np.full((3, 1, 2), np.nan),
     )
-    assert s["limit_violations"] == 0
-    assert s["max_speed_mps"] is None
-    assert s["max_omega_radps"] is None
+    assert s["limit_violations"] == 0 and s["commanded_excess"] == 0
+    assert s["max_speed_mps"] == 0.0  # no command: the base stopped
+    assert s["max_omega_radps"] == 0.0
+    assert s["max_commanded_speed_mps"] is None
+    assert s["max_commanded_omega_radps"] is None
 
 
 # --- obstacles and walls -------------------------------------------------------------------------
@@ -451,6 +490,7 @@ def test_header_counters_timing_and_barrier(tmp_path: Path) -> None:
         control_us=control_us,
         qp_status=qp_status,
         min_h=min_h,
+        # An older record's end item: a name no longer counted (dropped_messages) is ignored.
         counters={"fallbacks": 5, "watchdog_stops": 2, "decode_errors": 1, "dropped_messages": 7},
         wall_time_s=1.5,
     )
@@ -472,7 +512,14 @@ def test_header_counters_timing_and_barrier(tmp_path: Path) -> None:
     assert s["fallbacks"] == 5
     assert s["watchdog_stops"] == 2
     assert s["decode_errors"] == 1
-    assert s["dropped_messages"] == 7
+    assert s["dropped_messages"] == 1  # the decode error: no agent reported
+    assert s["counters"] == {
+        "world": {
+            **dict.fromkeys(COUNTERS, 0),
+            **{"fallbacks": 5, "watchdog_stops": 2, "decode_errors": 1},
+        },
+        "agents": {},
+    }
     assert s["min_barrier_h"] == pytest.approx(-0.01)
 
 
@@ -578,3 +625,48 @@ def test_non_finite_positions_are_ignored() -> None:
     per_tick, per_pair = pairwise_min_distance_m(p)
     np.testing.assert_allclose(per_tick, [1.0, 3.0], rtol=1e-15)
     np.testing.assert_allclose(per_pair, [1.0, 2.0, math.sqrt(5.0)], rtol=1e-15)
+
+
+# --- counters ------------------------------------------------------------------------------------
+
+
+def test_end_item_round_trips_the_world_and_agent_counters(tmp_path: Path) -> None:
+    world = {**dict.fromkeys(COUNTERS, 0), "decode_errors": 2, "late_ticks": 1}
+    agents = {"0": {**dict.fromkeys(COUNTERS, 0), "implausible": 4}, "2": dict(world)}
+    write_run(
+        tmp_path,
+        scenario=make_scenario(goals_m=[(5.0, 0.0)]),
+        t_s=np.arange(3) * 0.1,
+        xy_m=static_xy([(0.0, 0.0)], 3),
+        counters=world,
+        agent_counters=agents,
+    )
+    end = read_record(tmp_path).end
+    assert end is not None
+    assert end["counters"] == world and end["agent_counters"] == agents
+
+
+def test_counters_per_process_and_totals(tmp_path: Path) -> None:
+    """Every name of COUNTERS is a top-level total of the world and every agent; the agents'
+    tables list every name (zeros filled in), names this build does not know are ignored."""
+    s = summarize_run(
+        tmp_path,
+        scenario=make_scenario(goals_m=[(5.0, 0.0), (5.0, 5.0)]),
+        t_s=np.arange(3) * 0.1,
+        xy_m=static_xy([(0.0, 0.0), (0.0, 5.0)], 3),
+        counters={"decode_errors": 2, "spoofed_commands": 3},
+        agent_counters={
+            "0": {"decode_errors": 5, "implausible": 1},
+            "1": {"step_faults": 7, "a_future_counter": 9},
+        },
+    )
+    agents = s["counters"]["agents"]
+    assert list(agents) == ["0", "1"]
+    assert all(list(table) == list(COUNTERS) for table in agents.values())
+    assert agents["0"]["decode_errors"] == 5 and agents["1"]["step_faults"] == 7
+    assert "a_future_counter" not in agents["1"] and "a_future_counter" not in s
+    expected = dict.fromkeys(COUNTERS, 0)
+    expected.update(decode_errors=7, spoofed_commands=3, implausible=1, step_faults=7)
+    assert {name: s[name] for name in COUNTERS} == expected
+    assert s["dropped_messages"] == sum(expected[name] for name in DROPPED) == 11
+    assert json.loads(json.dumps(s["counters"])) == s["counters"]  # JSON as it stands
