@@ -193,6 +193,9 @@ class HwNode:
         except DecodeError as exc:
             self._count_bad(str(sample.key_expr), str(exc))
             return
+        if mapping.clamp_cmd(cmd, self.cfg.mapping.limits) != (cmd.v_mps, cmd.omega_radps):
+            why = f"v {cmd.v_mps:g} m/s, ω {cmd.omega_radps:g} rad/s: clamped to the limits"
+            self.counters.count("commanded_excess", str(sample.key_expr), why)
         with self._cond:
             self._send_locked(cmd)
             self.traffic["cmds"] += 1

@@ -507,7 +507,7 @@ SUMMARY_FIELDS: dict[str, str] = {
     "max_omega_radps": "largest |ω| a robot turned at, as applied (rad/s)",
     "limit_violations": "robot-ticks that moved beyond robot.v_max_mps or robot.omega_max_radps "
     "(the simulated base clamps: 0 unless the world's dynamics let a robot exceed them); "
-    "commands beyond the limits are `commanded_excess`",
+    "commands beyond the limits are commanded_excess",
     "max_commanded_speed_mps": "largest |v| any agent asked for, before the clamp (m/s)",
     "max_commanded_omega_radps": "largest |ω| any agent asked for, before the clamp (rad/s)",
     "control_step_us": "agent compute per tick, measured inside the agent: {p50, p99, max} (µs)",
@@ -515,9 +515,9 @@ SUMMARY_FIELDS: dict[str, str] = {
     "qp_failures": "ticks whose QP was infeasible or failed, as the record shows them (each "
     "applied the braking fallback)",
     "dropped_messages": "messages some process of the run received and did not act on: the sum "
-    "of " + ", ".join(f"`{name}`" for name in DROPPED) + " (total of the world and every agent)",
-    "counters": "per process: `{world: {name: count}, agents: {robot id: {name: count}}}` with "
-    "every counter below; an agent's are the latest its telemetry reported (they stay after it "
+    "of " + ", ".join(DROPPED) + " (over the world and every agent)",
+    "counters": "per process: {world: {name: count}, agents: {robot id: {name: count}}}, with "
+    "every counter name; an agent's are the latest its telemetry reported (they stay after it "
     "left or died; a restarted agent's add to its predecessor's); the top-level counter keys "
     "are their totals",
     "e2e_latency_us": "Zenoh runs: odometry published → its cmd_vel received at the world, "

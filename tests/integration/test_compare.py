@@ -16,7 +16,7 @@ from PIL import Image
 
 from dashboards.compare import FIGSIZE_IN, _labels, load_run, load_runs
 from dashboards.plots import DPI
-from dashboards.summary_table import format_value
+from dashboards.summary_table import PER_PROCESS, format_value
 from swarm.app.cli import main
 from swarm.metrics import load_summary, summarize
 from swarm.proc import Exit
@@ -64,9 +64,12 @@ def _assert_png_has_content(path: Path) -> None:
 
 
 def _flat(summary: Mapping[str, Any]) -> dict[str, Any]:
-    """The summary as the table's rows: a mapping value becomes one ``key.entry`` row each."""
+    """The summary as the table's rows: a mapping value becomes one ``key.entry`` row each; the
+    per-process counters are not rows (their totals are)."""
     out: dict[str, Any] = {}
     for key, value in summary.items():
+        if key == PER_PROCESS:
+            continue
         if isinstance(value, Mapping):
             out.update({f"{key}.{entry}": v for entry, v in value.items()})
         else:

@@ -302,6 +302,7 @@ def test_join_tokens_clamp_and_watchdog_in_process() -> None:
             print(f"\nin-process watchdog: zero {delay_s * 1e3:.1f} ms after the last command")
             assert 0.4 < delay_s < 0.5
             assert node.counters["watchdog_stops"] == 1 and node.traffic["cmds"] == 25
+            assert node.counters["commanded_excess"] == 25  # every one beyond the Burger
         finally:
             stop.set()
             thread.join(5.0)
