@@ -11,7 +11,10 @@ Decentralization is a property of this wiring: the key expressions it declares a
 in :attr:`AgentNode.declared` and logged at start.
 
 It commands only while the world's liveliness token is present, and when a world (re)appears
-after being away it joins again for the same robot.
+after being away it joins again for the same robot, presenting its claim token. Every Cmd
+carries the claim token of its latest Assignment as its Zenoh attachment (the Cmd's fields stay
+DESIGN.md's): the world and the hardware adapter obey a robot's commands only with it
+(:mod:`swarm.join`).
 
 Stale input (realtime): it plans from its odometry predicted to the time its command takes
 effect — forward by the command in flight and by the odometry's age, read from the sample's
@@ -46,6 +49,7 @@ from swarm.faults import (
     SampleBuffer,
 )
 from swarm.geometry import integrate_pose  # pure kinematics, shared with the simulator
+from swarm.join import token_attachment
 from swarm.keys import Keys
 from swarm.messages import Assignment, DecodeError, JoinRequest, Odom, Peer, Scan
 from swarm.modes import mode_spec
@@ -97,6 +101,7 @@ class AgentNode:
         self._world_alive = threading.Event()
         self._world_seen = False
         self._rejoin = threading.Event()
+        self.claim = b""  # the Zenoh attachment of every Cmd: the claim token of the last join
 
     @property
     def decode_errors(self) -> int:
@@ -112,8 +117,14 @@ class AgentNode:
         stop: threading.Event | None = None,
     ) -> Assignment | None:
         """Ask ``world/join`` until the world answers (it may start after us); None if
-        ``stop`` is set first."""
-        req = JoinRequest(want_id=want_id, name=self.cfg.name, rejoin=rejoin).encode()
+        ``stop`` is set first. A rejoin presents the claim token of the last grant; a grant's
+        token becomes the attachment of every command from then on (:attr:`claim`)."""
+        req = JoinRequest(
+            want_id=want_id,
+            name=self.cfg.name,
+            rejoin=rejoin,
+            token=self.claim.decode() if rejoin else "",
+        ).encode()
         deadline = time.monotonic() + self.cfg.join_timeout_s
         while stop is None or not stop.is_set():
             for reply in session.get(self.keys.join, payload=req, timeout=2.0):
@@ -126,6 +137,7 @@ class AgentNode:
                     continue
                 if not a.ok:
                     raise JoinRefusedError(a.error)
+                self.claim = token_attachment(a.token)
                 return a
             if time.monotonic() >= deadline:
                 raise JoinRefusedError(
@@ -340,7 +352,7 @@ class AgentNode:
                 loop.in_flight = None
                 continue
             if odom.tick == loop.last_tick:  # the world repeated a tick: repeat our answer
-                pub_cmd.put(loop.last_cmd)
+                pub_cmd.put(loop.last_cmd, attachment=self.claim)
                 continue
             if odom.tick < loop.last_tick:  # a restarted world: its clock starts again
                 loop.state, loop.last_scan_tick = controller.initial_state(), -1
@@ -407,7 +419,7 @@ class AgentNode:
         # Peer next; telemetry, read by no robot, last. In realtime those two wait for the
         # common publishing phase (PhasedOutbox); lockstep neighbours wait for the Peer.
         loop.last_cmd = cmd.encode()
-        pub_cmd.put(loop.last_cmd)
+        pub_cmd.put(loop.last_cmd, attachment=self.claim)
         loop.in_flight = (cmd.v_mps, cmd.omega_radps)
         loop.last_tick = odom.tick
         rest: list[tuple[Any, bytes]] = []

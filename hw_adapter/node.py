@@ -59,7 +59,7 @@ from hw_adapter.transports import (
     RosTransport,
     open_transport,
 )
-from swarm.join import ClaimTable, JoinServer
+from swarm.join import ClaimTable, JoinServer, SpoofLog, presented_token
 from swarm.keys import Keys
 from swarm.messages import CMD_WATCHDOG_S, Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
 from swarm.proc import RateLimitedLog
@@ -125,6 +125,7 @@ class HwNode:
             "decode_errors": 0,
             "mapping_errors": 0,
             "joins": 0,
+            "spoofed_commands": 0,
         }
         self._cond = threading.Condition()
         self._state = MappingState()
@@ -142,6 +143,7 @@ class HwNode:
         self._pub_scan: Any = None
         self._pub_odom: Any = None
         self._bad = RateLimitedLog(log)
+        self._spoofs = SpoofLog(log)  # the first refused command of each source
 
     # --- ROS → swarm (backend threads) --------------------------------------------------------
     def on_ros_scan(self, msg: Any, *, receive_ns: int) -> None:
@@ -205,12 +207,23 @@ class HwNode:
         except DecodeError as exc:
             self._count_bad(str(sample.key_expr), str(exc))
             return
+        presented = presented_token(sample)
+        rid = self.cfg.robot_id
         with self._cond:
-            self._send_locked(cmd)
-            self.counters["cmds"] += 1
-            self._last_cmd_mono = time.monotonic()
-            self._cmd_active = True
-            self._cond.notify_all()
+            # Serving the join, the adapter knows its robot's claim token and obeys only it;
+            # without a scenario the join and its token are another server's (decisions.md).
+            if self.cfg.scenario is not None and not self._claims.accepts(rid, presented):
+                self.counters["spoofed_commands"] += 1
+                spoofed = self.counters["spoofed_commands"]
+            else:
+                spoofed = 0
+                self._send_locked(cmd)
+                self.counters["cmds"] += 1
+                self._last_cmd_mono = time.monotonic()
+                self._cmd_active = True
+                self._cond.notify_all()
+        if spoofed:
+            self._spoofs.refused(str(sample.key_expr), rid, presented, spoofed)
 
     def _send_locked(self, cmd: Cmd) -> None:
         """Send a command to the robot; under ``_cond`` so that commands and stops stay

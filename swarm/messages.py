@@ -10,7 +10,9 @@ Every message is a frozen dataclass whose field annotations are its wire schema:
                     unless ``{"inf_ok": True}`` (a scan's "no return"; NaN is never accepted)
 
 The schema version must be the integer 1 (not ``true``, not ``1.0``); fields a decoder does not
-know are ignored (a newer sender may add fields, DESIGN.md: add fields, don't rename).
+know are ignored (a newer sender may add fields, DESIGN.md: add fields, don't rename). A field
+with a default (``token: str = ""``) may be missing on the wire and then decodes to its default,
+so an older sender that does not know it still decodes; a field without one is required.
 
 Every decoder validates types, shapes, finiteness and ranges and raises :class:`DecodeError`
 (never anything else) on bad input, so a node can drop and count a bad message without crashing
@@ -22,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields
 from enum import IntEnum
 from typing import Any, ClassVar, TypeVar
 
@@ -142,7 +144,8 @@ def assemble(cls: type[T], values: dict[str, Any]) -> T:
 class Message:
     """Base of every wire message: generic, validated msgpack encode/decode."""
 
-    _codec: ClassVar[list[tuple[str, str, int, bool]]]  # (field name, annotation, cols, inf_ok)
+    # (field name, annotation, cols, inf_ok, default or _MISSING when the field is required)
+    _codec: ClassVar[list[tuple[str, str, int, bool, Any]]]
     _compiled: ClassVar[tuple[Callable[[Any], bytes], Callable[[dict[str, Any]], Any]]]
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
@@ -150,7 +153,7 @@ class Message:
         cls._codec = []
 
     @classmethod
-    def _fields(cls) -> list[tuple[str, str, int, bool]]:
+    def _fields(cls) -> list[tuple[str, str, int, bool, Any]]:
         if not cls._codec:
             cls._codec = [
                 (
@@ -158,6 +161,7 @@ class Message:
                     str(f.type),
                     int(f.metadata.get("cols", 0)),
                     bool(f.metadata.get("inf_ok", False)),
+                    _MISSING if f.default is MISSING else f.default,
                 )
                 for f in fields(cls)  # type: ignore[arg-type]
             ]
@@ -200,12 +204,15 @@ class Message:
         generates ``__init__``), with the finite-float fast path inlined and the validating
         helpers above called only for values off that path. The decoded dataclass is built by
         :func:`assemble` (a frozen dataclass's ``__init__`` pays ``object.__setattr__`` per
-        field), then :meth:`check` runs as before.
+        field), then :meth:`check` runs as before. A field with a default is looked up with
+        that default (``get(name, default)``), so an absent optional field costs nothing more
+        than a present one and goes through the same type checks.
         """
         kind = cls.__name__
         enc = [f"def encode(self):\n    return _packb({{'schema': {SCHEMA}"]
         dec = ["def decode(obj):", "    get = obj.get", "    d = {}"]
-        for name, ann, cols, inf_ok in cls._fields():
+        defaults: dict[str, Any] = {}
+        for name, ann, cols, inf_ok, default in cls._fields():
             a = f"self.{name}"
             if ann == "np.ndarray":
                 enc.append(f", {name!r}: _f32({a})")
@@ -215,7 +222,11 @@ class Message:
                 enc.append(f", {name!r}: _int_or_nil({a})")
             else:
                 enc.append(f", {name!r}: {a}")
-            dec.append(f"    v = get({name!r}, _MISSING)")
+            if default is _MISSING:
+                dec.append(f"    v = get({name!r}, _MISSING)")
+            else:
+                defaults[name] = default
+                dec.append(f"    v = get({name!r}, _defaults[{name!r}])")
             if ann == "float":
                 dec.append("    if type(v) is not float or v - v != 0.0:")
                 dec.append(f"        v = _number({kind!r}, {name!r}, v, nullable=False)")
@@ -252,6 +263,7 @@ class Message:
             "_missing": _missing,
             "_wrong_type": _wrong_type,
             "_MISSING": _MISSING,
+            "_defaults": defaults,
             "_assemble": assemble,
             "cls": cls,
         }
@@ -414,11 +426,13 @@ class JoinRequest(Message):
     """Asked of ``world/join``: ``want_id`` = a robot id, or None for any free robot.
 
     ``rejoin``: the asking agent already drives ``want_id`` (its liveliness token is up) and
-    asks a restarted world for the assignment again."""
+    asks a restarted world for the assignment again, presenting the claim ``token`` of its last
+    Assignment (:mod:`swarm.join`)."""
 
     want_id: int | None
     name: str
     rejoin: bool = False
+    token: str = ""  # rejoin: the claim token of the agent's last Assignment
 
 
 @dataclass(frozen=True)
@@ -431,3 +445,7 @@ class Assignment(Message):
     scenario: dict  # the resolved scenario (swarm.scenario.scenario_to_dict)
     clock: str  # "lockstep" | "realtime"
     t0_s: float  # sim time at which the robot's trajectory starts
+    # The claim token of this grant: the agent carries it in every Cmd's Zenoh attachment, and
+    # the world (or adapter) obeys a command for the robot only with it (swarm.join). Empty
+    # when refused.
+    token: str = ""

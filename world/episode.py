@@ -59,6 +59,7 @@ class Episode:
             "hold_stops": 0,
             "decode_errors": 0,
             "dropped_messages": 0,
+            "spoofed_commands": 0,  # commands without their robot's claim token (world node)
         }
         self._settled_ticks = 0
         self._min_sep = math.inf

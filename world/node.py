@@ -32,7 +32,7 @@ import numpy as np
 import zenoh
 
 from swarm.args import add_scenario_argument, add_scenario_overrides, scenario_from_args
-from swarm.join import ClaimTable, JoinServer
+from swarm.join import ClaimTable, JoinServer, SpoofLog, presented_token
 from swarm.keys import Keys
 from swarm.messages import (
     CMD_WATCHDOG_S,
@@ -119,6 +119,7 @@ class WorldNode:
         self._latency_us: list[float] = []
         self._late = 0
         self._bad = RateLimitedLog(log)
+        self._spoofs = SpoofLog(log)
         self._stop = threading.Event()  # set by the caller of run() to end the run early
 
     # --- callbacks (Zenoh threads) ------------------------------------------------------------
@@ -142,12 +143,20 @@ class WorldNode:
         if got is None:
             return
         rid, cmd = got
+        presented = presented_token(sample)
         with self._cond:
-            self._cmds[rid] = cmd
-            self._cmd_wall[rid] = time.monotonic()
-            if cmd.tick == self.episode.tick:
-                self._latency_us.append((self._cmd_wall[rid] - self._odom_wall) * 1e6)
-            self._cond.notify_all()
+            if not self._claims.accepts(rid, presented):  # not from the agent that claimed rid
+                self.episode.counters["spoofed_commands"] += 1
+                spoofed = self.episode.counters["spoofed_commands"]
+            else:
+                spoofed = 0
+                self._cmds[rid] = cmd
+                self._cmd_wall[rid] = time.monotonic()
+                if cmd.tick == self.episode.tick:
+                    self._latency_us.append((self._cmd_wall[rid] - self._odom_wall) * 1e6)
+                self._cond.notify_all()
+        if spoofed:  # logged outside the lock that the world's tick waits on
+            self._spoofs.refused(str(sample.key_expr), rid, presented, spoofed)
 
     def _latest_telemetry(self) -> list[Telemetry | None]:
         """Each robot's latest telemetry, after draining what arrived since the last tick

@@ -73,8 +73,14 @@ SAMPLES: list[Message] = [
     Event(t_s=1.0, tick=50, type="agent_left", robot=2, detail=""),
     Event(t_s=1.0, tick=50, type="run_started", robot=None, detail="5 robots"),
     JoinRequest(want_id=None, name="agent-auto", rejoin=False),
-    JoinRequest(want_id=4, name="agent-4", rejoin=True),
+    JoinRequest(want_id=4, name="agent-4", rejoin=True, token="9f" * 16),
     Assignment(
-        ok=True, id=1, error="", scenario={"name": "x", "robots": []}, clock="lockstep", t0_s=0.0
+        ok=True,
+        id=1,
+        error="",
+        scenario={"name": "x", "robots": []},
+        clock="lockstep",
+        t0_s=0.0,
+        token="a5" * 16,
     ),
 ]

@@ -111,7 +111,7 @@ DEEP = b"\x91" * 100_000 + b"\xc0"  # an array in an array in ... 100 000 deep
 
 def _assert_valid(msg: Message) -> None:
     """Everything a decoder accepts is fully valid and survives a re-encode."""
-    for name, ann, cols, inf_ok in type(msg)._fields():
+    for name, ann, cols, inf_ok, _ in type(msg)._fields():
         value = getattr(msg, name)
         if ann == "float" or (ann == "float | None" and value is not None):
             assert type(value) is float and math.isfinite(value), (name, value)
@@ -422,11 +422,13 @@ class _Payload:
 
 
 class _Sample:
-    """What a Zenoh callback reads of a sample: its key expression and payload bytes."""
+    """What a Zenoh callback reads of a sample: its key expression, payload bytes and (here
+    none) attachment."""
 
     def __init__(self, key: str, data: bytes) -> None:
         self.key_expr = key
         self.payload = _Payload(data)
+        self.attachment = None
 
 
 def _is_cmd(payload: bytes) -> bool:

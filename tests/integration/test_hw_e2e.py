@@ -11,6 +11,7 @@ rmw_zenoh`` serving ``world/join`` with the shipped ``brake`` scenario.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import signal
 import subprocess
@@ -28,6 +29,7 @@ import zenoh
 from hw_adapter import mapping
 from hw_adapter.mapping import velocity_from_cdr
 from hw_adapter.node import HwNode, HwNodeConfig
+from swarm.join import token_attachment
 from swarm.keys import Keys
 from swarm.messages import Assignment, Cmd, JoinRequest, Odom, Scan
 from swarm.scenario import load_scenario
@@ -244,9 +246,11 @@ def _in_process_adapter(
     return node, stop, thread
 
 
-def test_join_tokens_clamp_and_watchdog_in_process() -> None:
+def test_join_tokens_clamp_and_watchdog_in_process(caplog: pytest.LogCaptureFixture) -> None:
     """The adapter answers world/join only for its robot, declares alive/hw/0 and alive/world/0,
-    forwards commands clamped and, 0.5 s after the last one, sends a zero."""
+    forwards commands clamped and, 0.5 s after the last one, sends a zero; it obeys only the
+    commands that carry the join's claim token, and logs the refused source once."""
+    caplog.set_level(logging.WARNING, logger="hw_adapter")
     swarm_ep, ros_ep = endpoint(), endpoint()
     keys = Keys()
     with (
@@ -288,8 +292,11 @@ def test_join_tokens_clamp_and_watchdog_in_process() -> None:
 
             pub = sw.declare_publisher(keys.cmd_vel(0))
             wait_until(_matched(pub), timeout_s=5.0, what="the adapter's cmd_vel subscriber")
+            claim = token_attachment(a.token)  # what an agent carries with every command
             for i in range(25):
-                pub.put(Cmd(t_s=0.02 * i, tick=i, v_mps=1.0, omega_radps=-4.0).encode())
+                cmd = Cmd(t_s=0.02 * i, tick=i, v_mps=1.0, omega_radps=-4.0).encode()
+                pub.put(cmd, attachment=claim)
+                pub.put(cmd)  # no token (any Zenoh client): refused and counted
                 time.sleep(0.02)  # the subject: commands at 50 Hz, as an agent sends them
             t_last = time.monotonic()
             time.sleep(0.8)  # the subject: silence, so that the 0.5 s watchdog fires (once)
@@ -302,6 +309,9 @@ def test_join_tokens_clamp_and_watchdog_in_process() -> None:
             print(f"\nin-process watchdog: zero {delay_s * 1e3:.1f} ms after the last command")
             assert 0.4 < delay_s < 0.5
             assert node.counters["watchdog_stops"] == 1 and node.counters["cmds"] == 25
+            assert node.counters["spoofed_commands"] == 25
+            refused = [r for r in caplog.records if "command refused for robot 0" in r.message]
+            assert len(refused) == 1 and "no claim token" in refused[0].message
         finally:
             stop.set()
             thread.join(5.0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 
 import msgpack
@@ -12,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarm.messages import (
+    _MISSING,
     MAX_ARRAY_VALUES,
     Assignment,
     Clock,
@@ -49,15 +51,43 @@ def test_round_trip(msg: Message) -> None:
 
 
 @pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).__name__)
-def test_every_field_is_required_and_typed(msg: Message) -> None:
+def test_every_field_without_a_default_is_required_and_every_field_typed(msg: Message) -> None:
     obj = msgpack.unpackb(msg.encode())
+    defaults = {
+        f.name: f.default for f in dataclasses.fields(msg) if f.default is not dataclasses.MISSING
+    }
     for key in [k for k in obj if k != "schema"]:
         missing = {k: v for k, v in obj.items() if k != key}
-        with pytest.raises(DecodeError, match=key):
-            type(msg).decode(msgpack.packb(missing))
+        if key in defaults:  # optional on the wire (an older sender): decodes to the default
+            got = type(msg).decode(msgpack.packb(missing))
+            assert getattr(got, key) == defaults[key]
+            assert _same(dataclasses.replace(got, **{key: getattr(msg, key)}), msg)
+        else:
+            with pytest.raises(DecodeError, match=key):
+                type(msg).decode(msgpack.packb(missing))
         wrong = {**obj, key: [1, 2]}  # a list is never a valid field value
         with pytest.raises(DecodeError, match=key):
             type(msg).decode(msgpack.packb(wrong))
+
+
+def test_only_the_fields_added_after_the_first_schema_are_optional() -> None:
+    """The hardware messages stay exactly DESIGN.md's fields, all required; the join's later
+    additions (rejoin, the claim token) are optional, so an older agent or world still joins."""
+    optional = {
+        (type(m).__name__, name)
+        for m in SAMPLES
+        for name, _, _, _, default in type(m)._fields()
+        if default is not _MISSING
+    }
+    assert optional == {
+        ("JoinRequest", "rejoin"),
+        ("JoinRequest", "token"),
+        ("Assignment", "token"),
+    }
+    old = msgpack.packb({"schema": 1, "want_id": 2, "name": "old agent"})
+    assert JoinRequest.decode(old) == JoinRequest(want_id=2, name="old agent")
+    with pytest.raises(DecodeError, match="token: expected str"):
+        JoinRequest.decode(msgpack.packb({"schema": 1, "want_id": 2, "name": "x", "token": 7}))
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, "1.0", True, None])
