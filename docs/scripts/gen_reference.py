@@ -208,6 +208,10 @@ FIELD_NOTES: dict[str, str] = {
     "Assignment.ok": "false: refused (error says why)",
     "Assignment.id": "the robot the agent drives",
     "Assignment.error": "why the join was refused (empty when ok)",
+    "JoinRequest.token": "on a rejoin: the claim token of the agent's last Assignment",
+    "Assignment.token": "the claim token of this grant (32 hex digits): the agent sends it as "
+    "the Zenoh attachment of every Cmd, and the world or adapter obeys a robot's commands only "
+    "with it; empty when refused",
 }
 
 
@@ -450,7 +454,9 @@ def wire_reference() -> str:
         "drops a bad message (counted and logged once per key per second); it never crashes a "
         "process and never moves a robot. The four messages that cross to hardware — `Odom`, "
         "`Scan`, `Cmd`, `Peer` — have fixed fields, so that any Zenoh client can drive or read "
-        "a robot; their meanings follow the ROS 2 messages they mirror.\n"
+        "a robot; their meanings follow the ROS 2 messages they mirror. A field with a default "
+        "may be left out (an older sender) and then decodes to it. A robot obeys a `Cmd` only "
+        "when its Zenoh attachment is the claim token of the robot's `Assignment`.\n"
     )
     for cls in classes:
         out.append(f"### {cls.__name__}\n")
@@ -462,7 +468,7 @@ def wire_reference() -> str:
         for f in dataclasses.fields(typing.cast(Any, cls)):
             default = ""
             if f.default is not dataclasses.MISSING:
-                default = f" (default {md_code(repr(f.default))})"
+                default = f" (optional, default {md_code(repr(f.default))})"
             note = note_of(f"{cls.__name__}.{f.name}", comments.get(f.name, FieldDoc("", "")).text)
             rows.append([md_code(f.name), md_text(_wire_type(f)) + default, md_doc(note)])
         out.append(table(["field", "type on the wire", "meaning"], rows))
