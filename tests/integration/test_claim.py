@@ -54,8 +54,18 @@ TIMING_KEYS = {
 INPROCESS = ("--transport", "inprocess", "--quiet", "--out")
 
 
-def _realtime(ep: str, run: Path, *, wait_for: int) -> list[str]:
-    return ["--realtime", "--wait-for", str(wait_for), "--connect", ep, "--out", str(run)]
+def _realtime(ep: str, run: Path, *, wait_for: int) -> tuple[str, ...]:
+    return ("--realtime", "--wait-for", str(wait_for), "--connect", ep, "--out", str(run))
+
+
+def _router_and_world(
+    procs: list[Proc], tmp_path: Path, ep: str, scenario: Path, *args: str
+) -> Proc:
+    procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
+    wait_listening(ep, timeout_s=60.0)  # a loaded machine: the router first
+    world = Proc("world", ["-m", "world", str(scenario), *args], tmp_path)
+    procs.append(world)
+    return world
 
 
 def _spoofer(tmp_path: Path, ep: str, *args: str) -> tuple[Proc, Path]:
@@ -111,12 +121,7 @@ def test_lockstep_spoofed_run_is_the_unspoofed_run(tmp_path: Path) -> None:
     assert ref.returncode == 0, ref.stderr[-3000:]
     ep, run = endpoint(), tmp_path / "run"
     with processes(tmp_path) as procs:
-        procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
-        wait_listening(ep, timeout_s=60.0)  # a loaded machine: the router first
-        world = Proc(
-            "world", ["-m", "world", str(scenario), "--connect", ep, "--out", str(run)], tmp_path
-        )
-        procs.append(world)
+        world = _router_and_world(procs, tmp_path, ep, scenario, "--connect", ep, "--out", str(run))
         spoofer, out = _spoofer(tmp_path, ep, "--seconds", "600")  # until the world is gone
         procs.append(spoofer)
         procs.extend(
@@ -146,14 +151,7 @@ def test_realtime_robot_never_applies_a_spoof_and_every_spoof_is_counted(tmp_pat
     scenario = write_circle(tmp_path, n=3, radius_m=1.5, duration_s=10.0)
     ep, run = endpoint(), tmp_path / "run"
     with processes(tmp_path) as procs:
-        procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
-        wait_listening(ep, timeout_s=60.0)  # a loaded machine: the router first
-        world = Proc(
-            "world",
-            ["-m", "world", str(scenario), *_realtime(ep, run, wait_for=3)],
-            tmp_path,
-        )
-        procs.append(world)
+        world = _router_and_world(procs, tmp_path, ep, scenario, *_realtime(ep, run, wait_for=3))
         procs.extend(
             Proc(f"agent{i}", ["-m", "agent", "--connect", ep, "--id", str(i)], tmp_path)
             for i in range(3)
@@ -183,14 +181,7 @@ def test_after_its_agent_left_not_even_the_old_token_moves_the_robot(tmp_path: P
     scenario = write_pair(tmp_path, duration_s=10.0)
     ep, run = endpoint(), tmp_path / "run"
     with processes(tmp_path) as procs:
-        procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
-        wait_listening(ep, timeout_s=60.0)  # a loaded machine: the router first
-        world = Proc(
-            "world",
-            ["-m", "world", str(scenario), *_realtime(ep, run, wait_for=0)],
-            tmp_path,
-        )
-        procs.append(world)
+        world = _router_and_world(procs, tmp_path, ep, scenario, *_realtime(ep, run, wait_for=0))
         world.wait_log("event run_started", timeout_s=60.0)
         # joins robot 1, drives it 1.5 s with its token, leaves, then spoofs (with that token too)
         spoofer, out = _spoofer(tmp_path, ep, "--claim-s", "1.5", "--seconds", "2")
