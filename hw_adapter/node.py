@@ -60,7 +60,7 @@ from hw_adapter.transports import (
     open_transport,
 )
 from swarm.counters import Counters
-from swarm.join import ClaimTable, JoinServer
+from swarm.join import ClaimTable, JoinServer, SpoofLog, presented_token
 from swarm.keys import Keys
 from swarm.messages import CMD_WATCHDOG_S, Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
 from swarm.scenario import Scenario, scenario_to_dict
@@ -134,6 +134,7 @@ class HwNode:
         )
         self._pub_scan: Any = None
         self._pub_odom: Any = None
+        self._spoofs = SpoofLog(log)  # the first refused command of each source
 
     # --- ROS → swarm (backend threads) --------------------------------------------------------
     def on_ros_scan(self, msg: Any, *, receive_ns: int) -> None:
@@ -193,15 +194,26 @@ class HwNode:
         except DecodeError as exc:
             self._count_bad(str(sample.key_expr), str(exc))
             return
-        if mapping.clamp_cmd(cmd, self.cfg.mapping.limits) != (cmd.v_mps, cmd.omega_radps):
+        presented = presented_token(sample)
+        rid = self.cfg.robot_id
+        with self._cond:
+            # Serving the join, the adapter knows its robot's claim token and obeys only it;
+            # without a scenario the join and its token are another server's (decisions.md).
+            if self.cfg.scenario is not None and not self._claims.accepts(rid, presented):
+                self.counters.count("spoofed_commands", log=False)  # logged per source below
+                spoofed = self.counters["spoofed_commands"]
+            else:
+                spoofed = 0
+                self._send_locked(cmd)
+                self.traffic["cmds"] += 1
+                self._last_cmd_mono = time.monotonic()
+                self._cmd_active = True
+                self._cond.notify_all()
+        if spoofed:
+            self._spoofs.refused(str(sample.key_expr), rid, presented, spoofed)
+        elif mapping.clamp_cmd(cmd, self.cfg.mapping.limits) != (cmd.v_mps, cmd.omega_radps):
             why = f"v {cmd.v_mps:g} m/s, ω {cmd.omega_radps:g} rad/s: clamped to the limits"
             self.counters.count("commanded_excess", str(sample.key_expr), why)
-        with self._cond:
-            self._send_locked(cmd)
-            self.traffic["cmds"] += 1
-            self._last_cmd_mono = time.monotonic()
-            self._cmd_active = True
-            self._cond.notify_all()
 
     def _send_locked(self, cmd: Cmd) -> None:
         """Send a command to the robot; under ``_cond`` so that commands and stops stay

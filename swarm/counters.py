@@ -44,6 +44,12 @@ DROPPED: tuple[str, ...] = (
 )
 
 
+# Log keys remembered for rate limiting: a hostile client putting on ever new key expressions
+# (robot/123456/peer, ...) must not grow a node's memory; past this, new keys share one line.
+MAX_LOG_KEYS = 1024
+OTHER_KEYS = "(other keys)"
+
+
 class Counters:
     """Thread-safe named counts, each logged at WARNING on its first occurrence (see module)."""
 
@@ -55,9 +61,12 @@ class Counters:
         self._nonzero: dict[str, int] | None = {}
         self._lock = threading.Lock()
 
-    def count(self, name: str, key: str = "", why: str = "", *, n: int = 1) -> None:
+    def count(
+        self, name: str, key: str = "", why: str = "", *, n: int = 1, log: bool = True
+    ) -> None:
         """Add ``n`` to counter ``name``; ``key`` (a key expression, a robot) and ``why`` go to
-        the log line, which is rate-limited per (name, key)."""
+        the log line, which is rate-limited per (name, key). ``log=False``: the caller logs
+        the event its own way (the first refused command of each source, swarm.join)."""
         if name not in self._counts:
             raise KeyError(f"unknown counter {name!r}: add it to swarm.counters.COUNTERS")
         now = time.monotonic()
@@ -65,6 +74,10 @@ class Counters:
             self._counts[name] += n
             self._nonzero = None
             total = self._counts[name]
+            if not log:
+                return
+            if (name, key) not in self._last_log and len(self._last_log) >= MAX_LOG_KEYS:
+                key = OTHER_KEYS
             last = self._last_log.get((name, key), -math.inf)
             due = now - last >= self._period_s
             if due:
