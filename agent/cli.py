@@ -9,7 +9,7 @@ from collections.abc import Sequence
 
 from agent import node
 from agent.node import AgentNode, AgentNodeConfig, JoinRefusedError
-from swarm.args import add_id_argument
+from swarm.args import add_id_argument, positive_float
 from swarm.faults import FaultConfigError, add_fault_arguments, fault_config_from_args
 from swarm.keys import Keys
 from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
@@ -32,7 +32,7 @@ def add_agent_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--name", default=None, help="a name for the world's log")
     p.add_argument(
         "--join-timeout-s",
-        type=float,
+        type=positive_float,
         default=AgentNodeConfig.join_timeout_s,
         help="give up (exit 4) when no world answers world/join this long",
     )

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,11 +23,39 @@ from dashboards.node import (
     DashboardConfig,
     DashboardNode,
 )
-from swarm.args import add_scenario_argument, add_scenario_overrides, scenario_from_args
+from swarm.args import (
+    Number,
+    add_scenario_argument,
+    add_scenario_overrides,
+    port,
+    positive_float,
+    positive_int,
+    scenario_from_args,
+)
 from swarm.keys import Keys
 from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
 from swarm.scenario import ScenarioError
 from swarm.session import SessionError, add_session_arguments, session_from_args
+
+# rerun's memory limits: a share of the RAM ("10%") or a size ("256MB", "1GiB").
+_MEMORY_LIMIT = re.compile(
+    r"(?P<number>\d+(\.\d+)?)\s*(?P<unit>%|B|kB|KB|MB|GB|TB|KiB|MiB|GiB|TiB)"
+)
+
+
+def memory_limit(text: str) -> str:
+    """An argparse ``type=``: a rerun memory limit, a size or a share of the RAM ≤ 100 %."""
+    match = _MEMORY_LIMIT.fullmatch(text.strip())
+    if match is None or float(match["number"]) <= 0:
+        raise argparse.ArgumentTypeError(
+            f"must be a size such as 256MB or a share such as 10%, got {text!r}"
+        )
+    if match["unit"] == "%" and float(match["number"]) > 100:
+        raise argparse.ArgumentTypeError(f"a share of the RAM must be ≤ 100%, got {text!r}")
+    return text
+
+
+FLUSH_PERIOD_S = Number(float, lo=0.0, hi=10.0, lo_open=True)  # as DashboardConfig checks
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -48,17 +77,20 @@ def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:
     add_session_arguments(p)
     add_sink_arguments(p.add_argument_group("sinks (any combination, at least one)"))
     p.add_argument(
-        "--duration-s", type=float, default=None, help="stop after this many seconds of wall time"
+        "--duration-s",
+        type=positive_float,
+        default=None,
+        help="stop after this many seconds of wall time",
     )
     p.add_argument(
         "--queue-size",
-        type=int,
+        type=positive_int,
         default=DashboardConfig.queue_size,
         help="messages buffered before the oldest drop",
     )
     p.add_argument(
         "--flush-period-s",
-        type=float,
+        type=FLUSH_PERIOD_S,
         default=None,
         help=f"how often rows are sent (default {LIVE_FLUSH_PERIOD_S} s with a viewer, "
         f"{FILE_FLUSH_PERIOD_S} s with only --save)",
@@ -79,9 +111,11 @@ def add_sink_arguments(
     )
     if not ports:
         return
-    g.add_argument("--viewer-port", type=int, default=VIEWER_PORT, help="the spawned viewer's port")
-    g.add_argument("--web-port", type=int, default=WEB_PORT, help="web viewer HTTP port")
-    g.add_argument("--grpc-port", type=int, default=GRPC_PORT, help="gRPC port of the web viewer")
+    g.add_argument(
+        "--viewer-port", type=port, default=VIEWER_PORT, help="the spawned viewer's port"
+    )
+    g.add_argument("--web-port", type=port, default=WEB_PORT, help="web viewer HTTP port")
+    g.add_argument("--grpc-port", type=port, default=GRPC_PORT, help="gRPC port of the web viewer")
     g.add_argument(
         "--web-host",
         default=WEB_HOST,
@@ -89,6 +123,7 @@ def add_sink_arguments(
     )
     g.add_argument(
         "--server-memory-limit",
+        type=memory_limit,
         default=SERVER_MEMORY_LIMIT,
         help="gRPC server buffer for late viewers, e.g. 256MB or 10%% (oldest data goes first)",
     )

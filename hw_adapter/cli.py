@@ -17,7 +17,16 @@ from hw_adapter.transports import (
     BackendUnavailableError,
     rclpy_available,
 )
-from swarm.args import add_id_argument, add_scenario_argument, scenario_name
+from swarm.args import (
+    Number,
+    add_id_argument,
+    add_scenario_argument,
+    angle_rad,
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    scenario_name,
+)
 from swarm.config.flags import add_config_flags, config_values
 from swarm.geometry import Pose2
 from swarm.keys import DEFAULT_ENDPOINT, Keys
@@ -36,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_hw_arguments(p)
     return p
 
+
+# ROS 2 domain ids: 0 to 232 (the DDS port mapping leaves no room above).
+DOMAIN_ID = Number(int, lo=0, hi=232)
 
 # MappingConfig fields set by a flag of the same name (its type and default from the class).
 MAPPING_FLAGS = (
@@ -78,7 +90,7 @@ def _add_ros_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--domain-id",
-        type=int,
+        type=DOMAIN_ID,
         default=None,
         help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else 0)",
     )
@@ -95,6 +107,7 @@ def _add_ros_arguments(p: argparse.ArgumentParser) -> None:
             "scan_yaw_offset_rad": "lidar mount yaw in the body frame",
         },
         choices={"cmd_type": CMD_TYPES, "time_source": TIME_SOURCES},
+        types={"min_range_floor_m": non_negative_float, "scan_yaw_offset_rad": angle_rad},
     )
 
 
@@ -103,19 +116,19 @@ def _add_limit_arguments(p: argparse.ArgumentParser) -> None:
     burger = CommandLimits()
     p.add_argument(
         "--v-max-mps",
-        type=float,
+        type=positive_float,
         default=None,
         help=f"|v| limit (default: scenario, else {burger.v_max_mps})",
     )
     p.add_argument(
         "--omega-max-radps",
-        type=float,
+        type=positive_float,
         default=None,
         help=f"|ω| limit (default: scenario, else {burger.omega_max_radps})",
     )
     p.add_argument(
         "--watchdog-s",
-        type=float,
+        type=positive_float,
         default=HwNodeConfig.watchdog_s,
         help="stale cmd_vel → zero command",
     )
@@ -130,11 +143,14 @@ def _add_stand_in_arguments(p: argparse.ArgumentParser) -> None:
         "place) and declare alive/world/0",
     )
     p.add_argument(
-        "--robot-index", type=int, default=None, help="which scenario robot this is (default K)"
+        "--robot-index",
+        type=non_negative_int,
+        default=None,
+        help="which scenario robot this is (default K)",
     )
     p.add_argument(
         "--start-delay-s",
-        type=float,
+        type=non_negative_float,
         default=HwNodeConfig.start_delay_s,
         help="trajectory start after join",
     )

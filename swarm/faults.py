@@ -27,6 +27,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from swarm.args import non_negative_float, non_negative_int, share
 from swarm.config.validate import ConfigError, check_real
 
 log = logging.getLogger("faults")
@@ -70,21 +71,21 @@ class FaultConfig:
 def add_fault_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--inject-loss",
-        type=float,
+        type=share,
         default=None,
         metavar="SHARE",
         help=f"drop this share of incoming samples (fault injection; env {ENV_LOSS})",
     )
     p.add_argument(
         "--inject-delay-ms",
-        type=float,
+        type=non_negative_float,
         default=None,
         metavar="MS",
         help=f"delay every incoming sample (fault injection; env {ENV_DELAY_MS})",
     )
     p.add_argument(
         "--inject-seed",
-        type=int,
+        type=non_negative_int,
         default=None,
         help=f"seed of the injected drop pattern (env {ENV_SEED}, default 0)",
     )

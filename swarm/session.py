@@ -29,6 +29,7 @@ from typing import Any
 import zenoh
 
 from swarm.acl import read_credentials
+from swarm.args import positive_int
 from swarm.keys import DEFAULT_ENDPOINT, DEFAULT_NAMESPACE
 
 DEFAULT_CONNECT_TIMEOUT_MS = 10_000
@@ -250,7 +251,7 @@ def add_session_arguments(p: argparse.ArgumentParser, *, listen: bool = False) -
         )
     g.add_argument(
         "--connect-timeout-ms",
-        type=int,
+        type=positive_int,
         default=DEFAULT_CONNECT_TIMEOUT_MS,
         help="how long to wait for the router before giving up (exit 3)",
     )

@@ -31,7 +31,13 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from swarm.args import add_scenario_argument, add_scenario_overrides, scenario_from_args
+from swarm.args import (
+    add_scenario_argument,
+    add_scenario_overrides,
+    non_negative_int,
+    positive_float,
+    scenario_from_args,
+)
 from swarm.join import ClaimTable, JoinServer
 from swarm.keys import Keys
 from swarm.messages import (
@@ -386,28 +392,34 @@ def add_world_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--realtime", action="store_true", help="wall-clock ticks (default: lockstep)")
     p.add_argument(
         "--wait-for",
-        type=int,
+        type=non_negative_int,
         default=None,
         help="agents to wait for before tick 0 (default: all robots in lockstep, 0 in realtime)",
     )
     add_session_arguments(p, listen=True)
     p.add_argument(
         "--watchdog-s",
-        type=float,
+        type=positive_float,
         default=WorldNodeConfig.watchdog_s,
         help="realtime command watchdog",
     )
     p.add_argument(
         "--hold-max-s",
-        type=float,
+        type=positive_float,
         default=WorldNodeConfig.hold_max_s,
         help="realtime: longest a command is applied before the robot is held at rest",
     )
     p.add_argument(
         "--lockstep-timeout-s",
-        type=float,
+        type=positive_float,
         default=WorldNodeConfig.lockstep_timeout_s,
         help="longest wait for a tick's commands in lockstep",
+    )
+    p.add_argument(
+        "--start-timeout-s",
+        type=positive_float,
+        default=WorldNodeConfig.start_timeout_s,
+        help="give up (exit 1) when the --wait-for agents have not joined this long",
     )
     p.add_argument("--no-truth", action="store_true", help="do not publish world/truth")
 
@@ -431,6 +443,12 @@ def run_from_args(args: argparse.Namespace) -> int:
         if args.wait_for is not None
         else (0 if args.realtime else len(scenario.robots))
     )
+    if wait_for > len(scenario.robots):  # would wait for agents that cannot join
+        print(
+            f"error: --wait-for {wait_for}: the scenario has {len(scenario.robots)} robot(s)",
+            file=sys.stderr,
+        )
+        return Exit.BAD_INPUT
     out = args.out or Path("runs") / f"{scenario.name}-world-{time.strftime('%Y%m%d-%H%M%S')}"
     config = WorldNodeConfig(
         scenario=scenario,
@@ -442,6 +460,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         watchdog_s=args.watchdog_s,
         hold_max_s=args.hold_max_s,
         lockstep_timeout_s=args.lockstep_timeout_s,
+        start_timeout_s=args.start_timeout_s,
         publish_truth=not args.no_truth,
     )
     try:

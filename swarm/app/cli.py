@@ -44,7 +44,12 @@ from swarm.app.router import add_router_arguments
 from swarm.app.router import run_from_args as run_router
 from swarm.app.runner import run_inprocess
 from swarm.app.security import add_acl_arguments, add_certs_arguments, run_acl, run_certs
-from swarm.args import add_scenario_argument, add_scenario_overrides, scenario_from_args
+from swarm.args import (
+    add_scenario_argument,
+    add_scenario_overrides,
+    non_negative_int,
+    scenario_from_args,
+)
 from swarm.proc import Exit, sigterm_as_interrupt
 from swarm.scenario import ScenarioError, scenario_to_dict, shipped_scenarios
 from world.episode import Progress as RunProgress
@@ -96,7 +101,7 @@ def _add_report_arguments(report: argparse.ArgumentParser) -> None:
     report.add_argument("--no-animation", action="store_true", help="skip animation.gif")
     report.add_argument(
         "--lidar-of",
-        type=int,
+        type=non_negative_int,
         default=None,
         metavar="K",
         help="draw robot K's LIDAR returns in animation.gif (ray-cast from the recorded poses)",

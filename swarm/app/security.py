@@ -14,16 +14,18 @@ from swarm.acl import (
     swarm_grants,
     write_acl,
 )
-from swarm.args import SCENARIO_HELP, add_scenario_argument
+from swarm.args import SCENARIO_HELP, Number, add_n_argument, add_scenario_argument
 from swarm.certs import DEFAULT_DAYS, DEFAULT_HOSTS, write_certs
 from swarm.keys import DEFAULT_NAMESPACE, Keys
 from swarm.proc import Exit
 from swarm.scenario import ScenarioError, load_scenario
 
+CERT_DAYS = Number(int, lo=1, hi=36500)  # a validity of a day to a hundred years
+
 
 def add_acl_arguments(p: argparse.ArgumentParser) -> None:
     add_scenario_argument(p, help=f"{SCENARIO_HELP}: gives N robots")
-    p.add_argument("--n", type=int, default=None, help="override the number of robots")
+    add_n_argument(p)
     p.add_argument("--out", type=Path, required=True, help="folder for the files (created)")
     p.add_argument(
         "--listen",
@@ -74,7 +76,9 @@ def add_certs_arguments(p: argparse.ArgumentParser) -> None:
         metavar="NAME",
         help="a client certificate for mutual TLS, repeatable (default: one named 'client')",
     )
-    p.add_argument("--days", type=int, default=DEFAULT_DAYS, help="validity (a test deployment)")
+    p.add_argument(
+        "--days", type=CERT_DAYS, default=DEFAULT_DAYS, help="validity (a test deployment)"
+    )
 
 
 def run_certs(args: argparse.Namespace) -> int:

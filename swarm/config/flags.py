@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import typing
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 
@@ -25,8 +25,12 @@ def add_config_flags(
     names: Sequence[str],
     helps: Mapping[str, str],
     choices: Mapping[str, Iterable[str]] | None = None,
+    types: Mapping[str, Callable[[str], Any]] | None = None,
 ) -> None:
-    """One flag per field in ``names`` of dataclass ``cls`` (dest = the field name)."""
+    """One flag per field in ``names`` of dataclass ``cls`` (dest = the field name). A number
+    field's flag takes its argparse type from ``types`` (one of :mod:`swarm.args`' bounded
+    types, so that a bad value is an error naming the flag): required for every int or float
+    field, whose range only the command knows."""
     hints = typing.get_type_hints(cls)
     by_name = {f.name: f for f in dataclasses.fields(cls)}
     for name in names:
@@ -47,8 +51,13 @@ def add_config_flags(
         if kind not in (int, float, str):
             raise TypeError(f"{cls.__name__}.{name}: no flag for type {kind!r}")
         allowed = None if choices is None or name not in choices else list(choices[name])
+        parse: Callable[[str], Any] = kind
+        if kind in (int, float):
+            if types is None or name not in types:
+                raise TypeError(f"{cls.__name__}.{name}: a number flag needs its type in types")
+            parse = types[name]
         parser.add_argument(
-            flag_of(name), dest=name, type=kind, default=f.default, choices=allowed, help=help_text
+            flag_of(name), dest=name, type=parse, default=f.default, choices=allowed, help=help_text
         )
 
 

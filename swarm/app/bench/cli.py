@@ -19,10 +19,21 @@ from swarm.app.bench.perception import bench_perception
 from swarm.app.bench.quality import bench_quality
 from swarm.app.bench.targets import judge, target
 from swarm.app.bench.world import bench_world
+from swarm.args import (
+    Number,
+    json_object,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    robot_count,
+)
 from swarm.proc import Exit
+from swarm.scenario import MAX_ROBOTS
 
 Say = Callable[[str], None]
 Runner = Callable[[argparse.Namespace, Say], dict[str, Any]]
+
+PAIR_OR_MORE = Number(int, lo=2, hi=MAX_ROBOTS)  # makespan compares robots meeting robots
 
 RUNNERS: dict[str, Runner] = {
     "control": lambda a, _say: bench_control(
@@ -66,22 +77,22 @@ def add_bench_arguments(bench: argparse.ArgumentParser) -> None:
         return p
 
     ctl = sub("control", "per-agent control step and QP call vs the naive lab way")
-    ctl.add_argument("--samples", type=int, default=20000)
-    ctl.add_argument("--naive-samples", type=int, default=300)
-    ctl.add_argument("--neighbours", type=int, default=4)
+    ctl.add_argument("--samples", type=positive_int, default=20000)
+    ctl.add_argument("--naive-samples", type=positive_int, default=300)
+    ctl.add_argument("--neighbours", type=non_negative_int, default=4)
     per = sub("perception", "scan-to-command time of mode vision")
-    per.add_argument("--samples", type=int, default=2000)
-    per.add_argument("--robots-in-view", type=int, default=10)
+    per.add_argument("--samples", type=positive_int, default=2000)
+    per.add_argument("--robots-in-view", type=non_negative_int, default=10)
     wld = sub("world", "one world tick (dynamics + 360-beam LIDAR) for N robots")
-    wld.add_argument("--robots", type=int, nargs="+", default=[10, 50, 100, 200])
-    wld.add_argument("--ticks", type=int, default=250, help="ticks measured per N")
+    wld.add_argument("--robots", type=robot_count, nargs="+", default=[10, 50, 100, 200])
+    wld.add_argument("--ticks", type=positive_int, default=250, help="ticks measured per N")
     e2e = sub("e2e", "world → agent → world latency over Zenoh with N agent processes")
-    e2e.add_argument("--agents", type=int, nargs="+", default=[5, 10, 20])
-    e2e.add_argument("--seconds", type=float, default=20.0, help="sim seconds per run")
+    e2e.add_argument("--agents", type=robot_count, nargs="+", default=[5, 10, 20])
+    e2e.add_argument("--seconds", type=positive_float, default=20.0, help="sim seconds per run")
     e2e.add_argument("--mode", default="state", help="controller mode of every agent")
     e2e.add_argument(
         "--floor-samples",
-        type=int,
+        type=non_negative_int,
         default=500,
         help="round trips of the transport floor (swarm.app.bench.e2e; 0: skip it)",
     )
@@ -89,19 +100,21 @@ def add_bench_arguments(bench: argparse.ArgumentParser) -> None:
     scl = sub(
         "scale", f"the most agent processes run in realtime with < {late * 100:g} %% late commands"
     )
-    scl.add_argument("--start", type=int, default=8)
-    scl.add_argument("--step", type=int, default=8)
-    scl.add_argument("--max", type=int, default=48)
-    scl.add_argument("--seconds", type=float, default=30.0, help="sim seconds per run")
+    scl.add_argument("--start", type=robot_count, default=8)
+    scl.add_argument("--step", type=positive_int, default=8)
+    scl.add_argument("--max", type=robot_count, default=48)
+    scl.add_argument("--seconds", type=positive_float, default=30.0, help="sim seconds per run")
     scl.add_argument("--mode", default="state", help="controller mode of every agent")
     lod = sub("load", "N agent processes in realtime: late share, latency, CPU and memory")
-    lod.add_argument("--agents", type=int, default=32)
-    lod.add_argument("--seconds", type=float, default=60.0)
+    lod.add_argument("--agents", type=robot_count, default=32)
+    lod.add_argument("--seconds", type=positive_float, default=60.0)
     lod.add_argument("--mode", default="state")
     mks = sub("makespan", "mode state vs the robotarium baseline on many random layouts")
-    mks.add_argument("--seeds", type=int, default=32, help="random layouts (seeds 0, 1, …)")
-    mks.add_argument("--robots", type=int, default=8, help="robots per layout")
-    mks.add_argument("--jobs", type=int, default=2, help="worker processes")
+    mks.add_argument(
+        "--seeds", type=positive_int, default=32, help="random layouts (seeds 0, 1, …)"
+    )
+    mks.add_argument("--robots", type=PAIR_OR_MORE, default=8, help="robots per layout")
+    mks.add_argument("--jobs", type=positive_int, default=2, help="worker processes")
     add_control_argument(mks)
     qua = sub("quality", "scenario suite × controllers: collisions, separation, makespan")
     qua.add_argument("--modes", nargs="+", default=None, help="default: state robotarium orca")
@@ -115,7 +128,7 @@ def add_bench_arguments(bench: argparse.ArgumentParser) -> None:
 def add_control_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--control",
-        type=json.loads,
+        type=json_object,
         default=None,
         metavar="JSON",
         help='override mode state\'s [control] fields, e.g. \'{"k1_per_s": 3, "k2_per_s2": 2}\'',

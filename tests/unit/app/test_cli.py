@@ -42,7 +42,7 @@ def test_inprocess_run_writes_the_run_folder(tmp_path: Path) -> None:
     "argv",
     [
         ["world", "no_such_scenario"],
-        ["agent", "--id", "1", "--inject-loss", "2"],
+        ["agent", "--id", "1", "--user", "alone"],  # a user name without its password
         ["hw", "--id", "3", "--scenario", "headon"],
         ["dashboard", "no_such_scenario", "--save", "x.rrd"],
         ["router", "--config", "no/such/router.json5"],
@@ -79,7 +79,7 @@ def test_a_bad_robot_id_is_an_argument_error(capsys: pytest.CaptureFixture[str])
     with pytest.raises(SystemExit) as exc:
         main(["agent", "--id", "first"])
     assert exc.value.code == Exit.BAD_INPUT
-    assert "must be a robot id or 'auto'" in capsys.readouterr().err
+    assert "argument --id: must be a robot id (an integer ≥ 0) or 'auto'" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("command", ["run", "world", "dashboard", "acl"])

@@ -85,15 +85,20 @@ def test_flags_win_over_the_environment() -> None:
 
 
 @pytest.mark.parametrize(
-    ("argv", "env", "message"),
+    ("env", "message"),
     [
-        (["--inject-loss", "1.0"], {}, "inject loss"),
-        (["--inject-delay-ms", "-5"], {}, "inject delay"),
-        ([], {ENV_LOSS: "lots"}, ENV_LOSS),
+        ({ENV_LOSS: "1.0"}, "inject loss"),
+        ({ENV_DELAY_MS: "-5"}, "inject delay"),
+        ({ENV_LOSS: "lots"}, ENV_LOSS),
     ],
 )
-def test_bad_values_are_rejected_by_name(
-    argv: list[str], env: dict[str, str], message: str
-) -> None:
+def test_bad_values_are_rejected_by_name(env: dict[str, str], message: str) -> None:
     with pytest.raises(FaultConfigError, match=message):
-        fault_config_from_args(_args(*argv), env)
+        fault_config_from_args(_args(), env)
+
+
+@pytest.mark.parametrize("argv", [["--inject-loss", "1.0"], ["--inject-delay-ms=-5"]])
+def test_bad_flags_are_argument_errors(argv: list[str]) -> None:
+    with pytest.raises(SystemExit) as exc:  # the flag's bounded type (swarm.args)
+        _args(*argv)
+    assert exc.value.code == 2

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import pytest
 
+from swarm.args import positive_float, positive_int
 from swarm.config.flags import add_config_flags, config_values
 
 
@@ -25,7 +26,14 @@ HELPS = {"gain_per_s": "gain", "rows": "rows", "kind": "kind", "on": "switch"}
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser()
-    add_config_flags(p, Knobs, names=NAMES, helps=HELPS, choices={"kind": ("a", "b")})
+    add_config_flags(
+        p,
+        Knobs,
+        names=NAMES,
+        helps=HELPS,
+        choices={"kind": ("a", "b")},
+        types={"gain_per_s": positive_float, "rows": positive_int},
+    )
     return p
 
 
@@ -45,6 +53,13 @@ def test_choices_and_types_are_enforced() -> None:
         parser().parse_args(["--kind", "c"])
     with pytest.raises(SystemExit):
         parser().parse_args(["--rows", "1.5"])
+    with pytest.raises(SystemExit):
+        parser().parse_args(["--gain-per-s", "nan"])
+
+
+def test_a_number_field_needs_its_bounded_type() -> None:
+    with pytest.raises(TypeError, match="gain_per_s"):
+        add_config_flags(argparse.ArgumentParser(), Knobs, names=["gain_per_s"], helps=HELPS)
 
 
 def test_help_shows_the_default() -> None:
