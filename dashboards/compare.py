@@ -35,6 +35,7 @@ from dashboards.plots import DPI
 from dashboards.summary_table import _style as summary_style  # the run table's cell styles
 from dashboards.summary_table import format_value
 from swarm.geometry import pairwise_min_distance_m
+from swarm.inputs import read_text
 from swarm.metrics import SUMMARY_FILE, summarize
 from swarm.record import RECORD_FILE, read_record
 
@@ -95,7 +96,7 @@ def load_run(run_dir: Path, *, label: str | None = None) -> RunSeries:
     summary = computed
     if summary_path.exists():
         try:
-            loaded = json.loads(summary_path.read_text(encoding="utf-8"))
+            loaded = json.loads(read_text(summary_path, what="summary"))
         except (OSError, ValueError) as exc:
             raise NotARunError(f"{run_dir}: {SUMMARY_FILE} is not readable: {exc}") from exc
         if not isinstance(loaded, dict):

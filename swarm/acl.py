@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from swarm.inputs import read_text
 from swarm.keys import DEFAULT_ENDPOINT, Keys
 from swarm.modes import MODES, ModeSpec
 
@@ -298,7 +299,7 @@ def client_credentials(user: str, password: str) -> dict[str, Any]:
 def read_credentials(path: Path) -> tuple[str, str]:
     """(user, password) from a credentials file written by :func:`write_acl`."""
     try:
-        usrpwd = json.loads(path.read_text())["transport"]["auth"]["usrpwd"]
+        usrpwd = json.loads(read_text(path, what="credentials"))["transport"]["auth"]["usrpwd"]
         user, password = usrpwd["user"], usrpwd["password"]
     except (KeyError, TypeError, json.JSONDecodeError) as exc:
         raise ValueError(f"{path}: not a credentials file ({exc})") from None

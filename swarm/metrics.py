@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from swarm.geometry import pairwise_min_distance_m, tick_chunks
+from swarm.inputs import read_text
 from swarm.record import QpStatus, Record
 
 SUMMARY_FILE = "summary.json"
@@ -358,7 +359,7 @@ def load_summary(path: Path) -> dict[str, Any]:
     path = Path(path)
     if path.is_dir():
         path = path / SUMMARY_FILE
-    loaded = json.loads(path.read_text(encoding="utf-8"))
+    loaded = json.loads(read_text(path, what="summary"))
     if not isinstance(loaded, dict):
         raise ValueError(f"{path}: a summary is a JSON object, got {type(loaded).__name__}")
     return loaded

@@ -29,6 +29,7 @@ from typing import IO, Any
 import msgpack
 import numpy as np
 
+from swarm.inputs import read_bytes
 from swarm.messages import QpStatus
 
 __all__ = ["RECORD_FILE", "QpStatus", "Record", "RecordWriter", "read_record"]
@@ -155,7 +156,7 @@ class Record:
 
 def _iter_items(path: Path) -> Iterator[tuple[dict[str, Any] | None, bool]]:
     """Yield (item, complete); the last yield is (None, False) when the tail is truncated."""
-    data = path.read_bytes()
+    data = read_bytes(path, what="run record")
     unpacker = msgpack.Unpacker(raw=False, strict_map_key=False)
     unpacker.feed(data)
     consumed = 0
@@ -202,6 +203,20 @@ def read_record(run_dir_or_file: Path) -> Record:
             end = item
     if header is None:
         raise ValueError(f"{path}: the record has no header (not a run record, or empty)")
+    try:
+        return _record_of(header, ticks, events, end, partial=truncated or end is None)
+    except (KeyError, TypeError, ValueError) as exc:  # decodable msgpack, not our items
+        raise ValueError(f"{path}: not a run record ({type(exc).__name__}: {exc})") from None
+
+
+def _record_of(
+    header: dict[str, Any],
+    ticks: list[dict[str, Any]],
+    events: list[dict[str, Any]],
+    end: dict[str, Any] | None,
+    *,
+    partial: bool,
+) -> Record:
     n = int(header["robots"])
     m = int(header["obstacles"])
     t = len(ticks)
@@ -226,5 +241,5 @@ def read_record(run_dir_or_file: Path) -> Record:
         qp_us=stack("qp_us", (n,)),
         events=events,
         end=end,
-        partial=truncated or end is None,
+        partial=partial,
     )

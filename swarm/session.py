@@ -30,6 +30,7 @@ import zenoh
 
 from swarm.acl import read_credentials
 from swarm.args import positive_int
+from swarm.inputs import InputFileError, read_text
 from swarm.keys import DEFAULT_ENDPOINT, DEFAULT_NAMESPACE
 
 DEFAULT_CONNECT_TIMEOUT_MS = 10_000
@@ -150,7 +151,10 @@ class SessionConfig:
 
 
 def _load_file(path: Path) -> zenoh.Config:
-    """A Zenoh configuration file, its file paths made relative to its own folder."""
+    """A Zenoh configuration file, its file paths made relative to its own folder. Every file
+    it names is read here too: a missing or unreadable one is an InputFileError naming it, not
+    a session that fails to open."""
+    read_text(path, what="Zenoh configuration")
     try:
         conf = zenoh.Config.from_file(str(path))
     except zenoh.ZError as exc:
@@ -158,8 +162,10 @@ def _load_file(path: Path) -> zenoh.Config:
         raise SessionError(f"{path}: not a Zenoh configuration ({why})") from None
     for key in _FILE_KEYS:
         value = json.loads(conf.get_json(key))
-        if isinstance(value, str) and not Path(value).is_absolute():
-            conf.insert_json5(key, json.dumps(str(path.parent.resolve() / value)))
+        if isinstance(value, str):
+            named = Path(value) if Path(value).is_absolute() else path.parent.resolve() / value
+            read_text(named, what=f"{key.rsplit('/', 1)[-1]} (named by {path})")
+            conf.insert_json5(key, json.dumps(str(named)))
     return conf
 
 
@@ -222,11 +228,15 @@ def _credentials_file(value: str) -> tuple[str, str]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _existing_file(value: str) -> Path:
-    path = Path(value)
-    if not path.is_file():
-        raise argparse.ArgumentTypeError(f"{value}: no such file")
-    return path
+def pem_file(value: str) -> Path:
+    """An argparse ``type=``: a readable PEM file (a certificate or a key)."""
+    try:
+        text = read_text(value, what="PEM file")
+    except InputFileError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    if "-----BEGIN " not in text:
+        raise argparse.ArgumentTypeError(f"{value}: not a PEM file (no -----BEGIN line)")
+    return Path(value)
 
 
 def add_session_arguments(p: argparse.ArgumentParser, *, listen: bool = False) -> None:
@@ -267,19 +277,15 @@ def add_session_arguments(p: argparse.ArgumentParser, *, listen: bool = False) -
     g.add_argument(
         "--password", default=None, help="Zenoh password (visible to ps: prefer --credentials)"
     )
-    g.add_argument(
-        "--tls-ca", type=_existing_file, default=None, metavar="PEM", help="CA of the router"
-    )
+    g.add_argument("--tls-ca", type=pem_file, default=None, metavar="PEM", help="CA of the router")
     g.add_argument(
         "--tls-cert",
-        type=_existing_file,
+        type=pem_file,
         default=None,
         metavar="PEM",
         help="this node's certificate (mutual TLS, with --tls-key)",
     )
-    g.add_argument(
-        "--tls-key", type=_existing_file, default=None, metavar="PEM", help="its private key"
-    )
+    g.add_argument("--tls-key", type=pem_file, default=None, metavar="PEM", help="its private key")
 
 
 def session_from_args(args: argparse.Namespace) -> SessionConfig:

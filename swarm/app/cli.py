@@ -127,7 +127,7 @@ def _no_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    console = Console(stderr=True)
+    console = Console(stderr=True, soft_wrap=True)  # an error stays one line, whatever its width
     sigterm_as_interrupt()  # SIGTERM ends the run like Ctrl-C does
     if args.acl and (args.connect is not None or args.transport != "zenoh"):
         console.print(
@@ -138,7 +138,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:
         scenario = scenario_from_args(args)
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
-        console.print(f"[bold red]error:[/] {exc}")
+        _print_error(console, exc)
         return Exit.BAD_INPUT
     out = (
         args.out
@@ -204,6 +204,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return Exit.FAILED if failed else Exit.OK
 
 
+def _print_error(console: Console, error: object) -> None:
+    """``error: MESSAGE`` on one line; the message as text (a path may hold rich markup)."""
+    console.print(Text.assemble(("error: ", "bold red"), str(error)))
+
+
 def _dashboard_sinks(args: argparse.Namespace, run_dir: Path) -> list[str] | None:
     """The `swarm dashboard` sink arguments for ``swarm run --dashboard ...`` (None: none)."""
     if not args.dashboard:
@@ -224,7 +229,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
             scans_of=RecordedScans,
         )
     except (FileNotFoundError, ValueError) as exc:
-        Console(stderr=True).print(f"[bold red]error:[/] {exc}")
+        _print_error(Console(stderr=True, soft_wrap=True), exc)
         return Exit.BAD_INPUT
     print_summary(summary, Console())
     if summary["partial"]:
@@ -239,7 +244,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     try:
         runs = load_runs(args.run_dirs)
     except NotARunError as exc:
-        Console(stderr=True, soft_wrap=True).print(Text.assemble(("error: ", "bold red"), str(exc)))
+        _print_error(Console(stderr=True, soft_wrap=True), exc)
         return Exit.BAD_INPUT
     plot = write_compare_plot(runs, args.out)
     if args.json:

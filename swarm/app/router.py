@@ -21,6 +21,7 @@ from swarm.session import (
     TlsConfig,
     file_endpoints,
     open_session,
+    pem_file,
 )
 
 log = logging.getLogger("router")
@@ -50,9 +51,13 @@ def add_router_arguments(p: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help=f"a `swarm acl` folder: --config DIR/{ROUTER_CONFIG_FILE}",
     )
-    p.add_argument("--tls-cert", type=Path, default=None, metavar="PEM", help="for tls/ endpoints")
-    p.add_argument("--tls-key", type=Path, default=None, metavar="PEM", help="its private key")
-    p.add_argument("--tls-ca", type=Path, default=None, metavar="PEM", help="CA of client certs")
+    p.add_argument(
+        "--tls-cert", type=pem_file, default=None, metavar="PEM", help="for tls/ endpoints"
+    )
+    p.add_argument("--tls-key", type=pem_file, default=None, metavar="PEM", help="its private key")
+    p.add_argument(
+        "--tls-ca", type=pem_file, default=None, metavar="PEM", help="CA of client certs"
+    )
     p.add_argument(
         "--mtls", action="store_true", help="accept only clients with a certificate from --tls-ca"
     )
@@ -61,9 +66,9 @@ def add_router_arguments(p: argparse.ArgumentParser) -> None:
 def config_from_args(args: argparse.Namespace) -> SessionConfig:
     """The router's session; ValueError or SessionError on bad input."""
     base = args.config or (args.acl / ROUTER_CONFIG_FILE if args.acl else None)
-    if base is not None and not base.is_file():
-        raise ValueError(f"{base}: no such file")
-    listen = args.listen or (file_endpoints(base, "listen") if base else []) or [DEFAULT_ENDPOINT]
+    # Read (with the files it names) before anything opens: a bad file is exit 2.
+    file_listen = file_endpoints(base, "listen") if base is not None else []
+    listen = args.listen or file_listen or [DEFAULT_ENDPOINT]
     tls = None
     if args.tls_cert or args.tls_key or args.tls_ca or args.mtls:
         tls = TlsConfig(

@@ -15,6 +15,7 @@ from swarm.config.baselines import OrcaConfig, RobotariumConfig
 from swarm.config.control import ControlConfig
 from swarm.config.perception import PerceptionConfig
 from swarm.config.validate import ConfigError, check_integer, check_keys, type_name
+from swarm.inputs import InputFileError, read_text
 from swarm.scenario.layouts import ExplicitLayout, layout_from_table
 from swarm.scenario.obstacles import StaticObstacle, obstacle_from_table
 from swarm.scenario.schema import Scenario
@@ -235,12 +236,9 @@ def load_scenario(
     path = scenario_path(name_or_path)
     source = str(path)
     try:
-        with path.open("rb") as file:
-            table = tomllib.load(file)
-    except OSError as error:
-        raise ScenarioError(
-            "", f"cannot read scenario: {error.strerror or error}", source=source
-        ) from error
+        table = tomllib.loads(read_text(path, what="scenario"))
+    except InputFileError as error:
+        raise ScenarioError("", error.reason, source=source) from None
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError("", f"invalid TOML: {error}", source=source) from error
     try:

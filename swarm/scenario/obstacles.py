@@ -56,6 +56,15 @@ class StaticObstacle:
         """The file entry that places it at t = 0 (for error messages)."""
         return "center_m"
 
+    @property
+    def rest_m(self) -> tuple[float, float] | None:
+        """Where it stands for good once it has stopped (None: it never stops)."""
+        return self.center_m
+
+    @property
+    def rest_field(self) -> str:
+        return "center_m"
+
 
 @dataclass(frozen=True)
 class MovingObstacle:
@@ -93,6 +102,15 @@ class MovingObstacle:
     @property
     def start_field(self) -> str:
         return "waypoints_m[0]"
+
+    @property
+    def rest_m(self) -> tuple[float, float] | None:
+        """The last waypoint, where a non-looping obstacle stops for good; None for a loop."""
+        return None if self.loop else self.waypoints_m[-1]
+
+    @property
+    def rest_field(self) -> str:
+        return f"waypoints_m[{len(self.waypoints_m) - 1}]"
 
 
 Obstacle = StaticObstacle | MovingObstacle

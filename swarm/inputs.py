@@ -1,0 +1,56 @@
+"""Reading a file the user named: one error, one line, naming the file.
+
+Every file a command reads because the user pointed at it (a scenario, credentials, a Zenoh
+configuration, a certificate, a run record or summary) is read through :func:`read_bytes` or
+:func:`read_text`. A missing file, a folder, an unreadable file or bytes that are not UTF-8
+raise :class:`InputFileError` (a ValueError, so the commands' existing ``except ValueError``
+gives exit 2) whose message is ``PATH: cannot read WHAT: REASON``, never a traceback.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+from pathlib import Path
+
+
+class InputFileError(ValueError):
+    """A file the user named cannot be read. ``path`` the file, ``reason`` why (without it)."""
+
+    def __init__(self, path: Path | str, reason: str) -> None:
+        self.path = Path(path)
+        self.reason = reason
+        super().__init__(f"{path}: {reason}")
+
+
+def read_bytes(path: Path | str, *, what: str) -> bytes:
+    """The bytes of ``path``, a file holding ``what`` (``"scenario"``, ``"run record"``)."""
+    try:
+        return Path(path).read_bytes()
+    except OSError as exc:
+        raise InputFileError(path, f"cannot read {what}: {_why(exc)}") from None
+
+
+def read_text(path: Path | str, *, what: str) -> str:
+    """The text of ``path``, which must be UTF-8."""
+    data = read_bytes(path, what=what)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise InputFileError(
+            path,
+            f"{what} is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}, "
+            f"line {line})",
+        ) from None
+
+
+def _why(exc: OSError) -> str:
+    """The reason of an OSError in a few words (``no such file``, ``is a folder``)."""
+    if exc.errno == errno.ENOENT:
+        return "no such file"
+    if exc.errno == errno.EISDIR:
+        return "is a folder, not a file"
+    if exc.errno in (errno.EACCES, errno.EPERM):
+        return "permission denied"
+    return exc.strerror or os.strerror(exc.errno or 0) or str(exc)
