@@ -103,9 +103,7 @@ def test_a_bad_input_file_is_one_line_naming_it(
     tmp_path: Path,
     capsys: pytest.CaptureFixture[str],
     caplog: pytest.LogCaptureFixture,
-    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    monkeypatch.chdir(tmp_path)
     name, template = FILE_COMMANDS[command]
     path = BAD_FILES[kind](tmp_path, name)
     argv = [a.replace("{}", str(path)).replace("{tmp}", str(tmp_path)) for a in template]
