@@ -36,6 +36,7 @@ from swarm.session import (
     SessionConfig,
     SessionError,
     add_session_arguments,
+    connect_endpoint,
     session_from_args,
 )
 
@@ -75,6 +76,7 @@ def _add_ros_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--ros-connect",
         action="append",
+        type=connect_endpoint,
         default=None,
         metavar="ENDPOINT",
         help=f"rmw_zenoh backend: the robot's rmw_zenohd router (default {DEFAULT_ENDPOINT})",

@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,6 +58,51 @@ COMPACT_RUNTIME = (
 
 class SessionError(RuntimeError):
     """A Zenoh session could not be opened (e.g. the router cannot be reached)."""
+
+
+# Zenoh's link protocols; those of the first set take HOST:PORT (HOST a name, an IPv4 address
+# or a bracketed IPv6 one), the others a path or a device.
+IP_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
+OTHER_PROTOCOLS = ("unixsock-stream", "unixpipe", "serial", "vsock")
+_HOST = re.compile(r"\[[0-9A-Fa-f:.%\w]+\]|[A-Za-z0-9_.-]+")
+
+
+def check_endpoint(text: str, *, listen: bool = False) -> str:
+    """``text`` if it is a Zenoh endpoint ``PROTO/ADDRESS[?metadata][#config]`` whose port, for
+    an IP protocol, is in 1..65535 (0 too for ``listen``: any free port); else ValueError
+    saying what is wrong. Zenoh itself would report a bad one as an unreachable router (exit 3)
+    or, for some (a port of 99999), retry for ever."""
+    proto, slash, rest = text.partition("/")
+    address = re.split(r"[?#]", rest, maxsplit=1)[0]
+    if not slash or not address:
+        raise ValueError(f"endpoint {text!r} is not of the form proto/host:port")
+    if proto in OTHER_PROTOCOLS:
+        return text
+    if proto not in IP_PROTOCOLS:
+        known = ", ".join((*IP_PROTOCOLS, *OTHER_PROTOCOLS))
+        raise ValueError(f"endpoint {text!r}: unknown protocol {proto!r} (Zenoh's: {known})")
+    host, colon, port = address.rpartition(":")
+    if not colon or not _HOST.fullmatch(host) or not port.isdigit():
+        raise ValueError(f"endpoint {text!r} is not of the form {proto}/host:port")
+    if not (0 if listen else 1) <= int(port) <= 65535:
+        raise ValueError(f"endpoint {text!r}: port {port} is not in {0 if listen else 1}..65535")
+    return text
+
+
+def _endpoint_type(*, listen: bool) -> Any:
+    def parse(text: str) -> str:
+        try:
+            return check_endpoint(text, listen=listen)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    parse.__name__ = "endpoint"
+    return parse
+
+
+# The argparse types of --connect and --listen flags: a malformed endpoint is exit 2.
+connect_endpoint = _endpoint_type(listen=False)
+listen_endpoint = _endpoint_type(listen=True)
 
 
 # Paths in a Zenoh configuration file that name other files: ``swarm router --config FILE``
@@ -124,9 +170,10 @@ class SessionConfig:
             raise ValueError(f"session mode {self.mode!r} is not router, client or peer")
         if (self.user is None) != (self.password is None):
             raise ValueError("a Zenoh user name needs its password and the other way round")
-        for ep in (*self.connect, *self.listen):
-            if "/" not in ep:
-                raise ValueError(f"endpoint {ep!r} is not of the form proto/host:port")
+        for ep in self.connect:
+            check_endpoint(ep)
+        for ep in self.listen:
+            check_endpoint(ep, listen=True)
 
     def to_zenoh(self) -> zenoh.Config:
         conf = zenoh.Config() if self.base_file is None else _load_file(self.base_file)
@@ -247,6 +294,7 @@ def add_session_arguments(p: argparse.ArgumentParser, *, listen: bool = False) -
     g.add_argument(
         "--connect",
         action="append",
+        type=connect_endpoint,
         default=None,
         metavar="ENDPOINT",
         help=f"router endpoint, repeatable (default {DEFAULT_ENDPOINT}; tls/HOST:PORT: TLS)",
@@ -255,6 +303,7 @@ def add_session_arguments(p: argparse.ArgumentParser, *, listen: bool = False) -
         g.add_argument(
             "--listen",
             action="append",
+            type=listen_endpoint,
             default=None,
             metavar="ENDPOINT",
             help="listen as a router on these endpoints (no separate router needed)",

@@ -48,10 +48,12 @@ from swarm.args import (
     add_scenario_argument,
     add_scenario_overrides,
     non_negative_int,
+    positive_int,
     scenario_from_args,
 )
 from swarm.proc import Exit, sigterm_as_interrupt
 from swarm.scenario import ScenarioError, scenario_to_dict, shipped_scenarios
+from swarm.session import DEFAULT_CONNECT_TIMEOUT_MS, SessionError, connect_endpoint
 from world.episode import Progress as RunProgress
 from world.node import add_world_arguments
 from world.node import run_from_args as run_world
@@ -69,9 +71,16 @@ def _add_run_arguments(run: argparse.ArgumentParser) -> None:
     )
     run.add_argument(
         "--connect",
+        type=connect_endpoint,
         default=None,
         metavar="ENDPOINT",
         help="use this router instead of starting an embedded one",
+    )
+    run.add_argument(
+        "--connect-timeout-ms",
+        type=positive_int,
+        default=DEFAULT_CONNECT_TIMEOUT_MS,
+        help="with --connect: how long every process waits for that router (then exit 3)",
     )
     run.add_argument("--realtime", action="store_true", help="wall-clock ticks (default: lockstep)")
     run.add_argument(
@@ -176,6 +185,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     out / "scenario.toml",
                     out,
                     connect=args.connect,
+                    connect_timeout_ms=args.connect_timeout_ms,
                     realtime=args.realtime,
                     on_progress=on_progress,
                     dashboard=_dashboard_sinks(args, out),
@@ -193,6 +203,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     console.print(
                         f"[bold red]{name} died during the run[/] (logs in {out / 'logs'})"
                     )
+        except SessionError as exc:  # the router of --connect is not there
+            _print_error(console, exc)
+            return Exit.NO_ROUTER
         except KeyboardInterrupt:
             console.print("[yellow]interrupted: writing the summary of what ran[/]")
             write_report(out, wall_time_s=time.perf_counter() - wall0)

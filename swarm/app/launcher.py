@@ -120,6 +120,7 @@ def run_zenoh(
     run_dir: Path,
     *,
     connect: str | None = None,
+    connect_timeout_ms: int = DEFAULT_CONNECT_TIMEOUT_MS,
     realtime: bool = False,
     keys: Keys | None = None,
     on_progress: Callable[[Progress], None] | None = None,
@@ -129,11 +130,12 @@ def run_zenoh(
     """Run the swarm over Zenoh; returns how it ended. ``dashboard``: the sink
     arguments of a `swarm dashboard` to start beside it (None: no dashboard). ``acl``: the
     embedded router enforces `swarm acl`'s access control (written to RUN_DIR/acl) and every
-    process connects with its own credentials."""
+    process connects with its own credentials. ``connect_timeout_ms``: how long the processes
+    wait for the router of ``connect`` (SessionError naming it after that)."""
     keys = keys or Keys()
     endpoint = connect or f"tcp/127.0.0.1:{free_tcp_port()}"
     swarm = Swarm(run_dir)
-    timeout_ms = LOCAL_CONNECT_TIMEOUT_MS if connect is None else DEFAULT_CONNECT_TIMEOUT_MS
+    timeout_ms = LOCAL_CONNECT_TIMEOUT_MS if connect is None else connect_timeout_ms
     common = [
         "--connect",
         endpoint,

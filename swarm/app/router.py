@@ -20,6 +20,7 @@ from swarm.session import (
     SessionError,
     TlsConfig,
     file_endpoints,
+    listen_endpoint,
     open_session,
     pem_file,
 )
@@ -32,6 +33,7 @@ def add_router_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--listen",
         action="append",
+        type=listen_endpoint,
         default=None,
         metavar="ENDPOINT",
         help=f"endpoint(s) to listen on (default: the config file's, else {DEFAULT_ENDPOINT})",

@@ -19,6 +19,7 @@ from swarm.certs import DEFAULT_DAYS, DEFAULT_HOSTS, write_certs
 from swarm.keys import DEFAULT_NAMESPACE, Keys
 from swarm.proc import Exit
 from swarm.scenario import ScenarioError, load_scenario
+from swarm.session import listen_endpoint
 
 CERT_DAYS = Number(int, lo=1, hi=36500)  # a validity of a day to a hundred years
 
@@ -30,6 +31,7 @@ def add_acl_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--listen",
         action="append",
+        type=listen_endpoint,
         default=None,
         metavar="ENDPOINT",
         help=f"the router's endpoints in {ROUTER_CONFIG_FILE} (default {DEFAULT_LISTEN})",
