@@ -193,12 +193,19 @@ def creds(tmp_path: Path) -> Path:
     return written["agent-0"]
 
 
+def _pem(path: Path) -> Path:
+    """A file that reads as PEM (the flags check that much; Zenoh reads the certificate)."""
+    path.write_text("-----BEGIN CERTIFICATE-----\nMIIB\n-----END CERTIFICATE-----\n")
+    return path
+
+
 @pytest.mark.parametrize(
     "node", [["agent"], ["world", "headon"], ["dashboard", "--scenario", "headon"], ["hw"]]
 )
 def test_every_node_takes_the_same_session_flags(node: list[str], creds: Path) -> None:
     extra = ["--id", "0"] if node == ["hw"] else []
-    flags = ["--connect", "tls/127.0.0.1:9", "--credentials", str(creds), "--tls-ca", str(creds)]
+    pem = _pem(creds.with_name("ca.pem"))
+    flags = ["--connect", "tls/127.0.0.1:9", "--credentials", str(creds), "--tls-ca", str(pem)]
     args = build_parser().parse_args([*node, *extra, *flags, "--namespace", "lab"])
     s = session_from_args(args)
     user, password = acl.read_credentials(creds)
@@ -208,11 +215,11 @@ def test_every_node_takes_the_same_session_flags(node: list[str], creds: Path) -
         user,
         password,
     )
-    assert s.tls == TlsConfig(root_ca=creds)
+    assert s.tls == TlsConfig(root_ca=pem)
     assert args.namespace == "lab"
     z = s.to_zenoh()
     assert json.loads(z.get_json("transport/auth/usrpwd/user")) == user
-    assert json.loads(z.get_json("transport/link/tls/root_ca_certificate")) == str(creds)
+    assert json.loads(z.get_json("transport/link/tls/root_ca_certificate")) == str(pem)
 
 
 def test_session_flag_defaults_and_overrides(creds: Path) -> None:
@@ -226,7 +233,7 @@ def test_session_flag_defaults_and_overrides(creds: Path) -> None:
     with pytest.raises(ValueError, match="password"):
         session_from_args(parse(["agent", "--user", "u"]))
     with pytest.raises(ValueError, match="private key"):
-        session_from_args(parse(["agent", "--tls-cert", str(creds)]))
+        session_from_args(parse(["agent", "--tls-cert", str(_pem(creds.with_name("a.pem")))]))
 
 
 def test_a_bad_credentials_file_is_a_usage_error(tmp_path: Path) -> None:
@@ -266,5 +273,5 @@ def test_router_acl_dir_and_listen_override(tmp_path: Path) -> None:
     assert c.base_file == tmp_path / acl.ROUTER_CONFIG_FILE and c.listen == ("tcp/127.0.0.1:7998",)
     c = config_from_args(parse(["router", "--acl", str(tmp_path), "--listen", "tcp/127.0.0.1:1"]))
     assert c.listen == ("tcp/127.0.0.1:1",)
-    with pytest.raises(ValueError, match="no such file"):
+    with pytest.raises(ValueError, match="router.json5: cannot read Zenoh configuration: no such"):
         config_from_args(parse(["router", "--acl", str(tmp_path / "nope")]))
