@@ -141,4 +141,4 @@ def test_every_shipped_and_benchmark_scenario_is_valid() -> None:
         else:
             parse_scenario(source, source=label)
         checked += 1
-    assert checked > 80
+    assert checked > 80  # 98 when written
