@@ -1,4 +1,4 @@
-"""Reading a file the user named: one error, one line, naming the file.
+"""Reading a file the user named (or making a folder there): one error, one line, naming it.
 
 Every file a command reads because the user pointed at it (a scenario, credentials, a Zenoh
 configuration, a certificate, a run record or summary) is read through :func:`read_bytes` or
@@ -43,6 +43,17 @@ def read_text(path: Path | str, *, what: str) -> str:
             f"{what} is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}, "
             f"line {line})",
         ) from None
+
+
+def output_folder(path: Path | str, *, what: str) -> Path:
+    """Create the folder ``path`` (holding ``what``) if need be; InputFileError naming it when
+    it cannot be (a file is there, no permission)."""
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        reason = "a file is there" if exc.errno == errno.EEXIST else _why(exc)
+        raise InputFileError(path, f"cannot create {what}: {reason}") from None
+    return Path(path)
 
 
 def _why(exc: OSError) -> str:

@@ -38,6 +38,7 @@ from swarm.args import (
     positive_float,
     scenario_from_args,
 )
+from swarm.inputs import InputFileError, output_folder
 from swarm.join import ClaimTable, JoinServer
 from swarm.keys import Keys
 from swarm.messages import (
@@ -450,6 +451,11 @@ def run_from_args(args: argparse.Namespace) -> int:
         )
         return Exit.BAD_INPUT
     out = args.out or Path("runs") / f"{scenario.name}-world-{time.strftime('%Y%m%d-%H%M%S')}"
+    try:
+        output_folder(out, what="the run folder")
+    except InputFileError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return Exit.BAD_INPUT
     config = WorldNodeConfig(
         scenario=scenario,
         out_dir=out,

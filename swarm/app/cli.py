@@ -51,6 +51,7 @@ from swarm.args import (
     positive_int,
     scenario_from_args,
 )
+from swarm.inputs import InputFileError, output_folder
 from swarm.proc import Exit, sigterm_as_interrupt
 from swarm.scenario import ScenarioError, scenario_to_dict, shipped_scenarios
 from swarm.session import DEFAULT_CONNECT_TIMEOUT_MS, SessionError, connect_endpoint
@@ -153,7 +154,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         args.out
         or Path("runs") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}"
     )
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        output_folder(out, what="the run folder")
+    except InputFileError as exc:
+        _print_error(console, exc)
+        return Exit.BAD_INPUT
     (out / "scenario.toml").write_text(tomli_w.dumps(scenario_to_dict(scenario)))
     wall0 = time.perf_counter()
     with Progress(

@@ -194,3 +194,16 @@ def test_a_bad_summary_beside_a_good_record_is_named(
         capsys,
         caplog,
     )
+
+
+@pytest.mark.parametrize("command", ["run", "world"])
+def test_a_run_folder_where_a_file_is_is_named(
+    command: str,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    out = tmp_path / "taken"
+    out.write_text("")
+    extra = ["--transport", "inprocess", "--quiet"] if command == "run" else []
+    _check([command, "tracking", "--out", str(out), *extra], out, capsys, caplog)

@@ -273,5 +273,7 @@ def test_router_acl_dir_and_listen_override(tmp_path: Path) -> None:
     assert c.base_file == tmp_path / acl.ROUTER_CONFIG_FILE and c.listen == ("tcp/127.0.0.1:7998",)
     c = config_from_args(parse(["router", "--acl", str(tmp_path), "--listen", "tcp/127.0.0.1:1"]))
     assert c.listen == ("tcp/127.0.0.1:1",)
-    with pytest.raises(ValueError, match="router.json5: cannot read Zenoh configuration: no such"):
+    with pytest.raises(
+        ValueError, match=r"router\.json5: cannot read Zenoh configuration: no such"
+    ):
         config_from_args(parse(["router", "--acl", str(tmp_path / "nope")]))
