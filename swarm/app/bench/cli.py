@@ -29,6 +29,7 @@ from swarm.args import (
 )
 from swarm.proc import Exit
 from swarm.scenario import MAX_ROBOTS
+from swarm.session import SessionError
 
 Say = Callable[[str], None]
 Runner = Callable[[argparse.Namespace, Say], dict[str, Any]]
@@ -147,6 +148,9 @@ def run_bench(args: argparse.Namespace) -> int:
     except ValueError as exc:  # a bad size, mode or suite entry: nothing has run yet
         print(f"error: {exc}", file=sys.stderr)
         return Exit.BAD_INPUT
+    except SessionError as exc:  # the benchmark's own router could not be reached
+        print(f"error: {exc}", file=sys.stderr)
+        return Exit.NO_ROUTER
     text = json.dumps(result, indent=None if args.json else 2)
     print(text)
     if args.out is not None:
