@@ -12,7 +12,7 @@ from typing import IO
 from agent import node
 from agent.node import AgentNode, AgentNodeConfig, JoinRefusedError
 from swarm.acl import claim_agent_credentials, read_credentials, robot_of
-from swarm.args import add_id_argument
+from swarm.args import add_id_argument, positive_float
 from swarm.faults import (
     FaultConfig,
     FaultConfigError,
@@ -48,7 +48,7 @@ def add_agent_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--name", default=None, help="a name for the world's log")
     p.add_argument(
         "--join-timeout-s",
-        type=float,
+        type=positive_float,
         default=AgentNodeConfig.join_timeout_s,
         help="give up (exit 4) when no world answers world/join this long",
     )

@@ -22,6 +22,7 @@ import argparse
 import json
 import logging
 import os
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -40,6 +41,8 @@ from swarm.acl import (
     read_credentials,
     write_acl,
 )
+from swarm.args import positive_int
+from swarm.inputs import InputFileError, read_text
 from swarm.keys import DEFAULT_ENDPOINT, DEFAULT_NAMESPACE
 
 DEFAULT_CONNECT_TIMEOUT_MS = 10_000
@@ -66,6 +69,51 @@ COMPACT_RUNTIME = (
 
 class SessionError(RuntimeError):
     """A Zenoh session could not be opened (e.g. the router cannot be reached)."""
+
+
+# Zenoh's link protocols; those of the first set take HOST:PORT (HOST a name, an IPv4 address
+# or a bracketed IPv6 one), the others a path or a device.
+IP_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
+OTHER_PROTOCOLS = ("unixsock-stream", "unixpipe", "serial", "vsock")
+_HOST = re.compile(r"\[[0-9A-Fa-f:.%\w]+\]|[A-Za-z0-9_.-]+")
+
+
+def check_endpoint(text: str, *, listen: bool = False) -> str:
+    """``text`` if it is a Zenoh endpoint ``PROTO/ADDRESS[?metadata][#config]`` whose port, for
+    an IP protocol, is in 1..65535 (0 too for ``listen``: any free port); else ValueError
+    saying what is wrong. Zenoh itself would report a bad one as an unreachable router (exit 3)
+    or, for some (a port of 99999), retry for ever."""
+    proto, slash, rest = text.partition("/")
+    address = re.split(r"[?#]", rest, maxsplit=1)[0]
+    if not slash or not address:
+        raise ValueError(f"endpoint {text!r} is not of the form proto/host:port")
+    if proto in OTHER_PROTOCOLS:
+        return text
+    if proto not in IP_PROTOCOLS:
+        known = ", ".join((*IP_PROTOCOLS, *OTHER_PROTOCOLS))
+        raise ValueError(f"endpoint {text!r}: unknown protocol {proto!r} (Zenoh's: {known})")
+    host, colon, port = address.rpartition(":")
+    if not colon or not _HOST.fullmatch(host) or not port.isdigit():
+        raise ValueError(f"endpoint {text!r} is not of the form {proto}/host:port")
+    if not (0 if listen else 1) <= int(port) <= 65535:
+        raise ValueError(f"endpoint {text!r}: port {port} is not in {0 if listen else 1}..65535")
+    return text
+
+
+def _endpoint_type(*, listen: bool) -> Any:
+    def parse(text: str) -> str:
+        try:
+            return check_endpoint(text, listen=listen)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    parse.__name__ = "endpoint"
+    return parse
+
+
+# The argparse types of --connect and --listen flags: a malformed endpoint is exit 2.
+connect_endpoint = _endpoint_type(listen=False)
+listen_endpoint = _endpoint_type(listen=True)
 
 
 # Paths in a Zenoh configuration file that name other files: ``swarm router --config FILE``
@@ -134,9 +182,10 @@ class SessionConfig:
             raise ValueError(f"session mode {self.mode!r} is not router, client or peer")
         if (self.user is None) != (self.password is None):
             raise ValueError("a Zenoh user name needs its password and the other way round")
-        for ep in (*self.connect, *self.listen):
-            if "/" not in ep:
-                raise ValueError(f"endpoint {ep!r} is not of the form proto/host:port")
+        for ep in self.connect:
+            check_endpoint(ep)
+        for ep in self.listen:
+            check_endpoint(ep, listen=True)
 
     def to_zenoh(self) -> zenoh.Config:
         conf = zenoh.Config() if self.base_file is None else _load_file(self.base_file)
@@ -161,7 +210,10 @@ class SessionConfig:
 
 
 def _load_file(path: Path) -> zenoh.Config:
-    """A Zenoh configuration file, its file paths made relative to its own folder."""
+    """A Zenoh configuration file, its file paths made relative to its own folder. Every file
+    it names is read here too: a missing or unreadable one is an InputFileError naming it, not
+    a session that fails to open."""
+    read_text(path, what="Zenoh configuration")
     try:
         conf = zenoh.Config.from_file(str(path))
     except zenoh.ZError as exc:
@@ -169,8 +221,10 @@ def _load_file(path: Path) -> zenoh.Config:
         raise SessionError(f"{path}: not a Zenoh configuration ({why})") from None
     for key in _FILE_KEYS:
         value = json.loads(conf.get_json(key))
-        if isinstance(value, str) and not Path(value).is_absolute():
-            conf.insert_json5(key, json.dumps(str(path.parent.resolve() / value)))
+        if isinstance(value, str):
+            named = Path(value) if Path(value).is_absolute() else path.parent.resolve() / value
+            read_text(named, what=f"{key.rsplit('/', 1)[-1]} (named by {path})")
+            conf.insert_json5(key, json.dumps(str(named)))
     return conf
 
 
@@ -295,11 +349,15 @@ def _credentials_file(value: str) -> tuple[str, str]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _existing_file(value: str) -> Path:
-    path = Path(value)
-    if not path.is_file():
-        raise argparse.ArgumentTypeError(f"{value}: no such file")
-    return path
+def pem_file(value: str) -> Path:
+    """An argparse ``type=``: a readable PEM file (a certificate or a key)."""
+    try:
+        text = read_text(value, what="PEM file")
+    except InputFileError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    if "-----BEGIN " not in text:
+        raise argparse.ArgumentTypeError(f"{value}: not a PEM file (no -----BEGIN line)")
+    return Path(value)
 
 
 def add_session_arguments(p: argparse.ArgumentParser, *, listen: bool = False) -> None:
@@ -310,6 +368,7 @@ def add_session_arguments(p: argparse.ArgumentParser, *, listen: bool = False) -
     g.add_argument(
         "--connect",
         action="append",
+        type=connect_endpoint,
         default=None,
         metavar="ENDPOINT",
         help=f"router endpoint, repeatable (default {DEFAULT_ENDPOINT}; tls/HOST:PORT: TLS)",
@@ -318,6 +377,7 @@ def add_session_arguments(p: argparse.ArgumentParser, *, listen: bool = False) -
         g.add_argument(
             "--listen",
             action="append",
+            type=listen_endpoint,
             default=None,
             metavar="ENDPOINT",
             help="listen as a router on these endpoints (no separate router needed)",
@@ -325,7 +385,7 @@ def add_session_arguments(p: argparse.ArgumentParser, *, listen: bool = False) -
         add_listener_arguments(g)
     g.add_argument(
         "--connect-timeout-ms",
-        type=int,
+        type=positive_int,
         default=DEFAULT_CONNECT_TIMEOUT_MS,
         help="how long to wait for the router before giving up (exit 3)",
     )
@@ -341,19 +401,15 @@ def add_session_arguments(p: argparse.ArgumentParser, *, listen: bool = False) -
     g.add_argument(
         "--password", default=None, help="Zenoh password (visible to ps: prefer --credentials)"
     )
-    g.add_argument(
-        "--tls-ca", type=_existing_file, default=None, metavar="PEM", help="CA of the router"
-    )
+    g.add_argument("--tls-ca", type=pem_file, default=None, metavar="PEM", help="CA of the router")
     g.add_argument(
         "--tls-cert",
-        type=_existing_file,
+        type=pem_file,
         default=None,
         metavar="PEM",
         help="this node's certificate (mutual TLS, with --tls-key)",
     )
-    g.add_argument(
-        "--tls-key", type=_existing_file, default=None, metavar="PEM", help="its private key"
-    )
+    g.add_argument("--tls-key", type=pem_file, default=None, metavar="PEM", help="its private key")
 
 
 def add_listener_arguments(g: argparse._ActionsContainer) -> None:

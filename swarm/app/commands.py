@@ -28,9 +28,17 @@ from dashboards.summary_table import print_summary
 from swarm.app.launcher import run_zenoh
 from swarm.app.report import RecordedScans
 from swarm.app.runner import run_inprocess
-from swarm.args import add_scenario_argument, add_scenario_overrides, scenario_from_args
+from swarm.args import (
+    add_scenario_argument,
+    add_scenario_overrides,
+    non_negative_int,
+    positive_int,
+    scenario_from_args,
+)
+from swarm.inputs import InputFileError, output_folder
 from swarm.proc import Exit, sigterm_as_interrupt
 from swarm.scenario import ScenarioError, scenario_to_dict, shipped_scenarios
+from swarm.session import DEFAULT_CONNECT_TIMEOUT_MS, SessionError, connect_endpoint
 from world.episode import Progress as RunProgress
 
 
@@ -46,9 +54,16 @@ def add_run_arguments(run: argparse.ArgumentParser) -> None:
     )
     run.add_argument(
         "--connect",
+        type=connect_endpoint,
         default=None,
         metavar="ENDPOINT",
         help="use this router instead of starting an embedded one",
+    )
+    run.add_argument(
+        "--connect-timeout-ms",
+        type=positive_int,
+        default=DEFAULT_CONNECT_TIMEOUT_MS,
+        help="with --connect: how long every process waits for that router (then exit 3)",
     )
     run.add_argument("--realtime", action="store_true", help="wall-clock ticks (default: lockstep)")
     run.add_argument(
@@ -78,7 +93,7 @@ def add_report_arguments(report: argparse.ArgumentParser) -> None:
     report.add_argument("--no-animation", action="store_true", help="skip animation.gif")
     report.add_argument(
         "--lidar-of",
-        type=int,
+        type=non_negative_int,
         default=None,
         metavar="K",
         help="draw robot K's LIDAR returns in animation.gif (ray-cast from the recorded poses)",
@@ -104,7 +119,7 @@ def no_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run_run(args: argparse.Namespace) -> int:
-    console = Console(stderr=True)
+    console = Console(stderr=True, soft_wrap=True)  # an error stays one line, whatever its width
     sigterm_as_interrupt()  # SIGTERM ends the run like Ctrl-C does
     if args.acl and (args.connect is not None or args.transport != "zenoh"):
         console.print(
@@ -115,13 +130,17 @@ def run_run(args: argparse.Namespace) -> int:
     try:
         scenario = scenario_from_args(args)
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
-        console.print(f"[bold red]error:[/] {exc}")
+        _print_error(console, exc)
         return Exit.BAD_INPUT
     out = (
         args.out
         or Path("runs") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}"
     )
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        output_folder(out, what="the run folder")
+    except InputFileError as exc:
+        _print_error(console, exc)
+        return Exit.BAD_INPUT
     (out / "scenario.toml").write_text(tomli_w.dumps(scenario_to_dict(scenario)))
     wall0 = time.perf_counter()
     with Progress(
@@ -153,6 +172,7 @@ def run_run(args: argparse.Namespace) -> int:
                     out / "scenario.toml",
                     out,
                     connect=args.connect,
+                    connect_timeout_ms=args.connect_timeout_ms,
                     realtime=args.realtime,
                     on_progress=on_progress,
                     dashboard=_dashboard_sinks(args, out),
@@ -170,6 +190,9 @@ def run_run(args: argparse.Namespace) -> int:
                     console.print(
                         f"[bold red]{name} died during the run[/] (logs in {out / 'logs'})"
                     )
+        except SessionError as exc:  # the router of --connect is not there
+            _print_error(console, exc)
+            return Exit.NO_ROUTER
         except KeyboardInterrupt:
             console.print("[yellow]interrupted: writing the summary of what ran[/]")
             write_report(out, wall_time_s=time.perf_counter() - wall0)
@@ -179,6 +202,11 @@ def run_run(args: argparse.Namespace) -> int:
     console.print(f"run folder: [bold]{out}[/] (report.md, summary.json, plots)")
     # The report is written either way; a run in which a process died is not a success.
     return Exit.FAILED if failed else Exit.OK
+
+
+def _print_error(console: Console, error: object) -> None:
+    """``error: MESSAGE`` on one line; the message as text (a path may hold rich markup)."""
+    console.print(Text.assemble(("error: ", "bold red"), str(error)))
 
 
 def _dashboard_sinks(args: argparse.Namespace, run_dir: Path) -> list[str] | None:
@@ -201,7 +229,7 @@ def run_report(args: argparse.Namespace) -> int:
             scans_of=RecordedScans,
         )
     except (FileNotFoundError, ValueError) as exc:
-        Console(stderr=True).print(f"[bold red]error:[/] {exc}")
+        _print_error(Console(stderr=True, soft_wrap=True), exc)
         return Exit.BAD_INPUT
     print_summary(summary, Console())
     if summary["partial"]:
@@ -216,7 +244,7 @@ def run_compare(args: argparse.Namespace) -> int:
     try:
         runs = load_runs(args.run_dirs)
     except NotARunError as exc:
-        Console(stderr=True, soft_wrap=True).print(Text.assemble(("error: ", "bold red"), str(exc)))
+        _print_error(Console(stderr=True, soft_wrap=True), exc)
         return Exit.BAD_INPUT
     plot = write_compare_plot(runs, args.out)
     if args.json:

@@ -17,6 +17,7 @@ import logging
 from pathlib import Path
 
 from swarm.acl import DEFAULT_ROBOTS, ROUTER_CONFIG_FILE, run_grants
+from swarm.args import robot_count
 from swarm.keys import DEFAULT_NAMESPACE, Keys
 from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
 from swarm.session import (
@@ -27,7 +28,9 @@ from swarm.session import (
     add_listener_arguments,
     file_endpoints,
     file_has_access_control,
+    listen_endpoint,
     open_session,
+    pem_file,
     secure_listener,
 )
 
@@ -39,6 +42,7 @@ def add_router_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--listen",
         action="append",
+        type=listen_endpoint,
         default=None,
         metavar="ENDPOINT",
         help=f"endpoint(s) to listen on (default: the config file's, else {DEFAULT_ENDPOINT})",
@@ -58,16 +62,20 @@ def add_router_arguments(p: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help=f"a `swarm acl` folder: --config DIR/{ROUTER_CONFIG_FILE}",
     )
-    p.add_argument("--tls-cert", type=Path, default=None, metavar="PEM", help="for tls/ endpoints")
-    p.add_argument("--tls-key", type=Path, default=None, metavar="PEM", help="its private key")
-    p.add_argument("--tls-ca", type=Path, default=None, metavar="PEM", help="CA of client certs")
+    p.add_argument(
+        "--tls-cert", type=pem_file, default=None, metavar="PEM", help="for tls/ endpoints"
+    )
+    p.add_argument("--tls-key", type=pem_file, default=None, metavar="PEM", help="its private key")
+    p.add_argument(
+        "--tls-ca", type=pem_file, default=None, metavar="PEM", help="CA of client certs"
+    )
     p.add_argument(
         "--mtls", action="store_true", help="accept only clients with a certificate from --tls-ca"
     )
     add_listener_arguments(p)
     p.add_argument(
         "--robots",
-        type=int,
+        type=robot_count,
         default=DEFAULT_ROBOTS,
         metavar="N",
         help="robots 0..N-1 of the generated access control (agent-K, hw-K)",
@@ -78,9 +86,9 @@ def add_router_arguments(p: argparse.ArgumentParser) -> None:
 def config_from_args(args: argparse.Namespace) -> SessionConfig:
     """The router's session; ValueError or SessionError on bad input."""
     base = args.config or (args.acl / ROUTER_CONFIG_FILE if args.acl else None)
-    if base is not None and not base.is_file():
-        raise ValueError(f"{base}: no such file")
-    listen = args.listen or (file_endpoints(base, "listen") if base else []) or [DEFAULT_ENDPOINT]
+    # Read (with the files it names) before anything opens: a bad file is exit 2.
+    file_listen = file_endpoints(base, "listen") if base is not None else []
+    listen = args.listen or file_listen or [DEFAULT_ENDPOINT]
     tls = None
     if args.tls_cert or args.tls_key or args.tls_ca or args.mtls:
         tls = TlsConfig(
@@ -90,8 +98,6 @@ def config_from_args(args: argparse.Namespace) -> SessionConfig:
             mutual=args.mtls,
         )
     config = SessionConfig(mode="router", listen=tuple(listen), connect=(), tls=tls, base_file=base)
-    if args.robots < 1:
-        raise ValueError(f"--robots {args.robots}: at least 1")
     return secure_listener(
         config,
         lambda: run_grants(Keys(args.namespace), args.robots, hardware=True),

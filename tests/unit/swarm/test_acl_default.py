@@ -190,8 +190,8 @@ def test_swarm_router_beyond_loopback(tmp_path: Path) -> None:
     assert c.extra == {} and c.listen == ("tcp/0.0.0.0:2",)
     with pytest.raises(ValueError, match="contradicts"):
         config_from_args(parse(["router", "--acl", str(tmp_path / "own"), "--insecure-open"]))
-    with pytest.raises(ValueError, match="--robots 0"):
-        config_from_args(parse(["router", "--robots", "0"]))
+    with pytest.raises(SystemExit):  # argparse: --robots must be in [1, 500]
+        parse(["router", "--robots", "0"])
 
 
 def test_swarm_hw_listening_on_the_robot(tmp_path: Path) -> None:
