@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import errno
 import os
+import time
 from pathlib import Path
 
 
@@ -54,6 +55,24 @@ def output_folder(path: Path | str, *, what: str) -> Path:
         reason = "a file is there" if exc.errno == errno.EEXIST else _why(exc)
         raise InputFileError(path, f"cannot create {what}: {reason}") from None
     return Path(path)
+
+
+def new_run_folder(stem: str, *, root: Path = Path("runs")) -> Path:
+    """A fresh folder ``root/STEM-YYYYmmdd-HHMMSS`` (UTC), ``-2``, ``-3``... when one of that
+    second exists already: two runs started in the same second (a test, a script) must never
+    write into one record. InputFileError when it cannot be created."""
+    base = root / f"{stem}-{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}"
+    output_folder(root, what="the runs folder")
+    for n in range(1, 1000):
+        path = base if n == 1 else base.with_name(f"{base.name}-{n}")
+        try:
+            path.mkdir()
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise InputFileError(path, f"cannot create the run folder: {_why(exc)}") from None
+        return path
+    raise InputFileError(base, "cannot create the run folder: 999 of that second exist")
 
 
 def _why(exc: OSError) -> str:

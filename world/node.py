@@ -39,7 +39,7 @@ from swarm.args import (
     positive_float,
     scenario_from_args,
 )
-from swarm.inputs import InputFileError, output_folder
+from swarm.inputs import InputFileError, new_run_folder, output_folder
 from swarm.join import ClaimTable, JoinServer, SpoofLog, presented_token
 from swarm.keys import Keys
 from swarm.messages import (
@@ -463,9 +463,12 @@ def run_from_args(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return Exit.BAD_INPUT
-    out = args.out or Path("runs") / f"{scenario.name}-world-{time.strftime('%Y%m%d-%H%M%S')}"
     try:
-        output_folder(out, what="the run folder")
+        out = (
+            output_folder(args.out, what="the run folder")
+            if args.out
+            else new_run_folder(f"{scenario.name}-world")
+        )
     except InputFileError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return Exit.BAD_INPUT

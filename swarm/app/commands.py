@@ -35,7 +35,7 @@ from swarm.args import (
     positive_int,
     scenario_from_args,
 )
-from swarm.inputs import InputFileError, output_folder
+from swarm.inputs import InputFileError, new_run_folder, output_folder
 from swarm.proc import Exit, sigterm_as_interrupt
 from swarm.scenario import ScenarioError, scenario_to_dict, shipped_scenarios
 from swarm.session import DEFAULT_CONNECT_TIMEOUT_MS, SessionError, connect_endpoint
@@ -132,12 +132,12 @@ def run_run(args: argparse.Namespace) -> int:
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
         _print_error(console, exc)
         return Exit.BAD_INPUT
-    out = (
-        args.out
-        or Path("runs") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}"
-    )
     try:
-        output_folder(out, what="the run folder")
+        out = (
+            output_folder(args.out, what="the run folder")
+            if args.out
+            else new_run_folder(scenario.name)
+        )
     except InputFileError as exc:
         _print_error(console, exc)
         return Exit.BAD_INPUT

@@ -137,10 +137,16 @@ def test_lockstep_spoofed_run_is_the_unspoofed_run(tmp_path: Path) -> None:
     np.testing.assert_allclose(a.cmd, b.cmd, rtol=0, atol=1e-9)
     spoofed, ref_summary = load_summary(run), load_summary(tmp_path / "ref")
     assert spoofed.keys() == ref_summary.keys()
-    for key in spoofed.keys() - TIMING_KEYS:
-        _assert_same(spoofed[key], ref_summary[key], key)
     by_source, hz = _sent(out)
     sent, counted = sum(by_source.values()), _spoofed(run)
+    # The summary is the unspoofed run's, but for the counts of what was refused (the world's).
+    assert spoofed["spoofed_commands"] == spoofed["counters"]["world"]["spoofed_commands"]
+    assert spoofed["spoofed_commands"] == spoofed["dropped_messages"] == counted
+    for summary in (spoofed, ref_summary):
+        summary["counters"]["world"].pop("spoofed_commands")
+        del summary["spoofed_commands"], summary["dropped_messages"]
+    for key in spoofed.keys() - TIMING_KEYS:
+        _assert_same(spoofed[key], ref_summary[key], key)
     print(f"\nlockstep: {sent} spoofs at {hz:.0f} Hz, {counted} counted, {len(a.tick)} ticks")
     assert hz > 2 * CONTROL_HZ and sent > len(a.tick)  # more spoofs than the agent's commands
     assert sent - IN_FLIGHT <= counted <= sent
