@@ -28,7 +28,7 @@ from swarm.keys import Keys
 from swarm.metrics import summarize
 from swarm.record import read_record
 from swarm.scenario import load_scenario
-from swarm.session import client_config, open_session
+from swarm.session import SessionError, client_config, open_session
 from tests.integration.procs import ENV, Proc, endpoint, processes
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -381,3 +381,116 @@ def test_compose_topology_runs_the_scenario_without_docker(tmp_path: Path) -> No
     line = next(x for x in dashboard.log().splitlines() if x.startswith("dashboard summary "))
     frames = json.loads(line[len("dashboard summary ") :])["frames_logged"]
     assert len(frames) == replicas and min(frames.values()) > 0
+
+
+# --- (d) opt-in: the real thing on a running Docker engine -------------------------------------
+def _docker_engine() -> str | None:
+    """Why the real-engine test cannot run here, or None when it can."""
+    if shutil.which("docker") is None or shutil.which("docker-compose") is None:
+        return "docker or docker-compose not installed"
+    try:
+        info = subprocess.run(["docker", "info"], capture_output=True, text=True, timeout=10)
+    except subprocess.TimeoutExpired:
+        return "docker info timed out"
+    if info.returncode != 0:
+        return "no Docker engine running (start dockerd to run it)"
+    image = subprocess.run(["docker", "image", "inspect", REAL_IMAGE], capture_output=True)
+    if image.returncode != 0:
+        return f"image {REAL_IMAGE} not built (docker-compose build, README 'Docker compose')"
+    return None
+
+
+REAL_IMAGE = "safeswarm:latest"  # docker-compose.yml's SWARM_IMAGE default
+
+
+@pytest.mark.docker
+@pytest.mark.timeout(400)
+def test_real_compose_up(tmp_path: Path) -> None:
+    """`docker-compose -f docker-compose.yml -f docker-compose.local.yml up` on a real engine:
+    acl first, the router refusing a client without credentials, five agents on five different
+    robots, a sixth refused (exit 4), 0 collisions and 5/5 reached in the world's summary.json,
+    `down` in seconds. The image must be built already (this test does not reach a registry)."""
+    if why := _docker_engine():
+        pytest.skip(why)
+    project = f"sstest{time.time_ns() % 10**9}"
+    compose = ["docker-compose", "-p", project, "-f", str(COMPOSE), "-f", str(LOCAL)]
+    env = {**ENV, "SWARM_IMAGE": REAL_IMAGE}
+
+    def dc(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [*compose, *args], capture_output=True, text=True, timeout=timeout, env=env
+        )
+
+    try:
+        # The named services only: Compose 1.29's --abort-on-container-exit would otherwise
+        # stop everything when the one-shot acl exits.
+        up = subprocess.Popen(
+            [*compose, "up", "--no-build", "--exit-code-from", "world", "world", "agent"],
+            stdout=(tmp_path / "up.log").open("w"),
+            stderr=subprocess.STDOUT,
+            env=env,
+        )
+        deadline = time.monotonic() + 120
+        while "run_started" not in dc("logs", "--no-color", "world").stdout:
+            assert up.poll() is None and time.monotonic() < deadline, (
+                tmp_path / "up.log"
+            ).read_text()
+            time.sleep(1)
+
+        def inspect(name: str, fmt: str) -> str:
+            got = subprocess.run(
+                ["docker", "inspect", "-f", fmt, f"{project}_{name}_1"],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            return got.stdout.strip()
+
+        def when(name: str, field: str) -> tuple[str, str]:
+            """A container's state time, RFC 3339 with up to 9 fraction digits, as (seconds,
+            nanoseconds padded) so that it compares in order."""
+            whole, _, frac = inspect(name, "{{.State." + field + "}}").rstrip("Z").partition(".")
+            return whole, frac.ljust(9, "0")
+
+        # The one-shot ran first (`run agent` below starts it again, so look now).
+        assert inspect("acl", "{{.State.ExitCode}}") == "0"
+        assert when("acl", "FinishedAt") <= when("router", "StartedAt")
+        # No credentials: the router (port 7447, published) refuses the session.
+        with pytest.raises(SessionError):
+            open_session(client_config(["tcp/127.0.0.1:7447"], timeout_ms=3000))
+        extra = dc("run", "--rm", "agent", timeout=90)
+        assert extra.returncode == 4, extra.stdout + extra.stderr
+        assert "every agent-K.json in /data/acl is held" in extra.stderr
+        assert up.wait(timeout=120) == 0, (tmp_path / "up.log").read_text()
+
+        robots = re.findall(
+            r"driving robot (\d+) of circle", dc("logs", "--no-color", "agent").stdout
+        )
+        assert sorted(robots) == ["0", "1", "2", "3", "4"]
+        got = subprocess.run(
+            [
+                "docker",
+                "run",
+                "--rm",
+                "-v",
+                f"{project}_runs:/data/runs",
+                REAL_IMAGE,
+                "sh",
+                "-c",
+                "cat /data/runs/*/summary.json",
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=60,
+        )
+        summary = json.loads(got.stdout)
+        assert (summary["collisions"], summary["reached"]) == (0, 5)
+    finally:
+        start = time.monotonic()
+        down = dc("down", "-v", "--remove-orphans", timeout=60)
+        took = time.monotonic() - start
+        if up.poll() is None:  # a failed assertion above left it attached
+            up.kill()
+    assert down.returncode == 0, down.stderr
+    assert took < 20, f"docker-compose down took {took:.1f} s"  # init: true forwards SIGTERM
