@@ -3,6 +3,8 @@
 #
 #   docker compose up                  # or docker-compose up (Debian's 1.29); SCENARIO=circle10 AGENTS=10 ...
 #   docker compose run --rm agent      # one more agent: it asks world/join for a free robot
+#   docker compose up --exit-code-from world world agent dashboard   # one run, then stop; name
+#                                      # the services: the one-shot acl exiting would abort it
 #
 # Settings are environment variables (or a .env file beside this one), all optional:
 #   SCENARIO             shipped scenario name (circle)
