@@ -18,6 +18,12 @@ effect — forward by the command in flight and by the odometry's age, read from
 Zenoh timestamp (stamped by the router that forwarded it; :func:`predict_in_flight`). With
 ``--inject-loss``/``--inject-delay-ms`` (:mod:`swarm.faults`) every incoming sample (odom,
 scan, peer) goes through a fault injector first.
+
+Hostile input: every decoded odometry, scan and Peer is checked for plausibility
+(:mod:`swarm.plausible`, against the scenario's bounds; a Peer's and a scan's stamp against the
+latest odometry) and dropped and counted as ``implausible`` when it fails. A control step that
+faults (:class:`~agent.control.controller.Controller`) or raises anyway brakes for that tick,
+counted as ``step_faults``; the loop goes on.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ import math
 import queue
 import threading
 import time
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -36,7 +43,7 @@ import zenoh
 
 from agent.build import build_controller
 from agent.control.controller import Controller
-from agent.control.pipeline import ModeState, Observation
+from agent.control.pipeline import Diagnostics, ModeState, Observation
 from agent.outbox import PUBLISH_PHASE, READ_PHASE, PhasedOutbox
 from agent.telemetry import telemetry_message
 from swarm.counters import Counters
@@ -47,8 +54,18 @@ from swarm.faults import (
 )
 from swarm.geometry import integrate_pose  # pure kinematics, shared with the simulator
 from swarm.keys import Keys
-from swarm.messages import Assignment, DecodeError, JoinRequest, Odom, Peer, Scan
+from swarm.messages import (
+    Assignment,
+    Cmd,
+    DecodeError,
+    JoinRequest,
+    Odom,
+    Peer,
+    QpStatus,
+    Scan,
+)
 from swarm.modes import mode_spec
+from swarm.plausible import Bounds, odom_reason, peer_reason, scan_reason
 from swarm.proc import Exit, RateLimitedLog
 from swarm.scenario import parse_scenario
 from swarm.session import (
@@ -90,6 +107,9 @@ class AgentNode:
         self._odom: queue.Queue[tuple[Odom, float | None]] = queue.Queue()  # (odom, stamp)
         self._faults = FaultInjector(config.faults) if config.faults.active else None
         self._stale = RateLimitedLog(log)
+        self._bounds: Bounds | None = None  # the scenario's, once joined
+        self._now_t_s: float | None = None  # t_s of the latest plausible odometry
+        self._traceback_logged = False
         self._scan_rx: Any = None
         self._peer_rx: Any = None
         self._peers: dict[int, tuple[Peer | None, Peer]] = {}  # id → (previous, latest)
@@ -141,16 +161,27 @@ class AgentNode:
         return session.declare_subscriber(key, handler)
 
     def _decoder(
-        self, decode: Callable[[bytes], Any], store: Callable[[Any], None], *, stamped: bool = False
+        self,
+        decode: Callable[[bytes], Any],
+        store: Callable[[Any], None],
+        *,
+        check: Callable[[Any, str], str | None],
+        stamped: bool = False,
     ) -> Callable[[zenoh.Sample], None]:
-        """A callback that decodes and stores a message — with ``stamped``, the pair (message,
-        the sample's Zenoh timestamp in UNIX seconds or None) — and drops a bad one."""
+        """A callback that decodes, checks (``check(msg, key)``: None or why it is
+        implausible) and stores a message — with ``stamped``, the pair (message, the sample's
+        Zenoh timestamp in UNIX seconds or None) — and drops a bad one."""
 
         def on_sample(sample: zenoh.Sample) -> None:
+            key = str(sample.key_expr)
             try:
                 msg = decode(sample.payload.to_bytes())
             except DecodeError as exc:
-                self.counters.count("decode_errors", str(sample.key_expr), str(exc))
+                self.counters.count("decode_errors", key, str(exc))
+                return
+            why = check(msg, key)
+            if why is not None:
+                self.counters.count("implausible", key, why)
                 return
             if stamped:
                 ts = sample.timestamp
@@ -178,26 +209,59 @@ class AgentNode:
     # Scans and peers are not delivered through Python callbacks: with N neighbours a callback
     # thread per message fights the control loop for the GIL, on a loaded machine many times the
     # cost of the put itself. They wait in Zenoh's own channels and the loop drains them.
-    def _take(self, channel: Any, decode: Callable[[bytes], Any]) -> list[Any]:
+    def _take(
+        self,
+        channel: Any,
+        decode: Callable[[bytes], Any],
+        check: Callable[[Any, str], str | None],
+    ) -> list[Any]:
+        """Every message waiting in ``channel``, decoded and plausible (the rest counted)."""
         out = []
         while (sample := channel.try_recv()) is not None:
+            key = str(sample.key_expr)
             try:
-                out.append(decode(sample.payload.to_bytes()))
+                msg = decode(sample.payload.to_bytes())
             except DecodeError as exc:
-                self.counters.count("decode_errors", str(sample.key_expr), str(exc))
+                self.counters.count("decode_errors", key, str(exc))
+                continue
+            why = check(msg, key)
+            if why is None:
+                out.append(msg)
+            else:
+                self.counters.count("implausible", key, why)
         return out
+
+    # Plausibility (swarm.plausible) against the joined scenario's bounds; "now" is the stamp of
+    # the latest plausible odometry (None before the first: stamps are then checked against
+    # the run only).
+    def _check_odom(self, odom: Odom, _key: str) -> str | None:
+        assert self._bounds is not None
+        why = odom_reason(self._bounds, odom)
+        if why is None:
+            self._now_t_s = odom.t_s
+        return why
+
+    def _check_peer(self, peer: Peer, key: str) -> str | None:
+        assert self._bounds is not None
+        return peer_reason(
+            self._bounds, peer, key_id=self.keys.robot_id_of(key), now_t_s=self._now_t_s
+        )
+
+    def _check_scan(self, scan: Scan, _key: str) -> str | None:
+        assert self._bounds is not None
+        return scan_reason(self._bounds, scan, now_t_s=self._now_t_s)
 
     def _drain_peers(self) -> None:
         if self._peer_rx is None:
             return
-        for peer in self._take(self._peer_rx, Peer.decode):
+        for peer in self._take(self._peer_rx, Peer.decode, self._check_peer):
             held = self._peers.get(peer.id)
             self._peers[peer.id] = (None if held is None else held[1], peer)
 
     def _latest_scan(self) -> Scan | None:
         if self._scan_rx is None:  # a mode that does not read scans
             return None
-        scans = self._take(self._scan_rx, Scan.decode)
+        scans = self._take(self._scan_rx, Scan.decode, self._check_scan)
         return scans[-1] if scans else None
 
     def _peers_before(self, tick: int, *, wait_s: float) -> list[Peer]:
@@ -246,6 +310,9 @@ class AgentNode:
             rid = assignment.id
             scenario = parse_scenario(assignment.scenario, source="world/join")
             controller = build_controller(scenario, rid, t0_s=assignment.t0_s)
+            # Only the world simulator runs lockstep; in realtime a hardware adapter may serve
+            # us, with its own clock and counters (swarm.plausible.Bounds.from_scenario).
+            self._bounds = Bounds.from_scenario(scenario, run_clock=assignment.clock == "lockstep")
             log.info(
                 "driving robot %d of %s in mode %s (%s)",
                 rid,
@@ -253,7 +320,9 @@ class AgentNode:
                 scenario.mode,
                 assignment.clock,
             )
-            on_odom = self._decoder(Odom.decode, self._odom.put, stamped=True)
+            on_odom = self._decoder(
+                Odom.decode, self._odom.put, check=self._check_odom, stamped=True
+            )
             if self._faults is not None:
                 on_odom = self._faults.wrap(on_odom)
             self._subscribe(session, k.odom(rid), on_odom)
@@ -399,8 +468,10 @@ class AgentNode:
             odom = predict_in_flight(odom, loop.in_flight, controller.dt_s + age_s)
         obs = Observation(odom=odom, scan=fresh_scan, peers=[q for q in peers if q.id != rid])
         t0 = time.perf_counter_ns()
-        cmd, loop.state, diag = controller.step(loop.state, obs)
+        cmd, loop.state, diag = self._control(controller, loop.state, obs)
         control_us = (time.perf_counter_ns() - t0) * 1e-3
+        if diag.step_fault:
+            self.counters.count("step_faults", f"robot {rid}", diag.step_fault)
         if fresh_scan is not None:
             loop.last_scan_tick = fresh_scan.tick
         # The command first: it is what the world waits for (e2e latency); the neighbours'
@@ -427,6 +498,31 @@ class AgentNode:
                 else math.inf,
             )
         outbox.flush(time.monotonic())
+
+    def _control(
+        self, controller: Controller, state: ModeState, obs: Observation
+    ) -> tuple[Cmd, ModeState, Diagnostics]:
+        """The controller's step; one that raises anyway (a bug: the controller turns numeric
+        faults into braking itself) is logged — its traceback once — and replaced by the
+        braking step, and the loop goes on."""
+        try:
+            return controller.step(state, obs)
+        except Exception as exc:  # any bug in a step must not stop the robot's brain
+            why = f"step raised {type(exc).__name__}: {exc}"
+            if not self._traceback_logged:
+                self._traceback_logged = True
+                log.error(
+                    "control step raised (braking; later ones logged briefly):\n%s",
+                    traceback.format_exc(),
+                )
+            try:
+                return controller.fault(state, obs, why)
+            except Exception:  # the state itself is broken: stop, and start afresh
+                odom = obs.odom
+                stop = Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=0.0, omega_radps=0.0)
+                z = (0.0, 0.0)
+                diag = Diagnostics(QpStatus.NO_QP, math.nan, math.nan, 0, 0, z, z, z, why)
+                return stop, controller.initial_state(), diag
 
 
 @dataclass

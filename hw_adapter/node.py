@@ -62,6 +62,7 @@ from hw_adapter.transports import (
 from swarm.join import ClaimTable, JoinServer
 from swarm.keys import Keys
 from swarm.messages import CMD_WATCHDOG_S, Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
+from swarm.plausible import Bounds, cmd_reason
 from swarm.proc import RateLimitedLog
 from swarm.scenario import Scenario, scenario_to_dict
 from swarm.session import (
@@ -123,9 +124,19 @@ class HwNode:
             "cmds": 0,
             "watchdog_stops": 0,
             "decode_errors": 0,
+            "implausible": 0,
             "mapping_errors": 0,
             "joins": 0,
         }
+        # A robot's clock and counters: stamps are open-ended (swarm.plausible).
+        limits = config.mapping.limits
+        self._bounds = (
+            Bounds.from_scenario(config.scenario, run_clock=False)
+            if config.scenario is not None
+            else Bounds.for_commands(
+                v_max_mps=limits.v_max_mps, omega_max_radps=limits.omega_max_radps
+            )
+        )
         self._cond = threading.Condition()
         self._state = MappingState()
         self._last_t_s: float | None = None  # t_s of the latest Odom
@@ -204,6 +215,12 @@ class HwNode:
             cmd = Cmd.decode(sample.payload.to_bytes())
         except DecodeError as exc:
             self._count_bad(str(sample.key_expr), str(exc))
+            return
+        why = cmd_reason(self._bounds, cmd, now_t_s=self._last_t_s)
+        if why is not None:
+            with self._cond:
+                self.counters["implausible"] += 1
+            self._bad.warn(str(sample.key_expr), f"implausible: {why}")
             return
         with self._cond:
             self._send_locked(cmd)

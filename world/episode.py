@@ -58,6 +58,7 @@ class Episode:
             "watchdog_stops": 0,
             "hold_stops": 0,
             "decode_errors": 0,
+            "implausible": 0,
             "dropped_messages": 0,
         }
         self._settled_ticks = 0

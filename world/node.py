@@ -46,6 +46,7 @@ from swarm.messages import (
     Telemetry,
 )
 from swarm.metrics import summarize, write_summary
+from swarm.plausible import Bounds, cmd_reason, telemetry_reason
 from swarm.proc import (
     Exit,
     RateLimitedLog,
@@ -101,6 +102,7 @@ class WorldNode:
             transport="zenoh-realtime" if config.realtime else "zenoh",
         )
         n = self.episode.n
+        self._bounds = Bounds.from_scenario(config.scenario)  # this world is the run's clock
         self._cond = threading.Condition()
         self._cmds: list[Cmd | None] = [None] * n
         self._cmd_wall: list[float] = [-math.inf] * n
@@ -142,6 +144,10 @@ class WorldNode:
         if got is None:
             return
         rid, cmd = got
+        why = cmd_reason(self._bounds, cmd, now_tick=self.episode.tick)
+        if why is not None:
+            self._count_implausible(str(sample.key_expr), why)
+            return
         with self._cond:
             self._cmds[rid] = cmd
             self._cmd_wall[rid] = time.monotonic()
@@ -159,15 +165,22 @@ class WorldNode:
             if got is None:
                 continue
             rid, tel = got
-            if tel.id == rid:
+            why = telemetry_reason(self._bounds, tel, key_id=rid)
+            if why is None:
                 self._telemetry[rid] = tel
             else:
-                self._count_bad(str(sample.key_expr), f"telemetry of robot {tel.id}")
+                self._count_implausible(str(sample.key_expr), why)
         return list(self._telemetry)
 
     def _count_bad(self, key: str, why: str) -> None:
+        self._count("decode_errors", key, why)
+
+    def _count_implausible(self, key: str, why: str) -> None:
+        self._count("implausible", key, f"implausible: {why}")
+
+    def _count(self, name: str, key: str, why: str) -> None:
         with self._cond:
-            self.episode.counters["decode_errors"] += 1
+            self.episode.counters[name] += 1
         self._bad.warn(key, why)
 
     def _on_agent_token(self, sample: zenoh.Sample) -> None:

@@ -9,6 +9,12 @@ agent/control/pipeline.py.
 The CasADi QPs are built once in ``__init__`` and called every tick. An infeasible or failed
 solve is never silent: it returns the braking fallback, is counted in the state and flagged in
 the diagnostics. Nothing here reads a clock except the solve-time diagnostics.
+
+Safe by construction: a step that raises a numeric exception, or whose command, applied z or
+diagnostic z is not finite, gives the braking command instead
+(:func:`~agent.control.pipeline.fault_step`) with the reason in ``Diagnostics.step_fault``;
+no numeric exception leaves :meth:`Controller.step`. (Other exceptions are bugs: they propagate,
+and the agent node brakes on them too.)
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from agent.control.pipeline import (
     ModeState,
     Observation,
     RobotModel,
+    fault_step,
     peer_message,
     period,
 )
@@ -34,7 +41,24 @@ from swarm.config.perception import PerceptionConfig
 from swarm.messages import Cmd, Odom, Peer
 from swarm.modes import mode_spec
 
-__all__ = ["Controller", "Diagnostics", "ModeState", "Observation", "RobotModel"]
+__all__ = [
+    "COMMAND_LIMIT_REL_TOL",
+    "NUMERIC_ERRORS",
+    "Controller",
+    "Diagnostics",
+    "ModeState",
+    "Observation",
+    "RobotModel",
+]
+
+# What arithmetic on a hostile or degenerate value raises: OverflowError (x ** 2 of 1e200),
+# ZeroDivisionError, FloatingPointError (ArithmeticError covers the three), math's domain
+# errors and numpy.linalg.LinAlgError (both ValueError), and CasADi's RuntimeError on a QP
+# with non-finite data ("Ill-posed problem detected").
+NUMERIC_ERRORS = (ArithmeticError, ValueError, RuntimeError)
+# A command beyond the limits by more than this (relative: a value clipped to the limit and
+# rounded stays within) is a fault too: no mode commands past them on plausible input.
+COMMAND_LIMIT_REL_TOL = 1e-6
 
 
 class Controller:
@@ -77,12 +101,39 @@ class Controller:
             orca=orca or OrcaConfig(),
         )
         self.impl = build_mode(mode, self.setup)
-        # step(state, obs) -> (cmd, state, diagnostics): one tick of the mode, over the mode's
-        # own state (from initial_state). The mode's bound method itself: no call in between.
-        self.step: Callable[[Any, Observation], tuple[Cmd, Any, Diagnostics]] = self.impl.step
+        self._v_limit = robot.limits.v_max_mps * (1.0 + COMMAND_LIMIT_REL_TOL)
+        self._w_limit = robot.limits.omega_max_radps * (1.0 + COMMAND_LIMIT_REL_TOL)
+        self._mode_step: Callable[[Any, Observation], tuple[Cmd, Any, Diagnostics]] = self.impl.step
         # The fields callers read, under their old names.
         self.robot, self.trajectory, self.dt_s = robot, trajectory, dt_s
         self.config, self.gains, self.arena = config, self.setup.gains, arena
+
+    def step(self, state: Any, obs: Observation) -> tuple[Cmd, Any, Diagnostics]:
+        """One tick of the mode over its own state (from :meth:`initial_state`): (command, next
+        state, diagnostics); the braking command on a fault (see the module docstring)."""
+        try:
+            cmd, new_state, diag = self._mode_step(state, obs)
+        except NUMERIC_ERRORS as exc:
+            return self.fault(state, obs, f"{type(exc).__name__}: {exc}")
+        # One sum: x − x is 0.0 for every finite x and NaN for ±inf and NaN (cheaper than eight
+        # isfinite calls; a sum of finite values that overflows is no plausible command either).
+        v, w, za, zt, zs = (
+            cmd.v_mps,
+            cmd.omega_radps,
+            new_state.z_applied,
+            diag.z_track,
+            diag.z_safe,
+        )
+        total = v + w + za[0] + za[1] + zt[0] + zt[1] + zs[0] + zs[1]
+        if total - total != 0.0:
+            return self.fault(state, obs, f"non-finite value (command {v}, {w}; z {za})")
+        if abs(v) > self._v_limit or abs(w) > self._w_limit:
+            return self.fault(state, obs, f"command ({v}, {w}) beyond the limits")
+        return cmd, new_state, diag
+
+    def fault(self, state: Any, obs: Observation, why: str) -> tuple[Cmd, Any, Diagnostics]:
+        """The braking step that replaces a faulted one (never raises for finite odometry)."""
+        return fault_step(self.setup, state, obs, why, initial=self.impl.initial_state())
 
     def initial_state(self) -> Any:
         """The mode's own state (a :class:`ModeState` subclass: vision's carries perception,

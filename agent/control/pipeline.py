@@ -85,13 +85,18 @@ class ModeState:
     qp_failures: int = 0  # infeasible or failed solves (each applied the braking fallback)
     steps: int = 0
     last_t_s: float | None = None  # sim time of the previous step (its odometry stamp)
+    faulted: bool = False  # the previous step faulted (:func:`fault_step`)
 
     def advanced(self, *, z_applied: Vec2, qp_failures: int, t_s: float, **changes: Any) -> Self:
         """The state after one step, with the mode's own ``changes``. Hot path: a copy of this
         state's fields without the frozen ``__init__`` (swarm.messages.assemble)."""
         fields_ = dict(self.__dict__)
         fields_.update(
-            z_applied=z_applied, qp_failures=qp_failures, steps=self.steps + 1, last_t_s=t_s
+            z_applied=z_applied,
+            qp_failures=qp_failures,
+            steps=self.steps + 1,
+            last_t_s=t_s,
+            faulted=False,
         )
         if changes:
             fields_.update(changes)
@@ -107,6 +112,9 @@ class Diagnostics(NamedTuple):  # a NamedTuple: built every step, cheaper than a
     z_track: Vec2
     z_safe: Vec2
     bias: Vec2
+    # Why the step faulted (a non-finite value or a numeric exception; the braking command was
+    # sent instead: :func:`fault_step`), "" when it did not.
+    step_fault: str = ""
 
 
 S = TypeVar("S", bound=ModeState)
@@ -188,9 +196,44 @@ def make_cmd(odom: Odom, v_mps: float, omega_radps: float) -> Cmd:
 
 def brake_z(setup: ControlSetup, odom: Odom, dt: float) -> Vec2:
     """Braking fallback: decelerate along the heading as hard as the limits allow."""
-    lo, hi, _ = z_bounds(v_mps=odom.v_mps, dt_s=dt, limits=setup.robot.limits)
-    zt = min(max(-odom.v_mps / dt, lo), hi)
+    zt = _brake_along_track(setup, odom.v_mps, dt)
     return (zt * math.cos(odom.theta_rad), zt * math.sin(odom.theta_rad))
+
+
+def _brake_along_track(setup: ControlSetup, v_mps: float, dt: float) -> float:
+    lo, hi, _ = z_bounds(v_mps=v_mps, dt_s=dt, limits=setup.robot.limits)
+    return min(max(-v_mps / dt, lo), hi)
+
+
+def fault_step(
+    setup: ControlSetup, state: S, obs: Observation, why: str, *, initial: S
+) -> tuple[Cmd, S, Diagnostics]:
+    """The step that replaces a faulted one: the braking command (brake_z's deceleration, no
+    turn), the input state advanced — ``initial`` advanced after a second fault in a row, since
+    a state that faults twice may itself hold the bad value — and ``why`` in the diagnostics.
+
+    Safe by construction for any odometry: the speed it brakes from is taken within ±v_max
+    (a base cannot move faster; a non-finite one counts as 0) and a period that is not a
+    positive finite number is the control period; if anything still fails, it stops."""
+    odom, lim = obs.odom, setup.robot.limits
+    try:
+        v = odom.v_mps if odom.v_mps - odom.v_mps == 0.0 else 0.0
+        v = min(max(v, -lim.v_max_mps), lim.v_max_mps)
+        dt = period(setup, state, odom)
+        dt = dt if 0.0 < dt <= MAX_PERIOD_S else setup.dt_s
+        zt = _brake_along_track(setup, v, dt)
+        v_cmd = v + zt * dt
+        c, s = math.cos(odom.theta_rad), math.sin(odom.theta_rad)
+        z = (zt * c, zt * s)
+        if (v_cmd - v_cmd) + (z[0] - z[0]) + (z[1] - z[1]) != 0.0:
+            raise ArithmeticError("non-finite braking command")
+    except (ArithmeticError, ValueError, TypeError):
+        v_cmd, z = 0.0, (0.0, 0.0)
+    t_s = odom.t_s if odom.t_s - odom.t_s == 0.0 else (state.last_t_s or 0.0)
+    base = initial if state.faulted else state
+    new_state = base.advanced(z_applied=z, qp_failures=state.qp_failures, t_s=t_s, faulted=True)
+    diag = Diagnostics(QpStatus.NO_QP, math.nan, math.nan, 0, 0, z, z, (0.0, 0.0), why)
+    return make_cmd(odom, v_cmd, 0.0), new_state, diag
 
 
 def applied_along_track(odom: Odom, v_cmd: float, dt: float) -> Vec2:

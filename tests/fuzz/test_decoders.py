@@ -496,7 +496,7 @@ def test_hw_adapter_sends_nothing_to_the_robot_on_a_rejected_cmd_vel() -> None:
 def test_agent_never_steps_on_a_rejected_odometry() -> None:
     node = AgentNode(AgentNodeConfig(session=SessionConfig()))
     stored: list[Odom] = []
-    on_sample = node._decoder(Odom.decode, stored.append)
+    on_sample = node._decoder(Odom.decode, stored.append, check=lambda _msg, _key: None)
 
     for payload in generated(Odom, seed=SEED + 3, n=CASES):
         n, errors = len(stored), node.decode_errors
