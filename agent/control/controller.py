@@ -112,24 +112,23 @@ class Controller:
         """One tick of the mode over its own state (from :meth:`initial_state`): (command, next
         state, diagnostics); the braking command on a fault (see the module docstring)."""
         try:
-            cmd, new_state, diag = self._mode_step(state, obs)
+            out = self._mode_step(state, obs)
         except NUMERIC_ERRORS as exc:
             return self.fault(state, obs, f"{type(exc).__name__}: {exc}")
+        cmd, new_state, diag = out
+        v, w = cmd.v_mps, cmd.omega_radps
+        a0, a1 = new_state.z_applied
+        t0, t1 = diag[5]  # z_track
+        s0, s1 = diag[6]  # z_safe
         # One sum: x − x is 0.0 for every finite x and NaN for ±inf and NaN (cheaper than eight
         # isfinite calls; a sum of finite values that overflows is no plausible command either).
-        v, w, za, zt, zs = (
-            cmd.v_mps,
-            cmd.omega_radps,
-            new_state.z_applied,
-            diag.z_track,
-            diag.z_safe,
-        )
-        total = v + w + za[0] + za[1] + zt[0] + zt[1] + zs[0] + zs[1]
+        total = v + w + a0 + a1 + t0 + t1 + s0 + s1
+        v_max, w_max = self._v_limit, self._w_limit
+        if total - total == 0.0 and -v_max <= v <= v_max and -w_max <= w <= w_max:
+            return out
         if total - total != 0.0:
-            return self.fault(state, obs, f"non-finite value (command {v}, {w}; z {za})")
-        if abs(v) > self._v_limit or abs(w) > self._w_limit:
-            return self.fault(state, obs, f"command ({v}, {w}) beyond the limits")
-        return cmd, new_state, diag
+            return self.fault(state, obs, f"non-finite value (command {v}, {w}; z {(a0, a1)})")
+        return self.fault(state, obs, f"command ({v}, {w}) beyond the limits")
 
     def fault(self, state: Any, obs: Observation, why: str) -> tuple[Cmd, Any, Diagnostics]:
         """The braking step that replaces a faulted one (never raises for finite odometry)."""

@@ -20,6 +20,7 @@ failure. The file runs in well under a minute.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -248,8 +249,12 @@ def test_extreme_messages_never_break_a_controller(
     if odom is None:
         return  # dropped by the decoder: nothing reaches the controller
 
-    # Unfiltered: whatever decodes, the controller brakes rather than raise.
-    list(_steps(ctrl, scenario, Observation(odom=odom, scan=scan, peers=peers), ordinary))
+    # Unfiltered: whatever decodes, the controller brakes rather than raise. numpy warns of the
+    # overflows it meets on the way (inf, caught by the finiteness check): expected here, while
+    # on plausible input below any warning fails the test (pytest's filterwarnings = error).
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        list(_steps(ctrl, scenario, Observation(odom=odom, scan=scan, peers=peers), ordinary))
 
     # Filtered as the agent node filters: what is plausible computes without a fault.
     if odom_reason(bounds, odom) is not None:
