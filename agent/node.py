@@ -173,15 +173,8 @@ class AgentNode:
         Zenoh timestamp in UNIX seconds or None) — and drops a bad one."""
 
         def on_sample(sample: zenoh.Sample) -> None:
-            key = str(sample.key_expr)
-            try:
-                msg = decode(sample.payload.to_bytes())
-            except DecodeError as exc:
-                self.counters.count("decode_errors", key, str(exc))
-                return
-            why = check(msg, key)
-            if why is not None:
-                self.counters.count("implausible", key, why)
+            msg = self._accept(sample, decode, check)
+            if msg is None:
                 return
             if stamped:
                 ts = sample.timestamp
@@ -218,18 +211,29 @@ class AgentNode:
         """Every message waiting in ``channel``, decoded and plausible (the rest counted)."""
         out = []
         while (sample := channel.try_recv()) is not None:
-            key = str(sample.key_expr)
-            try:
-                msg = decode(sample.payload.to_bytes())
-            except DecodeError as exc:
-                self.counters.count("decode_errors", key, str(exc))
-                continue
-            why = check(msg, key)
-            if why is None:
+            msg = self._accept(sample, decode, check)
+            if msg is not None:
                 out.append(msg)
-            else:
-                self.counters.count("implausible", key, why)
         return out
+
+    def _accept(
+        self,
+        sample: zenoh.Sample,
+        decode: Callable[[bytes], Any],
+        check: Callable[[Any, str], str | None],
+    ) -> Any | None:
+        """The sample's message, or None when it is malformed or implausible (counted)."""
+        key = str(sample.key_expr)
+        try:
+            msg = decode(sample.payload.to_bytes())
+        except DecodeError as exc:
+            self.counters.count("decode_errors", key, str(exc))
+            return None
+        why = check(msg, key)
+        if why is not None:
+            self.counters.count("implausible", key, why)
+            return None
+        return msg
 
     # Plausibility (swarm.plausible) against the joined scenario's bounds; "now" is the stamp of
     # the latest plausible odometry (None before the first: stamps are then checked against

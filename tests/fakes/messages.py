@@ -78,3 +78,20 @@ SAMPLES: list[Message] = [
         ok=True, id=1, error="", scenario={"name": "x", "robots": []}, clock="lockstep", t0_s=0.0
     ),
 ]
+
+
+class FakeSample:
+    """What a node's Zenoh callback reads of a sample: its key expression, payload bytes and
+    (none) timestamp — to call a callback directly, without a session."""
+
+    class _Payload:
+        def __init__(self, data: bytes) -> None:
+            self._data = data
+
+        def to_bytes(self) -> bytes:
+            return self._data
+
+    def __init__(self, key: str, data: bytes) -> None:
+        self.key_expr = key
+        self.payload = FakeSample._Payload(data)
+        self.timestamp = None

@@ -51,7 +51,7 @@ from swarm.messages import (
 )
 from swarm.scenario import load_scenario
 from swarm.session import SessionConfig
-from tests.fakes.messages import SAMPLES
+from tests.fakes.messages import SAMPLES, FakeSample
 from tests.fakes.ros import laser_scan, odometry
 from world.node import WorldNode, WorldNodeConfig
 
@@ -413,20 +413,7 @@ def test_known_decoder_bugs_stay_fixed() -> None:
 # --- the node boundary: a rejected message never moves a robot ---------------------------------
 
 
-class _Payload:
-    def __init__(self, data: bytes) -> None:
-        self._data = data
-
-    def to_bytes(self) -> bytes:
-        return self._data
-
-
-class _Sample:
-    """What a Zenoh callback reads of a sample: its key expression and payload bytes."""
-
-    def __init__(self, key: str, data: bytes) -> None:
-        self.key_expr = key
-        self.payload = _Payload(data)
+_Sample = FakeSample
 
 
 def _is_cmd(payload: bytes) -> bool:

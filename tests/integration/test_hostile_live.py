@@ -1,6 +1,9 @@
-"""Issue 24's hostile messages on a running swarm (real processes, real Zenoh, lockstep circle):
-a Peer at x = 1e200 on robot 3's key, an odometry at x = 1e308 on robot 2's and a 50 m/s
-command for robot 1 (all finite, all well-formed), put over and over while the run goes on.
+"""Issue 24's hostile messages on a running swarm (real processes, real Zenoh, lockstep circle
+and vision): a Peer at x = 1e200 on robot 3's key (circle: every agent reads it), a scan stamped
+1e300 s with a range_max of 1e300 m on robot 3's (vision: its agent reads it; accepted, that
+stamp would make its perception refuse every later scan), an odometry at x = 1e308 on robot 2's
+and a 50 m/s command for robot 1 (all finite, all well-formed), put over and over while the run
+goes on.
 
 Every one is dropped as implausible, so the run is the clean run: every agent is alive at the
 end, 0 collisions, all 5 reached, the trajectories equal an in-process run of the same scenario
@@ -10,6 +13,7 @@ agent logs its ``implausible`` count.
 
 from __future__ import annotations
 
+import math
 import re
 import time
 from pathlib import Path
@@ -19,7 +23,7 @@ import pytest
 
 from swarm.app.runner import run_inprocess
 from swarm.keys import Keys
-from swarm.messages import Cmd, Odom, Peer
+from swarm.messages import Cmd, Odom, Peer, Scan
 from swarm.metrics import load_summary
 from swarm.record import read_record
 from swarm.scenario import load_scenario
@@ -44,6 +48,15 @@ PEER = Peer(
 )
 ODOM = Odom(t_s=1.0, tick=50, x_m=1e308, y_m=0.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0)
 CMD = Cmd(t_s=0.0, tick=0, v_mps=50.0, omega_radps=0.0)
+SCAN = Scan(
+    t_s=1e300,
+    tick=10,
+    angle_min_rad=-math.pi,
+    angle_increment_rad=2 * math.pi / 360,
+    range_min_m=0.12,
+    range_max_m=1e300,
+    ranges_m=np.full(360, 1.0, dtype=np.float32),
+)
 SO_FAR = re.compile(r"implausible (\S+): .*\((\d+) so far\)")
 
 
@@ -56,15 +69,17 @@ def _implausible_logged(agent: Proc) -> dict[str, int]:
     return out
 
 
-def test_extreme_but_finite_messages_change_nothing(tmp_path: Path) -> None:
-    scenario = load_scenario("circle")
+@pytest.mark.parametrize("name", ["circle", "vision"])
+def test_extreme_but_finite_messages_change_nothing(name: str, tmp_path: Path) -> None:
+    scenario = load_scenario(name)
+    reads_peers = scenario.mode == "state"
     run_inprocess(scenario, tmp_path / "clean")
     ep = endpoint()
     with processes(tmp_path) as procs:
         procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
         world = Proc(
             "world",
-            ["-m", "world", "circle", "--connect", ep, "--out", str(tmp_path / "run")],
+            ["-m", "world", name, "--connect", ep, "--out", str(tmp_path / "run")],
             tmp_path,
         )
         procs.append(world)
@@ -77,7 +92,10 @@ def test_extreme_but_finite_messages_change_nothing(tmp_path: Path) -> None:
         world.wait_log("run_started", timeout_s=120)
         with open_session(client_config([ep])) as session:
             while world.popen.poll() is None and sent < ROUNDS:
-                session.put(KEYS.peer(3), PEER.encode())
+                if reads_peers:
+                    session.put(KEYS.peer(3), PEER.encode())
+                else:
+                    session.put(KEYS.scan(3), SCAN.encode())
                 session.put(KEYS.odom(2), ODOM.encode())
                 session.put(KEYS.cmd_vel(1), CMD.encode())
                 sent += 1
@@ -96,7 +114,10 @@ def test_extreme_but_finite_messages_change_nothing(tmp_path: Path) -> None:
     assert record.end is not None
     assert record.end["counters"]["implausible"] == sent  # every hostile command, nothing else
     assert record.end["counters"]["decode_errors"] == 0
-    for i, counts in enumerate(logged):  # every agent reads every Peer (robot/*/peer)
-        assert counts.get(KEYS.peer(3), 0) > 0, (i, counts)
+    if reads_peers:
+        for i, counts in enumerate(logged):  # every agent reads every Peer (robot/*/peer)
+            assert counts.get(KEYS.peer(3), 0) > 0, (i, counts)
+    else:
+        assert logged[3].get(KEYS.scan(3), 0) > 0, logged[3]
     assert logged[2].get(KEYS.odom(2), 0) > 0, logged[2]
     assert "step_faults" not in "".join(a.log() for a in agents)

@@ -31,6 +31,7 @@ from swarm.plausible import (
 )
 from swarm.scenario import load_scenario
 from swarm.session import SessionConfig
+from tests.fakes.messages import FakeSample
 from world.node import WorldNode, WorldNodeConfig
 
 KEYS = Keys()
@@ -120,19 +121,8 @@ def test_scans_and_commands() -> None:
     assert "ahead" in (cmd_reason(B, _with(cmd, tick=502), now_tick=500) or "")
 
 
-class _Payload:
-    def __init__(self, data: bytes) -> None:
-        self._data = data
-
-    def to_bytes(self) -> bytes:
-        return self._data
-
-
-class _Sample:
-    def __init__(self, key: str, msg: Any) -> None:
-        self.key_expr = key
-        self.payload = _Payload(msg.encode())
-        self.timestamp = None
+def _sample(key: str, msg: Any) -> Any:
+    return FakeSample(key, msg.encode())
 
 
 def test_agent_drops_and_counts_implausible_odometry() -> None:
@@ -140,9 +130,9 @@ def test_agent_drops_and_counts_implausible_odometry() -> None:
     node._bounds = B
     stored: list[Odom] = []
     on_sample = node._decoder(Odom.decode, stored.append, check=node._check_odom)
-    on_sample(_Sample(KEYS.odom(0), _with(ODOM, x_m=1e308)))  # type: ignore[arg-type]
+    on_sample(_sample(KEYS.odom(0), _with(ODOM, x_m=1e308)))  # type: ignore[arg-type]
     assert stored == [] and node.counters["implausible"] == 1
-    on_sample(_Sample(KEYS.odom(0), ODOM))  # type: ignore[arg-type]
+    on_sample(_sample(KEYS.odom(0), ODOM))  # type: ignore[arg-type]
     assert stored == [ODOM] and node._now_t_s == ODOM.t_s
     # A Peer stamped 1e300 s is "now"-checked against that odometry.
     assert node._check_peer(_with(PEER, t_s=1e300), KEYS.peer(1)) is not None
@@ -179,9 +169,9 @@ def test_controller_turns_a_numeric_fault_into_braking() -> None:
 
 def test_world_drops_and_counts_an_implausible_command(tmp_path: Path) -> None:
     world = WorldNode(WorldNodeConfig(scenario=CIRCLE, out_dir=tmp_path, session=SessionConfig()))
-    world._on_cmd(_Sample(KEYS.cmd_vel(1), Cmd(t_s=0.0, tick=0, v_mps=50.0, omega_radps=0.0)))
+    world._on_cmd(_sample(KEYS.cmd_vel(1), Cmd(t_s=0.0, tick=0, v_mps=50.0, omega_radps=0.0)))
     assert world._cmds[1] is None and world.episode.counters["implausible"] == 1
-    world._on_cmd(_Sample(KEYS.cmd_vel(1), Cmd(t_s=0.0, tick=0, v_mps=0.3, omega_radps=0.0)))
+    world._on_cmd(_sample(KEYS.cmd_vel(1), Cmd(t_s=0.0, tick=0, v_mps=0.3, omega_radps=0.0)))
     assert world._cmds[1] is not None and world.episode.counters["decode_errors"] == 0
 
 
@@ -196,7 +186,7 @@ def test_hw_adapter_sends_nothing_for_an_implausible_command() -> None:
             sent.append(cmd)
 
     node._transport = Robot()  # type: ignore[assignment]
-    node._on_cmd(_Sample(KEYS.cmd_vel(0), Cmd(t_s=0.0, tick=0, v_mps=-50.0, omega_radps=0.0)))
+    node._on_cmd(_sample(KEYS.cmd_vel(0), Cmd(t_s=0.0, tick=0, v_mps=-50.0, omega_radps=0.0)))
     assert sent == [] and node.counters["implausible"] == 1
-    node._on_cmd(_Sample(KEYS.cmd_vel(0), Cmd(t_s=0.0, tick=0, v_mps=0.1, omega_radps=0.0)))
+    node._on_cmd(_sample(KEYS.cmd_vel(0), Cmd(t_s=0.0, tick=0, v_mps=0.1, omega_radps=0.0)))
     assert len(sent) == 1
