@@ -63,6 +63,7 @@ from swarm.counters import Counters
 from swarm.join import ClaimTable, JoinServer, SpoofLog, presented_token
 from swarm.keys import Keys
 from swarm.messages import CMD_WATCHDOG_S, Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
+from swarm.plausible import Bounds, cmd_reason
 from swarm.scenario import Scenario, scenario_to_dict
 from swarm.session import (
     SessionConfig,
@@ -119,6 +120,15 @@ class HwNode:
         self.keys = config.keys
         self.counters = Counters(log)  # what it dropped or stopped for (swarm.counters)
         self.traffic = {"scans": 0, "odoms": 0, "cmds": 0, "joins": 0}  # what it passed on
+        # A robot's clock and counters: stamps are open-ended (swarm.plausible).
+        limits = config.mapping.limits
+        self._bounds = (
+            Bounds.from_scenario(config.scenario, run_clock=False)
+            if config.scenario is not None
+            else Bounds.for_commands(
+                v_max_mps=limits.v_max_mps, omega_max_radps=limits.omega_max_radps
+            )
+        )
         self._cond = threading.Condition()
         self._state = MappingState()
         self._last_t_s: float | None = None  # t_s of the latest Odom
@@ -193,6 +203,10 @@ class HwNode:
             cmd = Cmd.decode(sample.payload.to_bytes())
         except DecodeError as exc:
             self._count_bad(str(sample.key_expr), str(exc))
+            return
+        why = cmd_reason(self._bounds, cmd, now_t_s=self._last_t_s)
+        if why is not None:
+            self.counters.count("implausible", str(sample.key_expr), why)
             return
         presented = presented_token(sample)
         rid = self.cfg.robot_id

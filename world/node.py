@@ -54,6 +54,7 @@ from swarm.messages import (
     Telemetry,
 )
 from swarm.metrics import summarize, write_summary
+from swarm.plausible import Bounds, cmd_reason, telemetry_reason
 from swarm.proc import (
     Exit,
     add_log_arguments,
@@ -109,6 +110,7 @@ class WorldNode:
             transport="zenoh-realtime" if config.realtime else "zenoh",
         )
         n = self.episode.n
+        self._bounds = Bounds.from_scenario(config.scenario)  # this world is the run's clock
         self._cond = threading.Condition()
         self._cmds: list[Cmd | None] = [None] * n
         self._cmd_wall: list[float] = [-math.inf] * n
@@ -150,6 +152,10 @@ class WorldNode:
         if got is None:
             return
         rid, cmd = got
+        why = cmd_reason(self._bounds, cmd, now_tick=self.episode.tick)
+        if why is not None:
+            self._count_implausible(str(sample.key_expr), why)
+            return
         presented = presented_token(sample)
         with self._cond:
             if not self._claims.accepts(rid, presented):  # not from the agent that claimed rid
@@ -175,14 +181,18 @@ class WorldNode:
             if got is None:
                 continue
             rid, tel = got
-            if tel.id == rid:
+            why = telemetry_reason(self._bounds, tel, key_id=rid)
+            if why is None:
                 self._telemetry[rid] = tel
             else:
-                self._count_bad(str(sample.key_expr), f"telemetry of robot {tel.id}")
+                self._count_implausible(str(sample.key_expr), why)
         return list(self._telemetry)
 
     def _count_bad(self, key: str, why: str) -> None:
         self.episode.counters.count("decode_errors", key, why)
+
+    def _count_implausible(self, key: str, why: str) -> None:
+        self.episode.counters.count("implausible", key, why)
 
     def _on_agent_token(self, sample: zenoh.Sample) -> None:
         rid = self.keys.robot_id_of(str(sample.key_expr))

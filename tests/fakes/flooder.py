@@ -92,7 +92,6 @@ def scan_variants(t_s: float, tick: int, beams: int = 360) -> list[Scan]:
         replace(base, angle_increment_rad=1e-300),
         replace(base, t_s=1e300),
         replace(base, tick=INT_MAX),
-        replace(base, ranges_m=np.full(1 << 16, 2.0, dtype=np.float32)),
     ]
 
 

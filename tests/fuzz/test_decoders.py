@@ -51,7 +51,7 @@ from swarm.messages import (
 )
 from swarm.scenario import load_scenario
 from swarm.session import SessionConfig
-from tests.fakes.messages import SAMPLES
+from tests.fakes.messages import SAMPLES, FakeSample
 from tests.fakes.ros import laser_scan, odometry
 from world.node import WorldNode, WorldNodeConfig
 
@@ -413,22 +413,7 @@ def test_known_decoder_bugs_stay_fixed() -> None:
 # --- the node boundary: a rejected message never moves a robot ---------------------------------
 
 
-class _Payload:
-    def __init__(self, data: bytes) -> None:
-        self._data = data
-
-    def to_bytes(self) -> bytes:
-        return self._data
-
-
-class _Sample:
-    """What a Zenoh callback reads of a sample: its key expression, payload bytes and (here
-    none) attachment."""
-
-    def __init__(self, key: str, data: bytes) -> None:
-        self.key_expr = key
-        self.payload = _Payload(data)
-        self.attachment = None
+_Sample = FakeSample
 
 
 def _is_cmd(payload: bytes) -> bool:
@@ -498,7 +483,7 @@ def test_hw_adapter_sends_nothing_to_the_robot_on_a_rejected_cmd_vel() -> None:
 def test_agent_never_steps_on_a_rejected_odometry() -> None:
     node = AgentNode(AgentNodeConfig(session=SessionConfig()))
     stored: list[Odom] = []
-    on_sample = node._decoder(Odom.decode, stored.append)
+    on_sample = node._decoder(Odom.decode, stored.append, check=lambda _msg, _key: None)
 
     for payload in generated(Odom, seed=SEED + 3, n=CASES):
         n, errors = len(stored), node.decode_errors
