@@ -18,6 +18,16 @@ effect — forward by the command in flight and by the odometry's age, read from
 Zenoh timestamp (stamped by the router that forwarded it; :func:`predict_in_flight`). With
 ``--inject-loss``/``--inject-delay-ms`` (:mod:`swarm.faults`) every incoming sample (odom,
 scan, peer) goes through a fault injector first.
+
+Overload (realtime): past the staleness bound derived from the safety margin
+(:mod:`swarm.staleness`) — odometry older than ``odom_age_max_s`` when the step starts, or a
+near neighbour's Peer older than ``peer_age_max_s`` relative to that odometry — the agent skips
+its QP and commands a stop, counted as ``stale_brakes``; a step longer than the control period is
+counted as an ``overrun``. A neighbour silent for longer than ``peer_timeout_s`` (its agent
+died: the world has stopped its robot) makes nobody brake: the controller treats it as a
+standing disc, inflated by the distance it could have covered and capped at that timeout
+(:func:`agent.control.pipeline.predicted_peers`). At exit the agent logs its counters as one
+JSON line (``{"event": "counters", ...}``), which the benchmarks read.
 """
 
 from __future__ import annotations
@@ -28,15 +38,15 @@ import math
 import queue
 import threading
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import zenoh
 
 from agent.build import build_controller
 from agent.control.controller import Controller
-from agent.control.pipeline import ModeState, Observation
+from agent.control.pipeline import ModeState, Observation, applied_along_track, make_cmd
 from agent.outbox import PUBLISH_PHASE, READ_PHASE, PhasedOutbox
 from agent.telemetry import telemetry_message
 from swarm.counters import Counters
@@ -56,6 +66,7 @@ from swarm.session import (
     open_session,
     publisher_options,
 )
+from swarm.staleness import StalenessBound, stale_peer_is_near
 
 log = logging.getLogger("agent")
 PEER_WAIT_S = 0.5  # lockstep: longest wait for a neighbour's Peer of the previous tick
@@ -289,6 +300,12 @@ class AgentNode:
                 )
             finally:
                 token.undeclare()
+                log.info(
+                    "%s",
+                    json.dumps(
+                        {"event": "counters", "robot": rid, "counters": self.counters.snapshot()}
+                    ),
+                )
                 if self._faults is not None:
                     self._faults.close()
                     log.warning(
@@ -324,7 +341,15 @@ class AgentNode:
         pub_peer: Any,
         pub_tel: Any,
     ) -> None:
-        loop = _LoopState(state=controller.initial_state())
+        robot = controller.robot
+        loop = _LoopState(
+            state=controller.initial_state(),
+            bound=StalenessBound.of(
+                safety_margin_m=robot.safety_margin_m,
+                v_max_mps=robot.limits.v_max_mps,
+                dt_s=controller.dt_s,
+            ),
+        )
         while not stop.is_set():
             if self._rejoin.is_set():  # a new world: claim our robot again, start afresh
                 self._rejoin.clear()
@@ -389,18 +414,32 @@ class AgentNode:
     ) -> None:
         """One control step on a new tick's odometry, and its command, Peer and telemetry."""
         pub_cmd, pub_peer, pub_tel = pubs
+        began_ns = time.perf_counter_ns()
         peer_wait_s = PEER_WAIT_S if lockstep else 0.0
         scan = self._latest_scan()
         peers = self._peers_before(odom.tick, wait_s=peer_wait_s)
         fresh_scan = scan if scan is not None and scan.tick != loop.last_scan_tick else None
         age_s = 0.0 if lockstep else self._odom_age_s(stamp_s)
         tick_began = time.monotonic() - age_s
+        neighbours = [q for q in peers if q.id != rid]
+        stale = None if lockstep else self._stale_input(loop, controller, odom, age_s, neighbours)
         if not lockstep and loop.in_flight is not None:
             odom = predict_in_flight(odom, loop.in_flight, controller.dt_s + age_s)
-        obs = Observation(odom=odom, scan=fresh_scan, peers=[q for q in peers if q.id != rid])
         t0 = time.perf_counter_ns()
-        cmd, loop.state, diag = controller.step(loop.state, obs)
+        if stale is not None:  # too old to act on: stop, and skip the QP (spare the CPU)
+            self.counters.count("stale_brakes", f"robot {rid}", stale)
+            cmd = make_cmd(odom, 0.0, 0.0)
+            loop.state = replace(
+                loop.state, z_applied=applied_along_track(odom, 0.0, controller.dt_s)
+            )
+            diag = None
+        else:
+            obs = Observation(odom=odom, scan=fresh_scan, peers=neighbours)
+            cmd, loop.state, diag = controller.step(loop.state, obs)
         control_us = (time.perf_counter_ns() - t0) * 1e-3
+        step_s = (time.perf_counter_ns() - began_ns) * 1e-9
+        if not lockstep and step_s > controller.dt_s:  # it draws the next ticks' odometry late
+            self.counters.count("overruns", f"robot {rid}", f"step took {step_s * 1e3:.1f} ms")
         if fresh_scan is not None:
             loop.last_scan_tick = fresh_scan.tick
         # The command first: it is what the world waits for (e2e latency); the neighbours'
@@ -413,8 +452,11 @@ class AgentNode:
         rest: list[tuple[Any, bytes]] = []
         if mode_spec(mode).publishes_peer:
             rest.append((pub_peer, controller.peer_message(odom, loop.state).encode()))
-        tel = telemetry_message(robot_id=rid, mode=mode, cmd=cmd, diag=diag, control_us=control_us)
-        rest.append((pub_tel, tel.encode()))
+        if diag is not None:  # a stale brake ran no controller: nothing to tell the dashboards
+            tel = telemetry_message(
+                robot_id=rid, mode=mode, cmd=cmd, diag=diag, control_us=control_us
+            )
+            rest.append((pub_tel, tel.encode()))
         outbox = loop.outbox
         if lockstep:
             outbox.hold(tick_began, rest)
@@ -428,12 +470,43 @@ class AgentNode:
             )
         outbox.flush(time.monotonic())
 
+    def _stale_input(
+        self,
+        loop: _LoopState,
+        controller: Controller,
+        odom: Odom,
+        age_s: float,
+        peers: Sequence[Peer],
+    ) -> str | None:
+        """Why this step's inputs are too old to act on (realtime), None when they are not:
+        the odometry by its age, a near neighbour by its Peer's age relative to the odometry
+        (a silent one, older than peer_timeout_s, is the controller's standing disc)."""
+        bound = loop.bound
+        if age_s > bound.odom_age_max_s:
+            return f"odometry {age_s * 1e3:.0f} ms old (bound {bound.odom_age_max_s * 1e3:.0f} ms)"
+        robot, timeout_s = controller.robot, controller.config.peer_timeout_s
+        for q in peers:
+            peer_age_s = odom.t_s - q.t_s
+            if peer_age_s > timeout_s:
+                continue
+            contact_m = robot.radius_m + q.radius_m + robot.safety_margin_m
+            gap_m = math.hypot(q.x_m - odom.x_m, q.y_m - odom.y_m) - contact_m
+            if stale_peer_is_near(
+                gap_m=gap_m, age_s=peer_age_s, v_max_mps=robot.limits.v_max_mps, bound=bound
+            ):
+                return (
+                    f"robot {q.id}'s Peer {peer_age_s * 1e3:.0f} ms old at {gap_m:.2f} m "
+                    f"(bound {bound.peer_age_max_s * 1e3:.0f} ms)"
+                )
+        return None
+
 
 @dataclass
 class _LoopState:
     """What the agent's loop carries from one tick to the next."""
 
     state: ModeState
+    bound: StalenessBound  # realtime: how old inputs may be (swarm.staleness)
     last_tick: int = -1
     last_scan_tick: int = -1
     last_cmd: bytes = b""

@@ -290,6 +290,8 @@ def _timing_and_counters(record: Record) -> dict[str, Any]:
         "fallbacks": int(counters.get("fallbacks", qp_failures)),
         "watchdog_stops": int(counters.get("watchdog_stops", 0)),
         "hold_stops": int(counters.get("hold_stops", 0)),
+        "stale_commands": int(counters.get("stale_commands", 0)),
+        "late_ticks": int(counters.get("late_ticks", 0)),
         "decode_errors": int(counters.get("decode_errors", 0)),
         "dropped_messages": int(counters.get("dropped_messages", 0)),
         # Transport measurements (Zenoh runs): odom published → matching cmd_vel received at

@@ -57,6 +57,8 @@ class Episode:
             "fallbacks": 0,
             "watchdog_stops": 0,
             "hold_stops": 0,
+            "stale_commands": 0,
+            "late_ticks": 0,
             "decode_errors": 0,
             "dropped_messages": 0,
         }

@@ -9,10 +9,17 @@ Clocks:
 * **lockstep** (default): tick k publishes scans then odometry stamped k, then waits — at most
   ``lockstep_timeout_s`` — for the command stamped k of every robot whose agent is alive, then
   integrates. Deterministic: the same scenario gives the trajectories of the in-process runner.
-* **realtime** (``--realtime``): ticks on the wall clock; the latest command wins, applied for
-  at most ``hold_max_s`` (then the robot is held at rest until its agent answers again,
-  counted); a robot whose last command is older than ``watchdog_s`` is stopped, counted and
-  logged.
+* **realtime** (``--realtime``): ticks on the wall clock; the latest command wins, applied only
+  while its stamp is at most :attr:`~swarm.staleness.StalenessBound.command_ticks` behind the
+  tick (the bound derived from the safety margin; else the robot is braked, counted as
+  ``stale_commands``) and for at most ``hold_max_s`` of wall time after it arrived (else held at
+  rest, ``hold_stops``); a robot whose last command is older than ``watchdog_s`` is stopped,
+  counted and logged. The stamp rule is the safety rule, in sim time: what the command knew is
+  never older than the margin absorbs. ``hold_max_s`` and ``watchdog_s`` are wall-time rules for
+  a silent agent (held at once, reported as gone after the watchdog). A tick that starts more
+  than one period behind its schedule is counted (``late_ticks``) and the schedule restarts from
+  now: an overloaded world runs slower than real time instead of catching up in a burst of
+  ticks that no agent could answer.
 """
 
 from __future__ import annotations
@@ -64,6 +71,7 @@ from swarm.session import (
     publisher_options,
     session_from_args,
 )
+from swarm.staleness import StalenessBound, command_is_fresh
 from world.episode import Episode
 
 log = logging.getLogger("world")
@@ -320,41 +328,58 @@ class WorldNode:
     def _run_realtime(self) -> None:
         ep = self.episode
         dt = ep.world.dt_s
+        robot = self.cfg.scenario.robot
+        max_ticks = StalenessBound.of(
+            safety_margin_m=robot.safety_margin_m, v_max_mps=robot.v_max_mps, dt_s=dt
+        ).command_ticks
         next_wall = time.monotonic()
         running = True
         while running and not self._stop.is_set():
             tick = ep.tick
+            if time.monotonic() - next_wall > dt:  # behind schedule: slip, do not catch up
+                ep.counters["late_ticks"] += 1
+                next_wall = time.monotonic()
             self._publish_sensors()
             next_wall += dt
             delay = next_wall - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
             now = time.monotonic()
-            cmds = np.full((ep.n, 2), np.nan)
-            newly_stopped: list[int] = []
             with self._cond:
-                for i in range(ep.n):
-                    c = self._cmds[i]
-                    age_s = now - self._cmd_wall[i]
-                    fresh = c is not None and age_s <= self.cfg.watchdog_s
-                    if fresh and c is not None:
-                        self._stopped.discard(i)
-                        if age_s <= self.cfg.hold_max_s:
-                            cmds[i] = (c.v_mps, c.omega_radps)
-                            if c.tick != tick:  # applied, but answered for an earlier tick
-                                self._late += 1
-                        else:  # held too long: at rest until the agent answers again
-                            ep.counters["hold_stops"] += 1
-                    elif c is not None and i not in self._stopped:
-                        self._stopped.add(i)
-                        ep.counters["watchdog_stops"] += 1
-                        newly_stopped.append(i)
+                cmds, newly_stopped = self._realtime_commands(tick, now, max_ticks)
                 telemetry = self._latest_telemetry()
             for i in newly_stopped:
                 self._publish_event(
                     "watchdog_stop", robot=i, detail=f"no command for {self.cfg.watchdog_s} s"
                 )
             running = ep.advance(cmds, telemetry)
+
+    def _realtime_commands(
+        self, tick: int, now: float, max_ticks: int
+    ) -> tuple[np.ndarray, list[int]]:
+        """(N, 2) commands to apply at ``tick`` (NaN: brake) and the robots the watchdog stops
+        now; counts what it refuses. Under the lock."""
+        ep = self.episode
+        cmds = np.full((ep.n, 2), np.nan)
+        newly_stopped: list[int] = []
+        for i in range(ep.n):
+            c = self._cmds[i]
+            age_s = now - self._cmd_wall[i]
+            if c is not None and age_s <= self.cfg.watchdog_s:
+                self._stopped.discard(i)
+                if age_s > self.cfg.hold_max_s:  # the agent is silent: at rest until it answers
+                    ep.counters["hold_stops"] += 1
+                elif not command_is_fresh(cmd_tick=c.tick, tick=tick, max_ticks=max_ticks):
+                    ep.counters["stale_commands"] += 1  # it answers, but from too old a state
+                else:
+                    cmds[i] = (c.v_mps, c.omega_radps)
+                    if c.tick != tick:  # applied, but answered for an earlier tick
+                        self._late += 1
+            elif c is not None and i not in self._stopped:
+                self._stopped.add(i)
+                ep.counters["watchdog_stops"] += 1
+                newly_stopped.append(i)
+        return cmds, newly_stopped
 
     def _finish(self) -> None:
         lat = np.asarray(self._latency_us)

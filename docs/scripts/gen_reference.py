@@ -512,6 +512,10 @@ SUMMARY_FIELDS: dict[str, str] = {
     "watchdog_stops": "robots stopped by the world's command watchdog (realtime)",
     "hold_stops": "robot-ticks held at rest because the last command was older than the world's "
     "--hold-max-s (realtime; an agent that fell behind)",
+    "stale_commands": "robot-ticks braked because the command's stamp was more than the "
+    "staleness bound behind the tick (realtime; swarm.staleness)",
+    "late_ticks": "world ticks that started more than one control period behind schedule "
+    "(realtime; the world then runs slower than real time)",
     "decode_errors": "messages the world could not decode (dropped)",
     "dropped_messages": "messages the world received but did not act on, other than decode errors",
     "e2e_latency_us": "Zenoh runs: odometry published → its cmd_vel received at the world, "

@@ -31,6 +31,7 @@ PURE = (
     "world.obstacles",
     "swarm.geometry",
     "swarm.config",
+    "swarm.staleness",
 )
 IO_MODULES = frozenset(
     {

@@ -39,9 +39,18 @@ RUNNERS: dict[str, Runner] = {
         agents=a.agents, seconds=a.seconds, mode=a.mode, floor_samples=a.floor_samples, say=say
     ),
     "scale": lambda a, say: bench_scale(
-        start=a.start, step=a.step, maximum=a.max, seconds=a.seconds, mode=a.mode, say=say
+        start=a.start,
+        step=a.step,
+        maximum=a.max,
+        seconds=a.seconds,
+        mode=a.mode,
+        keep_going=a.keep_going,
+        hogs=a.cpu_hogs,
+        say=say,
     ),
-    "load": lambda a, say: bench_load(agents=a.agents, seconds=a.seconds, mode=a.mode, say=say),
+    "load": lambda a, say: bench_load(
+        agents=a.agents, seconds=a.seconds, mode=a.mode, hogs=a.cpu_hogs, say=say
+    ),
     "makespan": lambda a, say: bench_makespan(
         seeds=a.seeds, robots=a.robots, jobs=a.jobs, control=a.control, on_progress=say
     ),
@@ -94,10 +103,17 @@ def add_bench_arguments(bench: argparse.ArgumentParser) -> None:
     scl.add_argument("--max", type=int, default=48)
     scl.add_argument("--seconds", type=float, default=30.0, help="sim seconds per run")
     scl.add_argument("--mode", default="state", help="controller mode of every agent")
+    scl.add_argument(
+        "--keep-going",
+        action="store_true",
+        help="run every size through --max, past the first miss (an overload sweep)",
+    )
+    add_cpu_hogs_argument(scl)
     lod = sub("load", "N agent processes in realtime: late share, latency, CPU and memory")
     lod.add_argument("--agents", type=int, default=32)
     lod.add_argument("--seconds", type=float, default=60.0)
     lod.add_argument("--mode", default="state")
+    add_cpu_hogs_argument(lod)
     mks = sub("makespan", "mode state vs the robotarium baseline on many random layouts")
     mks.add_argument("--seeds", type=int, default=32, help="random layouts (seeds 0, 1, …)")
     mks.add_argument("--robots", type=int, default=8, help="robots per layout")
@@ -110,6 +126,23 @@ def add_bench_arguments(bench: argparse.ArgumentParser) -> None:
     qua.add_argument(
         "--only", nargs="+", default=None, metavar="LABEL", help="run only these suite entries"
     )
+
+
+def add_cpu_hogs_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--cpu-hogs",
+        type=non_negative_int,
+        default=0,
+        metavar="N",
+        help="busy-loop processes run beside the swarm for the whole run (load the machine)",
+    )
+
+
+def non_negative_int(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be ≥ 0, got {value}")
+    return value
 
 
 def add_control_argument(p: argparse.ArgumentParser) -> None:

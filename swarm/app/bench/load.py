@@ -5,17 +5,23 @@ processes over Zenoh (:func:`swarm.app.launcher.run_zenoh`), on the ``circle`` l
 robots (:func:`swarm.app.bench.scenarios.circle_table`). While it runs, every child process is
 sampled from ``/proc`` once a second (CPU time, peak resident memory); the run's own summary
 gives collisions, the late-command share and the world's e2e latency (odom published → the
-matching cmd_vel received).
+matching cmd_vel received), the world's overload counters (``stale_commands``, ``late_ticks``)
+and, summed over the agents' logs, theirs (``stale_brakes``, ``overruns``). ``cpu_hogs`` busy
+loops run beside the swarm for the whole run (a machine that others load too).
 """
 
 from __future__ import annotations
 
+import contextlib
+import json
 import math
 import os
 import re
+import subprocess
+import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -123,6 +129,37 @@ def _role(cmdline: list[bytes]) -> str:
     return "other"
 
 
+@contextlib.contextmanager
+def cpu_hogs(count: int) -> Iterator[list[subprocess.Popen[bytes]]]:
+    """``count`` busy-loop processes for the duration of the block, killed after."""
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(count)]
+    try:
+        yield hogs
+    finally:
+        for hog in hogs:
+            hog.kill()
+        for hog in hogs:
+            hog.wait()
+
+
+def agent_counters(run_dir: Path) -> dict[str, int]:
+    """The agents' counters summed over their logs (each agent logs one JSON line of them at
+    exit, agent.node); an agent that left none (killed) adds nothing."""
+    total: dict[str, int] = {}
+    for path in sorted((run_dir / "logs").glob("agent*.log")):
+        for line in path.read_text(errors="replace").splitlines():
+            start = line.find('{"event": "counters"')
+            if start < 0:
+                continue
+            try:
+                counts = json.loads(line[start:])["counters"]
+            except (ValueError, KeyError, TypeError):
+                continue
+            for name, value in counts.items():
+                total[name] = total.get(name, 0) + int(value)
+    return total
+
+
 def run_realtime(
     *,
     n: int,
@@ -130,9 +167,11 @@ def run_realtime(
     mode: str = "state",
     out_dir: Path | None = None,
     on_progress: Callable[[str], None] | None = None,
+    hogs: int = 0,
 ) -> dict[str, Any]:
-    """One realtime run of ``n`` agent processes for ``seconds``; its figures as a dict, ``ok``
-    when the run met every target of a realtime run (swarm.app.bench.targets.REALTIME_RUN)."""
+    """One realtime run of ``n`` agent processes for ``seconds`` (beside ``hogs`` busy loops);
+    its figures as a dict, ``ok`` when the run met every target of a realtime run
+    (swarm.app.bench.targets.REALTIME_RUN)."""
     table = circle_table(n=n, seconds=seconds, mode=mode)
     scenario: Scenario = parse_scenario(table, source=f"circle{n}")
     run_dir = out_dir or Path(tempfile.mkdtemp(prefix=f"swarm-bench-{n}-"))
@@ -150,17 +189,20 @@ def run_realtime(
             said[0] = now
             on_progress(f"N={n}: t={p.t_s:5.1f}/{seconds:.0f} s, reached {p.reached}/{n}")
 
-    status = run_zenoh(
-        scenario, scenario_file, run_dir, realtime=True, on_progress=progress
-    ).world_status
+    with cpu_hogs(hogs):
+        status = run_zenoh(
+            scenario, scenario_file, run_dir, realtime=True, on_progress=progress
+        ).world_status
     summary_file = run_dir / "summary.json"
     if not summary_file.exists():  # the world died before writing its summary: from the record
         write_summary(summarize(read_record(run_dir)), summary_file)
     summary = load_summary(summary_file)
+    agents = agent_counters(run_dir)
     row = {
         "agents": n,
         "mode": mode,
         "seconds": seconds,
+        "cpu_hogs": hogs,
         "world_status": status,
         "collisions": summary["collisions"],
         "min_separation_m": summary["min_separation_m"],
@@ -169,6 +211,10 @@ def run_realtime(
         "late_command_share": summary.get("late_command_share"),
         "watchdog_stops": summary.get("watchdog_stops"),
         "hold_stops": summary.get("hold_stops"),
+        "stale_commands": summary.get("stale_commands"),
+        "late_ticks": summary.get("late_ticks"),
+        "stale_brakes": agents.get("stale_brakes", 0),
+        "overruns": agents.get("overruns", 0),
         "e2e_latency_us": summary.get("e2e_latency_us"),
         "processes": sampler.by_role(),
         "cpus": os.cpu_count(),
@@ -179,12 +225,17 @@ def run_realtime(
 
 
 def bench_load(
-    *, agents: int, seconds: float, mode: str = "state", say: Callable[[str], None]
+    *,
+    agents: int,
+    seconds: float,
+    mode: str = "state",
+    hogs: int = 0,
+    say: Callable[[str], None],
 ) -> dict[str, Any]:
     """One realtime run of ``agents`` agent processes (its ``ok`` becomes the targets' verdict)."""
     result = {
         "benchmark": "load",
-        **run_realtime(n=agents, seconds=seconds, mode=mode, on_progress=say),
+        **run_realtime(n=agents, seconds=seconds, mode=mode, on_progress=say, hogs=hogs),
     }
     del result["ok"]
     return result
@@ -197,24 +248,38 @@ def bench_scale(
     maximum: int,
     seconds: float,
     mode: str = "state",
+    keep_going: bool = False,
+    hogs: int = 0,
     say: Callable[[str], None],
 ) -> dict[str, Any]:
     """Grow the swarm by ``step`` agent processes until a realtime run misses a target of a
-    realtime run (a collision, too many late commands); the largest N that met them is the
-    result."""
-    runs, best = [], 0
-    n = start
-    while n <= maximum:
-        r = run_realtime(n=n, seconds=seconds, mode=mode, on_progress=say)
+    realtime run (a collision, too many late commands) — with ``keep_going`` on through
+    ``maximum`` (an overload sweep: past capacity it must slow down or stop, never collide).
+    The largest N before the first miss is the result; ``collisions_max`` the most collisions
+    of any run."""
+    if start < 1 or step < 1 or maximum < start:
+        raise ValueError(
+            f"scale: need 1 ≤ start ≤ max and step ≥ 1, got {start}, {step}, {maximum}"
+        )
+    runs, best, missed = [], 0, False
+    for n in range(start, maximum + 1, step):
+        r = run_realtime(n=n, seconds=seconds, mode=mode, on_progress=say, hogs=hogs)
         runs.append(r)
-        say(f"N={n}: late share {r['late_command_share']}, collisions {r['collisions']}")
-        if not r["ok"]:
+        say(
+            f"N={n}: late share {r['late_command_share']}, collisions {r['collisions']}, "
+            f"stale brakes {r['stale_brakes']}, stale commands {r['stale_commands']}, "
+            f"late ticks {r['late_ticks']}"
+        )
+        missed = missed or not r["ok"]
+        if not missed:
+            best = n
+        elif not keep_going:
             break
-        best = n
-        n += step
     return {
         "benchmark": "scale",
         "mode": mode,
+        "cpu_hogs": hogs,
         "largest_realtime_agents": best,
+        "collisions_max": max(r["collisions"] for r in runs),
         "rows": runs,
     }

@@ -100,6 +100,8 @@ TARGETS: dict[str, tuple[Target, ...]] = {
             32,
             "agents",
         ),
+        # Past capacity a swarm slows down or stops; it never collides (swarm.staleness).
+        Target("collisions_at_every_size", "collisions at any size", "collisions_max", "==", 0),
     ),
     "quality": (
         Target("state_runs_min", "runs of mode state", "len(rows[mode=state])", ">=", 1),

@@ -53,6 +53,8 @@ SUMMARY_KEYS = [
     "fallbacks",
     "watchdog_stops",
     "hold_stops",
+    "stale_commands",
+    "late_ticks",
     "decode_errors",
     "dropped_messages",
     "e2e_latency_us",
