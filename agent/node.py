@@ -429,8 +429,12 @@ class AgentNode:
         if stale is not None:  # too old to act on: stop, and skip the QP (spare the CPU)
             self.counters.count("stale_brakes", f"robot {rid}", stale)
             cmd = make_cmd(odom, 0.0, 0.0)
+            # The stop is this tick's command: the next step integrates from it, one period on
+            # (controller.period), not over the whole stall as if its last command still stood.
             loop.state = replace(
-                loop.state, z_applied=applied_along_track(odom, 0.0, controller.dt_s)
+                loop.state,
+                z_applied=applied_along_track(odom, 0.0, controller.dt_s),
+                last_t_s=odom.t_s,
             )
             diag = None
         else:

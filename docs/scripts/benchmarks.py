@@ -45,6 +45,8 @@ RUNS: dict[str, list[str]] = {
     "load-vision": ["load", "--agents", "32", "--seconds", "60", "--mode", "vision"],
     "scale": ["scale", "--start", "4", "--step", "4"],
     "scale-vision": ["scale", "--mode", "vision"],
+    "overload": ["scale", "--start", "24", "--step", "8", "--max", "64", "--keep-going"],
+    "overload-hogs": ["load", "--agents", "20", "--seconds", "30", "--cpu-hogs", "2"],
     "quality": ["quality"],
     "makespan": ["makespan", "--seeds", "96"],
 }
@@ -751,6 +753,80 @@ def makespan_study(mk: dict[str, Any], q: dict[str, Any] | None) -> list[str]:
     ]
 
 
+def overload_section() -> list[str]:
+    """Past the machine's capacity (issue 24): the sweep to 64 agents and 20 agents beside two
+    CPU hogs, with the fail-safe's counters (swarm.staleness)."""
+    sweep, hogs = load("overload"), load("overload-hogs")
+    if not sweep and not hogs:
+        return []
+    rows = [*(sweep or {}).get("rows", []), *([hogs] if hogs else [])]
+
+    def ms(r: dict[str, Any]) -> Any:
+        p50 = (r.get("e2e_latency_us") or {}).get("p50")
+        return None if p50 is None else p50 * 1e-3
+
+    parts = [
+        "## Overload — `swarm bench "
+        + " ".join(RUNS["overload"])
+        + "` and `swarm bench "
+        + " ".join(RUNS["overload-hogs"])
+        + "`",
+        "",
+        "Past its machine's capacity a swarm must slow down or stop, never collide. Each robot "
+        "moves only on information younger than the bound derived from the safety margin "
+        "(`swarm.staleness`: τ = δ / (2·v_max) = 114 ms for a Burger, so the world applies a "
+        "command at most 6 ticks after its stamp, and an agent brakes on odometry older than "
+        "100 ms or a near neighbour's Peer older than 134 ms). Counts per run: the agents' "
+        "`stale_brakes` and `overruns` (steps longer than a period), the world's "
+        "`stale_commands` (robot-ticks braked for a command too old), `late_ticks` (ticks "
+        "started more than a period late; the world then runs slower than real time) and "
+        "`hold_stops`. Sim seconds per run: 30 (wall s: how long they took); min separation in "
+        "m (contact below 0.30, the barrier keeps 0.35).",
+        "",
+    ]
+    if sweep:
+        parts += [targets_text(sweep), ""]
+    parts += [
+        table(
+            [
+                "agents",
+                "CPU hogs",
+                "collisions",
+                "min sep m",
+                "reached",
+                "wall s",
+                "late share",
+                "e2e p50 ms",
+                "stale brakes",
+                "overruns",
+                "stale commands",
+                "late ticks",
+                "hold stops",
+            ],
+            [
+                [
+                    r["agents"],
+                    r.get("cpu_hogs", 0),
+                    r["collisions"],
+                    fmt(r["min_separation_m"], 3),
+                    r["reached"],
+                    fmt(r.get("wall_time_s")),
+                    fmt(r["late_command_share"], 3),
+                    fmt(ms(r)),
+                    r.get("stale_brakes"),
+                    r.get("overruns"),
+                    r.get("stale_commands"),
+                    r.get("late_ticks"),
+                    r.get("hold_stops"),
+                ]
+                for r in rows
+            ],
+        ),
+        "",
+    ]
+    return parts
+
+
 def render() -> None:
     IMG.mkdir(parents=True, exist_ok=True)
     parts = [
@@ -762,6 +838,7 @@ def render() -> None:
         *load_sections(),
         *reading_section(),
         *scale_sections(),
+        *overload_section(),
         *quality_section(),
         *makespan_section(),
     ]

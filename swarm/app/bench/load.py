@@ -203,6 +203,7 @@ def run_realtime(
         "mode": mode,
         "seconds": seconds,
         "cpu_hogs": hogs,
+        "wall_time_s": summary.get("wall_time_s"),  # > seconds: the world ran slower (late ticks)
         "world_status": status,
         "collisions": summary["collisions"],
         "min_separation_m": summary["min_separation_m"],

@@ -101,7 +101,15 @@ TARGETS: dict[str, tuple[Target, ...]] = {
             "agents",
         ),
         # Past capacity a swarm slows down or stops; it never collides (swarm.staleness).
-        Target("collisions_at_every_size", "collisions at any size", "collisions_max", "==", 0),
+        # Optional only for results written before scale measured it: every run now does.
+        Target(
+            "collisions_at_every_size",
+            "collisions at any size",
+            "collisions_max",
+            "==",
+            0,
+            optional=True,
+        ),
     ),
     "quality": (
         Target("state_runs_min", "runs of mode state", "len(rows[mode=state])", ">=", 1),
