@@ -260,7 +260,7 @@ def bench_scale(
     of any run."""
     if start < 1 or step < 1 or maximum < start:
         raise ValueError(
-            f"scale: need 1 ≤ start ≤ max and step ≥ 1, got {start}, {step}, {maximum}"
+            f"scale: need 1 ≤ --start ≤ --max and --step ≥ 1, got {start}, {step}, {maximum}"
         )
     runs, best, missed = [], 0, False
     for n in range(start, maximum + 1, step):
