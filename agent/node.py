@@ -15,7 +15,8 @@ after being away it joins again for the same robot.
 
 Stale input (realtime): it plans from its odometry predicted to the time its command takes
 effect — forward by the command in flight and by the odometry's age, read from the sample's
-Zenoh timestamp (stamped by the router that forwarded it; :func:`predict_in_flight`). With
+Zenoh timestamp (stamped by the router that forwarded it; :func:`predict_in_flight`) and
+converted to sim time at the rate the world's clock runs (:class:`swarm.staleness.SimRate`). With
 ``--inject-loss``/``--inject-delay-ms`` (:mod:`swarm.faults`) every incoming sample (odom,
 scan, peer) goes through a fault injector first.
 
@@ -66,7 +67,7 @@ from swarm.session import (
     open_session,
     publisher_options,
 )
-from swarm.staleness import StalenessBound, stale_peer_is_near
+from swarm.staleness import SimRate, StalenessBound, stale_peer_is_near
 
 log = logging.getLogger("agent")
 PEER_WAIT_S = 0.5  # lockstep: longest wait for a neighbour's Peer of the previous tick
@@ -423,8 +424,12 @@ class AgentNode:
         tick_began = time.monotonic() - age_s
         neighbours = [q for q in peers if q.id != rid]
         stale = None if lockstep else self._stale_input(loop, controller, odom, age_s, neighbours)
-        if not lockstep and loop.in_flight is not None:
-            odom = predict_in_flight(odom, loop.in_flight, controller.dt_s + age_s)
+        if not lockstep:
+            # The robot moved by sim time since its odometry: on a world that runs slower than
+            # real time (overloaded) the wall-clock age overstates it.
+            sim_age_s = age_s * loop.sim_rate.update(odom.t_s, stamp_s)
+            if loop.in_flight is not None:
+                odom = predict_in_flight(odom, loop.in_flight, controller.dt_s + sim_age_s)
         t0 = time.perf_counter_ns()
         if stale is not None:  # too old to act on: stop, and skip the QP (spare the CPU)
             self.counters.count("stale_brakes", f"robot {rid}", stale)
@@ -511,6 +516,7 @@ class _LoopState:
 
     state: ModeState
     bound: StalenessBound  # realtime: how old inputs may be (swarm.staleness)
+    sim_rate: SimRate = field(default_factory=SimRate)  # realtime: sim s per wall s
     last_tick: int = -1
     last_scan_tick: int = -1
     last_cmd: bytes = b""
@@ -530,8 +536,9 @@ def predict_in_flight(odom: Odom, cmd: tuple[float, float], dt_s: float) -> Odom
 
     Late odometry (delayed on the network, or waiting while the agent was busy) shows the robot
     where it was: the commands sent since have kept it moving, so it is advanced by its age as
-    well, and its time with it — the neighbours' Peer messages are then predicted to that same
-    time, which keeps the whole picture current rather than uniformly late.
+    well (in sim time, :class:`swarm.staleness.SimRate`), and its time with it — the neighbours'
+    Peer messages are then predicted to that same time, which keeps the whole picture current
+    rather than uniformly late.
     """
     v, w = cmd
     x_m, y_m, theta_rad = integrate_pose((odom.x_m, odom.y_m, odom.theta_rad), v, w, dt_s)

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 # Rounding slack for a budget that is a whole number of periods (0.1 s / 0.02 s = 4.999…).
 _TICK_EPS = 1e-9
+MIN_WALL_S = 1e-3  # SimRate: odometry stamped closer than this (a burst) says nothing of the rate
 
 
 @dataclass(frozen=True)
@@ -90,3 +91,28 @@ def stale_peer_is_near(
     collision before the next command."""
     horizon_s = age_s + bound.command_ticks * bound.dt_s
     return age_s > bound.peer_age_max_s and gap_m < 2.0 * v_max_mps * horizon_s
+
+
+@dataclass
+class SimRate:
+    """The world's sim seconds per wall second, estimated from successive odometry: its sim time
+    ``t_s`` against its Zenoh stamp (wall). 1 while the world keeps real time; below 1 when it
+    runs slower (an overloaded world slips rather than catching up). The agent converts its
+    odometry's wall-clock age to sim time with it: the robot moves by sim time only."""
+
+    rate: float = 1.0
+    smoothing: float = 0.3  # weight of the newest pair
+    _last: tuple[float, float] | None = None  # (t_s, stamp_s) of the previous odometry
+
+    def update(self, t_s: float, stamp_s: float | None) -> float:
+        if stamp_s is None:
+            return self.rate
+        last, self._last = self._last, (t_s, stamp_s)
+        if last is None:
+            return self.rate
+        d_sim, d_wall = t_s - last[0], stamp_s - last[1]
+        if d_sim < 0:  # a restarted world: its clock starts again
+            self.rate = 1.0
+        elif d_wall > MIN_WALL_S:  # two samples stamped together say nothing of the rate
+            self.rate += self.smoothing * (min(d_sim / d_wall, 1.0) - self.rate)
+        return self.rate

@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from swarm.staleness import StalenessBound, command_is_fresh, stale_peer_is_near
+from swarm.staleness import SimRate, StalenessBound, command_is_fresh, stale_peer_is_near
 
 BURGER = {"safety_margin_m": 0.05, "v_max_mps": 0.22, "dt_s": 0.02}
 
@@ -83,3 +83,22 @@ def test_a_stale_peer_matters_only_when_it_could_close_the_gap() -> None:
     reach = 2 * v * (age + b.command_ticks * b.dt_s)
     assert stale_peer_is_near(gap_m=reach - 1e-6, age_s=age, v_max_mps=v, bound=b)
     assert not stale_peer_is_near(gap_m=reach + 1e-6, age_s=age, v_max_mps=v, bound=b)
+
+
+def test_sim_rate_follows_a_world_that_runs_slower_than_real_time() -> None:
+    rate = SimRate()
+    assert rate.update(0.0, 100.0) == 1.0  # one sample: nothing known yet, real time assumed
+    for k in range(1, 40):  # ticks of 20 ms sim every 80 ms wall: a quarter of real time
+        r = rate.update(0.02 * k, 100.0 + 0.08 * k)
+    assert r == pytest.approx(0.25, abs=1e-3)
+    assert rate.update(0.02 * 40, 100.0 + 0.08 * 39 + 1e-4) == r  # a burst: no new evidence
+    assert rate.update(0.02 * 41, None) == r  # unstamped: unchanged
+
+
+def test_sim_rate_is_never_above_real_time_and_resets_with_the_world() -> None:
+    rate = SimRate()
+    rate.update(5.0, 100.0)
+    assert rate.update(5.1, 100.01) == 1.0  # 0.1 s of sim in 10 ms of wall (a catch-up)
+    rate.update(5.12, 100.1)
+    assert rate.rate < 1.0
+    assert rate.update(0.0, 100.2) == 1.0  # a restarted world: its clock starts again
