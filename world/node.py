@@ -336,9 +336,9 @@ class WorldNode:
         running = True
         while running and not self._stop.is_set():
             tick = ep.tick
-            if time.monotonic() - next_wall > dt:  # behind schedule: slip, do not catch up
+            next_wall, late = tick_due(next_wall, time.monotonic(), dt)
+            if late:
                 ep.counters["late_ticks"] += 1
-                next_wall = time.monotonic()
             self._publish_sensors()
             next_wall += dt
             delay = next_wall - time.monotonic()
@@ -395,6 +395,15 @@ class WorldNode:
         # second terminal) leaves the same summary.json as `swarm run` (which rewrites it).
         out = self.episode.out_dir
         write_summary(summarize(read_record(out)), out / "summary.json")
+
+
+def tick_due(scheduled_s: float, now_s: float, dt_s: float) -> tuple[float, bool]:
+    """When the realtime tick scheduled at ``scheduled_s`` starts, and whether it is late (more
+    than one period behind): a late world slips its schedule to now rather than catching up in
+    a burst of back-to-back ticks, whose commands no agent could have answered."""
+    if now_s - scheduled_s > dt_s:
+        return now_s, True
+    return scheduled_s, False
 
 
 def build_parser() -> argparse.ArgumentParser:

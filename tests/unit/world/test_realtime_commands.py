@@ -13,7 +13,7 @@ from swarm.messages import Cmd
 from swarm.scenario import load_scenario
 from swarm.session import SessionConfig
 from swarm.staleness import StalenessBound
-from world.node import WorldNode, WorldNodeConfig
+from world.node import WorldNode, WorldNodeConfig, tick_due
 
 NOW = 1000.0  # a monotonic wall time (s)
 TICK = 200
@@ -81,3 +81,9 @@ def test_silent_agents_are_held_then_stopped_by_the_watchdog(world: WorldNode) -
     assert stopped == [1]
     _, stopped = world._realtime_commands(TICK + 1, NOW + 0.02, _bound(world))
     assert stopped == [] and c["watchdog_stops"] == 1  # counted once per silence
+
+
+def test_a_late_tick_slips_the_schedule_instead_of_catching_up() -> None:
+    dt = 0.02
+    assert tick_due(10.0, 10.0 + dt, dt) == (10.0, False)  # up to one period late: on schedule
+    assert tick_due(10.0, 10.0 + dt + 1e-6, dt) == (10.0 + dt + 1e-6, True)  # later: from now
