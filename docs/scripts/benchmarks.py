@@ -781,7 +781,9 @@ def overload_section() -> list[str]:
         "`stale_commands` (robot-ticks braked for a command too old), `late_ticks` (ticks "
         "started more than a period late; the world then runs slower than real time) and "
         "`hold_stops`. Sim seconds per run: 30 (wall s: how long they took); min separation in "
-        "m (contact below 0.30, the barrier keeps 0.35).",
+        "m (contact below 0.30, the barrier keeps 0.35). Both runs were made on their own, after "
+        "the rest of the page (`docs/scripts/benchmarks.py --only overload overload-hogs`), in "
+        "one sitting.",
         "",
     ]
     if sweep:
