@@ -32,6 +32,7 @@ PURE = (
     "swarm.geometry",
     "swarm.config",
     "swarm.plausible",
+    "swarm.staleness",
 )
 IO_MODULES = frozenset(
     {
