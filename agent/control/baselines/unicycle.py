@@ -94,8 +94,10 @@ def velocity_box(*, v_mps: float, dt_s: float, limits: Limits, distance_m: float
 
 def braking_command(*, v_mps: float, dt_s: float, limits: Limits) -> tuple[float, float]:
     """The fallback of an infeasible step: no turning, and the speed brought towards zero as
-    fast as the acceleration limit allows."""
+    fast as the acceleration limit allows — from at most the speed limit (odometry beyond it is
+    a glitch the base could not have followed: the command stays within the limits)."""
     dv = limits.accel_max_mps2 * dt_s
+    v_mps = min(max(v_mps, -limits.v_max_mps), limits.v_max_mps)
     v = max(v_mps - dv, 0.0) if v_mps > 0 else min(v_mps + dv, 0.0)
     return v, 0.0
 
