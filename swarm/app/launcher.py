@@ -201,7 +201,7 @@ def _spawn_nodes(
         router = ["-m", "swarm", "router", "--listen", endpoint]
         swarm.spawn("router", [*router, *(["--acl", str(run_dir / "acl")] if acl else [])])
     if dashboard is not None:  # before the world, so that it sees tick 0
-        swarm.spawn(
+        dash = swarm.spawn(
             "dashboard",
             [
                 *("-m", "dashboards", str(scenario_file)),
@@ -210,6 +210,7 @@ def _spawn_nodes(
                 *dashboard,
             ],
         )
+        _wait_subscribed(dash, swarm.run_dir / "logs" / "dashboard.log")
     world = swarm.spawn(
         "world",
         [
@@ -233,6 +234,22 @@ def _spawn_nodes(
             ],
         )
     return world
+
+
+DASHBOARD_READY_S = 60.0  # longest wait for the dashboard's subscriptions before the world
+
+
+def _wait_subscribed(child: Child, log_path: Path) -> None:
+    """Until the dashboard has declared its subscriptions (its log says so), so that it sees
+    tick 0: a lockstep world ticks as soon as its agents have joined, and agents may be ready
+    before the dashboard (rerun's import is the slowest). The log, not a Zenoh session: this
+    process must not open a session before it has started every child (never fork after)."""
+    deadline = time.monotonic() + DASHBOARD_READY_S
+    while time.monotonic() < deadline and child.proc.poll() is None:
+        if b'"event": "subscriptions"' in log_path.read_bytes():
+            return
+        time.sleep(0.05)
+    # It died, or is very slow: the world starts anyway (the run matters more than its view).
 
 
 def _stop_swarm(swarm: Swarm) -> None:

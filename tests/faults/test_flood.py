@@ -26,6 +26,7 @@ from swarm.modes import mode_spec
 from swarm.proc import Exit
 from swarm.record import read_record
 from swarm.scenario import load_scenario
+from tests.faults.harness import wait_listening
 from tests.integration.procs import ENV, Proc, endpoint, wait_until
 
 pytestmark = pytest.mark.timeout(300)
@@ -46,6 +47,7 @@ def test_flood_of_extreme_messages_is_dropped_counted_and_harmless(
     ep = endpoint()
     sent_file = tmp_path / "sent.json"
     router = Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path)
+    wait_listening(ep, timeout_s=60.0)  # a loaded machine: the router first
     flood_args = ["--connect", ep, "--robots", str(n), "--rounds", str(ROUNDS)]
     flooder = Proc(
         "flooder", ["-m", "tests.fakes.flooder", *flood_args, "--out", str(sent_file)], tmp_path
@@ -60,11 +62,11 @@ def test_flood_of_extreme_messages_is_dropped_counted_and_harmless(
             text=True,
             timeout=280,
         )
+        assert run.returncode == Exit.OK, run.stdout[-3000:] + run.stderr[-3000:]
         wait_until(sent_file.exists, timeout_s=30, what="the flooder's counts", procs=[flooder])
     finally:
         flooder.stop()
         router.stop()
-    assert run.returncode == Exit.OK, run.stdout[-3000:] + run.stderr[-3000:]
     summary = load_summary(out / "summary.json")
     assert summary["collisions"] == 0
     assert summary["obstacle_contacts"] == 0

@@ -2,8 +2,9 @@
 processes (router, world, agent 1) and a real agent node in this process (robot 0).
 
 Agent 1 gets garbage on its own odometry key: its decode errors must be in ``summary.json``
-under agent 1. Robot 0's agent asks for 50 m/s on ten ticks: the robot moves at most at
-v_max, and the ten ticks are counted as commanded excess. The in-process runner gives the same
+under agent 1. Robot 0's agent asks for 1 m/s (4.5 × v_max: beyond the limits, within the
+plausible 10 ×) on ten ticks: the robot moves at most at v_max, and the ten ticks are counted as
+commanded excess. The in-process runner gives the same
 summary keys.
 """
 
@@ -32,12 +33,13 @@ from tests.integration.procs import ENV, Proc, endpoint, processes
 
 KEYS = Keys()
 SCENARIO = Path(__file__).parents[2] / "scenarios" / "headon.toml"
-EXCESS_TICKS = range(20, 30)  # robot 0's agent asks for 50 m/s on these ticks
+EXCESS_TICKS = range(20, 30)  # robot 0's agent asks for EXCESS_MPS on these ticks
+EXCESS_MPS = 1.0
 GARBAGE = [b"\xc1", b"", b"\x93\x01\x02\x03", msgpack.packb({"schema": 1, "t_s": 0.0})]
 
 
 class _Greedy:
-    """A controller that asks for 50 m/s on EXCESS_TICKS, and is robot 0's otherwise."""
+    """A controller that asks for EXCESS_MPS on EXCESS_TICKS, and is robot 0's otherwise."""
 
     def __init__(self, inner: Any) -> None:
         self._inner = inner
@@ -48,7 +50,7 @@ class _Greedy:
     def step(self, state: Any, obs: Any) -> Any:
         cmd, state, diag = self._inner.step(state, obs)
         if obs.odom.tick in EXCESS_TICKS:
-            cmd = dataclasses.replace(cmd, v_mps=50.0)
+            cmd = dataclasses.replace(cmd, v_mps=EXCESS_MPS)
         return cmd, state, diag
 
 
@@ -102,10 +104,10 @@ def test_agent_counters_and_commanded_excess_reach_the_summary(
     assert end is not None and end["agent_counters"]["1"]["decode_errors"] == len(GARBAGE)
     assert f"| agent 1 | decode_errors | {len(GARBAGE)} |" in "\n".join(counters_section(summary))
 
-    # 50 m/s asked, v_max applied: what the robot did is within its limits; the asks are counted.
+    # EXCESS_MPS asked, v_max applied: what the robot did is within its limits; asks counted.
     assert summary["max_speed_mps"] <= v_max_mps * (1 + 1e-12)
     assert summary["limit_violations"] == 0
-    assert summary["max_commanded_speed_mps"] == 50.0
+    assert summary["max_commanded_speed_mps"] == EXCESS_MPS
     assert summary["commanded_excess"] == len(EXCESS_TICKS)
     assert summary["counters"]["world"]["commanded_excess"] == len(EXCESS_TICKS)
     assert "commanded_excess robot 0" in world.log()  # logged at WARNING, once for robot 0
