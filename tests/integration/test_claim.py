@@ -58,6 +58,9 @@ def _realtime(ep: str, run: Path, *, wait_for: int) -> tuple[str, ...]:
     return ("--realtime", "--wait-for", str(wait_for), "--connect", ep, "--out", str(run))
 
 
+MIN_SPOOFS = 100  # a lockstep run of 10 sim s lasts ≥ 1.5 s of wall time here: ≥ 300 at 200 Hz
+
+
 def _router_and_world(
     procs: list[Proc], tmp_path: Path, ep: str, scenario: Path, *args: str
 ) -> Proc:
@@ -148,7 +151,9 @@ def test_lockstep_spoofed_run_is_the_unspoofed_run(tmp_path: Path) -> None:
     for key in spoofed.keys() - TIMING_KEYS:
         _assert_same(spoofed[key], ref_summary[key], key)
     print(f"\nlockstep: {sent} spoofs at {hz:.0f} Hz, {counted} counted, {len(a.tick)} ticks")
-    assert hz > 2 * CONTROL_HZ and sent > len(a.tick)  # more spoofs than the agent's commands
+    # A stream at over twice the control rate, for the whole run (a lockstep world may tick
+    # faster than the spoofer sends: its rate is the machine's, not 50 Hz).
+    assert hz > 2 * CONTROL_HZ and sent >= MIN_SPOOFS
     assert sent - IN_FLIGHT <= counted <= sent
     assert len(_refusals(world)) == 2  # one line per source: no token, the wrong token
 
