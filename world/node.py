@@ -87,6 +87,10 @@ log = logging.getLogger("world")
 # Telemetry buffered between two ticks (N agents × a few ticks); a ring drops the oldest when
 # full instead of blocking Zenoh's worker, which also delivers the commands.
 TELEMETRY_QUEUE = 8192
+# Lockstep: the longest wait for tick 0's commands. An agent's first step pays its one-time
+# compilation (numba kernels, a cold cache on a fresh install: several seconds on a loaded
+# machine); timing it out would make the run differ from the in-process one for no reason.
+FIRST_TICK_S = 60.0
 
 
 @dataclass(frozen=True)
@@ -322,7 +326,12 @@ class WorldNode:
         while running and not self._stop.is_set():
             tick = ep.tick
             self._publish_sensors()
-            deadline = time.monotonic() + self.cfg.lockstep_timeout_s
+            wait_s = (
+                self.cfg.lockstep_timeout_s
+                if tick
+                else max(self.cfg.lockstep_timeout_s, FIRST_TICK_S)
+            )
+            deadline = time.monotonic() + wait_s
             with self._cond:
                 while True:
                     missing = [i for i in self._live if not self._has_command(i, tick)]
