@@ -44,6 +44,9 @@ def test_flood_of_extreme_messages_is_dropped_counted_and_harmless(
 ) -> None:
     spec = load_scenario(scenario)
     n = len(spec.robots)
+    # The clean twin first: it also compiles the perception kernels into numba's disk cache, so
+    # that on a fresh clone the agents below do not spend their start-up compiling.
+    run_inprocess(spec, tmp_path / "clean")
     ep = endpoint()
     sent_file = tmp_path / "sent.json"
     router = Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path)
@@ -71,7 +74,6 @@ def test_flood_of_extreme_messages_is_dropped_counted_and_harmless(
     assert summary["collisions"] == 0
     assert summary["obstacle_contacts"] == 0
     assert summary["reached"] == n, summary["time_to_goal_s"]
-    run_inprocess(spec, tmp_path / "clean")
     np.testing.assert_allclose(
         read_record(out).pose, read_record(tmp_path / "clean").pose, rtol=0, atol=1e-9
     )
