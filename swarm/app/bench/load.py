@@ -6,14 +6,13 @@ robots (:func:`swarm.app.bench.scenarios.circle_table`). While it runs, every ch
 sampled from ``/proc`` once a second (CPU time, peak resident memory); the run's own summary
 gives collisions, the late-command share and the world's e2e latency (odom published → the
 matching cmd_vel received), the world's overload counters (``stale_commands``, ``late_ticks``)
-and, summed over the agents' logs, theirs (``stale_brakes``, ``overruns``). ``cpu_hogs`` busy
+and the agents' (``stale_brakes``, ``overruns``, reported in their telemetry). ``cpu_hogs`` busy
 loops run beside the swarm for the whole run (a machine that others load too).
 """
 
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import os
 import re
@@ -142,24 +141,6 @@ def cpu_hogs(count: int) -> Iterator[list[subprocess.Popen[bytes]]]:
             hog.wait()
 
 
-def agent_counters(run_dir: Path) -> dict[str, int]:
-    """The agents' counters summed over their logs (each agent logs one JSON line of them at
-    exit, agent.node); an agent that left none (killed) adds nothing."""
-    total: dict[str, int] = {}
-    for path in sorted((run_dir / "logs").glob("agent*.log")):
-        for line in path.read_text(errors="replace").splitlines():
-            start = line.find('{"event": "counters"')
-            if start < 0:
-                continue
-            try:
-                counts = json.loads(line[start:])["counters"]
-            except (ValueError, KeyError, TypeError):
-                continue
-            for name, value in counts.items():
-                total[name] = total.get(name, 0) + int(value)
-    return total
-
-
 def run_realtime(
     *,
     n: int,
@@ -197,7 +178,6 @@ def run_realtime(
     if not summary_file.exists():  # the world died before writing its summary: from the record
         write_summary(summarize(read_record(run_dir)), summary_file)
     summary = load_summary(summary_file)
-    agents = agent_counters(run_dir)
     row = {
         "agents": n,
         "mode": mode,
@@ -214,8 +194,9 @@ def run_realtime(
         "hold_stops": summary.get("hold_stops"),
         "stale_commands": summary.get("stale_commands"),
         "late_ticks": summary.get("late_ticks"),
-        "stale_brakes": agents.get("stale_brakes", 0),
-        "overruns": agents.get("overruns", 0),
+        # The agents' counts, from their telemetry (only agents count these two).
+        "stale_brakes": summary.get("stale_brakes", 0),
+        "overruns": summary.get("overruns", 0),
         "e2e_latency_us": summary.get("e2e_latency_us"),
         "processes": sampler.by_role(),
         "cpus": os.cpu_count(),

@@ -4,8 +4,6 @@ logs, the CPU hogs started and killed, and the flags."""
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
 from typing import Any
 
 import pytest
@@ -58,18 +56,6 @@ def test_without_keep_going_the_first_miss_ends_the_sweep(monkeypatch: pytest.Mo
 def test_a_bad_range_is_refused() -> None:
     with pytest.raises(ValueError, match="--start"):
         load.bench_scale(start=24, step=0, maximum=64, seconds=1.0, say=print)
-
-
-def test_agent_counters_are_summed_from_their_logs(tmp_path: Path) -> None:
-    logs = tmp_path / "logs"
-    logs.mkdir()
-    for rid, brakes in ((0, 3), (1, 4)):
-        line = json.dumps(
-            {"event": "counters", "robot": rid, "counters": {"stale_brakes": brakes, "overruns": 1}}
-        )
-        (logs / f"agent{rid}.log").write_text(f"2026-12-18 18:00:00,000 agent INFO {line}\n")
-    (logs / "agent2.log").write_text("killed before it could log its counters\n")
-    assert load.agent_counters(tmp_path) == {"stale_brakes": 7, "overruns": 2}
 
 
 def test_cpu_hogs_run_for_the_block_and_are_killed_after() -> None:
