@@ -101,9 +101,10 @@ PEER_WAIT_S = 0.5  # lockstep: longest wait for a neighbour's Peer of the previo
 PEER_POLL_S = 0.0002  # lockstep: poll period while waiting for a straggler's Peer
 PEER_QUEUE = 4096  # Peer messages buffered between two steps (N neighbours × a few ticks)
 SCAN_QUEUE = 4  # scans kept between two steps (the latest wins)
-# The telemetry of a stale brake: no controller ran (its counters still reach the world).
+# The diagnostics of a step in which no controller ran (a stale brake, a broken state): its
+# telemetry still carries the agent's counters to the world.
 _Z0 = (0.0, 0.0)
-STALE_BRAKE = Diagnostics(QpStatus.NO_QP, math.nan, math.nan, 0, 0, _Z0, _Z0, _Z0)
+NO_CONTROL = Diagnostics(QpStatus.NO_QP, math.nan, math.nan, 0, 0, _Z0, _Z0, _Z0)
 # Realtime: odometry is predicted forward by its age, at most this far (older data means a
 # stalled link or clocks that disagree, and is logged): a bound on a skewed clock's harm.
 MAX_ODOM_AGE_S = 0.25
@@ -535,7 +536,7 @@ class AgentNode:
                 z_applied=applied_along_track(odom, 0.0, controller.dt_s),
                 last_t_s=odom.t_s,
             )
-            diag = STALE_BRAKE
+            diag = NO_CONTROL
         else:
             obs = Observation(odom=odom, scan=fresh_scan, peers=neighbours)
             cmd, loop.state, diag = self._control(controller, loop.state, obs)
@@ -598,11 +599,8 @@ class AgentNode:
             try:
                 return controller.fault(state, obs, why)
             except Exception:  # the state itself is broken: stop, and start afresh
-                odom = obs.odom
-                stop = Cmd(t_s=odom.t_s, tick=odom.tick, v_mps=0.0, omega_radps=0.0)
-                z = (0.0, 0.0)
-                diag = Diagnostics(QpStatus.NO_QP, math.nan, math.nan, 0, 0, z, z, z, why)
-                return stop, controller.initial_state(), diag
+                stop = make_cmd(obs.odom, 0.0, 0.0)
+                return stop, controller.initial_state(), NO_CONTROL._replace(step_fault=why)
 
     def _stale_input(
         self,
