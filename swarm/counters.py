@@ -92,19 +92,6 @@ class Counters:
                 raise KeyError(f"unknown counter {name!r}: add it to swarm.counters.COUNTERS")
             return self._counts[name]
 
-    def __setitem__(self, name: str, value: int) -> None:
-        """``counters[name] += 1`` counts (and logs) the increase, as ``count(name, n=1)``.
-
-        :meth:`count` is the way to count: it names the key and the reason in the log line.
-        This exists so the ``+=`` style of plain-dict counters keeps working; it reads then
-        writes, so it is atomic only under the caller's own lock (the world's, the adapter's).
-        """
-        delta = value - self[name]
-        if delta < 0:
-            raise ValueError(f"counter {name!r}: counts only go up ({self[name]} → {value})")
-        if delta:
-            self.count(name, n=delta)
-
     def snapshot(self) -> dict[str, int]:
         """Every counter's value now (all of :data:`COUNTERS`, zeros included)."""
         with self._lock:

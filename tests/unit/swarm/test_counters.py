@@ -36,22 +36,6 @@ def test_unknown_counter_is_refused() -> None:
         Counters(logging.getLogger("t")).count("implausable")
 
 
-def test_plus_equals_counts_through_count(caplog: pytest.LogCaptureFixture) -> None:
-    """``counters[name] += 1`` (the style of the plain dicts it replaced) counts and logs."""
-    c = Counters(logging.getLogger("t"))
-    with caplog.at_level(logging.WARNING, logger="t"):
-        c["late_ticks"] += 1
-        c["late_ticks"] += 2
-    assert c["late_ticks"] == 3
-    assert [r.getMessage() for r in caplog.records] == [
-        f"late_ticks: {COUNTERS['late_ticks']} (1 so far)"
-    ]
-    with pytest.raises(ValueError, match="only go up"):
-        c["late_ticks"] = 1
-    with pytest.raises(KeyError, match="unknown counter"):
-        c["late_tick"] += 1
-
-
 def test_nonzero_is_rebuilt_only_after_a_count() -> None:
     c = Counters(logging.getLogger("t"))
     empty = c.nonzero()
