@@ -12,6 +12,7 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
+from swarm.config.realism import PROFILES
 from swarm.config.validate import ConfigError, check_integer, check_real, fmt
 from swarm.scenario import ANGLE_LIMIT_RAD, MAX_ROBOTS, Scenario, load_scenario
 
@@ -124,10 +125,17 @@ def add_scenario_argument(
 
 
 def add_scenario_overrides(p: argparse.ArgumentParser) -> None:
-    """``--n``, ``--mode``, ``--seed``: override the scenario file's values."""
+    """``--n``, ``--mode``, ``--seed``, ``--realism``: override the scenario file's values."""
     add_n_argument(p)
     p.add_argument("--mode", default=None, help="override the controller mode")
     p.add_argument("--seed", type=non_negative_int, default=None, help="override the random seed")
+    p.add_argument(
+        "--realism",
+        default=None,
+        choices=tuple(PROFILES),
+        help="real-robot imperfections: a [realism] profile; the file's own [realism] fields "
+        "still win",
+    )
 
 
 def add_n_argument(p: argparse.ArgumentParser) -> None:
@@ -155,6 +163,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         n=getattr(args, "n", None),
         mode=getattr(args, "mode", None),
         seed=getattr(args, "seed", None),
+        realism=getattr(args, "realism", None),
     )
 
 

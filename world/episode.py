@@ -23,6 +23,7 @@ from swarm.messages import Odom, QpStatus, Scan, Telemetry, Truth
 from swarm.metrics import commands_beyond
 from swarm.record import RECORD_FILE, RecordWriter
 from swarm.scenario import Scenario, scenario_to_dict
+from world.realism import Sensors
 from world.sim import WorldModel, WorldState
 
 SETTLE_S = 1.0  # a run ends early once every robot has been at its goal and at rest this long
@@ -44,6 +45,12 @@ class Episode:
         self.world = WorldModel(scenario)
         self.n = self.world.n_robots
         self.rng = np.random.default_rng(scenario.seed)
+        realism = scenario.realism
+        self.sensors = (
+            None
+            if realism.is_ideal
+            else Sensors(realism, n=self.n, dt_s=self.world.dt_s, seed=scenario.seed)
+        )
         self.state: WorldState = self.world.initial_state()
         self.goals = np.array([p.goal_m for p in scenario.robots], dtype=np.float64)
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -74,11 +81,21 @@ class Episode:
     def n_ticks(self) -> int:
         return self.world.n_ticks
 
-    def sense(self, *, scans: bool = True) -> tuple[list[Odom], list[Scan] | None]:
-        """Odometry of every robot at the current tick, and scans when one is due."""
-        odoms = [self.world.odom(self.state, i) for i in range(self.n)]
-        due = scans and self.world.is_lidar_tick(self.state.tick)
-        return odoms, (self.world.scans(self.state, self.rng) if due else None)
+    def sense(self, *, scans: bool = True) -> tuple[list[Odom], list[Scan | None] | None]:
+        """Odometry of every robot at the current tick, and scans when one is due (None for a
+        robot whose scan [realism] loses). Call once per tick: the errors advance with it."""
+        world, st, sensors = self.world, self.state, self.sensors
+        if sensors is None:
+            odoms = [world.odom(st, i) for i in range(self.n)]
+        else:
+            pose = sensors.measured_pose(st.pose)
+            odoms = [world.odom(st, i, pose=pose) for i in range(self.n)]
+        if not (scans and world.is_lidar_tick(st.tick)):
+            return odoms, None
+        if sensors is None:
+            return odoms, list(world.scans(st, self.rng))
+        cast = world.scans(st, self.rng, beams=sensors.beams(world.lidar.beams))
+        return odoms, sensors.deliver(cast)
 
     def truth(self) -> Truth:
         obstacles = self.world.obstacle_positions(self.state.t_s)
@@ -113,11 +130,13 @@ class Episode:
                 control_us[i] = tel.control_us
                 qp_us[i] = np.nan if tel.qp_us is None else tel.qp_us
         status[np.isnan(commands).any(axis=1)] = int(QpStatus.NO_COMMAND)
+        lost = None if self.sensors is None else self.sensors.commands_lost()
+        nxt = self.world.step(st, commands, lost=lost)
         self.writer.tick(
             tick=st.tick,
             t_s=st.t_s,
             pose=st.pose,
-            applied=self.world.saturate(commands),
+            applied=nxt.velocity,
             cmd=commands,
             obstacles=self.world.obstacle_positions(st.t_s),
             min_h=min_h,
@@ -138,7 +157,7 @@ class Episode:
         at_rest = np.abs(st.velocity[:, 0]) < REST_MPS
         settled = (at_goal & at_rest).all() and st.t_s >= self._obstacles_rest_s
         self._settled_ticks = self._settled_ticks + 1 if settled else 0
-        self.state = self.world.step(st, commands)
+        self.state = nxt
         return (
             self.state.tick < self.world.n_ticks
             and self._settled_ticks * self.world.dt_s < SETTLE_S

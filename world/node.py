@@ -256,7 +256,8 @@ class WorldNode:
         self._pub_clock.put(Clock(t_s=ep.state.t_s, tick=tick, realtime=self.cfg.realtime).encode())
         if scans is not None:
             for i, scan in enumerate(scans):
-                self._pub_scan[i].put(scan.encode())
+                if scan is not None:  # None: lost on the way ([realism])
+                    self._pub_scan[i].put(scan.encode())
         with self._cond:
             self._odom_wall = time.monotonic()
         for i, odom in enumerate(odoms):

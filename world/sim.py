@@ -11,7 +11,7 @@ requests beyond the limits — and a robot without a command (NaN) is stopped.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from swarm.messages import Odom, Scan
 from swarm.scenario import Scenario
 from world.lidar import LidarModel, cast_scans
 from world.obstacles import ObstaclePath, obstacle_radii, obstacle_states
+from world.realism import Base, BaseState
 
 
 @dataclass(frozen=True)
@@ -27,7 +28,8 @@ class WorldState:
     tick: int
     t_s: float
     pose: np.ndarray  # (N, 3) x_m, y_m, theta_rad
-    velocity: np.ndarray  # (N, 2) v_mps, omega_radps applied over the previous tick
+    velocity: np.ndarray  # (N, 2) v_mps, omega_radps applied over (at the end of) the last tick
+    base: BaseState | None = None  # the bases' commands in flight and wheel speeds ([realism])
 
 
 class WorldModel:
@@ -64,13 +66,27 @@ class WorldModel:
         n = self.n_robots
         self._owner = np.concatenate([np.arange(n), np.full(len(self.obstacles), -1)])
         self._radii = np.concatenate([np.full(n, self.radius_m), self._obstacle_radii])
+        realism = scenario.realism
+        self.base = (
+            None
+            if realism.actuation_ideal
+            else Base(
+                realism,
+                dt_s=self.dt_s,
+                v_max_mps=r.v_max_mps,
+                omega_max_radps=r.omega_max_radps,
+            )
+        )
 
     def initial_state(self) -> WorldState:
         pose = np.array(
             [[p.start.x_m, p.start.y_m, p.start.theta_rad] for p in self.scenario.robots],
             dtype=np.float64,
         )
-        return WorldState(tick=0, t_s=0.0, pose=pose, velocity=np.zeros((self.n_robots, 2)))
+        base = None if self.base is None else self.base.initial(self.n_robots)
+        return WorldState(
+            tick=0, t_s=0.0, pose=pose, velocity=np.zeros((self.n_robots, 2)), base=base
+        )
 
     def time_of(self, tick: int) -> float:
         """Sim time of a tick, computed from the tick (no accumulated rounding)."""
@@ -107,14 +123,27 @@ class WorldModel:
         out[:, 1] = np.clip(out[:, 1], -self.omega_max_radps, self.omega_max_radps)
         return out
 
-    def step(self, state: WorldState, commands: np.ndarray) -> WorldState:
+    def step(
+        self, state: WorldState, commands: np.ndarray, *, lost: np.ndarray | None = None
+    ) -> WorldState:
+        """Integrate the tick's (N, 2) commands; ``lost`` (N,): those the network lost (only
+        a [realism] base tells: it keeps the last command it received)."""
         applied = self.saturate(commands)
-        pose = integrate_unicycle(state.pose, applied[:, 0], applied[:, 1], self.dt_s)
         tick = state.tick + 1
-        return WorldState(tick=tick, t_s=self.time_of(tick), pose=pose, velocity=applied)
+        if self.base is None or state.base is None:
+            pose = integrate_unicycle(state.pose, applied[:, 0], applied[:, 1], self.dt_s)
+            return WorldState(tick=tick, t_s=self.time_of(tick), pose=pose, velocity=applied)
+        if lost is None:
+            lost = np.zeros(self.n_robots, dtype=bool)
+        pose, velocity, base = self.base.step(state.pose, state.base, applied, lost=lost)
+        return WorldState(
+            tick=tick, t_s=self.time_of(tick), pose=pose, velocity=velocity, base=base
+        )
 
-    def odom(self, state: WorldState, robot: int) -> Odom:
-        x, y, th = state.pose[robot]
+    def odom(self, state: WorldState, robot: int, *, pose: np.ndarray | None = None) -> Odom:
+        """Robot ``robot``'s odometry; ``pose``: the (N, 3) poses to report instead of the
+        truth (a [realism] localization error)."""
+        x, y, th = (state.pose if pose is None else pose)[robot]
         return Odom(
             t_s=state.t_s,
             tick=state.tick,
@@ -125,29 +154,43 @@ class WorldModel:
             omega_radps=float(state.velocity[robot, 1]),
         )
 
-    def scans(self, state: WorldState, rng: np.random.Generator | None) -> list[Scan]:
-        """One scan per robot at the state's pose (robots and obstacles as discs)."""
+    def scans(
+        self,
+        state: WorldState,
+        rng: np.random.Generator | None,
+        *,
+        beams: np.ndarray | None = None,
+    ) -> list[Scan]:
+        """One scan per robot at the state's pose (robots and obstacles as discs); ``beams``
+        (N,): each robot's beam count this scan (None: the LIDAR's)."""
         centers = np.vstack([state.pose[:, :2], self.obstacle_positions(state.t_s)])
-        ranges = cast_scans(
-            self.lidar,
-            poses=state.pose,
-            circle_centers_m=centers,
-            circle_radii_m=self._radii,
-            owner=self._owner,
-            arena_min_m=self.arena_min_m,
-            arena_max_m=self.arena_max_m,
-            rng=rng,
-        )
-        m = self.lidar
-        return [
-            Scan(
-                t_s=state.t_s,
-                tick=state.tick,
-                angle_min_rad=m.angle_min_rad,
-                angle_increment_rad=m.angle_increment_rad,
-                range_min_m=m.range_min_m,
-                range_max_m=m.range_max_m,
-                ranges_m=ranges[i].astype(np.float32),
+        counts = np.full(self.n_robots, self.lidar.beams) if beams is None else beams
+        out: list[Scan | None] = [None] * self.n_robots
+        for count in np.unique(counts).tolist():
+            robots = np.flatnonzero(counts == count)
+            model = self.lidar if count == self.lidar.beams else replace(self.lidar, beams=count)
+            # Robots outside this group are bodies like obstacles: renumber the owners (an
+            # obstacle's -1 indexes the extra last entry, which is -1 too).
+            index = np.full(self.n_robots + 1, -1)
+            index[robots] = np.arange(len(robots))
+            ranges = cast_scans(
+                model,
+                poses=state.pose[robots],
+                circle_centers_m=centers,
+                circle_radii_m=self._radii,
+                owner=index[self._owner] if len(robots) < self.n_robots else self._owner,
+                arena_min_m=self.arena_min_m,
+                arena_max_m=self.arena_max_m,
+                rng=rng,
             )
-            for i in range(self.n_robots)
-        ]
+            for row, i in enumerate(robots.tolist()):
+                out[i] = Scan(
+                    t_s=state.t_s,
+                    tick=state.tick,
+                    angle_min_rad=model.angle_min_rad,
+                    angle_increment_rad=model.angle_increment_rad,
+                    range_min_m=model.range_min_m,
+                    range_max_m=model.range_max_m,
+                    ranges_m=ranges[row].astype(np.float32),
+                )
+        return [scan for scan in out if scan is not None]

@@ -48,13 +48,14 @@ def run_inprocess(
             new_peers: list[bytes] = []
             for i, ctrl in enumerate(controllers):
                 odom = Odom.decode(odoms[i].encode())
-                scan = None if scans is None else Scan.decode(scans[i].encode())
+                sent = None if scans is None else scans[i]
+                scan = None if sent is None else Scan.decode(sent.encode())
                 obs = Observation(odom=odom, scan=scan, peers=[q for q in peer_msgs if q.id != i])
                 t0 = time.perf_counter_ns()
                 cmd, agent_states[i], diag = ctrl.step(agent_states[i], obs)
                 control_us = (time.perf_counter_ns() - t0) * 1e-3
-                sent = Cmd.decode(cmd.encode())
-                cmds[i] = (sent.v_mps, sent.omega_radps)
+                got = Cmd.decode(cmd.encode())
+                cmds[i] = (got.v_mps, got.omega_radps)
                 tel = telemetry_message(
                     robot_id=i, mode=scenario.mode, cmd=cmd, diag=diag, control_us=control_us
                 )

@@ -14,7 +14,8 @@ from typing import Any
 from swarm.config.baselines import OrcaConfig, RobotariumConfig
 from swarm.config.control import ControlConfig
 from swarm.config.perception import PerceptionConfig
-from swarm.config.validate import ConfigError, check_integer, check_keys, type_name
+from swarm.config.realism import build_realism
+from swarm.config.validate import ConfigError, check_integer, check_keys, check_real, type_name
 from swarm.inputs import InputFileError, read_text
 from swarm.scenario.layouts import ExplicitLayout, layout_from_table
 from swarm.scenario.obstacles import StaticObstacle, obstacle_from_table
@@ -67,6 +68,7 @@ TOP_LEVEL_KEYS = [
     "obstacles",
     "arena",
     *CONFIG_TABLES,
+    "realism",
 ]
 TOP_LEVEL_REQUIRED = ["name", "mode", "duration_s", "layout"]
 
@@ -175,6 +177,18 @@ def _parse(table: Mapping[str, Any]) -> Scenario:
         with _within(f"obstacles[{i}]"):
             obstacles.append(obstacle_from_table(item))
     arena = _build_flat(Arena, table["arena"], "arena") if "arena" in table else None
+    realism = build_realism(_table(table.get("realism", {}), "realism"))
+    timing_table = _table(table.get("timing", {}), "timing")
+    explicit_hz = timing_table.get("lidar_hz")
+    disagree = explicit_hz is not None and check_real("timing.lidar_hz", explicit_hz) != (
+        realism.lidar_hz
+    )
+    if realism.lidar_hz > 0 and disagree:
+        raise ConfigError(
+            "realism.lidar_hz",
+            f"is the scan rate and disagrees with timing.lidar_hz = {explicit_hz!r}: "
+            "set one of them",
+        )
     return Scenario(
         name=table["name"],
         mode=table["mode"],
@@ -194,6 +208,7 @@ def _parse(table: Mapping[str, Any]) -> Scenario:
         ),
         robotarium=build_config("robotarium", table.get("robotarium", {})),
         orca=build_config("orca", table.get("orca", {})),
+        realism=realism,
     )
 
 
@@ -227,11 +242,13 @@ def load_scenario(
     n: int | None = None,
     mode: str | None = None,
     seed: int | None = None,
+    realism: str | None = None,
 ) -> Scenario:
     """Read, override, validate and resolve a scenario.
 
-    ``n``, ``mode`` and ``seed`` replace ``layout.n``, ``mode`` and ``seed`` of the file before
-    validation (the CLI's ``--n/--mode/--seed``); ``n`` is refused for an explicit layout.
+    ``n``, ``mode``, ``seed`` and ``realism`` replace ``layout.n``, ``mode``, ``seed`` and
+    ``realism.profile`` of the file before validation (the CLI's
+    ``--n/--mode/--seed/--realism``); ``n`` is refused for an explicit layout.
     """
     path = scenario_path(name_or_path)
     source = str(path)
@@ -242,16 +259,23 @@ def load_scenario(
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError("", f"invalid TOML: {error}", source=source) from error
     try:
-        table = _apply_overrides(table, n=n, mode=mode, seed=seed)
+        table = _apply_overrides(table, n=n, mode=mode, seed=seed, realism=realism)
     except ConfigError as error:
         raise error.located(source) from error
     return parse_scenario(table, source=source)
 
 
 def _apply_overrides(
-    table: dict[str, Any], *, n: int | None, mode: str | None, seed: int | None
+    table: dict[str, Any],
+    *,
+    n: int | None,
+    mode: str | None,
+    seed: int | None,
+    realism: str | None = None,
 ) -> dict[str, Any]:
     table = dict(table)
+    if realism is not None:
+        table["realism"] = {**_table(table.get("realism", {}), "realism"), "profile": realism}
     if mode is not None:
         table["mode"] = mode
     if seed is not None:
@@ -314,4 +338,6 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         table["arena"] = _flat(scenario.arena)
     for name in CONFIG_TABLES:
         table[name] = _flat(getattr(scenario, name), skip=DERIVED_FIELDS.get(name))
+    if not scenario.realism.is_ideal:  # an ideal run's table stays as it was before [realism]
+        table["realism"] = _flat(scenario.realism)
     return table

@@ -22,6 +22,7 @@ import numpy as np
 from swarm.config.baselines import OrcaConfig, RobotariumConfig
 from swarm.config.control import ControlConfig
 from swarm.config.perception import PerceptionConfig
+from swarm.config.realism import RealismConfig
 from swarm.config.validate import ConfigError, fmt, integer_field, real_field, string_field
 from swarm.modes import MODE_NAMES
 from swarm.scenario.layouts import ExplicitLayout, Layout, RandomLayout
@@ -60,6 +61,9 @@ class Scenario:
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     robotarium: RobotariumConfig = field(default_factory=RobotariumConfig)  # mode robotarium
     orca: OrcaConfig = field(default_factory=OrcaConfig)  # mode orca
+    # Real-robot imperfections the world applies (off by default); its LIDAR rate, when set,
+    # is the scan rate: ``timing.lidar_hz`` follows it.
+    realism: RealismConfig = field(default_factory=RealismConfig)
 
     def __post_init__(self) -> None:
         name = string_field(self, "name")
@@ -73,6 +77,13 @@ class Scenario:
         duration_s = real_field(self, "duration_s", lo=0.0, hi=3600.0, lo_open=True)
         integer_field(self, "seed", lo=0)
         self._check_types()
+        lidar_hz = self.realism.lidar_hz
+        if lidar_hz > 0.0 and lidar_hz != self.timing.lidar_hz:
+            try:
+                timing = dataclasses.replace(self.timing, lidar_hz=lidar_hz)
+            except ConfigError as error:
+                raise ConfigError("realism.lidar_hz", error.reason) from None
+            object.__setattr__(self, "timing", timing)
         if self.perception.robot_radius_m != self.robot.radius_m:
             with_radius = dataclasses.replace(self.perception, robot_radius_m=self.robot.radius_m)
             object.__setattr__(self, "perception", with_radius)
@@ -98,6 +109,7 @@ class Scenario:
             ("perception", PerceptionConfig),
             ("robotarium", RobotariumConfig),
             ("orca", OrcaConfig),
+            ("realism", RealismConfig),
         ):
             if not isinstance(getattr(self, name_), cls):
                 raise ConfigError(name_, f"must be a {getattr(cls, '__name__', cls)}")
