@@ -106,6 +106,33 @@ def test_bench_makespan_compares_each_layout_with_the_baseline(tmp_path: Path) -
     assert r["ratio"]["median"] == pytest.approx(row["ratio"], abs=1e-4)
 
 
+def test_bench_robustness_sweeps_one_setting_at_a_time(tmp_path: Path) -> None:
+    """The quick sweep on one layout: the ideal run, one value of each swept setting and the
+    Burger profile; each run's [realism] is what its point says, and the envelope reads them."""
+    r = bench(tmp_path, "robustness", "--quick", "--only", "crossing6", "--modes", "state")
+    points = [row["point"] for row in r["rows"]]
+    assert points == ["ideal", "cmd_latency_s=0.1", "pose_noise_std_m=0.03", "turtlebot3"]
+    assert [row["realism"] for row in r["rows"]] == [
+        {},
+        {"cmd_latency_s": 0.1},
+        {"pose_noise_std_m": 0.03},
+        {"profile": "turtlebot3"},
+    ]
+    ideal, latency = r["rows"][0], r["rows"][1]
+    assert ideal["reached"] == 6 and ideal["collisions"] == 0
+    # 100 ms of latency changes the run (not the same trajectories as the ideal one).
+    assert latency["min_separation_m"] != ideal["min_separation_m"]
+    env = r["envelope"]["state"]
+    safe = [row["collisions"] == 0 and row["obstacle_contacts"] == 0 for row in r["rows"]]
+    assert env["cmd_latency_s"] == (0.1 if safe[0] and safe[1] else 0.0 if safe[0] else None)
+    assert env["turtlebot3"] == safe[3]
+    assert set(r["targets"]) == {
+        "state_latency_envelope_s",
+        "state_noise_envelope_m",
+        "state_turtlebot3_safe",
+    }
+
+
 def refused(*args: str) -> str:
     """``swarm bench ARGS`` must exit 2 (bad input, nothing run); returns its stderr."""
     r = subprocess.run(
@@ -127,6 +154,7 @@ def test_bench_makespan_rejects_bad_input() -> None:
 
 def test_bench_quality_rejects_an_unknown_entry() -> None:
     assert "nope" in refused("quality", "--only", "nope")
+    assert "nope" in refused("robustness", "--only", "nope")
 
 
 def test_bench_load_e2e_and_scale_over_zenoh(tmp_path: Path) -> None:

@@ -76,6 +76,23 @@ def test_lockstep_over_zenoh_matches_inprocess(tmp_path: Path) -> None:
     ]
 
 
+def test_realism_lockstep_over_zenoh_matches_inprocess(tmp_path: Path) -> None:
+    """With the Burger's imperfections (latency, wheel lag, lost commands and scans, odometry
+    error, 5 Hz scans of varying beam count) a lockstep run over Zenoh still reproduces the
+    in-process one to 1e-9: the world draws every error, the agents only see the results."""
+    common = ("run", "headon", "--mode", "vision", "--realism", "turtlebot3", "--quiet")
+    z = _swarm(*common, "--out", str(tmp_path / "zenoh"))
+    assert z.returncode == 0, z.stderr[-3000:]
+    i = _swarm(*common, "--transport", "inprocess", "--out", str(tmp_path / "inproc"))
+    assert i.returncode == 0, i.stderr[-3000:]
+    a, b = read_record(tmp_path / "zenoh"), read_record(tmp_path / "inproc")
+    assert a.pose.shape == b.pose.shape
+    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.cmd, b.cmd, rtol=0, atol=1e-9)
+    s = load_summary(tmp_path / "zenoh")
+    assert (s["collisions"], s["reached"], s["decode_errors"], s["implausible"]) == (0, 2, 0, 0)
+
+
 def test_agents_subscribe_only_to_their_own_sensors(tmp_path: Path) -> None:
     """Decentralization is in the wiring: each agent's declared subscriptions are its own
     odom (its own scan in modes vision/brake) and, in mode state, every peer; the run succeeds

@@ -17,6 +17,8 @@ from swarm.app.bench.load import bench_load, bench_scale
 from swarm.app.bench.makespan import bench_makespan
 from swarm.app.bench.perception import bench_perception
 from swarm.app.bench.quality import bench_quality
+from swarm.app.bench.robustness import MODES as ROBUSTNESS_MODES
+from swarm.app.bench.robustness import bench_robustness
 from swarm.app.bench.targets import judge, target
 from swarm.app.bench.world import bench_world
 from swarm.args import (
@@ -72,6 +74,9 @@ RUNNERS: dict[str, Runner] = {
         only=a.only,
         control=a.control,
         on_progress=say,
+    ),
+    "robustness": lambda a, say: bench_robustness(
+        modes=tuple(a.modes), quick=a.quick, only=a.only, jobs=a.jobs, on_progress=say
     ),
 }
 
@@ -138,6 +143,13 @@ def add_bench_arguments(bench: argparse.ArgumentParser) -> None:
     qua.add_argument("--quick", action="store_true", help="a short suite (CI)")
     add_control_argument(qua)
     qua.add_argument(
+        "--only", nargs="+", default=None, metavar="LABEL", help="run only these suite entries"
+    )
+    rob = sub("robustness", "collision-free envelope under latency, localization error, lag")
+    rob.add_argument("--modes", nargs="+", default=list(ROBUSTNESS_MODES))
+    rob.add_argument("--quick", action="store_true", help="fewer points and scenarios (CI)")
+    rob.add_argument("--jobs", type=positive_int, default=2, help="worker processes")
+    rob.add_argument(
         "--only", nargs="+", default=None, metavar="LABEL", help="run only these suite entries"
     )
 

@@ -106,6 +106,8 @@ def quality_row(label: str, scenario: Any, out: Any) -> dict[str, Any]:
         "robots": s["robots"],
         "collisions": s["collisions"],
         "min_separation_m": s["min_separation_m"],
+        "obstacle_contacts": s["obstacle_contacts"],
+        "min_obstacle_clearance_m": s["min_obstacle_clearance_m"],
         "reached": s["reached"],
         "deadlocks": s["deadlocks"],
         "makespan_s": s["makespan_s"],

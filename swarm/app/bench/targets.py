@@ -128,6 +128,36 @@ TARGETS: dict[str, tuple[Target, ...]] = {
             0,
         ),
     ),
+    # Issue 21: mode state's collision-free envelope reaches these (optional: --modes may
+    # leave state out, --quick sweeps fewer values).
+    "robustness": (
+        Target(
+            "state_latency_envelope_s",
+            "mode state collision-free up to command latency",
+            "envelope.state.cmd_latency_s",
+            ">=",
+            0.1,
+            "s",
+            optional=True,
+        ),
+        Target(
+            "state_noise_envelope_m",
+            "mode state collision-free up to localization σ",
+            "envelope.state.pose_noise_std_m",
+            ">=",
+            0.03,
+            "m",
+            optional=True,
+        ),
+        Target(
+            "state_turtlebot3_safe",
+            "mode state collision-free with the Burger profile",
+            "envelope.state.turtlebot3",
+            "==",
+            True,
+            optional=True,
+        ),
+    ),
 }
 
 
