@@ -40,6 +40,7 @@ from typing import Any
 import swarm.config.baselines as baseline_config
 import swarm.config.control as control_config
 import swarm.config.perception as perception_config
+import swarm.config.realism as realism_config
 import swarm.keys as keys_module
 import swarm.messages as messages
 import swarm.metrics as metrics
@@ -757,6 +758,18 @@ def _control_rules() -> dict[str, str]:
     return rules
 
 
+def _realism_rules() -> dict[str, str]:
+    """RealismConfig's checks, from its tables of bounds."""
+    rules = {"profile": "one of " + ", ".join(f'"{p}"' for p in realism_config.PROFILES)}
+    for name, b in realism_config.INTEGER_BOUNDS.items():
+        rules[name] = f"integer in [{b['lo']}, {b['hi']}]"
+    for name, b in realism_config.REAL_BOUNDS.items():
+        rules[name] = _bounds_text(
+            b.get("lo"), b.get("hi"), lo_open=b.get("lo_open"), hi_open=b.get("hi_open")
+        )
+    return rules
+
+
 def _perception_rules() -> dict[str, str]:
     """PerceptionConfig's checks, from its tables of integer minima and real bounds."""
     rules = {}
@@ -845,6 +858,12 @@ def _config_tables() -> dict[str, tuple[type, str, dict[str, str], tuple[str, ..
             baseline_config.OrcaConfig,
             "the ORCA baseline (mode orca)",
             _baseline_rules(baseline_config.OrcaConfig),
+            (),
+        ),
+        "realism": (
+            realism_config.RealismConfig,
+            "real-robot imperfections the world applies (off by default)",
+            _realism_rules(),
             (),
         ),
     }
@@ -1026,6 +1045,8 @@ SOURCE_FILES = (
     "swarm/config/control.py",
     "swarm/config/perception.py",
     "swarm/config/baselines.py",
+    "swarm/config/realism.py",
+    "world/realism.py",
     "swarm/scenario/specs.py",
     "swarm/scenario/layouts.py",
     "swarm/scenario/obstacles.py",

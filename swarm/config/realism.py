@@ -53,15 +53,10 @@ class RealismConfig:
     def __post_init__(self) -> None:
         prefix = "realism."
         string_field(self, "profile", choices=tuple(PROFILES), prefix=prefix)
-        for f in fields(self):
-            if f.name.endswith("_prob"):
-                real_field(self, f.name, lo=0.0, hi=1.0, hi_open=True, prefix=prefix)
-            elif f.name == "scan_beams_jitter":
-                integer_field(self, f.name, lo=0, hi=1000, prefix=prefix)
-            elif f.name in ("wheel_separation_m", "pose_drift_time_s"):
-                real_field(self, f.name, lo=0.0, lo_open=True, hi=100.0, prefix=prefix)
-            elif f.name != "profile":
-                real_field(self, f.name, lo=0.0, hi=_UPPER.get(f.name, 10.0), prefix=prefix)
+        for name, bounds in INTEGER_BOUNDS.items():
+            integer_field(self, name, **bounds, prefix=prefix)
+        for name, bounds in REAL_BOUNDS.items():
+            real_field(self, name, **bounds, prefix=prefix)
 
     @property
     def is_ideal(self) -> bool:
@@ -84,8 +79,25 @@ class RealismConfig:
         return self.pose_bias_m + math.sqrt(2.0) * per_axis
 
 
-# Values above which a setting is a unit slip rather than a robot (ms for s, cm for m).
-_UPPER = {"cmd_latency_s": 2.0, "wheel_time_constant_s": 5.0, "scan_stamp_jitter_s": 1.0}
+# The checks of every field but the profile (swarm.config.validate's keywords). The upper
+# bounds are where a setting is a unit slip rather than a robot (ms for s, cm for m).
+_PROBABILITY = {"lo": 0.0, "hi": 1.0, "hi_open": True}
+INTEGER_BOUNDS: dict[str, dict[str, int]] = {"scan_beams_jitter": {"lo": 0, "hi": 1000}}
+REAL_BOUNDS: dict[str, dict[str, Any]] = {
+    "cmd_latency_s": {"lo": 0.0, "hi": 2.0},
+    "wheel_time_constant_s": {"lo": 0.0, "hi": 5.0},
+    "wheel_accel_max_mps2": {"lo": 0.0, "hi": 10.0},
+    "wheel_separation_m": {"lo": 0.0, "lo_open": True, "hi": 10.0},
+    "cmd_loss_prob": _PROBABILITY,
+    "pose_noise_std_m": {"lo": 0.0, "hi": 10.0},
+    "heading_noise_std_rad": {"lo": 0.0, "hi": 10.0},
+    "pose_bias_m": {"lo": 0.0, "hi": 10.0},
+    "pose_drift_std_m": {"lo": 0.0, "hi": 10.0},
+    "pose_drift_time_s": {"lo": 0.0, "lo_open": True, "hi": 3600.0},
+    "lidar_hz": {"lo": 0.0, "hi": 1000.0},
+    "scan_stamp_jitter_s": {"lo": 0.0, "hi": 1.0},
+    "scan_loss_prob": _PROBABILITY,
+}
 
 # The named profiles: the fields they set (the rest keep their defaults).
 PROFILES: dict[str, dict[str, Any]] = {
