@@ -280,7 +280,8 @@ def _draw_trails(art: _Artists, k: int) -> None:
     record, n, trail_ticks = art.record, art.n, art.trail_ticks
     lo = max(0, k - trail_ticks)
     edges = np.unique(np.linspace(lo, k, TRAIL_BANDS + 1).round().astype(int))
-    polylines, band_colors = [], []
+    polylines: list[np.ndarray] = []
+    band_colors: list[tuple[float, float, float, float]] = []
     for a, b in itertools.pairwise(edges.tolist()):
         alpha = max(0.1, 1.0 - (k - b) / trail_ticks)
         for i in range(n):
@@ -288,7 +289,8 @@ def _draw_trails(art: _Artists, k: int) -> None:
             xy = xy[np.isfinite(xy).all(axis=1)]
             if len(xy) >= 2:
                 polylines.append(xy)
-                band_colors.append((*art.rgba[i], alpha))
+                r, g, b_ = (float(c) for c in art.rgba[i])
+                band_colors.append((r, g, b_, alpha))
     art.trails.set_segments(polylines)
     if polylines:
         art.trails.set_color(band_colors)
