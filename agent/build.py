@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from agent.control.actuation import ActuationModel
 from agent.control.controller import Controller, RobotModel
 from agent.control.tracking import Limits
 from agent.control.trajectory import plan_point_to_point
+from swarm.actuation import wheel_model
 from swarm.scenario import Scenario
 
 
@@ -36,11 +38,16 @@ def build_controller(
         ),
     )
     arena = scenario.arena
+    realism, dt_s = scenario.realism, 1.0 / scenario.timing.control_hz
+    actuation = None
+    if cfg.compensate_actuation and not realism.actuation_ideal:
+        wheels = wheel_model(realism, v_max_mps=r.v_max_mps, omega_max_radps=r.omega_max_radps)
+        actuation = ActuationModel(latency_s=realism.cmd_latency_s, dt_s=dt_s, wheels=wheels)
     return Controller(
         mode=scenario.mode,
         robot=robot,
         trajectory=trajectory,
-        dt_s=1.0 / scenario.timing.control_hz,
+        dt_s=dt_s,
         config=cfg,
         arena_min_m=None if arena is None else arena.min_m,
         arena_max_m=None if arena is None else arena.max_m,
@@ -48,4 +55,5 @@ def build_controller(
         perception=scenario.perception,
         robotarium=scenario.robotarium,
         orca=scenario.orca,
+        actuation=actuation,
     )

@@ -4,8 +4,9 @@ Two parts, both off when the config is ideal:
 
 * :class:`Base`, pure: what a differential-drive base does with the commands it is sent — they
   arrive ``cmd_latency_s`` late (a lost one leaves the last received in force), and each wheel's
-  speed follows its target through a first-order lag and a slew limit. The tick is integrated in
-  substeps, the arc of each exact; the state it carries is :class:`BaseState`.
+  speed follows its target through a first-order lag and a slew limit (swarm.actuation, the
+  model a controller that knows its base predicts with); the state it carries is
+  :class:`BaseState`.
 * :class:`Sensors`: what the robots are told — odometry with a constant bias, a slow
   Gauss–Markov drift and white noise (the agent's Peers are built from it, so they carry the
   same error), and scans that may be lost, carry a jittered stamp and vary in beam count. (An
@@ -24,11 +25,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from swarm.actuation import wheel_model
 from swarm.config.realism import RealismConfig
-from swarm.geometry import integrate_unicycle
 from swarm.messages import Scan
-
-SUBSTEP_S = 0.002  # longest substep of the base's integration (the wheel lag is ≥ 10× this)
 
 
 @dataclass(frozen=True)
@@ -49,34 +48,13 @@ class Base:
         omega_max_radps: float,
     ) -> None:
         self.dt_s = dt_s
-        self.v_max_mps = v_max_mps
-        self.omega_max_radps = omega_max_radps
-        self.half_track_m = 0.5 * cfg.wheel_separation_m
+        self.model = wheel_model(cfg, v_max_mps=v_max_mps, omega_max_radps=omega_max_radps)
         self.lag_ticks = math.floor(cfg.cmd_latency_s / dt_s + 1e-9)
         # Within a tick the previous command acts this long before the newer one arrives.
         self.split_s = max(0.0, cfg.cmd_latency_s - self.lag_ticks * dt_s)
-        self.substeps = max(1, math.ceil(dt_s / SUBSTEP_S - 1e-9))
-        h = dt_s / self.substeps
-        tau = cfg.wheel_time_constant_s
-        self.follow = 1.0 if tau == 0.0 else -math.expm1(-h / tau)
-        self.slew_mps = (
-            math.inf if cfg.wheel_accel_max_mps2 == 0.0 else cfg.wheel_accel_max_mps2 * h
-        )
 
     def initial(self, n: int) -> BaseState:
         return BaseState(received=np.zeros((self.lag_ticks + 2, n, 2)), wheels_mps=np.zeros((n, 2)))
-
-    def wheels(self, v_mps: np.ndarray, omega_radps: np.ndarray) -> np.ndarray:
-        b = self.half_track_m
-        return np.stack([v_mps - omega_radps * b, v_mps + omega_radps * b], axis=1)
-
-    def unicycle(self, wheels_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        v = 0.5 * (wheels_mps[:, 0] + wheels_mps[:, 1])
-        omega = (wheels_mps[:, 1] - wheels_mps[:, 0]) / (2.0 * self.half_track_m)
-        return (
-            np.clip(v, -self.v_max_mps, self.v_max_mps),
-            np.clip(omega, -self.omega_max_radps, self.omega_max_radps),
-        )
 
     def step(
         self, pose: np.ndarray, state: BaseState, commands: np.ndarray, *, lost: np.ndarray
@@ -84,19 +62,16 @@ class Base:
         """Integrate one tick: ``commands`` (N, 2), already saturated, are those sent at this
         tick, ``lost`` (N,) those that never arrive. Returns the new pose, the (N, 2) velocity at
         the end of the tick and the new state."""
+        m = self.model
         arrived = np.where(lost[:, None], state.received[-1], commands)
         received = np.concatenate([state.received[1:], arrived[None]], axis=0)
         older, newer = received[-self.lag_ticks - 2], received[-self.lag_ticks - 1]
-        h = self.dt_s / self.substeps
         wheels = state.wheels_mps
-        targets = (self.wheels(older[:, 0], older[:, 1]), self.wheels(newer[:, 0], newer[:, 1]))
-        for s in range(self.substeps):
-            target = targets[0] if (s + 0.5) * h < self.split_s else targets[1]
-            change = np.clip((target - wheels) * self.follow, -self.slew_mps, self.slew_mps)
-            wheels = wheels + change
-            v, omega = self.unicycle(wheels)
-            pose = integrate_unicycle(pose, v, omega, h)
-        v, omega = self.unicycle(wheels)
+        pose, wheels = m.advance(pose, wheels, m.wheels(older[:, 0], older[:, 1]), self.split_s)
+        pose, wheels = m.advance(
+            pose, wheels, m.wheels(newer[:, 0], newer[:, 1]), self.dt_s - self.split_s
+        )
+        v, omega = m.unicycle(wheels)
         return pose, np.stack([v, omega], axis=1), BaseState(received=received, wheels_mps=wheels)
 
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from agent.control.actuation import ActuationModel
 from agent.control.modes import build_mode
 from agent.control.pipeline import (
     ControlSetup,
@@ -30,6 +31,7 @@ from agent.control.pipeline import (
     Observation,
     RobotModel,
     fault_step,
+    make_cmd,
     peer_message,
     period,
 )
@@ -38,7 +40,7 @@ from agent.control.trajectory import Trajectory
 from swarm.config.baselines import OrcaConfig, RobotariumConfig
 from swarm.config.control import ControlConfig
 from swarm.config.perception import PerceptionConfig
-from swarm.messages import Cmd, Odom, Peer
+from swarm.messages import Cmd, Odom, Peer, assemble
 from swarm.modes import mode_spec
 
 __all__ = [
@@ -76,6 +78,7 @@ class Controller:
         robotarium: RobotariumConfig | None = None,
         orca: OrcaConfig | None = None,
         perception: PerceptionConfig | None = None,
+        actuation: ActuationModel | None = None,
     ) -> None:
         self.spec = mode_spec(mode)  # a ValueError naming the modes if there is none
         self.mode = mode
@@ -104,6 +107,10 @@ class Controller:
         self._v_limit = robot.limits.v_max_mps * (1.0 + COMMAND_LIMIT_REL_TOL)
         self._w_limit = robot.limits.omega_max_radps * (1.0 + COMMAND_LIMIT_REL_TOL)
         self._mode_step: Callable[[Any, Observation], tuple[Cmd, Any, Diagnostics]] = self.impl.step
+        # A base with latency or lag that the controller compensates (agent/control/actuation).
+        self.actuation = actuation
+        if actuation is not None:
+            self._mode_step = self._compensated_step
         # The fields callers read, under their old names.
         self.robot, self.trajectory, self.dt_s = robot, trajectory, dt_s
         self.config, self.gains, self.arena = config, self.setup.gains, arena
@@ -132,7 +139,32 @@ class Controller:
 
     def fault(self, state: Any, obs: Observation, why: str) -> tuple[Cmd, Any, Diagnostics]:
         """The braking step that replaces a faulted one (never raises for finite odometry)."""
-        return fault_step(self.setup, state, obs, why, initial=self.impl.initial_state())
+        cmd, new_state, diag = fault_step(
+            self.setup, state, obs, why, initial=self.impl.initial_state()
+        )
+        if self.actuation is not None:
+            new_state = self._sent(new_state, cmd)
+        return cmd, new_state, diag
+
+    def _compensated_step(self, state: Any, obs: Observation) -> tuple[Cmd, Any, Diagnostics]:
+        """The mode's step on the state the robot will be in when this command arrives, its
+        command led through the wheel lag (agent/control/actuation.py)."""
+        act = self.actuation
+        assert act is not None
+        ahead = act.predict(obs.odom, state.in_flight)
+        cmd, new_state, diag = self.impl.step(
+            state, Observation(odom=ahead, scan=obs.scan, peers=obs.peers)
+        )
+        v, w = act.lead(cmd.v_mps, cmd.omega_radps, now=ahead)
+        cmd = make_cmd(obs.odom, v, w)  # it answers the measured tick
+        return cmd, self._sent(new_state, cmd), diag
+
+    def _sent(self, state: Any, cmd: Cmd) -> Any:
+        assert self.actuation is not None
+        keep = self.actuation.history
+        fields_ = dict(state.__dict__)
+        fields_["in_flight"] = (*state.in_flight, (cmd.v_mps, cmd.omega_radps))[-keep:]
+        return assemble(type(state), fields_)
 
     def initial_state(self) -> Any:
         """The mode's own state (a :class:`ModeState` subclass: vision's carries perception,

@@ -86,6 +86,9 @@ class ModeState:
     steps: int = 0
     last_t_s: float | None = None  # sim time of the previous step (its odometry stamp)
     faulted: bool = False  # the previous step faulted (:func:`fault_step`)
+    # The last commands sent, oldest first, while a known base latency keeps them in flight
+    # (agent/control/actuation.py); empty for an ideal base.
+    in_flight: tuple[Vec2, ...] = ()
 
     def advanced(self, *, z_applied: Vec2, qp_failures: int, t_s: float, **changes: Any) -> Self:
         """The state after one step, with the mode's own ``changes``. Hot path: a copy of this

@@ -70,6 +70,9 @@ class ControlConfig:
     # Inside a disc's margin (h < 0) never drive towards it (barriers.contact_guard). Off only
     # to study the bare CBF-QP (docs/theory/barriers.md, the initial condition).
     contact_guard: bool = True
+    # With a [realism] base that has latency or wheel lag: predict over the latency and lead
+    # through the lag (agent/control/actuation.py). Off only to measure what that buys.
+    compensate_actuation: bool = True
     # --- braking CBF (mode brake, lab section 2.1) -----------------------------------------
     # γ in ḣ ≥ −γ h. The braking barrier treats scan points as static, so an obstacle closing at
     # v_o pushes the robot back until d² − D² = −2 d v_o / γ: with γ = 5 and D = r + margin =
@@ -81,8 +84,9 @@ class ControlConfig:
         prefix = "control."
         string_field(self, "trajectory", choices=TRAJECTORY_PROFILES, prefix=prefix)
         bool_field(self, "contact_guard", prefix=prefix)
+        bool_field(self, "compensate_actuation", prefix=prefix)
         for f in fields(self):
-            if f.name in ("trajectory", "contact_guard"):
+            if f.name in ("trajectory", "contact_guard", "compensate_actuation"):
                 continue
             if f.name in INTEGER_FIELDS:
                 integer_field(self, f.name, lo=1, prefix=prefix)

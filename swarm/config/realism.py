@@ -55,8 +55,8 @@ class RealismConfig:
         string_field(self, "profile", choices=tuple(PROFILES), prefix=prefix)
         for name, bounds in INTEGER_BOUNDS.items():
             integer_field(self, name, **bounds, prefix=prefix)
-        for name, bounds in REAL_BOUNDS.items():
-            real_field(self, name, **bounds, prefix=prefix)
+        for name, real_bounds in REAL_BOUNDS.items():
+            real_field(self, name, **real_bounds, prefix=prefix)
 
     @property
     def is_ideal(self) -> bool:
