@@ -1,7 +1,9 @@
 """Mode ``brake``: the relative-degree-one CBF-QP over u = (v, ω) (lab 2.1) on the closest
 scan point of each angular sector: ḣ ≥ −γ h along the unicycle, h = ‖p − o‖² − D².
 
-An infeasible solve stops the robot, is counted in the state and flagged in the diagnostics.
+An infeasible solve (an obstacle closing faster than the robot can retreat) gives the speed that
+violates the rows least, without turning — backing away rather than stopping in its path — and
+is counted in the state and flagged in the diagnostics.
 """
 
 from __future__ import annotations
@@ -42,6 +44,22 @@ def scan_to_world(scan: Scan, odom: Odom) -> np.ndarray:
     """The returns of ``scan`` as world points, at the scan's pose (the odometry of the same
     tick)."""
     return scan_points_world(scan.ranges_m, scan, pose=(odom.x_m, odom.y_m, odom.theta_rad))
+
+
+def least_violating_speed(rows: list[tuple[float, float]], v_max_mps: float) -> float:
+    """The speed in [−v_max, v_max] that maximizes the smallest slack a·v − b of the rows
+    (a, b): where no speed satisfies every ḣ ≥ −γh (an obstacle closing faster than the robot
+    can retreat), the one that violates them least — backing away, not stopping in its path.
+    The slack's minimum is concave and piecewise linear in v: its maximum is at an end of the
+    interval or where two rows cross."""
+    candidates = [-v_max_mps, v_max_mps]
+    for i, (a_i, b_i) in enumerate(rows):
+        for a_j, b_j in rows[i + 1 :]:
+            if a_i != a_j:
+                v = (b_i - b_j) / (a_i - a_j)
+                if -v_max_mps < v < v_max_mps:
+                    candidates.append(v)
+    return max(candidates, key=lambda v: min((a * v - b for a, b in rows), default=0.0))
 
 
 def sector_closest(pts_world: np.ndarray, odom: Odom, n_sectors: int) -> np.ndarray:
@@ -97,8 +115,9 @@ class BrakeMode:
             v_cmd, w_cmd = res.x
             n_active = sum(1 for a0, _, b, _ in barrier if a0 * v_cmd - b < ROW_ACTIVE_SLACK)
             status = QpStatus.OK
-        else:
-            v_cmd, w_cmd, n_active = 0.0, 0.0, 0
+        else:  # counted as a fallback; the least-violating speed, no turn
+            v_cmd = least_violating_speed([(a0, b) for a0, _, b, _ in barrier], v_max)
+            w_cmd, n_active = 0.0, 0
             status = QpStatus.INFEASIBLE
             failures += 1
         z_applied = applied_along_track(odom, v_cmd, dt)

@@ -123,3 +123,19 @@ def test_compensation_gives_back_the_ideal_run(tmp_path: Path) -> None:
         assert s["collisions"] == 0 and s["reached"] == 2, s
     assert burger["makespan_s"] == pytest.approx(ideal["makespan_s"], abs=0.2)
     assert plain["makespan_s"] > 1.2 * ideal["makespan_s"]
+
+
+def test_the_least_violating_speed_matches_a_fine_grid() -> None:
+    """Against an oracle: the best of 200 001 speeds on a grid over [−v_max, v_max] (its step
+    2.2e-6 m/s bounds the difference of the slacks by max|a|·step)."""
+    from agent.control.modes.brake import least_violating_speed
+
+    rng = np.random.default_rng(11)
+    grid = np.linspace(-V_MAX, V_MAX, 200_001)
+    for _ in range(200):
+        rows = [(rng.uniform(-1, 1), rng.uniform(-0.5, 0.5)) for _ in range(rng.integers(1, 6))]
+        v = least_violating_speed(rows, V_MAX)
+        slack = np.min([a * grid - b for a, b in rows], axis=0)
+        best = min(a * v - b for a, b in rows)
+        assert -V_MAX <= v <= V_MAX
+        assert best >= slack.max() - 1.0 * (grid[1] - grid[0]) - 1e-12
