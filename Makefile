@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dashboards,ros,dev,docs]'
+	$(BIN)/python -m pip install --quiet -e '.[dashboards,ros,ros2,dev,docs]'
 	touch $(STAMP)
 
 .PHONY: venv demo test lint docs

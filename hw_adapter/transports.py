@@ -36,8 +36,8 @@ log = logging.getLogger("hw_adapter")
 BACKENDS = ("rmw_zenoh", "rclpy")
 RCLPY_MISSING = (
     "error: the rclpy backend needs ROS 2 Jazzy's Python packages (rclpy, sensor_msgs, "
-    "nav_msgs, geometry_msgs): source /opt/ros/jazzy/setup.bash first, or use "
-    "--backend rmw_zenoh, which needs no ROS installation"
+    "nav_msgs, geometry_msgs): pip install 'safeswarm[ros2]' (Python 3.11, nothing to "
+    "source), or use --backend rmw_zenoh, which needs no ROS installation"
 )
 
 
