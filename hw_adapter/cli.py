@@ -91,8 +91,9 @@ def _add_ros_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--ros-mode",
         choices=["client", "peer"],
-        default="client",
-        help="rmw_zenoh backend: Zenoh mode towards the robot (client: all through its router)",
+        default=None,
+        help="rmw_zenoh backend: Zenoh mode towards the robot (default client: all through its "
+        "router)",
     )
     p.add_argument(
         "--ros-namespace", default=HwNodeConfig.ros_namespace, help="ROS namespace NS: /NS/scan"
@@ -103,7 +104,16 @@ def _add_ros_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else 0)",
     )
-    p.add_argument("--node-name", default=HwNodeConfig.node_name, help="the ROS node's name")
+    p.add_argument(
+        "--node-name",
+        default=HwNodeConfig.node_name,
+        help="the ROS node's name (default safeswarm_hw_K: unique per robot)",
+    )
+    p.add_argument(
+        "--use-sim-time",
+        action="store_true",
+        help="rclpy backend: the node's clock follows /clock (a simulated robot)",
+    )
     add_config_flags(
         p,
         MappingConfig,
@@ -171,8 +181,39 @@ def _add_stand_in_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+# Flags that mean something to one backend only: given to the other, they are refused, since a
+# silently ignored --ros-connect leaves an operator looking for a robot where none is asked.
+BACKEND_FLAGS = {
+    "rmw_zenoh": {"ros_connect": "--ros-connect", "ros_mode": "--ros-mode"},
+    "rclpy": {"use_sim_time": "--use-sim-time"},
+}
+
+
+def refused_flags(args: argparse.Namespace) -> str | None:
+    """The error for flags given that do not apply to ``args.backend``, or None."""
+    for backend, flags in BACKEND_FLAGS.items():
+        if backend == args.backend:
+            continue
+        given = [flag for name, flag in flags.items() if getattr(args, name) not in (None, False)]
+        if given:
+            return (
+                f"error: {', '.join(given)} applies to --backend {backend} only, not "
+                f"{args.backend}"
+                + (
+                    " (rclpy finds the robot by its RMW's discovery: --domain-id, --ros-namespace)"
+                    if args.backend == "rclpy"
+                    else ""
+                )
+            )
+    return None
+
+
 def run_from_args(args: argparse.Namespace) -> int:
     setup_logging("hw", args.log_level)
+    refused = refused_flags(args)
+    if refused is not None:
+        print(refused, file=sys.stderr)
+        return Exit.BAD_INPUT
     if args.backend == "rclpy" and not rclpy_available():
         print(RCLPY_MISSING, file=sys.stderr)
         return Exit.BAD_INPUT
@@ -212,7 +253,7 @@ def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
         robot_id=args.id,
         swarm_session=swarm_session,
         ros_session=SessionConfig(
-            mode=args.ros_mode,
+            mode=args.ros_mode or "client",
             connect=tuple(args.ros_connect or [DEFAULT_ENDPOINT]),
             connect_timeout_ms=args.connect_timeout_ms,
         ),
@@ -221,6 +262,7 @@ def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
         ros_namespace=args.ros_namespace,
         domain_id=domain_id,
         node_name=args.node_name,
+        use_sim_time=args.use_sim_time,
         mapping=MappingConfig(
             limits=_limits(args, scenario),
             relative_pose=not args.absolute_pose,

@@ -26,9 +26,11 @@ Conventions (DESIGN.md, Frames and units):
   frame): ``world_from_body = start ∘ odom0⁻¹ ∘ odom_from_body``. ``relative_pose=False`` uses
   the odometry frame as the world frame. ``v`` is ``twist.linear.x``, ``ω`` is
   ``twist.angular.z`` (body frame, as nav_msgs/Odometry states them).
-* **Time**: ``t_s`` is the header stamp (or the receive time, ``time_source="receive"``, for a
-  driver that does not stamp) minus that of the first message mapped: the agent's trajectory is
-  a function of ``t_s``, so it must count from the start of the run, not from 1970.
+* **Time**: ``t_s`` is the header stamp (or the receive time on the node's ROS clock,
+  ``time_source="receive"``, for a driver that does not stamp) in seconds of ROS time: one time
+  base for the whole swarm, so that an agent can compare its neighbours' messages with its own
+  (DESIGN.md, Time; the robots' clocks synchronised, docs/decisions.md "One time base"). The
+  agent's trajectory starts at the Assignment's ``t0_s`` on that same clock.
   ``tick`` is a counter per stream (odometry, scans).
 * **Cmd**: clamped to the robot's limits (a NaN becomes 0), stamped by the caller.
 
@@ -123,7 +125,6 @@ class MappingConfig:
 
 @dataclass(frozen=True)
 class MappingState:
-    t0_ns: int | None = None  # stamp of the first message mapped: t_s counts from it
     odom_origin: Pose2 | None = None  # the first odometry pose, in the odometry frame
     odom_tick: int = 0  # tick of the next Odom
     scan_tick: int = 0  # tick of the next Scan
@@ -160,10 +161,8 @@ def _stamp_ns(header: Any) -> int:
     return int(sec) * _NS_PER_S + int(nanosec)
 
 
-def _time(
-    header: Any, state: MappingState, config: MappingConfig, receive_ns: int
-) -> tuple[float, MappingState]:
-    """``t_s`` of a message and the state with the time origin set."""
+def _time(header: Any, config: MappingConfig, receive_ns: int) -> float:
+    """``t_s`` of a message: ROS time in seconds (the header stamp, or the receive time)."""
     if config.time_source == "header":
         t_ns = _stamp_ns(header)
         if t_ns == 0:
@@ -173,10 +172,7 @@ def _time(
             )
     else:
         t_ns = int(receive_ns)
-    if state.t0_ns is None:
-        state = replace(state, t0_ns=t_ns)
-    assert state.t0_ns is not None
-    return (t_ns - state.t0_ns) / _NS_PER_S, state
+    return t_ns / _NS_PER_S
 
 
 # --- /scan → Scan ------------------------------------------------------------------------------
@@ -218,7 +214,7 @@ def scan_from_ros(
     with np.errstate(invalid="ignore"):  # NaN compares False: no return
         valid = is_return(ranges, range_min, range_max)
     out = np.where(valid, ranges, np.float32(np.inf)).astype("<f4")
-    t_s, state = _time(msg.header, state, config, receive_ns)
+    t_s = _time(msg.header, config, receive_ns)
     scan = Scan(
         t_s=t_s,
         tick=state.scan_tick,
@@ -251,7 +247,7 @@ def odom_from_ros(
     )
     v_mps = _finite("Odometry.twist.twist.linear.x", msg.twist.twist.linear.x)
     omega_radps = _finite("Odometry.twist.twist.angular.z", msg.twist.twist.angular.z)
-    t_s, state = _time(msg.header, state, config, receive_ns)
+    t_s = _time(msg.header, config, receive_ns)
     if config.relative_pose:
         if state.odom_origin is None:
             state = replace(state, odom_origin=pose)

@@ -63,6 +63,7 @@ from swarm.counters import Counters
 from swarm.join import ClaimTable, JoinServer, SpoofLog, presented_token
 from swarm.keys import Keys
 from swarm.messages import CMD_WATCHDOG_S, Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
+from swarm.modes import mode_spec
 from swarm.plausible import Bounds, cmd_reason
 from swarm.scenario import Scenario, scenario_to_dict
 from swarm.session import (
@@ -74,6 +75,10 @@ from swarm.session import (
 log = logging.getLogger("hw_adapter")
 STOP_LEAD_S = 0.05  # the watchdog stop leaves this early (wake-up + transport latency)
 ZERO_CMD = Cmd(t_s=0.0, tick=0, v_mps=0.0, omega_radps=0.0)
+SILENCE_WARN_S = 2.5  # a robot publishes odometry at ≥ 10 Hz: this long without any is wrong
+# A header stamp this far from the adapter's own ROS clock: the robot's clock is not the
+# adapter's, and so perhaps not the other robots' (agents compare neighbours by t_s).
+CLOCK_SKEW_WARN_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -85,12 +90,14 @@ class HwNodeConfig:
     backend: str = "rmw_zenoh"
     ros_namespace: str = "/"  # topics /NS/scan, /NS/odom, /NS/cmd_vel
     domain_id: int = 0  # ROS_DOMAIN_ID
-    node_name: str = "safeswarm_hw_adapter"
+    node_name: str = ""  # the ROS node's name; "" → safeswarm_hw_K (unique per robot)
     mapping: MappingConfig = field(default_factory=MappingConfig)
     watchdog_s: float = CMD_WATCHDOG_S  # stale cmd_vel → zero command
     scenario: Scenario | None = None  # serve world/join for robot K with this scenario
     robot_index: int = 0  # which of the scenario's robots this one is
     start_delay_s: float = 1.0  # the trajectory starts this long after the join
+    use_sim_time: bool = False  # rclpy: the node's clock follows /clock (a simulated robot)
+    silence_warn_s: float = SILENCE_WARN_S  # no odometry (scan) this long → a warning naming why
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
@@ -98,6 +105,8 @@ class HwNodeConfig:
         if self.robot_id < 0:
             raise ValueError(f"robot id: must be ≥ 0, got {self.robot_id}")
         object.__setattr__(self, "ros_namespace", normalize_namespace(self.ros_namespace))
+        if not self.node_name:
+            object.__setattr__(self, "node_name", f"safeswarm_hw_{self.robot_id}")
         validate_node_name(self.node_name)
         if self.domain_id < 0:
             raise ValueError(f"domain id: must be ≥ 0, got {self.domain_id}")
@@ -157,6 +166,8 @@ class HwNode:
                 self.counters.count("mapping_errors", "/scan", str(exc))
                 return
             self.traffic["scans"] += 1
+            if self.traffic["scans"] == 1:
+                self._cond.notify_all()
         self._publish(self._pub_scan, scan)
 
     def on_ros_odom(self, msg: Any, *, receive_ns: int) -> None:
@@ -170,7 +181,22 @@ class HwNode:
                 return
             self.traffic["odoms"] += 1
             self._last_t_s = odom.t_s
+            first = self.traffic["odoms"] == 1
+            if first:
+                self._cond.notify_all()
+        if first:
+            self._check_clock(odom.t_s, receive_ns)
         self._publish(self._pub_odom, odom)
+
+    def _check_clock(self, t_s: float, receive_ns: int) -> None:
+        skew_s = t_s - receive_ns / 1e9
+        if self.cfg.mapping.time_source == "header" and abs(skew_s) > CLOCK_SKEW_WARN_S:
+            log.warning(
+                "odometry stamps are %+.3f s from this adapter's ROS clock: the robot's clock is "
+                "not synchronised with this machine's (agents compare neighbours by t_s; "
+                "synchronise the clocks, e.g. chrony, or use --time-source receive)",
+                skew_s,
+            )
 
     def on_scan_cdr(self, cdr: bytes, attachment: Attachment | None) -> None:
         receive_ns = time.time_ns()
@@ -263,13 +289,23 @@ class HwNode:
 
     # --- standing in for the world ------------------------------------------------------------
     def _on_agent_token(self, sample: zenoh.Sample) -> None:
+        """The agent's liveliness token: gone (its process died or lost its link) stops the
+        robot at once instead of after the watchdog."""
         up = sample.kind == zenoh.SampleKind.PUT
+        stopped = False
         with self._cond:
             if up:
                 self._claims.agent_up(self.cfg.robot_id)
             else:
                 self._claims.agent_gone(self.cfg.robot_id)
+                if self._cmd_active:
+                    self._send_locked(ZERO_CMD)
+                    self._cmd_active = False
+                    stopped = True
         log.info("agent of robot %d %s", self.cfg.robot_id, "up" if up else "gone")
+        if stopped:
+            self.counters.count("liveliness_stops", f"robot {self.cfg.robot_id}")
+            log.warning("%s", json.dumps({"event": "liveliness_stop", "robot": self.cfg.robot_id}))
 
     def _assignment(self, rid: int | None, error: str, req: JoinRequest | None) -> Assignment:
         """The reply to a join: the scenario with our robot's plan as entry K; a grant starts
@@ -305,7 +341,31 @@ class HwNode:
             namespace=cfg.ros_namespace,
             domain_id=cfg.domain_id,
             mapping=cfg.mapping,
+            use_sim_time=cfg.use_sim_time,
         )
+
+    def _needs_scan(self) -> bool:
+        scenario = self.cfg.scenario
+        return scenario is not None and mode_spec(scenario.mode).reads_scan
+
+    def _wait_for_robot(self, transport: RosTransport, stop: threading.Event) -> bool:
+        """Until the first odometry (and scan, in a mode that reads it) has been mapped; every
+        ``silence_warn_s`` a warning names what is missing and what the ROS graph shows.
+        False if ``stop`` came first."""
+        streams = ("odom", "scan") if self._needs_scan() else ("odom",)
+        counts = {"odom": "odoms", "scan": "scans"}
+        warn_at = time.monotonic() + self.cfg.silence_warn_s
+        while not stop.is_set():
+            with self._cond:
+                missing = [s for s in streams if self.traffic[counts[s]] == 0]
+                if not missing:
+                    return True
+                self._cond.wait(min(0.1, max(0.0, warn_at - time.monotonic())))
+            if time.monotonic() >= warn_at:
+                for stream in missing:
+                    log.warning("no %s yet: %s", stream, transport.diagnose(stream))
+                warn_at = time.monotonic() + 2 * self.cfg.silence_warn_s
+        return False
 
     def run(self, stop: threading.Event | None = None) -> int:
         stop = stop or threading.Event()
@@ -320,29 +380,34 @@ class HwNode:
                     self._transport = transport
                 session.declare_subscriber(k.cmd_vel(rid), self._on_cmd)
                 tokens = [session.liveliness().declare_token(k.alive("hw", rid))]
-                if cfg.scenario is not None:
-                    session.liveliness().declare_subscriber(
-                        k.alive("agent", rid), self._on_agent_token, history=True
-                    )
+                session.liveliness().declare_subscriber(
+                    k.alive("agent", rid), self._on_agent_token, history=True
+                )
+                # The robot first: a join answered before its odometry flows would start an
+                # agent's trajectory clock on nothing.
+                if not self._wait_for_robot(transport, stop):
+                    stop.set()
+                if cfg.scenario is not None and not stop.is_set():
                     session.declare_queryable(k.join, self._join.on_query)
                     tokens.append(session.liveliness().declare_token(k.alive("world", 0)))
-                log.info(
-                    "%s",
-                    json.dumps(
-                        {
-                            "event": "ready",
-                            "robot": rid,
-                            "backend": cfg.backend,
-                            "swarm": {
-                                "scan": k.scan(rid),
-                                "odom": k.odom(rid),
-                                "cmd_vel": k.cmd_vel(rid),
-                                "serves_join": cfg.scenario is not None,
-                            },
-                            "ros": transport.describe(),
-                        }
-                    ),
-                )
+                if not stop.is_set():
+                    log.info(
+                        "%s",
+                        json.dumps(
+                            {
+                                "event": "ready",
+                                "robot": rid,
+                                "backend": cfg.backend,
+                                "swarm": {
+                                    "scan": k.scan(rid),
+                                    "odom": k.odom(rid),
+                                    "cmd_vel": k.cmd_vel(rid),
+                                    "serves_join": cfg.scenario is not None,
+                                },
+                                "ros": transport.describe(),
+                            }
+                        ),
+                    )
                 try:
                     self._watchdog(stop)
                 finally:

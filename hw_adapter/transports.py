@@ -52,6 +52,8 @@ class RosTransport(Protocol):
 
     def describe(self) -> dict[str, Any]: ...
 
+    def diagnose(self, stream: str) -> str: ...
+
 
 class RobotInputs(Protocol):
     """Where a backend delivers the robot's messages (the adapter, :class:`HwNode`): decoded
@@ -75,6 +77,7 @@ class RosSide:
     namespace: str  # topics /NS/scan, /NS/odom, /NS/cmd_vel
     domain_id: int  # ROS_DOMAIN_ID
     mapping: MappingConfig
+    use_sim_time: bool = False  # rclpy: the node's clock follows /clock (a simulated robot)
 
 
 class _RmwZenohTransport:
@@ -90,6 +93,9 @@ class _RmwZenohTransport:
             "scan", LASER_SCAN, SENSOR_DATA_QOS, node.on_scan_cdr
         )
         self._odom = self.ros.create_subscription("odom", ODOMETRY, RELIABLE_QOS, node.on_odom_cdr)
+        self._domain_id = ros.domain_id
+        self._session_connect = ros.session.connect
+        self._qos = {"scan": "best_effort", "odom": "reliable", "cmd_vel": "reliable"}
 
     def send_cmd(self, cmd: Cmd) -> None:
         now_ns = time.time_ns()
@@ -106,15 +112,27 @@ class _RmwZenohTransport:
     def describe(self) -> dict[str, Any]:
         return {
             "node": self.ros.token,
-            "cmd_vel": self._cmd.key,
-            "scan": self._scan.key,
-            "odom": self._odom.key,
+            "rmw": "rmw_zenoh (this process speaks its wire)",
+            "domain": self._domain_id,
+            "topics": {"cmd_vel": self._cmd.key, "scan": self._scan.key, "odom": self._odom.key},
+            "qos": self._qos,
         }
+
+    def diagnose(self, stream: str) -> str:
+        """Why nothing may arrive on ``stream`` ("scan" | "odom"), as far as this side knows."""
+        sub = {"scan": self._scan, "odom": self._odom}[stream]
+        return (
+            f"{sub.key} (domain {self._domain_id}, subscribed {self._qos[stream]}) through "
+            f"{list(self._session_connect)}: is rmw_zenohd reachable, and the robot's domain "
+            "and namespace these?"
+        )
 
 
 class _RclpyTransport:
-    """The same mapping through rclpy (only the transport differs). Not runnable without ROS 2;
-    see RCLPY_MISSING."""
+    """The same mapping through rclpy (only the transport differs); needs the ``ros2`` extra
+    (see RCLPY_MISSING). Odometry is subscribed best effort, which matches reliable and
+    best-effort publishers alike (a reliable subscription never matches a best-effort
+    publisher, and some odometry sources publish best effort)."""
 
     def __init__(self, node: RobotInputs, ros: RosSide) -> None:
         try:  # ROS 2 is an optional dependency: only this backend needs it
@@ -123,6 +141,7 @@ class _RclpyTransport:
             from geometry_msgs.msg import Twist, TwistStamped, Vector3
             from nav_msgs.msg import Odometry
             from rclpy.executors import SingleThreadedExecutor
+            from rclpy.parameter import Parameter
             from rclpy.qos import (
                 DurabilityPolicy,
                 HistoryPolicy,
@@ -131,6 +150,7 @@ class _RclpyTransport:
                 qos_profile_sensor_data,
             )
             from rclpy.signals import SignalHandlerOptions
+            from rclpy.utilities import get_rmw_implementation_identifier
             from sensor_msgs.msg import LaserScan
             from std_msgs.msg import Header
         except ImportError as exc:
@@ -140,29 +160,56 @@ class _RclpyTransport:
             time=Time, header=Header, vector3=Vector3, twist=Twist, twist_stamped=TwistStamped
         )
         self._rclpy = rclpy
+        self._domain_id = ros.domain_id
         rclpy.init(domain_id=ros.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self._node = rclpy.create_node(ros.node_name, namespace=ros.namespace)
+        self._rmw = get_rmw_implementation_identifier()
+        overrides = [Parameter("use_sim_time", value=True)] if ros.use_sim_time else []
+        self._node = rclpy.create_node(
+            ros.node_name, namespace=ros.namespace, parameter_overrides=overrides
+        )
         reliable = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
             depth=10,
             reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.VOLATILE,
         )
+        best_effort = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=10,
+            reliability=ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.VOLATILE,
+        )
+        clock = self._node.get_clock()
         cmd_type = TwistStamped if ros.mapping.cmd_type == "twist_stamped" else Twist
         self._cmd = self._node.create_publisher(cmd_type, "cmd_vel", reliable)
-        self._node.create_subscription(
+        self._scan = self._node.create_subscription(
             LaserScan,
             "scan",
-            lambda m: node.on_ros_scan(m, receive_ns=time.time_ns()),
+            lambda m: node.on_ros_scan(m, receive_ns=clock.now().nanoseconds),
             qos_profile_sensor_data,
         )
-        self._node.create_subscription(
-            Odometry, "odom", lambda m: node.on_ros_odom(m, receive_ns=time.time_ns()), reliable
+        self._odom = self._node.create_subscription(
+            Odometry,
+            "odom",
+            lambda m: node.on_ros_odom(m, receive_ns=clock.now().nanoseconds),
+            best_effort,
         )
+        self._qos = {
+            "scan": "best_effort keep_last 5 (sensor data)",
+            "odom": "best_effort keep_last 10 (matches reliable and best-effort publishers)",
+            "cmd_vel": "reliable keep_last 10",
+        }
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self._node)
         self._spin = threading.Thread(target=self._executor.spin, name="rclpy", daemon=True)
         self._spin.start()
+        log.info(
+            "rclpy node %s on %s, domain %d: waiting for %s",
+            self.describe()["node"],
+            self._rmw,
+            self._domain_id,
+            ", ".join(self._topics().values()),
+        )
 
     def send_cmd(self, cmd: Cmd) -> None:
         stamp_ns = self._node.get_clock().now().nanoseconds
@@ -170,9 +217,46 @@ class _RclpyTransport:
             mapping.cmd_to_ros(cmd, self._mapping, stamp_ns=stamp_ns, types=self._types)
         )
 
+    def _topics(self) -> dict[str, str]:
+        return {
+            "scan": self._scan.topic_name,
+            "odom": self._odom.topic_name,
+            "cmd_vel": self._cmd.topic_name,
+        }
+
     def describe(self) -> dict[str, Any]:
         ns = self._node.get_namespace()
-        return {"node": f"{ns.rstrip('/')}/{self._node.get_name()}", "rmw": "rclpy"}
+        return {
+            "node": f"{ns.rstrip('/')}/{self._node.get_name()}",
+            "rmw": self._rmw,
+            "domain": self._domain_id,
+            "namespace": ns,
+            "topics": self._topics(),
+            "qos": self._qos,
+        }
+
+    def diagnose(self, stream: str) -> str:
+        """Why nothing may arrive on ``stream`` ("scan" | "odom"): what the ROS graph shows."""
+        topic = self._topics()[stream]
+        pubs = self._node.get_publishers_info_by_topic(topic)
+        seen = sorted(
+            name
+            for name, types in self._node.get_topic_names_and_types()
+            if name.rsplit("/", 1)[-1] == stream and name != topic  # not our own subscription
+        )
+        where = (
+            f"{topic} on {self._rmw}, domain {self._domain_id}, namespace "
+            f"{self._node.get_namespace()}, subscribed {self._qos[stream]}"
+        )
+        if pubs:
+            qos = ", ".join(
+                f"{p.node_namespace.rstrip('/')}/{p.node_name} "
+                f"{p.qos_profile.reliability.name.lower()}"
+                for p in pubs
+            )
+            return f"{where}: {len(pubs)} publisher(s) ({qos}) but no message mapped"
+        others = f"; the graph has {seen} (another namespace?)" if seen else ""
+        return f"{where}: no publisher (wrong domain, namespace or RMW?){others}"
 
     def close(self) -> None:
         self._executor.shutdown()

@@ -30,6 +30,7 @@ COUNTERS: Mapping[str, str] = {
     "commanded_excess": "a command beyond the robot's limits (clamped by the base before use)",
     "fallbacks": "a tick whose QP was infeasible or failed: the agent applied its braking fallback",
     "watchdog_stops": "a robot stopped because its last command was older than the watchdog",
+    "liveliness_stops": "a robot stopped at once because its agent's liveliness token went away",
     "hold_stops": "a robot-tick held at rest: its last command was older than --hold-max-s",
     "mapping_errors": "a ROS 2 message the hardware adapter could not map (bad frame or values)",
 }

@@ -35,6 +35,7 @@ from swarm.keys import Keys
 from swarm.messages import Assignment, Cmd, JoinRequest, Odom, Scan
 from swarm.scenario import load_scenario
 from swarm.session import client_config, open_session, router_config
+from tests.fakes.ros import STAMP_NS, laser_scan, odometry
 from tests.fakes.turtlebot import CMD_KEY, ODOM_KEY, SCAN_KEY, attachment
 from tests.integration.procs import ENV, Proc, endpoint, processes, wait_until
 
@@ -92,7 +93,7 @@ def test_agent_drives_the_fake_turtlebot_and_the_watchdog_stops_it(tmp_path: Pat
     (obs_x, obs_y), obs_r = scenario.obstacles[0].center_m, scenario.obstacles[0].radius_m
     assert (obs_r, scenario.robot.radius_m) == (OBSTACLE_RADIUS_M, ROBOT_RADIUS_M)
     ox, oy = _odom_from_world(obs_x, obs_y)
-    t_start = time.monotonic()
+    time.monotonic()
     with processes(tmp_path) as procs:
         procs.append(Proc("router", ["-m", "swarm", "router", "--listen", swarm_ep], tmp_path))
         procs.append(Proc("rmw_zenohd", ["-m", "swarm", "router", "--listen", ros_ep], tmp_path))
@@ -141,8 +142,8 @@ def test_agent_drives_the_fake_turtlebot_and_the_watchdog_stops_it(tmp_path: Pat
             tokens = [str(r.ok.key_expr) for r in s.liveliness().get("@ros2_lv/0/**") if r.ok]
         kinds = sorted(tok.split("/")[5] for tok in tokens)
         assert kinds == ["MP", "MS", "MS", "NN"], tokens
-        assert any(tok.endswith("/NN/%/%/safeswarm_hw_adapter") for tok in tokens)
-        assert any(f"/MP/%/%/safeswarm_hw_adapter/%cmd_vel/{CMD_KEY.split('/', 2)[2]}/" in tok
+        assert any(tok.endswith("/NN/%/%/safeswarm_hw_0") for tok in tokens)
+        assert any(f"/MP/%/%/safeswarm_hw_0/%cmd_vel/{CMD_KEY.split('/', 2)[2]}/" in tok
                    for tok in tokens)  # fmt: skip
 
         agent = Proc("agent", ["-m", "agent", "--id", "0", "--connect", swarm_ep], tmp_path)
@@ -184,37 +185,56 @@ def test_agent_drives_the_fake_turtlebot_and_the_watchdog_stops_it(tmp_path: Pat
         assert cmds and all(r["attachment_ok"] for r in cmds)
         assert max(abs(r["v"]) for r in cmds) <= scenario.robot.v_max_mps + 1e-12
 
-        agent.signal(signal.SIGKILL)
-        t_kill = time.monotonic()
-        adapter.wait_log('"event": "watchdog_stop"', timeout_s=5.0)
-
-        def zero_reached_the_robot() -> bool:
-            return any(
-                r["kind"] == "cmd" and r["t"] > t_kill and (r["v"], r["w"]) == (0.0, 0.0)
-                for r in _records(out)
-            )
-
-        wait_until(zero_reached_the_robot, timeout_s=5.0, what="the watchdog's zero command")
-        cmds = [r for r in _records(out) if r["kind"] == "cmd"]
-        *agent_cmds, zero = cmds
-        last = agent_cmds[-1]  # the agent's last command to reach the robot
-        assert (zero["v"], zero["w"]) == (0.0, 0.0) and zero["t"] > t_kill
-        assert (last["v"], last["w"]) != (0.0, 0.0), "the agent's last command was a stop"
-        gap_s = zero["t"] - last["t"]
-        print(
-            f"watchdog: zero command {gap_s * 1e3:.1f} ms after the last non-zero command "
-            f"(v={last['v']:.2e} m/s, ω={last['w']:.2e} rad/s) reached the robot, "
-            f"{(zero['t'] - t_kill) * 1e3:.1f} ms after SIGKILL; {len(agent_cmds)} agent "
-            f"commands in {t_kill - t_agent:.1f} s; test {time.monotonic() - t_start:.1f} s"
-        )
-        assert gap_s < 0.5
+        _check_stops(agent, adapter, out, t_agent=t_agent)
         assert adapter.stop() == 0
     log_text = adapter.log_path.read_text()
     line = next(ln for ln in log_text.splitlines() if '"event": "stopped"' in ln)
     stats = json.loads(line[line.index("{") :])
     print(f"adapter counters: {stats}")
     assert stats["decode_errors"] == 0 and stats["mapping_errors"] == 0
-    assert stats["watchdog_stops"] == 1 and stats["joins"] == 1
+    assert stats["watchdog_stops"] == 1 and stats["liveliness_stops"] == 1
+    assert stats["joins"] == 1
+
+
+def _check_stops(agent: Proc, adapter: Proc, out: Path, *, t_agent: float) -> None:
+    """The two ways a robot stops when its agent does: SIGSTOP (the agent is frozen, its token
+    stays) → the watchdog's zero within 0.5 s of the last command; then, resumed and killed
+    (SIGKILL: its token goes) → a zero at the robot within 0.1 s of the kill."""
+
+    def cmds_after(t: float) -> list[dict[str, Any]]:
+        return [r for r in _records(out) if r["kind"] == "cmd" and r["t"] > t]
+
+    agent.signal(signal.SIGSTOP)
+    t_freeze = time.monotonic()
+    adapter.wait_log('"event": "watchdog_stop"', timeout_s=5.0)
+    wait_until(
+        lambda: any((r["v"], r["w"]) == (0.0, 0.0) for r in cmds_after(t_freeze)),
+        timeout_s=5.0,
+        what="the watchdog's zero command",
+    )
+    before = [r for r in _records(out) if r["kind"] == "cmd" and r["t"] <= t_freeze]
+    zero = next(r for r in cmds_after(t_freeze) if (r["v"], r["w"]) == (0.0, 0.0))
+    agent_cmds = [r for r in _records(out) if r["kind"] == "cmd" and r["t"] < zero["t"]]
+    gap_s = zero["t"] - agent_cmds[-1]["t"]
+    print(
+        f"SIGSTOP: watchdog zero {gap_s * 1e3:.1f} ms after the agent's last command reached the "
+        f"robot ({len(before)} agent commands in {t_freeze - t_agent:.1f} s)"
+    )
+    assert gap_s < 0.5
+
+    agent.signal(signal.SIGCONT)
+    t_thaw = time.monotonic()
+    wait_until(lambda: len(cmds_after(t_thaw)) >= 10, timeout_s=10.0, what="the agent to resume")
+    agent.signal(signal.SIGKILL)
+    t_kill = time.monotonic()
+    adapter.wait_log('"event": "liveliness_stop"', timeout_s=5.0)
+    wait_until(lambda: cmds_after(t_kill), timeout_s=5.0, what="the liveliness zero command")
+    time.sleep(0.3)  # anything later would come after it
+    last = cmds_after(t_kill)[-1]
+    delay_s = last["t"] - t_kill
+    print(f"SIGKILL: zero command at the robot {delay_s * 1e3:.1f} ms after the kill")
+    assert (last["v"], last["w"]) == (0.0, 0.0)
+    assert delay_s <= 0.1
 
 
 def _alive(session: zenoh.Session, keys: Keys, *, at_least: int = 1) -> list[str]:
@@ -266,6 +286,8 @@ def test_join_tokens_clamp_and_watchdog_in_process(caplog: pytest.LogCaptureFixt
 
         ros.declare_subscriber(CMD_KEY, on_cmd)
         node, stop, thread = _in_process_adapter(swarm_ep=swarm_ep, ros_ep=ros_ep, scenario="brake")
+        feeding = threading.Thread(target=_feed_robot, args=(ros, stop), daemon=True)
+        feeding.start()
         try:
             alive = wait_until(
                 lambda: _alive(sw, keys, at_least=2),
@@ -284,7 +306,9 @@ def test_join_tokens_clamp_and_watchdog_in_process(caplog: pytest.LogCaptureFixt
 
             assert ask(1) == []  # another robot's: silent
             (a,) = ask(0)
-            assert a.ok and a.id == 0 and a.clock == "realtime" and a.t0_s == pytest.approx(1.0)
+            # t_s is ROS time: the trajectory starts start_delay_s (1 s) after the odometry's stamp
+            assert a.ok and a.id == 0 and a.clock == "realtime"
+            assert a.t0_s == pytest.approx(STAMP_NS / 1e9 + 1.0)
             assert a.scenario["robots"][0]["start"] == {"x_m": -2.0, "y_m": 0.0, "theta_rad": 0.0}
             assert a.scenario["mode"] == "brake"
             (b,) = ask(0)  # claimed and not yet driven: refused
@@ -295,7 +319,8 @@ def test_join_tokens_clamp_and_watchdog_in_process(caplog: pytest.LogCaptureFixt
             wait_until(_matched(pub), timeout_s=5.0, what="the adapter's cmd_vel subscriber")
             claim = token_attachment(a.token)  # what an agent carries with every command
             for i in range(25):
-                cmd = Cmd(t_s=0.02 * i, tick=i, v_mps=1.0, omega_radps=-4.0).encode()
+                t_s = STAMP_NS / 1e9 + 0.02 * i  # on the robot's clock, as an agent stamps them
+                cmd = Cmd(t_s=t_s, tick=i, v_mps=1.0, omega_radps=-4.0).encode()
                 pub.put(cmd, attachment=claim)
                 pub.put(cmd)  # no token (any Zenoh client): refused and counted
                 time.sleep(0.02)  # the subject: commands at 50 Hz, as an agent sends them
@@ -317,7 +342,21 @@ def test_join_tokens_clamp_and_watchdog_in_process(caplog: pytest.LogCaptureFixt
         finally:
             stop.set()
             thread.join(5.0)
+            feeding.join(5.0)
         assert not thread.is_alive()
+
+
+def _feed_robot(ros: zenoh.Session, stop: threading.Event) -> None:
+    """A robot's /odom and /scan at 20 Hz, all stamped STAMP_NS, until ``stop``: the adapter
+    serves the join only once its robot's messages flow."""
+    pub_odom, pub_scan = ros.declare_publisher(ODOM_KEY), ros.declare_publisher(SCAN_KEY)
+    odom = mapping.encode_cdr(odometry(x=1.0, y=2.0, yaw=0.5), mapping.ODOMETRY)
+    scan = mapping.encode_cdr(laser_scan([1.0, 2.0]), mapping.LASER_SCAN)
+    seq = 0
+    while not stop.wait(0.05):
+        seq += 1
+        pub_odom.put(odom, attachment=attachment(seq, bytes(16)))
+        pub_scan.put(scan, attachment=attachment(seq, bytes(16)))
 
 
 def test_without_a_scenario_the_adapter_serves_no_join() -> None:

@@ -139,7 +139,8 @@ def test_bad_scans_are_refused(kwargs: dict[str, Any], match: str) -> None:
 # --- time and ticks ----------------------------------------------------------------------------
 
 
-def test_t_s_counts_from_the_first_stamp_and_ticks_count_per_stream() -> None:
+def test_t_s_is_ros_time_and_ticks_count_per_stream() -> None:
+    """t_s is the stamp itself (one time base for every adapter), whatever came first."""
     config, state = MappingConfig(), MappingState()
     odom0, state = mapping.odom_from_ros(odometry(stamp_ns=STAMP_NS), state, config)
     scan0, state = mapping.scan_from_ros(
@@ -149,8 +150,10 @@ def test_t_s_counts_from_the_first_stamp_and_ticks_count_per_stream() -> None:
     scan1, state = mapping.scan_from_ros(
         laser_scan([1.0], stamp_ns=STAMP_NS + 205_000_000), state, config
     )
-    assert (odom0.t_s, odom1.t_s) == (0.0, pytest.approx(0.02, abs=1e-12))
-    assert (scan0.t_s, scan1.t_s) == (pytest.approx(0.005), pytest.approx(0.205, abs=1e-12))
+    t0_s = STAMP_NS / 1_000_000_000
+    # float64 at 1.7e9 s resolves 2.4e-7 s: far below any period the agents compare.
+    assert (odom0.t_s, odom1.t_s) == (t0_s, pytest.approx(t0_s + 0.02, abs=1e-6))
+    assert (scan0.t_s, scan1.t_s) == pytest.approx((t0_s + 0.005, t0_s + 0.205), abs=1e-6)
     assert (odom0.tick, odom1.tick, scan0.tick, scan1.tick) == (0, 1, 0, 1)
     assert state.odom_tick == 2 and state.scan_tick == 2
 
@@ -161,7 +164,18 @@ def test_receive_time_source_and_unstamped_messages() -> None:
     config, state = MappingConfig(time_source="receive"), MappingState()
     a, state = mapping.odom_from_ros(odometry(stamp_ns=0), state, config, receive_ns=10**9)
     b, state = mapping.odom_from_ros(odometry(stamp_ns=0), state, config, receive_ns=15 * 10**8)
-    assert (a.t_s, b.t_s) == (0.0, 0.5)
+    assert (a.t_s, b.t_s) == (1.0, 1.5)
+
+
+def test_adapters_started_apart_share_one_time_base() -> None:
+    """Two adapters whose first messages are 3 s apart stamp the same instant alike."""
+    config = MappingConfig()
+    _, early = mapping.odom_from_ros(odometry(stamp_ns=STAMP_NS), MappingState(), config)
+    late = MappingState()
+    at_ns = STAMP_NS + 3_000_000_000
+    a, _ = mapping.odom_from_ros(odometry(stamp_ns=at_ns), early, config)
+    b, _ = mapping.odom_from_ros(odometry(stamp_ns=at_ns), late, config)
+    assert a.t_s == b.t_s
 
 
 # --- /odom → Odom ------------------------------------------------------------------------------
@@ -313,7 +327,7 @@ def test_laser_scan_cdr_round_trip_field_by_field() -> None:
     assert scan.angle_min_rad == pytest.approx(-0.5) and scan.angle_increment_rad == pytest.approx(
         0.1
     )
-    assert (scan.t_s, scan.tick, state.scan_tick) == (0.0, 0, 1)
+    assert (scan.t_s, scan.tick, state.scan_tick) == (STAMP_NS / 1_000_000_000, 0, 1)
 
 
 def test_odometry_cdr_round_trip_field_by_field() -> None:
