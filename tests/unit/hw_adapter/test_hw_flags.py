@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
-from hw_adapter.cli import MAPPING_FLAGS, build_parser
+import pytest
+
+from hw_adapter.cli import MAPPING_FLAGS, build_parser, refused_flags
 from hw_adapter.mapping import MappingConfig
+from hw_adapter.node import HwNodeConfig
 from swarm.config.flags import config_values
+from swarm.session import SessionConfig
 
 
 def test_hw_adapter_mapping_flags_mirror_mapping_config() -> None:
@@ -17,3 +21,29 @@ def test_hw_adapter_mapping_flags_mirror_mapping_config() -> None:
         **config_values(build_parser().parse_args(["--id", "0"]), MAPPING_FLAGS)
     )
     assert defaults == MappingConfig()
+
+
+@pytest.mark.parametrize(
+    ("argv", "refused"),
+    [
+        (["--backend", "rclpy", "--ros-connect", "tcp/10.0.0.2:7447"], "--ros-connect"),
+        (["--backend", "rclpy", "--ros-mode", "peer"], "--ros-mode"),
+        (["--backend", "rmw_zenoh", "--use-sim-time"], "--use-sim-time"),
+        (["--backend", "rclpy", "--use-sim-time"], None),
+        (["--backend", "rmw_zenoh", "--ros-mode", "peer"], None),
+    ],
+)
+def test_flags_of_the_other_backend_are_refused(argv: list[str], refused: str | None) -> None:
+    error = refused_flags(build_parser().parse_args(["--id", "0", *argv]))
+    if refused is None:
+        assert error is None
+    else:
+        assert error is not None and refused in error and "applies to --backend" in error
+
+
+def test_node_names_are_unique_per_robot() -> None:
+    configs = [
+        HwNodeConfig(robot_id=k, swarm_session=SessionConfig(), ros_session=SessionConfig())
+        for k in (0, 1)
+    ]
+    assert [c.node_name for c in configs] == ["safeswarm_hw_0", "safeswarm_hw_1"]
