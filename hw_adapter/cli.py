@@ -54,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 # ROS 2 domain ids: 0 to 232 (the DDS port mapping leaves no room above).
 DOMAIN_ID = Number(int, lo=0, hi=232)
+MOUNT_M = Number(float, lo=-1.0, hi=1.0)  # a laser within a metre of base_link
 
 # MappingConfig fields set by a flag of the same name (its type and default from the class).
 MAPPING_FLAGS = (
@@ -61,6 +62,8 @@ MAPPING_FLAGS = (
     "cmd_frame_id",
     "time_source",
     "min_range_floor_m",
+    "scan_x_m",
+    "scan_y_m",
     "scan_yaw_offset_rad",
 )
 
@@ -124,9 +127,16 @@ def _add_ros_arguments(p: argparse.ArgumentParser) -> None:
             "time_source": "t_s from the messages' header.stamp, or from their receive time",
             "min_range_floor_m": "returns below max(range_min, this) are no return",
             "scan_yaw_offset_rad": "lidar mount yaw in the body frame",
+            "scan_x_m": "lidar mount x in base_link (a Burger's base_scan: -0.032)",
+            "scan_y_m": "lidar mount y in base_link",
         },
         choices={"cmd_type": CMD_TYPES, "time_source": TIME_SOURCES},
-        types={"min_range_floor_m": non_negative_float, "scan_yaw_offset_rad": angle_rad},
+        types={
+            "min_range_floor_m": non_negative_float,
+            "scan_yaw_offset_rad": angle_rad,
+            "scan_x_m": MOUNT_M,
+            "scan_y_m": MOUNT_M,
+        },
     )
 
 

@@ -15,7 +15,10 @@ Conventions (DESIGN.md, Frames and units):
 
 * **Scan**: beam i is at ``angle_min + i·angle_increment`` in the body frame (x forward, y
   left), ``inf`` = no return. A ROS scan has the same convention in the laser frame; the mount
-  yaw ``scan_yaw_offset_rad`` (TurtleBot3: 0) rotates it into the body frame. NaN, negative,
+  yaw ``scan_yaw_offset_rad`` (TurtleBot3: 0) rotates it into the body frame, and its position
+  (``scan_x_m``, ``scan_y_m``; a Burger's ``base_scan`` is 3.2 cm behind ``base_link``) moves
+  every return to where it is from ``base_link`` (:func:`swarm.geometry.recentre_ranges`: exact
+  range, bearing to the nearest beam; the band widens by the mount's distance). NaN, negative,
   out-of-range values and returns below ``max(range_min, min_range_floor_m)`` become ``inf``
   (an LDS-02 reports ``range_min = 0`` and 0.0 for "no echo"). Any beam count is accepted (the
   LDS-02 varies from scan to scan); a scan whose last beam wraps onto the first (``angle_max =
@@ -51,6 +54,7 @@ from swarm.config.validate import real_field, string_field
 from swarm.geometry import (
     Pose2,
     is_return,  # the one "no return" rule
+    recentre_ranges,  # a scan from the laser's mount as seen from base_link
     wrap_angle,  # one angle convention, (−π, π], for the whole project
 )
 from swarm.messages import Cmd, Odom, Scan
@@ -67,6 +71,7 @@ TWO_PI = 2.0 * math.pi
 # this much, so a scan is cut to the beams that fit in 2π + this.
 _FULL_TURN_SLACK_RAD = 1e-6
 _NS_PER_S = 1_000_000_000
+BURGER_SCAN_X_M = -0.032  # base_scan in base_link on a TurtleBot3 Burger
 
 
 class MappingError(ValueError):
@@ -112,6 +117,10 @@ class MappingConfig:
     start: Pose2 = field(default_factory=Pose2)
     time_source: str = "header"  # "header": header.stamp; "receive": the caller's receive time
     min_range_floor_m: float = 0.05  # returns below max(range_min, this) are no return
+    # The laser's mount in the body frame (base_link); a Burger's base_scan is 3.2 cm behind
+    # base_link (turtlebot3_description). Applied where its ranges become body-frame points.
+    scan_x_m: float = BURGER_SCAN_X_M
+    scan_y_m: float = 0.0
     scan_yaw_offset_rad: float = 0.0  # yaw of the laser frame in the body frame (mounting)
     cmd_type: str = "twist_stamped"  # "twist_stamped" (TurtleBot3 on Jazzy) | "twist"
     cmd_frame_id: str = "base_link"  # header.frame_id of a TwistStamped
@@ -121,6 +130,8 @@ class MappingConfig:
         string_field(self, "cmd_type", choices=tuple(CMD_TYPES))
         real_field(self, "min_range_floor_m", lo=0.0)
         real_field(self, "scan_yaw_offset_rad")
+        real_field(self, "scan_x_m", lo=-1.0, hi=1.0)
+        real_field(self, "scan_y_m", lo=-1.0, hi=1.0)
 
 
 @dataclass(frozen=True)
@@ -214,11 +225,19 @@ def scan_from_ros(
     with np.errstate(invalid="ignore"):  # NaN compares False: no return
         valid = is_return(ranges, range_min, range_max)
     out = np.where(valid, ranges, np.float32(np.inf)).astype("<f4")
+    angle_min_body = wrap_angle(angle_min + config.scan_yaw_offset_rad)
+    mount_m = (config.scan_x_m, config.scan_y_m)
+    if mount_m != (0.0, 0.0):  # the wire's scan is seen from base_link (DESIGN.md, Frames)
+        out = recentre_ranges(
+            out, angle_min_rad=angle_min_body, angle_increment_rad=inc, origin_m=mount_m
+        ).astype("<f4")
+        reach_m = math.hypot(*mount_m)
+        range_min, range_max = max(0.0, range_min - reach_m), range_max + reach_m
     t_s = _time(msg.header, config, receive_ns)
     scan = Scan(
         t_s=t_s,
         tick=state.scan_tick,
-        angle_min_rad=wrap_angle(angle_min + config.scan_yaw_offset_rad),
+        angle_min_rad=angle_min_body,
         angle_increment_rad=inc,
         range_min_m=range_min,
         range_max_m=range_max,

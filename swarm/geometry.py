@@ -7,7 +7,8 @@ Pure code: no I/O, no clock.
   ``world_from_body`` (:func:`world_from_body`, a 3×3 homogeneous matrix):
   p_world = R(θ)·p_body + (x_m, y_m). :func:`body_to_world` applies it to points.
 - Scans: :func:`is_return` is the one "no return" rule; :func:`scan_points_body` and
-  :func:`scan_points_world` turn the returns of a scan into points.
+  :func:`scan_points_world` turn the returns of a scan into points; :func:`recentre_ranges`
+  moves a scan taken at a sensor's mount to the body origin (or back).
 - Distances: :func:`min_pair_distance_m` (one snapshot of N points) and
   :func:`pairwise_min_distance_m` (a time series), both on squared distances dx² + dy².
 
@@ -254,6 +255,42 @@ def scan_points_world(
     """The returns of one scan as (K, 2) world-frame points, the sensor at ``pose``
     (x_m, y_m, theta_rad): :func:`body_to_world` of :func:`scan_points_body`."""
     return body_to_world(scan_points_body(ranges_m, beams), pose)
+
+
+def recentre_ranges(
+    ranges_m: np.ndarray,
+    *,
+    angle_min_rad: float,
+    angle_increment_rad: float,
+    origin_m: tuple[float, float],
+) -> np.ndarray:
+    """A scan taken from ``origin_m`` (the sensor's position in the body frame, its beams
+    already in body-frame angles) as the scan seen from the body origin, on the same beams.
+
+    Each return becomes the body-frame point origin + r·(cos a, sin a); its range from the
+    origin is exact and it goes to the beam nearest its bearing (within half an increment;
+    the nearest return wins a beam that two reach, a beam that none reaches is no return).
+    A return whose bearing falls outside a partial scan's beams is left out. Returns in, float64
+    ranges out (``inf`` = no return); an ``origin_m`` of (0, 0) returns the ranges unchanged.
+    The inverse, a body-origin scan as a sensor would see it, is ``origin_m`` negated."""
+    r = np.asarray(ranges_m, dtype=np.float64)
+    if origin_m == (0.0, 0.0):
+        return r.copy()
+    n = r.size
+    inc = float(angle_increment_rad)
+    hit = np.isfinite(r)
+    angles = beam_angles_rad(n, angle_min_rad=angle_min_rad, angle_increment_rad=inc)[hit]
+    px = origin_m[0] + r[hit] * np.cos(angles)
+    py = origin_m[1] + r[hit] * np.sin(angles)
+    # bearing past angle_min in [−inc/2, 2π − inc/2): beam 0 takes half a beam either side
+    offset = np.mod(np.arctan2(py, px) - angle_min_rad + inc / 2, 2.0 * math.pi) - inc / 2
+    beam = np.rint(offset / inc).astype(np.int64)
+    full_turn = n * inc >= 2.0 * math.pi - 1e-6
+    beam = np.mod(beam, n) if full_turn else beam
+    inside = (beam >= 0) & (beam < n)
+    out = np.full(n, np.inf)
+    np.minimum.at(out, beam[inside], np.hypot(px, py)[inside])
+    return out
 
 
 # ------------------------------------------------------------------------------------------------

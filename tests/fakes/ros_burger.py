@@ -44,6 +44,10 @@ def main(argv: Sequence[str]) -> int:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--start", type=float, nargs=3, default=(0.0, 0.0, 0.0))
     p.add_argument("--obstacle", type=float, nargs=3, action="append", default=[])
+    # A person: a disc (x, y, radius) that walks at (vx, vy) for a while, from the robot's
+    # first moving command on.
+    p.add_argument("--walker", type=float, nargs=3, default=None)
+    p.add_argument("--walk", type=float, nargs=3, default=(0.0, 0.0, 0.0))  # vx, vy, duration_s
     p.add_argument("--laser-x-m", type=float, default=BURGER_LASER_X_M)
     p.add_argument("--odom-qos", choices=["reliable", "best_effort"], default="reliable")
     p.add_argument("--odom-hz", type=float, default=50.0)
@@ -54,6 +58,7 @@ def main(argv: Sequence[str]) -> int:
     out = args.out.open("w", buffering=1)
     lock = threading.Lock()
     cmd = [0.0, 0.0]
+    moving_since: list[float] = []  # monotonic time of the first non-zero command
 
     def log(**record: Any) -> None:
         with lock:
@@ -65,6 +70,8 @@ def main(argv: Sequence[str]) -> int:
         w = min(max(msg.twist.angular.z, -OMEGA_MAX_RADPS), OMEGA_MAX_RADPS)
         with lock:
             cmd[:] = [v, w]
+            if (v, w) != (0.0, 0.0) and not moving_since:
+                moving_since.append(now)
         log(kind="cmd", t=now, v=v, w=w, frame=msg.header.frame_id)
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # domain from $ROS_DOMAIN_ID
@@ -94,6 +101,15 @@ def main(argv: Sequence[str]) -> int:
                 v, w = cmd
             pose = integrate_unicycle(pose, np.array([v]), np.array([w]), dt)
             x, y, th = (float(c) for c in pose[0])
+            discs, disc_r = obstacles, radii
+            if args.walker is not None:
+                vx, vy, walk_s = args.walk
+                with lock:
+                    since = moving_since[0] if moving_since else None
+                walked_s = 0.0 if since is None else min(time.monotonic() - since, walk_s)
+                person = (args.walker[0] + vx * walked_s, args.walker[1] + vy * walked_s)
+                discs = np.vstack([obstacles, [person]])
+                disc_r = np.append(radii, args.walker[2])
             stamp = node.get_clock().now().to_msg()
             odom = Odometry()
             odom.header.stamp, odom.header.frame_id = stamp, "odom"
@@ -110,9 +126,9 @@ def main(argv: Sequence[str]) -> int:
                 ranges = cast_scans(
                     model,
                     poses=laser,
-                    circle_centers_m=obstacles,
-                    circle_radii_m=radii,
-                    owner=np.full(len(radii), -1),
+                    circle_centers_m=discs,
+                    circle_radii_m=disc_r,
+                    owner=np.full(len(disc_r), -1),
                 )[0].astype(np.float32)
                 scan = LaserScan()
                 scan.header.stamp, scan.header.frame_id = stamp, "base_scan"
@@ -123,6 +139,8 @@ def main(argv: Sequence[str]) -> int:
                 scan.ranges = ranges.tolist()
                 pub_scan.publish(scan)
                 log(kind="pose", t=time.monotonic(), x=x, y=y, th=th, v=v, w=w)
+            if args.walker is not None:
+                log(kind="walker", t=time.monotonic(), x=x, y=y, px=person[0], py=person[1])
             tick += 1
             next_t += dt
             time.sleep(max(0.0, next_t - time.monotonic()))

@@ -28,7 +28,7 @@ import pytest
 import zenoh
 
 from hw_adapter import mapping
-from hw_adapter.mapping import velocity_from_cdr
+from hw_adapter.mapping import MappingConfig, velocity_from_cdr
 from hw_adapter.node import HwNode, HwNodeConfig
 from swarm.join import token_attachment
 from swarm.keys import Keys
@@ -131,6 +131,8 @@ def test_agent_drives_the_fake_turtlebot_and_the_watchdog_stops_it(tmp_path: Pat
                 ros_ep,
                 "--scenario",
                 "brake",
+                "--scan-x-m",
+                "0",  # the fake robot casts its scan from base_link
             ],
             tmp_path,
         )
@@ -260,6 +262,7 @@ def _in_process_adapter(
         swarm_session=client_config([swarm_ep]),
         ros_session=client_config([ros_ep]),
         scenario=load_scenario(scenario) if scenario else None,
+        mapping=MappingConfig(scan_x_m=0.0),  # the tests' scans come from base_link
     )
     node, stop = HwNode(config), threading.Event()
     thread = threading.Thread(target=node.run, args=(stop,), daemon=True)

@@ -62,7 +62,7 @@ def test_agent_drives_a_ros2_burger_through_rclpy(tmp_path: Path) -> None:
     ox, oy = obstacle.center_m[0] - start.x_m, obstacle.center_m[1] - start.y_m
     with processes(tmp_path) as procs:
         procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
-        burger = ["-m", "tests.fakes.ros_burger", "--out", str(out), "--laser-x-m", "0"]
+        burger = ["-m", "tests.fakes.ros_burger", "--out", str(out)]  # base_scan 3.2 cm back
         burger += ["--obstacle", str(ox), str(oy), str(obstacle.radius_m)]
         procs.append(Proc("burger", burger, tmp_path, env=env))
         adapter = Proc("hw", _hw(ep, "--scenario", "brake"), tmp_path, env=env)
@@ -91,9 +91,10 @@ def test_agent_drives_a_ros2_burger_through_rclpy(tmp_path: Path) -> None:
         poses = [r for r in _records(out) if r["kind"] == "pose"]
         centre_m = min(math.hypot(r["x"] - ox, r["y"] - oy) for r in poses)
         surface_m = centre_m - obstacle.radius_m
-        print(f"\nrclpy brake: centre {surface_m:.3f} m from the obstacle's surface at the closest")
-        # r + margin = 0.20 m, 2 cm of slack for the realtime loop (as on the rmw_zenoh robot)
-        assert surface_m > scenario.robot.radius_m + scenario.robot.safety_margin_m - 0.02
+        print(f"\nrclpy brake: centre {surface_m:.4f} m from the obstacle's surface at the closest")
+        # r + margin = 0.20 m; 1 cm of slack for the realtime loop (odometry → agent → adapter →
+        # robot latency); without the laser's mount applied it is 0.168 m (issue 20)
+        assert surface_m > scenario.robot.radius_m + scenario.robot.safety_margin_m - 0.01
         cmds = [r for r in _records(out) if r["kind"] == "cmd"]
         assert cmds and all(r["frame"] == "base_link" for r in cmds)
         _check_stops(agent, adapter, out, t_agent=t_agent)
@@ -136,3 +137,34 @@ def test_a_robot_not_found_is_named_within_3_s(
         assert t_warn - t_start <= 3.0
         assert expect in warning and "best_effort" in warning and "namespace" in warning
         assert '"event": "ready"' not in adapter.log()
+
+
+def test_a_person_walking_in_never_touches_the_burger(tmp_path: Path) -> None:
+    """Brake on the Burger (base_scan 3.2 cm behind base_link): a person (a 0.2 m disc) walks
+    at the robot along its line at 0.1 m/s for 14 s; the robot stops and backs off, and
+    never touches them."""
+    ep, out, env = endpoint(), tmp_path / "robot.jsonl", ros_env()
+    person_r_m, robot_r_m = 0.2, load_scenario("brake").robot.radius_m
+    with processes(tmp_path) as procs:
+        procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
+        burger = ["-m", "tests.fakes.ros_burger", "--out", str(out)]
+        burger += ["--walker", "1.6", "0.0", str(person_r_m), "--walk", "-0.1", "0.0", "14.0"]
+        procs.append(Proc("burger", burger, tmp_path, env=env))
+        adapter = Proc("hw", _hw(ep, "--scenario", "brake"), tmp_path, env=env)
+        procs.append(adapter)
+        adapter.wait_log('"event": "ready"', timeout_s=30.0)
+        procs.append(Proc("agent", ["-m", "agent", "--id", "0", "--connect", ep], tmp_path))
+
+        def walked() -> bool:
+            rows = [r for r in _records(out) if r["kind"] == "walker"]
+            return len(rows) > 1 and rows[-1]["px"] <= 1.6 - 0.1 * 14.0 + 1e-9
+
+        wait_until(walked, timeout_s=60.0, what="the person to finish walking", procs=procs)
+        time.sleep(1.0)  # the subject: a second standing still in front of the robot
+    rows = [r for r in _records(out) if r["kind"] == "walker"]
+    gap_m = min(math.hypot(r["x"] - r["px"], r["y"] - r["py"]) for r in rows)
+    clearance_m = gap_m - person_r_m - robot_r_m
+    backed_m = max(r["x"] for r in rows) - rows[-1]["x"]
+    print(f"\nperson at 0.1 m/s: min clearance {clearance_m:.4f} m, robot backed {backed_m:.3f} m")
+    assert clearance_m > 0.0, "the person touched the robot"
+    assert backed_m > 0.3  # it backed away, not only stopped

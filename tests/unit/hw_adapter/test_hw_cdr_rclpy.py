@@ -38,6 +38,9 @@ RCLPY = {
 }
 CDR_HEADER = 4  # the encapsulation header; alignment counts from after it
 
+# The scans of these tests come from a laser at base_link (the mount is tested on its own).
+AT_BASE = MappingConfig(scan_x_m=0.0)
+
 
 def to_rclpy(msg: Any, cls: type) -> Any:
     """A rosbags message as the rclpy class ``cls``, field by field (nested messages too)."""
@@ -116,7 +119,7 @@ def test_laser_scan_bytes_equal_rclpys_and_decode_both_ways() -> None:
     for _ in range(5):
         theirs = serialize_message(to_rclpy(ros, LaserScan))
         assert_same_bytes(ours, theirs, [("base_scan", 4)])
-        scan, _ = mapping.scan_from_cdr(theirs, MappingState(), MappingConfig())
+        scan, _ = mapping.scan_from_cdr(theirs, MappingState(), AT_BASE)
         np.testing.assert_array_equal(
             scan.ranges_m, np.float32([0.5, np.inf, np.inf, np.inf, 3.4, 2.0, np.inf, np.inf])
         )

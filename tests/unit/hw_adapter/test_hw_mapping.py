@@ -21,6 +21,9 @@ from swarm.geometry import Pose2
 from swarm.messages import Cmd, Odom, Scan
 from tests.fakes.ros import STAMP_NS, TS, laser_scan, odometry
 
+# The scans of these tests come from a laser at base_link (the mount is tested on its own).
+AT_BASE = MappingConfig(scan_x_m=0.0)
+
 
 def _points(angles: np.ndarray, ranges: np.ndarray) -> np.ndarray:
     """Finite returns as sorted body-frame points (an order-free comparison of two scans)."""
@@ -38,7 +41,7 @@ def _angles(scan: Scan) -> np.ndarray:
 
 def test_no_return_values_become_inf_and_range_min_zero_uses_the_floor() -> None:
     ros = laser_scan([1.0, np.nan, np.inf, 0.0, 0.03, 3.6, -1.0, 0.5, 0.05, 3.5])
-    scan, _ = mapping.scan_from_ros(ros, MappingState(), MappingConfig())
+    scan, _ = mapping.scan_from_ros(ros, MappingState(), AT_BASE)
     expected = np.array([1.0, np.inf, np.inf, np.inf, np.inf, np.inf, np.inf, 0.5, 0.05, 3.5])
     np.testing.assert_array_equal(scan.ranges_m, expected.astype(np.float32))
     assert scan.ranges_m.dtype == np.dtype("<f4")
@@ -48,7 +51,7 @@ def test_no_return_values_become_inf_and_range_min_zero_uses_the_floor() -> None
 
 def test_lds01_range_min_is_kept() -> None:
     ros = laser_scan([0.11, 0.12, 0.13, 2.0], range_min=0.12)
-    scan, _ = mapping.scan_from_ros(ros, MappingState(), MappingConfig())
+    scan, _ = mapping.scan_from_ros(ros, MappingState(), AT_BASE)
     assert scan.range_min_m == pytest.approx(0.12)
     np.testing.assert_array_equal(scan.ranges_m, np.float32([np.inf, 0.12, 0.13, 2.0]))
 
@@ -61,7 +64,7 @@ def test_variable_beam_count_lds02(beams: int, inclusive: bool) -> None:
     ranges = rng.uniform(0.2, 3.0, beams).astype(np.float32)
     inc = float(np.float32(2 * math.pi / (beams - 1 if inclusive else beams)))
     scan, _ = mapping.scan_from_ros(
-        laser_scan(ranges, angle_increment=inc), MappingState(), MappingConfig()
+        laser_scan(ranges, angle_increment=inc), MappingState(), AT_BASE
     )
     kept = beams - 1 if inclusive else beams
     assert scan.ranges_m.size == kept
@@ -83,7 +86,7 @@ def test_beam_i_is_at_angle_min_plus_i_increment_in_the_body_frame() -> None:
     j = round((math.pi / 2 + math.pi) / inc)  # the ROS beam at +π/2
     ranges[j] = 1.0
     scan, _ = mapping.scan_from_ros(
-        laser_scan(ranges, angle_min=-math.pi, angle_increment=inc), MappingState(), MappingConfig()
+        laser_scan(ranges, angle_min=-math.pi, angle_increment=inc), MappingState(), AT_BASE
     )
     i = int(np.flatnonzero(np.isfinite(scan.ranges_m))[0])
     angle = scan.angle_min_rad + i * scan.angle_increment_rad
@@ -98,7 +101,7 @@ def test_negative_increment_keeps_the_same_rays() -> None:
     ranges[rng.random(n) < 0.2] = np.nan
     inc = -2 * math.pi / n
     ros = laser_scan(ranges, angle_min=1.0, angle_increment=inc)
-    scan, _ = mapping.scan_from_ros(ros, MappingState(), MappingConfig())
+    scan, _ = mapping.scan_from_ros(ros, MappingState(), AT_BASE)
     assert scan.angle_increment_rad > 0
     ros_angles = 1.0 + np.arange(n) * inc
     ros_ranges = np.where(np.isnan(ranges), np.inf, ranges).astype(np.float64)
@@ -133,7 +136,7 @@ def test_bad_scans_are_refused(kwargs: dict[str, Any], match: str) -> None:
     if "angle_increment" not in kwargs and not ranges:
         kwargs["angle_increment"] = 0.1
     with pytest.raises(MappingError, match=match):
-        mapping.scan_from_ros(laser_scan(ranges, **kwargs), MappingState(), MappingConfig())
+        mapping.scan_from_ros(laser_scan(ranges, **kwargs), MappingState(), AT_BASE)
 
 
 # --- time and ticks ----------------------------------------------------------------------------
@@ -141,7 +144,7 @@ def test_bad_scans_are_refused(kwargs: dict[str, Any], match: str) -> None:
 
 def test_t_s_is_ros_time_and_ticks_count_per_stream() -> None:
     """t_s is the stamp itself (one time base for every adapter), whatever came first."""
-    config, state = MappingConfig(), MappingState()
+    config, state = AT_BASE, MappingState()
     odom0, state = mapping.odom_from_ros(odometry(stamp_ns=STAMP_NS), state, config)
     scan0, state = mapping.scan_from_ros(
         laser_scan([1.0], stamp_ns=STAMP_NS + 5_000_000), state, config
@@ -160,7 +163,7 @@ def test_t_s_is_ros_time_and_ticks_count_per_stream() -> None:
 
 def test_receive_time_source_and_unstamped_messages() -> None:
     with pytest.raises(MappingError, match="stamp"):
-        mapping.odom_from_ros(odometry(stamp_ns=0), MappingState(), MappingConfig())
+        mapping.odom_from_ros(odometry(stamp_ns=0), MappingState(), AT_BASE)
     config, state = MappingConfig(time_source="receive"), MappingState()
     a, state = mapping.odom_from_ros(odometry(stamp_ns=0), state, config, receive_ns=10**9)
     b, state = mapping.odom_from_ros(odometry(stamp_ns=0), state, config, receive_ns=15 * 10**8)
@@ -169,7 +172,7 @@ def test_receive_time_source_and_unstamped_messages() -> None:
 
 def test_adapters_started_apart_share_one_time_base() -> None:
     """Two adapters whose first messages are 3 s apart stamp the same instant alike."""
-    config = MappingConfig()
+    config = AT_BASE
     _, early = mapping.odom_from_ros(odometry(stamp_ns=STAMP_NS), MappingState(), config)
     late = MappingState()
     at_ns = STAMP_NS + 3_000_000_000
@@ -210,7 +213,7 @@ def test_yaw_with_a_small_tilt() -> None:
 
 def test_bad_quaternion_is_refused() -> None:
     with pytest.raises(MappingError, match="orientation"):
-        mapping.odom_from_ros(odometry(quaternion=(0, 0, 0, 0)), MappingState(), MappingConfig())
+        mapping.odom_from_ros(odometry(quaternion=(0, 0, 0, 0)), MappingState(), AT_BASE)
 
 
 def test_pose_is_relative_to_the_start_and_placed_at_the_start_pose() -> None:
@@ -284,7 +287,7 @@ def test_cmd_to_twist() -> None:
 def test_twist_stamped_cdr_bytes() -> None:
     """Hand-built CDR: encapsulation, stamp, frame_id (length incl. NUL), pad to 8, 6 doubles."""
     cdr = mapping.cmd_to_cdr(
-        Cmd(t_s=0.0, tick=0, v_mps=0.125, omega_radps=-0.5), MappingConfig(), stamp_ns=STAMP_NS
+        Cmd(t_s=0.0, tick=0, v_mps=0.125, omega_radps=-0.5), AT_BASE, stamp_ns=STAMP_NS
     )
     expected = (
         b"\x00\x01\x00\x00"
@@ -320,7 +323,7 @@ def test_laser_scan_cdr_round_trip_field_by_field() -> None:
     assert (back.range_min, back.range_max) == pytest.approx((0.12, 3.5), rel=1e-7)
     np.testing.assert_array_equal(back.ranges, ranges)  # NaN where NaN, ±inf where ±inf
     np.testing.assert_array_equal(back.intensities, ros.intensities)
-    scan, state = mapping.scan_from_cdr(cdr, MappingState(), MappingConfig())
+    scan, state = mapping.scan_from_cdr(cdr, MappingState(), AT_BASE)
     np.testing.assert_array_equal(
         scan.ranges_m, np.float32([0.5, np.inf, np.inf, np.inf, np.inf, 3.4, np.inf, 2.0])
     )
@@ -367,6 +370,6 @@ def test_twist_cdr_round_trip_through_rosbags(cmd_type: str) -> None:
 )
 def test_bad_cdr_is_a_mapping_error(raw: bytes) -> None:
     with pytest.raises(MappingError):
-        mapping.odom_from_cdr(raw, MappingState(), MappingConfig())
+        mapping.odom_from_cdr(raw, MappingState(), AT_BASE)
     with pytest.raises(MappingError):
-        mapping.scan_from_cdr(raw, MappingState(), MappingConfig())
+        mapping.scan_from_cdr(raw, MappingState(), AT_BASE)
