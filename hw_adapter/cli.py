@@ -184,6 +184,13 @@ def _add_stand_in_arguments(p: argparse.ArgumentParser) -> None:
         help="trajectory start after join",
     )
     p.add_argument(
+        "--start-at-s",
+        type=non_negative_float,
+        default=None,
+        help="the trajectory starts at this t_s on the robot's clock instead (every robot of a "
+        "rehearsal at once: swarm run --via-ros2)",
+    )
+    p.add_argument(
         "--absolute-pose",
         action="store_true",
         help="use the odometry frame as the world frame (default: pose relative to the start, "
@@ -283,6 +290,7 @@ def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
         scenario=scenario,
         robot_index=robot_index,
         start_delay_s=args.start_delay_s,
+        start_at_s=args.start_at_s,
     )
 
 

@@ -96,6 +96,8 @@ class HwNodeConfig:
     scenario: Scenario | None = None  # serve world/join for robot K with this scenario
     robot_index: int = 0  # which of the scenario's robots this one is
     start_delay_s: float = 1.0  # the trajectory starts this long after the join
+    # or at this t_s on the robot's clock (a rehearsal whose robots all start at once)
+    start_at_s: float | None = None
     use_sim_time: bool = False  # rclpy: the node's clock follows /clock (a simulated robot)
     silence_warn_s: float = SILENCE_WARN_S  # no odometry (scan) this long → a warning naming why
 
@@ -190,7 +192,12 @@ class HwNode:
 
     def _check_clock(self, t_s: float, receive_ns: int) -> None:
         skew_s = t_s - receive_ns / 1e9
-        if self.cfg.mapping.time_source == "header" and abs(skew_s) > CLOCK_SKEW_WARN_S:
+        # receive 0: a sim-time clock that has not had its first /clock yet (no time to compare)
+        if (
+            self.cfg.mapping.time_source == "header"
+            and receive_ns > 0
+            and abs(skew_s) > CLOCK_SKEW_WARN_S
+        ):
             log.warning(
                 "odometry stamps are %+.3f s from this adapter's ROS clock: the robot's clock is "
                 "not synchronised with this machine's (agents compare neighbours by t_s; "
@@ -314,7 +321,11 @@ class HwNode:
         if rid is not None and req is not None:
             with self._cond:
                 self.traffic["joins"] += 1
-                t0_s = (self._last_t_s or 0.0) + self.cfg.start_delay_s
+                t0_s = (
+                    self.cfg.start_at_s
+                    if self.cfg.start_at_s is not None
+                    else (self._last_t_s or 0.0) + self.cfg.start_delay_s
+                )
             log.info("join: %s drives robot %d (trajectory from t = %.2f s)", req.name, rid, t0_s)
         scenario = self.cfg.scenario
         assert scenario is not None

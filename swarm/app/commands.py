@@ -31,6 +31,7 @@ from swarm.app.runner import run_inprocess
 from swarm.args import (
     add_scenario_argument,
     add_scenario_overrides,
+    non_negative_float,
     non_negative_int,
     positive_int,
     scenario_from_args,
@@ -66,6 +67,17 @@ def add_run_arguments(run: argparse.ArgumentParser) -> None:
         help="with --connect: how long every process waits for that router (then exit 3)",
     )
     run.add_argument("--realtime", action="store_true", help="wall-clock ticks (default: lockstep)")
+    run.add_argument(
+        "--via-ros2",
+        action="store_true",
+        help="rehearse a hardware run: the world serves its robots as ROS 2 robots (/tbK), one "
+        "rclpy hardware adapter per robot bridges them to the agents (realtime; the ros2 extra; "
+        "trajectories start at sim t = 8 s)",
+    )
+    # Robot i's adapter and agent start i·this later (the one-time-base measurement).
+    run.add_argument(
+        "--via-ros2-stagger-s", type=non_negative_float, default=0.0, help=argparse.SUPPRESS
+    )
     run.add_argument(
         "--acl",
         action="store_true",
@@ -173,10 +185,12 @@ def run_run(args: argparse.Namespace) -> int:
                     out,
                     connect=args.connect,
                     connect_timeout_ms=args.connect_timeout_ms,
-                    realtime=args.realtime,
+                    realtime=args.realtime or args.via_ros2,
                     on_progress=on_progress,
                     dashboard=_dashboard_sinks(args, out),
                     acl=args.acl,
+                    via_ros2=args.via_ros2,
+                    via_ros2_stagger_s=args.via_ros2_stagger_s,
                 )
                 failed = not outcome.ok
                 if outcome.world_status != 0:

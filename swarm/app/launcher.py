@@ -126,13 +126,20 @@ def run_zenoh(
     on_progress: Callable[[Progress], None] | None = None,
     dashboard: list[str] | None = None,
     acl: bool = False,
+    via_ros2: bool = False,
+    via_ros2_stagger_s: float = 0.0,
 ) -> RunOutcome:
     """Run the swarm over Zenoh; returns how it ended. ``dashboard``: the sink
     arguments of a `swarm dashboard` to start beside it (None: no dashboard). ``acl``: the
     embedded router enforces `swarm acl`'s access control (written to RUN_DIR/acl) and every
     process connects with its own credentials. ``connect_timeout_ms``: how long the processes
-    wait for the router of ``connect`` (SessionError naming it after that)."""
+    wait for the router of ``connect`` (SessionError naming it after that). ``via_ros2``: the
+    world serves its robots as ROS 2 robots and one rclpy hardware adapter per robot bridges
+    them to the agents (:func:`_spawn_ros2_chain`; realtime, the ``ros2`` extra), robot i's
+    adapter and agent ``i·via_ros2_stagger_s`` after the first (one time base, measured)."""
     keys = keys or Keys()
+    if via_ros2 and acl:
+        raise ValueError("--via-ros2 runs without --acl (the ROS 2 side has no access control)")
     endpoint = connect or f"tcp/127.0.0.1:{free_tcp_port()}"
     swarm = Swarm(run_dir)
     timeout_ms = LOCAL_CONNECT_TIMEOUT_MS if connect is None else connect_timeout_ms
@@ -146,19 +153,33 @@ def run_zenoh(
     ]
     creds = _write_acl(run_dir / "acl", keys, scenario, endpoint) if acl else {}
     try:
-        world = _spawn_nodes(
-            swarm,
-            scenario,
-            scenario_file,
-            run_dir,
-            endpoint=endpoint,
-            common=common,
-            creds=creds,
-            own_router=connect is None,
-            realtime=realtime,
-            dashboard=dashboard,
-            acl=acl,
-        )
+        if via_ros2:
+            world = _spawn_ros2_chain(
+                swarm,
+                scenario,
+                scenario_file,
+                run_dir,
+                endpoint=endpoint,
+                keys=keys,
+                timeout_ms=timeout_ms,
+                own_router=connect is None,
+                stagger_s=via_ros2_stagger_s,
+            )
+            keys = sim_keys(keys)  # the world's truth, for the progress
+        else:
+            world = _spawn_nodes(
+                swarm,
+                scenario,
+                scenario_file,
+                run_dir,
+                endpoint=endpoint,
+                common=common,
+                creds=creds,
+                own_router=connect is None,
+                realtime=realtime,
+                dashboard=dashboard,
+                acl=acl,
+            )
         watcher = client_config([endpoint], timeout_ms=timeout_ms)
         if acl:  # the progress bar reads world/truth, as a dashboard does
             user, password = read_credentials(creds[DASHBOARD_USER])
@@ -232,6 +253,70 @@ def _spawn_nodes(
                 *common,
                 *login(agent_user(i)),
             ],
+        )
+    return world
+
+
+# The ROS 2 rehearsal (swarm run --via-ros2): every robot's trajectory starts at this sim time,
+# which leaves the chain (rclpy start, DDS discovery, the agents' joins) time to come up; a run's
+# makespan then counts it too (compare makespan − this with a direct run).
+VIA_ROS2_START_S = 8.0
+
+
+def sim_keys(keys: Keys) -> Keys:
+    """The simulated robots' namespace of a ROS 2 rehearsal: the world's own, apart from the
+    swarm's, whose robot keys the hardware adapters serve."""
+    return Keys(f"{keys.ns}_sim")
+
+
+def _spawn_ros2_chain(
+    swarm: Swarm,
+    scenario: Scenario,
+    scenario_file: Path,
+    run_dir: Path,
+    *,
+    endpoint: str,
+    keys: Keys,
+    timeout_ms: int,
+    own_router: bool,
+    stagger_s: float = 0.0,
+) -> Child:
+    """world (realtime, on :func:`sim_keys`) → ``world.ros2`` (robot K as ROS 2 ``/tbK``) →
+    one ``swarm hw --backend rclpy --id K --ros-namespace tbK`` per robot → the agents, on
+    ``keys``; returns the world's child."""
+    n = len(scenario.robots)
+
+    def common(ns: str) -> list[str]:
+        return ["--connect", endpoint, "--namespace", ns, "--connect-timeout-ms", str(timeout_ms)]
+
+    if own_router:
+        swarm.spawn("router", ["-m", "swarm", "router", "--listen", endpoint])
+    sim = sim_keys(keys).ns
+    world = swarm.spawn(
+        "world",
+        [
+            *("-m", "world", str(scenario_file), "--out", str(run_dir), *common(sim)),
+            *("--realtime", "--wait-for", str(n)),
+        ],
+    )
+    swarm.spawn(
+        "ros2_bridge",
+        ["-m", "world.ros2", str(scenario_file), *common(sim), "--agents-namespace", keys.ns],
+    )
+    for i in range(n):
+        if i and stagger_s:
+            time.sleep(stagger_s)  # robot i's adapter starts later: its clock must not
+        swarm.spawn(
+            f"hw{i}",
+            [
+                *("-m", "hw_adapter", str(scenario_file), "--backend", "rclpy", "--id", str(i)),
+                *("--ros-namespace", f"tb{i}", "--use-sim-time"),
+                *("--start-at-s", str(VIA_ROS2_START_S), *common(keys.ns)),
+            ],
+        )
+        swarm.spawn(
+            f"agent{i}",
+            ["-m", "agent", "--id", str(i), "--name", f"agent{i}", *common(keys.ns)],
         )
     return world
 

@@ -1,0 +1,81 @@
+"""The simulator as ROS 2 robots: ``swarm run SCENARIO --via-ros2`` (world → ``world.ros2`` →
+one rclpy ``swarm hw`` per robot → unchanged agents) against the same scenario run directly in
+realtime, on real rclpy over FastDDS (the ``ros2`` extra).
+
+Every ROS 2 run has a domain of its own, discovery on localhost (``ros_env``).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from swarm.app.launcher import VIA_ROS2_START_S
+from tests.integration.test_hw_rclpy import ros_env
+
+pytest.importorskip("rclpy", reason="the ros2 extra (pip install 'safeswarm[ros2]') is absent")
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
+
+# The ROS 2 chain adds one hop each way (DDS, ~ms) to the direct realtime loop: the robots'
+# arrival times may move by a few control periods, not by a second (issue 20's bound).
+MAKESPAN_TOL_S = 1.0
+
+
+def _run(tmp_path: Path, scenario: str, name: str, *flags: str) -> dict[str, Any]:
+    out = tmp_path / name
+    run = subprocess.run(
+        [sys.executable, "-m", "swarm", "run", scenario, "--quiet", "--out", str(out), *flags],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env=ros_env(),
+        check=False,
+    )
+    assert run.returncode == 0, f"{run.stdout[-2000:]}\n{run.stderr[-2000:]}"
+    summary: dict[str, Any] = json.loads((out / "summary.json").read_text())
+    return summary
+
+
+@pytest.mark.parametrize("scenario", ["headon", "circle"])
+def test_through_ros2_as_directly(tmp_path: Path, scenario: str) -> None:
+    """0 collisions, all reached, and the makespan within 1 s of a direct realtime run's (the
+    chain's trajectories start at VIA_ROS2_START_S of sim time, which its makespan counts)."""
+    direct = _run(tmp_path, scenario, "direct", "--realtime")
+    ros2 = _run(tmp_path, scenario, "ros2", "--via-ros2")
+    n = direct["robots"]
+    shifted_s = ros2["makespan_s"] - VIA_ROS2_START_S
+    print(
+        f"\n{scenario}: makespan direct {direct['makespan_s']:.2f} s, via ROS 2 {shifted_s:.2f} s "
+        f"(+{VIA_ROS2_START_S:g} s lead); min separation {direct['min_separation_m']:.3f} / "
+        f"{ros2['min_separation_m']:.3f} m; control step p50 "
+        f"{ros2['control_step_us']['p50']} µs"
+    )
+    for s in (direct, ros2):
+        assert s["collisions"] == 0 and s["reached"] == n, s
+    assert abs(shifted_s - direct["makespan_s"]) <= MAKESPAN_TOL_S
+    assert ros2["control_step_us"]["p50"] is not None  # the agents' telemetry reached the record
+
+
+def test_adapters_started_3_s_apart_behave_as_started_together(tmp_path: Path) -> None:
+    """headon through ROS 2 with robot 1's adapter (and agent) started 3 s after robot 0's: on
+    one time base (ROS time, here the sim clock) the run is the same as with both together.
+    Each robot's arrival within 0.1 s (per-adapter clocks put robot 1's trajectory 3 s late);
+    the minimum separation within 7 cm: realtime headon runs through ROS 2 end at one of two
+    outcomes, 0.585 m or 0.646 m (6 runs of either kind; within one kind, 1 mm apart)."""
+    together = _run(tmp_path, "headon", "together", "--via-ros2")
+    apart = _run(tmp_path, "headon", "apart", "--via-ros2", "--via-ros2-stagger-s", "3")
+    print(
+        f"\nheadon via ROS 2: min separation together {together['min_separation_m']:.4f} m, "
+        f"3 s apart {apart['min_separation_m']:.4f} m; makespan {together['makespan_s']:.2f} / "
+        f"{apart['makespan_s']:.2f} s"
+    )
+    for s in (together, apart):
+        assert s["collisions"] == 0 and s["reached"] == 2, s
+    for a, b in zip(apart["time_to_goal_s"], together["time_to_goal_s"], strict=True):
+        assert abs(a - b) <= 0.1
+    assert abs(apart["min_separation_m"] - together["min_separation_m"]) <= 0.07
