@@ -52,6 +52,7 @@ import numpy as np
 
 from swarm.config.validate import real_field, string_field
 from swarm.geometry import (
+    BURGER_SCAN_X_M,
     Pose2,
     is_return,  # the one "no return" rule
     recentre_ranges,  # a scan from the laser's mount as seen from base_link
@@ -71,7 +72,6 @@ TWO_PI = 2.0 * math.pi
 # this much, so a scan is cut to the beams that fit in 2π + this.
 _FULL_TURN_SLACK_RAD = 1e-6
 _NS_PER_S = 1_000_000_000
-BURGER_SCAN_X_M = -0.032  # base_scan in base_link on a TurtleBot3 Burger
 
 
 class MappingError(ValueError):

@@ -257,6 +257,12 @@ def scan_points_world(
     return body_to_world(scan_points_body(ranges_m, beams), pose)
 
 
+# A TurtleBot3 Burger's laser (base_scan) sits this far along x from base_link
+# (turtlebot3_description): its default mount, for the hardware adapter and the simulator
+# served as ROS 2 robots alike.
+BURGER_SCAN_X_M = -0.032
+
+
 def recentre_ranges(
     ranges_m: np.ndarray,
     *,

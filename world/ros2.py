@@ -33,7 +33,7 @@ import zenoh
 
 from swarm.args import add_scenario_argument, scenario_name
 from swarm.counters import Counters
-from swarm.geometry import recentre_ranges
+from swarm.geometry import BURGER_SCAN_X_M, recentre_ranges
 from swarm.join import token_attachment
 from swarm.keys import Keys
 from swarm.messages import Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan, Telemetry
@@ -48,7 +48,6 @@ from swarm.session import (
 )
 
 log = logging.getLogger("world.ros2")
-BURGER_SCAN_X_M = -0.032  # base_scan in base_link (turtlebot3_description, burger)
 JOIN_TIMEOUT_S = 30.0
 
 

@@ -31,11 +31,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 
-from swarm.geometry import integrate_unicycle
+from swarm.geometry import BURGER_SCAN_X_M, integrate_unicycle
 from world.lidar import LidarModel, cast_scans
 
 V_MAX_MPS, OMEGA_MAX_RADPS = 0.22, 2.84
-BURGER_LASER_X_M = -0.032  # base_scan in base_link (turtlebot3_description, burger)
 
 
 def main(argv: Sequence[str]) -> int:
@@ -48,7 +47,7 @@ def main(argv: Sequence[str]) -> int:
     # first moving command on.
     p.add_argument("--walker", type=float, nargs=3, default=None)
     p.add_argument("--walk", type=float, nargs=3, default=(0.0, 0.0, 0.0))  # vx, vy, duration_s
-    p.add_argument("--laser-x-m", type=float, default=BURGER_LASER_X_M)
+    p.add_argument("--laser-x-m", type=float, default=BURGER_SCAN_X_M)
     p.add_argument("--odom-qos", choices=["reliable", "best_effort"], default="reliable")
     p.add_argument("--odom-hz", type=float, default=50.0)
     p.add_argument("--scan-every", type=int, default=10)  # odometry periods: 5 Hz

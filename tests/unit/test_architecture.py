@@ -67,6 +67,7 @@ LAZY_OK = frozenset(
         "builtin_interfaces",
         "geometry_msgs",
         "nav_msgs",
+        "rosgraph_msgs",
         "sensor_msgs",
         "std_msgs",
         "PIL",
