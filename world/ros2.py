@@ -206,7 +206,7 @@ class Ros2Bridge:
 
     def run(self, session_config: Any, stop: threading.Event) -> int:
         import rclpy
-        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
         from rosgraph_msgs.msg import Clock
 
@@ -223,7 +223,7 @@ class Ros2Bridge:
                 root = rclpy.create_node("safeswarm_sim")
                 self._clock_cls = Clock
                 self._clock_pub = root.create_publisher(Clock, "/clock", 10)
-                executor = MultiThreadedExecutor(num_threads=2)
+                executor = SingleThreadedExecutor()  # its callbacks only put to Zenoh
                 executor.add_node(root)
                 robots = []
                 for rid, claim in enumerate(claims):

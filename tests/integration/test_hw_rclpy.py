@@ -36,8 +36,8 @@ def ros_env(domain_id: int | None = None) -> dict[str, str]:
     return {
         **ENV,
         "ROS_DOMAIN_ID": str(domain_id),
+        # (ROS_LOCALHOST_ONLY is deprecated in Jazzy and, set, overrides this)
         "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-        "ROS_LOCALHOST_ONLY": "1",
     }
 
 
