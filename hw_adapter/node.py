@@ -60,6 +60,7 @@ from hw_adapter.transports import (
     open_transport,
 )
 from swarm.counters import Counters
+from swarm.geometry import BURGER_SCAN_X_M
 from swarm.join import ClaimTable, JoinServer, SpoofLog, presented_token
 from swarm.keys import Keys
 from swarm.messages import CMD_WATCHDOG_S, Assignment, Cmd, DecodeError, JoinRequest, Odom, Scan
@@ -75,6 +76,7 @@ from swarm.session import (
 log = logging.getLogger("hw_adapter")
 STOP_LEAD_S = 0.05  # the watchdog stop leaves this early (wake-up + transport latency)
 ZERO_CMD = Cmd(t_s=0.0, tick=0, v_mps=0.0, omega_radps=0.0)
+BURGER_SCAN_FRAME = "base_scan"  # the laser frame the default mount is a Burger's for
 SILENCE_WARN_S = 2.5  # a robot publishes odometry at ≥ 10 Hz: this long without any is wrong
 # A header stamp this far from the adapter's own ROS clock: the robot's clock is not the
 # adapter's, and so perhaps not the other robots' (agents compare neighbours by t_s).
@@ -156,6 +158,7 @@ class HwNode:
         self._pub_scan: Any = None
         self._pub_odom: Any = None
         self._spoofs = SpoofLog(log)  # the first refused command of each source
+        self._frames: dict[str, str] = {}  # the frame_ids of the robot's first odom and scan
 
     # --- ROS → swarm (backend threads) --------------------------------------------------------
     def on_ros_scan(self, msg: Any, *, receive_ns: int) -> None:
@@ -168,9 +171,25 @@ class HwNode:
                 self.counters.count("mapping_errors", "/scan", str(exc))
                 return
             self.traffic["scans"] += 1
-            if self.traffic["scans"] == 1:
+            first = self.traffic["scans"] == 1
+            if first:
+                self._frames["scan"] = str(msg.header.frame_id)
                 self._cond.notify_all()
+        if first:
+            self._check_scan_frame(self._frames["scan"])
         self._publish(self._pub_scan, scan)
+
+    def _check_scan_frame(self, frame_id: str) -> None:
+        mount = (self.cfg.mapping.scan_x_m, self.cfg.mapping.scan_y_m)
+        if frame_id != BURGER_SCAN_FRAME and mount == (BURGER_SCAN_X_M, 0.0):
+            log.warning(
+                "the scan's frame is %r, not a Burger's %r, but the laser mount is a Burger's "
+                "(%.3f m, 0): give this robot's base_link → %s with --scan-x-m/--scan-y-m",
+                frame_id,
+                BURGER_SCAN_FRAME,
+                BURGER_SCAN_X_M,
+                frame_id,
+            )
 
     def on_ros_odom(self, msg: Any, *, receive_ns: int) -> None:
         with self._cond:
@@ -185,6 +204,8 @@ class HwNode:
             self._last_t_s = odom.t_s
             first = self.traffic["odoms"] == 1
             if first:
+                self._frames["odom"] = str(msg.header.frame_id)
+                self._frames["odom_child"] = str(msg.child_frame_id)
                 self._cond.notify_all()
         if first:
             self._check_clock(odom.t_s, receive_ns)
@@ -416,6 +437,7 @@ class HwNode:
                                     "serves_join": cfg.scenario is not None,
                                 },
                                 "ros": transport.describe(),
+                                "frames": dict(self._frames),
                             }
                         ),
                     )

@@ -73,6 +73,8 @@ def test_agent_drives_a_ros2_burger_through_rclpy(tmp_path: Path) -> None:
         assert ros["node"] == "/safeswarm_hw_0"
         assert ros["topics"] == {"scan": "/scan", "odom": "/odom", "cmd_vel": "/cmd_vel"}
         assert ros["qos"]["scan"].startswith("best_effort")
+        frames = _ready(adapter)["frames"]
+        assert frames == {"odom": "odom", "odom_child": "base_footprint", "scan": "base_scan"}
         agent = Proc("agent", ["-m", "agent", "--id", "0", "--connect", ep], tmp_path)
         procs.append(agent)
         agent.wait_log("driving robot 0 of brake in mode brake (realtime)")

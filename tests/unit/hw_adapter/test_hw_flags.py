@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import logging
+
 import pytest
 
 from hw_adapter.cli import MAPPING_FLAGS, build_parser, refused_flags
 from hw_adapter.mapping import MappingConfig
-from hw_adapter.node import HwNodeConfig
+from hw_adapter.node import HwNode, HwNodeConfig
 from swarm.config.flags import config_values
 from swarm.session import SessionConfig
+from tests.fakes.ros import laser_scan
 
 
 def test_hw_adapter_mapping_flags_mirror_mapping_config() -> None:
@@ -47,3 +50,20 @@ def test_node_names_are_unique_per_robot() -> None:
         for k in (0, 1)
     ]
     assert [c.node_name for c in configs] == ["safeswarm_hw_0", "safeswarm_hw_1"]
+
+
+def test_a_scan_frame_other_than_a_burgers_with_the_burger_mount_is_named(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """The default mount is a Burger's base_scan: a robot whose scan says another frame is
+    told to give its own (the frame_ids are shown in `ready` too)."""
+    caplog.set_level(logging.WARNING, logger="hw_adapter")
+    node = HwNode(
+        HwNodeConfig(robot_id=0, swarm_session=SessionConfig(), ros_session=SessionConfig())
+    )
+    scan = laser_scan([1.0, 2.0])
+    scan.header.frame_id = "laser_frame"
+    node.on_ros_scan(scan, receive_ns=0)
+    node.on_ros_scan(scan, receive_ns=0)  # once, at the first scan
+    warned = [r for r in caplog.records if "laser_frame" in r.message]
+    assert len(warned) == 1 and "--scan-x-m" in warned[0].message
