@@ -25,6 +25,7 @@ from dashboards.compare import (
 )
 from dashboards.report import write_report
 from dashboards.summary_table import print_summary
+from hw_adapter.transports import RCLPY_MISSING, rclpy_available
 from swarm.app.launcher import run_zenoh
 from swarm.app.report import RecordedScans
 from swarm.app.runner import run_inprocess
@@ -138,6 +139,15 @@ def run_run(args: argparse.Namespace) -> int:
             "[bold red]error:[/] --acl configures the embedded router: not with --connect "
             "(configure that router with `swarm acl`) or --transport inprocess"
         )
+        return Exit.BAD_INPUT
+    if args.via_ros2 and (args.transport != "zenoh" or args.acl or args.dashboard):
+        console.print(
+            "[bold red]error:[/] --via-ros2 runs over Zenoh, without --acl (the ROS 2 side has "
+            "no access control) and without --dashboard"
+        )
+        return Exit.BAD_INPUT
+    if args.via_ros2 and not rclpy_available():
+        _print_error(console, RCLPY_MISSING.removeprefix("error: "))
         return Exit.BAD_INPUT
     try:
         scenario = scenario_from_args(args)

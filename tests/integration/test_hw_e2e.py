@@ -424,24 +424,34 @@ def test_odom_and_scan_reach_the_swarm_keys() -> None:
         assert node.counters["decode_errors"] == 1 and node.traffic["scans"] == 1
 
 
-def test_rclpy_backend_without_ros_exits_2(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["-m", "hw_adapter", "--backend", "rclpy", "--id", "0"],
+        ["-m", "swarm", "run", "headon", "--via-ros2"],
+    ],
+)
+def test_rclpy_backend_without_ros_exits_2(tmp_path: Path, argv: list[str]) -> None:
     """Without the ros2 extra (emulated: an ``rclpy`` package that fails to import shadows the
-    installed one, as a missing package would) the rclpy backend says how to install it."""
+    installed one, as a missing package would) the rclpy backend and the ROS 2 rehearsal say
+    how to install it."""
     shadow = tmp_path / "rclpy"
     shadow.mkdir()
     (shadow / "__init__.py").write_text("raise ImportError('No module named rclpy')\n")
     path = os.pathsep.join(p for p in (str(tmp_path), ENV.get("PYTHONPATH", "")) if p)
     run = subprocess.run(
-        [sys.executable, "-m", "hw_adapter", "--backend", "rclpy", "--id", "0"],
+        [sys.executable, *argv],
         capture_output=True,
         text=True,
         timeout=30,
+        cwd=tmp_path,
         env={**ENV, "PYTHONPATH": path},
         check=False,
     )
     assert run.returncode == 2, run.stderr
-    assert "rclpy backend needs ROS 2" in run.stderr and "--backend rmw_zenoh" in run.stderr
-    assert "pip install 'safeswarm[ros2]'" in run.stderr and "/opt/ros" not in run.stderr
+    stderr = " ".join(run.stderr.split())  # rich may wrap the line
+    assert "rclpy backend needs ROS 2" in stderr and "--backend rmw_zenoh" in stderr
+    assert "pip install 'safeswarm[ros2]'" in stderr and "/opt/ros" not in stderr
 
 
 def test_bad_arguments_exit_2() -> None:
