@@ -54,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 # ROS 2 domain ids: 0 to 232 (the DDS port mapping leaves no room above).
 DOMAIN_ID = Number(int, lo=0, hi=232)
+MOUNT_M = Number(float, lo=-1.0, hi=1.0)  # a laser within a metre of base_link
 
 # MappingConfig fields set by a flag of the same name (its type and default from the class).
 MAPPING_FLAGS = (
@@ -61,6 +62,8 @@ MAPPING_FLAGS = (
     "cmd_frame_id",
     "time_source",
     "min_range_floor_m",
+    "scan_x_m",
+    "scan_y_m",
     "scan_yaw_offset_rad",
 )
 
@@ -91,8 +94,9 @@ def _add_ros_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--ros-mode",
         choices=["client", "peer"],
-        default="client",
-        help="rmw_zenoh backend: Zenoh mode towards the robot (client: all through its router)",
+        default=None,
+        help="rmw_zenoh backend: Zenoh mode towards the robot (default client: all through its "
+        "router)",
     )
     p.add_argument(
         "--ros-namespace", default=HwNodeConfig.ros_namespace, help="ROS namespace NS: /NS/scan"
@@ -103,7 +107,16 @@ def _add_ros_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else 0)",
     )
-    p.add_argument("--node-name", default=HwNodeConfig.node_name, help="the ROS node's name")
+    p.add_argument(
+        "--node-name",
+        default=HwNodeConfig.node_name,
+        help="the ROS node's name (default safeswarm_hw_K: unique per robot)",
+    )
+    p.add_argument(
+        "--use-sim-time",
+        action="store_true",
+        help="rclpy backend: the node's clock follows /clock (a simulated robot)",
+    )
     add_config_flags(
         p,
         MappingConfig,
@@ -114,9 +127,16 @@ def _add_ros_arguments(p: argparse.ArgumentParser) -> None:
             "time_source": "t_s from the messages' header.stamp, or from their receive time",
             "min_range_floor_m": "returns below max(range_min, this) are no return",
             "scan_yaw_offset_rad": "lidar mount yaw in the body frame",
+            "scan_x_m": "lidar mount x in base_link (a Burger's base_scan: -0.032)",
+            "scan_y_m": "lidar mount y in base_link",
         },
         choices={"cmd_type": CMD_TYPES, "time_source": TIME_SOURCES},
-        types={"min_range_floor_m": non_negative_float, "scan_yaw_offset_rad": angle_rad},
+        types={
+            "min_range_floor_m": non_negative_float,
+            "scan_yaw_offset_rad": angle_rad,
+            "scan_x_m": MOUNT_M,
+            "scan_y_m": MOUNT_M,
+        },
     )
 
 
@@ -164,6 +184,13 @@ def _add_stand_in_arguments(p: argparse.ArgumentParser) -> None:
         help="trajectory start after join",
     )
     p.add_argument(
+        "--start-at-s",
+        type=non_negative_float,
+        default=None,
+        help="the trajectory starts at this t_s on the robot's clock instead (every robot of a "
+        "rehearsal at once: swarm run --via-ros2)",
+    )
+    p.add_argument(
         "--absolute-pose",
         action="store_true",
         help="use the odometry frame as the world frame (default: pose relative to the start, "
@@ -171,8 +198,39 @@ def _add_stand_in_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+# Flags that mean something to one backend only: given to the other, they are refused, since a
+# silently ignored --ros-connect leaves an operator looking for a robot where none is asked.
+BACKEND_FLAGS = {
+    "rmw_zenoh": {"ros_connect": "--ros-connect", "ros_mode": "--ros-mode"},
+    "rclpy": {"use_sim_time": "--use-sim-time"},
+}
+
+
+def refused_flags(args: argparse.Namespace) -> str | None:
+    """The error for flags given that do not apply to ``args.backend``, or None."""
+    for backend, flags in BACKEND_FLAGS.items():
+        if backend == args.backend:
+            continue
+        given = [flag for name, flag in flags.items() if getattr(args, name) not in (None, False)]
+        if given:
+            return (
+                f"error: {', '.join(given)} applies to --backend {backend} only, not "
+                f"{args.backend}"
+                + (
+                    " (rclpy finds the robot by its RMW's discovery: --domain-id, --ros-namespace)"
+                    if args.backend == "rclpy"
+                    else ""
+                )
+            )
+    return None
+
+
 def run_from_args(args: argparse.Namespace) -> int:
     setup_logging("hw", args.log_level)
+    refused = refused_flags(args)
+    if refused is not None:
+        print(refused, file=sys.stderr)
+        return Exit.BAD_INPUT
     if args.backend == "rclpy" and not rclpy_available():
         print(RCLPY_MISSING, file=sys.stderr)
         return Exit.BAD_INPUT
@@ -212,7 +270,7 @@ def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
         robot_id=args.id,
         swarm_session=swarm_session,
         ros_session=SessionConfig(
-            mode=args.ros_mode,
+            mode=args.ros_mode or "client",
             connect=tuple(args.ros_connect or [DEFAULT_ENDPOINT]),
             connect_timeout_ms=args.connect_timeout_ms,
         ),
@@ -221,6 +279,7 @@ def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
         ros_namespace=args.ros_namespace,
         domain_id=domain_id,
         node_name=args.node_name,
+        use_sim_time=args.use_sim_time,
         mapping=MappingConfig(
             limits=_limits(args, scenario),
             relative_pose=not args.absolute_pose,
@@ -231,6 +290,7 @@ def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
         scenario=scenario,
         robot_index=robot_index,
         start_delay_s=args.start_delay_s,
+        start_at_s=args.start_at_s,
     )
 
 

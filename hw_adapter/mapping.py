@@ -15,7 +15,10 @@ Conventions (DESIGN.md, Frames and units):
 
 * **Scan**: beam i is at ``angle_min + i·angle_increment`` in the body frame (x forward, y
   left), ``inf`` = no return. A ROS scan has the same convention in the laser frame; the mount
-  yaw ``scan_yaw_offset_rad`` (TurtleBot3: 0) rotates it into the body frame. NaN, negative,
+  yaw ``scan_yaw_offset_rad`` (TurtleBot3: 0) rotates it into the body frame, and its position
+  (``scan_x_m``, ``scan_y_m``; a Burger's ``base_scan`` is 3.2 cm behind ``base_link``) moves
+  every return to where it is from ``base_link`` (:func:`swarm.geometry.recentre_ranges`: exact
+  range, bearing to the nearest beam; the band widens by the mount's distance). NaN, negative,
   out-of-range values and returns below ``max(range_min, min_range_floor_m)`` become ``inf``
   (an LDS-02 reports ``range_min = 0`` and 0.0 for "no echo"). Any beam count is accepted (the
   LDS-02 varies from scan to scan); a scan whose last beam wraps onto the first (``angle_max =
@@ -26,9 +29,11 @@ Conventions (DESIGN.md, Frames and units):
   frame): ``world_from_body = start ∘ odom0⁻¹ ∘ odom_from_body``. ``relative_pose=False`` uses
   the odometry frame as the world frame. ``v`` is ``twist.linear.x``, ``ω`` is
   ``twist.angular.z`` (body frame, as nav_msgs/Odometry states them).
-* **Time**: ``t_s`` is the header stamp (or the receive time, ``time_source="receive"``, for a
-  driver that does not stamp) minus that of the first message mapped: the agent's trajectory is
-  a function of ``t_s``, so it must count from the start of the run, not from 1970.
+* **Time**: ``t_s`` is the header stamp (or the receive time on the node's ROS clock,
+  ``time_source="receive"``, for a driver that does not stamp) in seconds of ROS time: one time
+  base for the whole swarm, so that an agent can compare its neighbours' messages with its own
+  (DESIGN.md, Time; the robots' clocks synchronised, docs/decisions.md "One time base"). The
+  agent's trajectory starts at the Assignment's ``t0_s`` on that same clock.
   ``tick`` is a counter per stream (odometry, scans).
 * **Cmd**: clamped to the robot's limits (a NaN becomes 0), stamped by the caller.
 
@@ -47,8 +52,10 @@ import numpy as np
 
 from swarm.config.validate import real_field, string_field
 from swarm.geometry import (
+    BURGER_SCAN_X_M,
     Pose2,
     is_return,  # the one "no return" rule
+    recentre_ranges,  # a scan from the laser's mount as seen from base_link
     wrap_angle,  # one angle convention, (−π, π], for the whole project
 )
 from swarm.messages import Cmd, Odom, Scan
@@ -110,6 +117,10 @@ class MappingConfig:
     start: Pose2 = field(default_factory=Pose2)
     time_source: str = "header"  # "header": header.stamp; "receive": the caller's receive time
     min_range_floor_m: float = 0.05  # returns below max(range_min, this) are no return
+    # The laser's mount in the body frame (base_link); a Burger's base_scan is 3.2 cm behind
+    # base_link (turtlebot3_description). Applied where its ranges become body-frame points.
+    scan_x_m: float = BURGER_SCAN_X_M
+    scan_y_m: float = 0.0
     scan_yaw_offset_rad: float = 0.0  # yaw of the laser frame in the body frame (mounting)
     cmd_type: str = "twist_stamped"  # "twist_stamped" (TurtleBot3 on Jazzy) | "twist"
     cmd_frame_id: str = "base_link"  # header.frame_id of a TwistStamped
@@ -119,11 +130,12 @@ class MappingConfig:
         string_field(self, "cmd_type", choices=tuple(CMD_TYPES))
         real_field(self, "min_range_floor_m", lo=0.0)
         real_field(self, "scan_yaw_offset_rad")
+        real_field(self, "scan_x_m", lo=-1.0, hi=1.0)
+        real_field(self, "scan_y_m", lo=-1.0, hi=1.0)
 
 
 @dataclass(frozen=True)
 class MappingState:
-    t0_ns: int | None = None  # stamp of the first message mapped: t_s counts from it
     odom_origin: Pose2 | None = None  # the first odometry pose, in the odometry frame
     odom_tick: int = 0  # tick of the next Odom
     scan_tick: int = 0  # tick of the next Scan
@@ -160,10 +172,8 @@ def _stamp_ns(header: Any) -> int:
     return int(sec) * _NS_PER_S + int(nanosec)
 
 
-def _time(
-    header: Any, state: MappingState, config: MappingConfig, receive_ns: int
-) -> tuple[float, MappingState]:
-    """``t_s`` of a message and the state with the time origin set."""
+def _time(header: Any, config: MappingConfig, receive_ns: int) -> float:
+    """``t_s`` of a message: ROS time in seconds (the header stamp, or the receive time)."""
     if config.time_source == "header":
         t_ns = _stamp_ns(header)
         if t_ns == 0:
@@ -173,10 +183,7 @@ def _time(
             )
     else:
         t_ns = int(receive_ns)
-    if state.t0_ns is None:
-        state = replace(state, t0_ns=t_ns)
-    assert state.t0_ns is not None
-    return (t_ns - state.t0_ns) / _NS_PER_S, state
+    return t_ns / _NS_PER_S
 
 
 # --- /scan → Scan ------------------------------------------------------------------------------
@@ -218,11 +225,19 @@ def scan_from_ros(
     with np.errstate(invalid="ignore"):  # NaN compares False: no return
         valid = is_return(ranges, range_min, range_max)
     out = np.where(valid, ranges, np.float32(np.inf)).astype("<f4")
-    t_s, state = _time(msg.header, state, config, receive_ns)
+    angle_min_body = wrap_angle(angle_min + config.scan_yaw_offset_rad)
+    mount_m = (config.scan_x_m, config.scan_y_m)
+    if mount_m != (0.0, 0.0):  # the wire's scan is seen from base_link (DESIGN.md, Frames)
+        out = recentre_ranges(
+            out, angle_min_rad=angle_min_body, angle_increment_rad=inc, origin_m=mount_m
+        ).astype("<f4")
+        reach_m = math.hypot(*mount_m)
+        range_min, range_max = max(0.0, range_min - reach_m), range_max + reach_m
+    t_s = _time(msg.header, config, receive_ns)
     scan = Scan(
         t_s=t_s,
         tick=state.scan_tick,
-        angle_min_rad=wrap_angle(angle_min + config.scan_yaw_offset_rad),
+        angle_min_rad=angle_min_body,
         angle_increment_rad=inc,
         range_min_m=range_min,
         range_max_m=range_max,
@@ -251,7 +266,7 @@ def odom_from_ros(
     )
     v_mps = _finite("Odometry.twist.twist.linear.x", msg.twist.twist.linear.x)
     omega_radps = _finite("Odometry.twist.twist.angular.z", msg.twist.twist.angular.z)
-    t_s, state = _time(msg.header, state, config, receive_ns)
+    t_s = _time(msg.header, config, receive_ns)
     if config.relative_pose:
         if state.odom_origin is None:
             state = replace(state, odom_origin=pose)

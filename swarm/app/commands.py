@@ -25,12 +25,14 @@ from dashboards.compare import (
 )
 from dashboards.report import write_report
 from dashboards.summary_table import print_summary
+from hw_adapter.transports import RCLPY_MISSING, rclpy_available
 from swarm.app.launcher import run_zenoh
 from swarm.app.report import RecordedScans
 from swarm.app.runner import run_inprocess
 from swarm.args import (
     add_scenario_argument,
     add_scenario_overrides,
+    non_negative_float,
     non_negative_int,
     positive_int,
     scenario_from_args,
@@ -66,6 +68,17 @@ def add_run_arguments(run: argparse.ArgumentParser) -> None:
         help="with --connect: how long every process waits for that router (then exit 3)",
     )
     run.add_argument("--realtime", action="store_true", help="wall-clock ticks (default: lockstep)")
+    run.add_argument(
+        "--via-ros2",
+        action="store_true",
+        help="rehearse a hardware run: the world serves its robots as ROS 2 robots (/tbK), one "
+        "rclpy hardware adapter per robot bridges them to the agents (realtime; the ros2 extra; "
+        "trajectories start at sim t = 8 s)",
+    )
+    # Robot i's adapter and agent start i·this later (the one-time-base measurement).
+    run.add_argument(
+        "--via-ros2-stagger-s", type=non_negative_float, default=0.0, help=argparse.SUPPRESS
+    )
     run.add_argument(
         "--acl",
         action="store_true",
@@ -127,6 +140,15 @@ def run_run(args: argparse.Namespace) -> int:
             "(configure that router with `swarm acl`) or --transport inprocess"
         )
         return Exit.BAD_INPUT
+    if args.via_ros2 and (args.transport != "zenoh" or args.acl or args.dashboard):
+        console.print(
+            "[bold red]error:[/] --via-ros2 runs over Zenoh, without --acl (the ROS 2 side has "
+            "no access control) and without --dashboard"
+        )
+        return Exit.BAD_INPUT
+    if args.via_ros2 and not rclpy_available():
+        _print_error(console, RCLPY_MISSING.removeprefix("error: "))
+        return Exit.BAD_INPUT
     try:
         scenario = scenario_from_args(args)
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
@@ -173,10 +195,12 @@ def run_run(args: argparse.Namespace) -> int:
                     out,
                     connect=args.connect,
                     connect_timeout_ms=args.connect_timeout_ms,
-                    realtime=args.realtime,
+                    realtime=args.realtime or args.via_ros2,
                     on_progress=on_progress,
                     dashboard=_dashboard_sinks(args, out),
                     acl=args.acl,
+                    via_ros2=args.via_ros2,
+                    via_ros2_stagger_s=args.via_ros2_stagger_s,
                 )
                 failed = not outcome.ok
                 if outcome.world_status != 0:
