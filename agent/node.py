@@ -346,54 +346,25 @@ class AgentNode:
             if assignment is None:
                 return Exit.INTERRUPTED
             rid = assignment.id
-            scenario = parse_scenario(assignment.scenario, source="world/join")
-            controller = build_controller(scenario, rid, t0_s=assignment.t0_s)
-            # Only the world simulator runs lockstep; in realtime a hardware adapter may serve
-            # us, with its own clock and counters (swarm.plausible.Bounds.from_scenario).
-            self._bounds = Bounds.from_scenario(scenario, run_clock=assignment.clock == "lockstep")
-            log.info(
-                "driving robot %d of %s in mode %s (%s)",
-                rid,
-                scenario.name,
-                scenario.mode,
-                assignment.clock,
-            )
-            on_odom = self._decoder(
-                Odom.decode, self._odom.put, check=self._check_odom, stamped=True
-            )
-            if self._faults is not None:
-                on_odom = self._faults.wrap(on_odom)
-            self._subscribe(session, k.odom(rid), on_odom)
-            spec = mode_spec(scenario.mode)
-            if spec.reads_scan:
-                self._scan_rx = self._channel(session, k.scan(rid), SCAN_QUEUE)
-            if spec.reads_peers:
-                self._peer_rx = self._channel(session, k.robot("*", "peer"), PEER_QUEUE)
+            drive = self._adopt(session, assignment)
             session.liveliness().declare_subscriber(
                 k.alive("world", "*"), self._on_world_token, history=True
             )
-            opts = publisher_options(lockstep=assignment.clock == "lockstep")
-            pub_cmd = session.declare_publisher(k.cmd_vel(rid), **opts)
-            pub_peer = session.declare_publisher(k.peer(rid), **opts)
-            pub_tel = session.declare_publisher(k.telemetry(rid), **opts)
             log.info(
                 "%s", json.dumps({"event": "subscriptions", "robot": rid, "keys": self.declared})
             )
+            # Declared only now, with the controller built and its kernels compiled (_adopt): the
+            # world counts this token as a robot ready for tick 0.
             token = session.liveliness().declare_token(k.alive("agent", rid))
             if self._faults is not None:
                 log.warning("injecting faults on the receive path: %s", self.cfg.faults.describe())
             try:
-                self._loop(
-                    stop,
-                    session,
-                    controller=controller,
-                    rid=rid,
-                    mode=scenario.mode,
-                    lockstep=assignment.clock == "lockstep",
-                    pub_cmd=pub_cmd,
-                    pub_peer=pub_peer,
-                    pub_tel=pub_tel,
-                )
+                while True:
+                    rejoined = self._loop(stop, session, drive)
+                    if rejoined is None:
+                        break
+                    drive.close()
+                    drive = self._adopt(session, rejoined)
             finally:
                 token.undeclare()
                 log.info(
@@ -411,32 +382,75 @@ class AgentNode:
                     )
         return Exit.INTERRUPTED if stop.is_set() else Exit.OK
 
-    def _channel(self, session: zenoh.Session, key: str, capacity: int) -> Any:
+    def _adopt(self, session: zenoh.Session, assignment: Assignment) -> _Drive:
+        """Everything that follows from one Assignment: the scenario's controller (built with its
+        kernels compiled, for the types the wire delivers), the plausibility bounds, the
+        odometry subscription and the scan and Peer ones of its mode, the publishers of its
+        clock. A re-join after a world restart adopts the new world's Assignment through here
+        in full: another scenario brings another goal, mode and controller."""
+        k, rid = self.keys, assignment.id
+        scenario = parse_scenario(assignment.scenario, source="world/join")
+        controller = build_controller(scenario, rid, t0_s=assignment.t0_s)
+        lockstep = assignment.clock == "lockstep"
+        # Only the world simulator runs lockstep; in realtime a hardware adapter may serve
+        # us, with its own clock and counters (swarm.plausible.Bounds.from_scenario).
+        self._bounds = Bounds.from_scenario(scenario, run_clock=lockstep)
+        self._now_t_s = None
+        self._peers.clear()  # the previous world's ticks
+        while not self._odom.empty():
+            self._odom.get_nowait()
+        log.info(
+            "driving robot %d of %s in mode %s (%s)",
+            rid,
+            scenario.name,
+            scenario.mode,
+            assignment.clock,
+        )
+        on_odom = self._decoder(Odom.decode, self._odom.put, check=self._check_odom, stamped=True)
+        if self._faults is not None:
+            on_odom = self._faults.wrap(on_odom)
+        undeclare: list[Any] = [self._subscribe(session, k.odom(rid), on_odom)]
+        spec = mode_spec(scenario.mode)
+        self._scan_rx = None
+        if spec.reads_scan:
+            self._scan_rx = self._channel(session, k.scan(rid), SCAN_QUEUE, undeclare)
+        self._peer_rx = None
+        if spec.reads_peers:
+            self._peer_rx = self._channel(session, k.robot("*", "peer"), PEER_QUEUE, undeclare)
+        opts = publisher_options(lockstep=lockstep)
+        pubs = (
+            session.declare_publisher(k.cmd_vel(rid), **opts),
+            session.declare_publisher(k.peer(rid), **opts),
+            session.declare_publisher(k.telemetry(rid), **opts),
+        )
+        undeclare.extend(pubs)
+        return _Drive(controller, rid, scenario.mode, lockstep, pubs, undeclare)
+
+    def _channel(
+        self, session: zenoh.Session, key: str, capacity: int, undeclare: list[Any]
+    ) -> Any:
         """A subscriber whose samples wait in a channel for the main loop (see below); behind
-        the fault injector, in a buffer that the injector fills.
+        the fault injector, in a buffer that the injector fills. The subscriber goes into
+        ``undeclare`` (a re-join's new Assignment replaces it).
 
         A ring: when full it drops the oldest sample. A FIFO would block Zenoh's worker when
         full — the one thread that also delivers odometry (swarm.session.COMPACT_RUNTIME) —
         and a flood of Peer messages would then stall the loop that drains them."""
         if self._faults is not None:
             buffer = SampleBuffer(capacity)
-            self._subscribe(session, key, self._faults.wrap(buffer.put))
+            undeclare.append(self._subscribe(session, key, self._faults.wrap(buffer.put)))
             return buffer
-        return self._subscribe(session, key, zenoh.handlers.RingChannel(capacity))
+        sub = self._subscribe(session, key, zenoh.handlers.RingChannel(capacity))
+        undeclare.append(sub)
+        return sub
 
     def _loop(
-        self,
-        stop: threading.Event,
-        session: zenoh.Session,
-        *,
-        controller: Controller,
-        rid: int,
-        mode: str,
-        lockstep: bool,
-        pub_cmd: Any,
-        pub_peer: Any,
-        pub_tel: Any,
-    ) -> None:
+        self, stop: threading.Event, session: zenoh.Session, drive: _Drive
+    ) -> Assignment | None:
+        """Drive until stopped (None) or until a world that came back granted our robot again:
+        then its Assignment, for :meth:`_adopt`."""
+        controller, rid = drive.controller, drive.rid
+        pub_cmd = drive.pubs[0]
         robot = controller.robot
         loop = _LoopState(
             state=controller.initial_state(),
@@ -447,12 +461,9 @@ class AgentNode:
             ),
         )
         while not stop.is_set():
-            if self._rejoin.is_set():  # a new world: claim our robot again, start afresh
+            if self._rejoin.is_set():  # a new world: claim our robot again, adopt its scenario
                 self._rejoin.clear()
-                if self.join(session, rid, rejoin=True, stop=stop) is None:
-                    break
-                loop.state, loop.last_tick, loop.last_scan_tick = controller.initial_state(), -1, -1
-                loop.in_flight = None
+                return self.join(session, rid, rejoin=True, stop=stop)
             latest = self._latest_odom(loop.outbox)
             if latest is None:
                 continue
@@ -472,10 +483,11 @@ class AgentNode:
                 stamp_s,
                 controller=controller,
                 rid=rid,
-                mode=mode,
-                lockstep=lockstep,
-                pubs=(pub_cmd, pub_peer, pub_tel),
+                mode=drive.mode,
+                lockstep=drive.lockstep,
+                pubs=drive.pubs,
             )
+        return None
 
     def _latest_odom(self, outbox: PhasedOutbox) -> tuple[Odom, float | None] | None:
         """The latest odometry and its stamp; None when none came within the outbox's wait (then
@@ -631,6 +643,22 @@ class AgentNode:
                     f"(bound {bound.peer_age_max_s * 1e3:.0f} ms)"
                 )
         return None
+
+
+@dataclass(frozen=True)
+class _Drive:
+    """What one Assignment sets up (:meth:`AgentNode._adopt`), until a re-join replaces it."""
+
+    controller: Controller
+    rid: int
+    mode: str
+    lockstep: bool
+    pubs: tuple[Any, Any, Any]  # cmd_vel, peer, telemetry
+    declared: list[Any]  # its subscribers and publishers
+
+    def close(self) -> None:
+        for entity in self.declared:
+            entity.undeclare()
 
 
 @dataclass

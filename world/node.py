@@ -270,6 +270,8 @@ class WorldNode:
         (:attr:`Exit.INTERRUPTED`); the record is finished either way."""
         self._stop = stop or threading.Event()
         k, n = self.keys, self.episode.n
+        # Named at start and end: in compose the run is one folder among many in the runs volume.
+        log.info("run folder %s", self.episode.out_dir.resolve())
         with open_session(self.cfg.session) as session:
             self._session = session
             opts = publisher_options(lockstep=not self.cfg.realtime)
@@ -430,6 +432,7 @@ class WorldNode:
         # second terminal) leaves the same summary.json as `swarm run` (which rewrites it).
         out = self.episode.out_dir
         write_summary(summarize(read_record(out)), out / "summary.json")
+        log.info("run folder %s: record and summary.json written", out.resolve())
 
 
 def tick_due(scheduled_s: float, now_s: float, dt_s: float) -> tuple[float, bool]:

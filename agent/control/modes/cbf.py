@@ -132,7 +132,9 @@ class ScanObstacles:
 
     def _warm_up(self) -> None:
         """Run perception once on an empty scan: its compiled kernels load (or compile, the
-        first time on a machine) here, at start-up, not inside the first control tick."""
+        first time on a machine) here, at start-up, not inside the first control tick. The scan
+        is a decoded one, as the wire delivers it: numba specialises a kernel on its arguments'
+        types, and a read-only array is another type (one compilation more, in the first tick)."""
         empty = Scan(
             t_s=0.0,
             tick=0,
@@ -142,6 +144,7 @@ class ScanObstacles:
             range_max_m=3.5,
             ranges_m=np.full(360, np.inf, dtype=np.float32),
         )
+        empty = Scan.decode(empty.encode())
         odom = Odom(t_s=0.0, tick=0, x_m=0.0, y_m=0.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0)
         warm, _ = perception_update(perception_initial_state(), empty, odom, self.setup.perception)
         rob = self.setup.robot
