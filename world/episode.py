@@ -76,7 +76,7 @@ class Episode:
 
     def sense(self, *, scans: bool = True) -> tuple[list[Odom], list[Scan] | None]:
         """Odometry of every robot at the current tick, and scans when one is due."""
-        odoms = [self.world.odom(self.state, i) for i in range(self.n)]
+        odoms = self.world.odoms(self.state)
         due = scans and self.world.is_lidar_tick(self.state.tick)
         return odoms, (self.world.scans(self.state, self.rng) if due else None)
 

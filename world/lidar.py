@@ -1,4 +1,4 @@
-"""Simulated 2-D LIDAR: vectorized ray casting against discs and a rectangular arena.
+"""Simulated 2-D LIDAR: ray casting against discs and a rectangular arena.
 
 Pure code: no I/O, no clock; randomness only through the ``rng`` that the caller passes in.
 
@@ -23,16 +23,13 @@ Sensor model, per beam, in this order:
    array whatever the scene, so the random stream depends only on N and the model.
 4. A noisy range outside [range_min_m, range_max_m] is no return.
 
-Performance: for each robot, only the discs whose surface is within range_max_m are candidates;
-each candidate disc is intersected only with the beams of the angular sector it subtends (plus
-one beam of slack on each side); and in crowds, a far disc whose whole sector is already hidden
-behind nearer returns is skipped. The work is therefore close to the number of (robot, beam,
-visible disc) triples instead of N · beams · C, and the result is exactly the brute-force one.
-The (robot, disc) distance test is dense, N × C; beyond a few thousand discs a uniform grid
-would be the next step.
-
-One module over 500 lines on purpose: the sensor model and its culled ray caster are one
-algorithm, whose private stages share one pair layout (``_Pairs``) and sit behind ``cast_scan``.
+Performance: one compiled kernel (numba) casts every robot's scan against the discs. For each
+robot, only the discs of the uniform-grid cells around it are looked at, and only those whose
+surface is within range_max_m are candidates; each candidate disc is intersected only with the
+beams of the angular sector it subtends (plus one beam of slack on each side). The work is
+therefore close to the number of (robot, beam, disc in range) triples instead of N · beams · C,
+and the result is exactly the brute-force one (tests/unit/world/test_lidar.py, bit for bit,
+against numpy evaluating every triple).
 """
 
 from __future__ import annotations
@@ -41,24 +38,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from swarm.geometry import is_return
 
-# Slack (m) of the range and occlusion culls. A computed range may undercut the disc's surface
-# distance by a few ulps, so a disc is dropped only when its surface is farther than the bound
-# (range_max_m, or the returns already found) by more than this: culled == brute force exactly.
+# Slack (m) of the range cull. A computed range may undercut the disc's surface distance by a
+# few ulps, so a disc is dropped only when its surface is farther than range_max_m by more than
+# this: culled == brute force exactly.
 _CULL_SLACK_M = 1.0e-6
-
-# Entries (pair × beam) intersected per numpy call: large enough that the per-call overhead does
-# not matter, small enough that the temporaries stay in the CPU cache and below the allocator's
-# mmap threshold (128 KiB by default in glibc; above it every temporary costs page faults).
-_BLOCK_ENTRIES = 8192
-
-# Occlusion passes: each robot's discs by rank of surface distance, [0, 8), [8, 32), [32, …).
-# The first pass is intersected outright; each later one is tested against the hits so far.
-# Only worth it when the sectors overlap: more than _OCCLUSION_MIN_OVERLAP sector beams per beam.
-_PASS_RANKS = (8, 32)
-_OCCLUSION_MIN_OVERLAP = 2.0
 
 
 @dataclass(frozen=True)
@@ -106,8 +93,7 @@ def _is_real(value: object) -> bool:
 
 
 # ------------------------------------------------------------------------------------------------
-# Geometry kernels. They broadcast, so the culled caster below and a brute-force reference (in the
-# tests) evaluate exactly the same floating-point operations on every (robot, beam, disc) triple.
+# Beam directions and walls (numpy, (N, beams) at once).
 
 
 def _beam_unit_vectors(model: LidarModel) -> tuple[np.ndarray, np.ndarray]:
@@ -122,7 +108,7 @@ def _beam_directions_world(poses: np.ndarray, model: LidarModel) -> tuple[np.nda
     # cos(θ + α) = cos θ cos α − sin θ sin α: 2(N + beams) trig calls instead of 2·N·beams.
     cos_heading = np.cos(poses[:, 2:3])
     sin_heading = np.sin(poses[:, 2:3])
-    # In place, to keep the number of (N, beams) temporaries small (see _BLOCK_ENTRIES).
+    # In place, to keep the number of (N, beams) temporaries small.
     cos_world = cos_heading * cos_beam
     product = sin_heading * sin_beam
     cos_world -= product
@@ -130,50 +116,6 @@ def _beam_directions_world(poses: np.ndarray, model: LidarModel) -> tuple[np.nda
     np.multiply(cos_heading, sin_beam, out=product)
     sin_world += product
     return cos_world, sin_world
-
-
-def _circle_geometry(
-    *, poses: np.ndarray, centers_m: np.ndarray, radii_m: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Every (robot, disc) pair, each (N, C): the disc centre in the robot's body frame
-    (rel_x, rel_y), its distance |rel|, R², and |rel|² − R² (≤ 0: the sensor is inside)."""
-    world_x = centers_m[None, :, 0] - poses[:, 0:1]
-    world_y = centers_m[None, :, 1] - poses[:, 1:2]
-    cos_heading = np.cos(poses[:, 2:3])
-    sin_heading = np.sin(poses[:, 2:3])
-    rel_x = cos_heading * world_x + sin_heading * world_y  # body_from_world rotation R(−θ)
-    rel_y = cos_heading * world_y - sin_heading * world_x
-    dist_m = np.hypot(world_x, world_y)
-    radius_m = radii_m[None, :]
-    # (|rel| − R)(|rel| + R) rather than |rel|² − R²: no cancellation near the surface.
-    clearance_sq = (dist_m - radius_m) * (dist_m + radius_m)
-    return rel_x, rel_y, dist_m, radius_m * radius_m, clearance_sq
-
-
-def _ray_circle_ranges(
-    *,
-    dir_x: np.ndarray,
-    dir_y: np.ndarray,
-    rel_x: np.ndarray,
-    rel_y: np.ndarray,
-    radius_sq: np.ndarray,
-    clearance_sq: np.ndarray,
-) -> np.ndarray:
-    """Distance along unit rays from the origin to the entry point of discs centred at rel; inf
-    on a miss. Only for a sensor outside the disc (clearance_sq = |rel|² − R² > 0).
-
-    With b = d·rel (distance to the closest approach) and e = d × rel (miss distance), the entry
-    point is at t = b − √(R² − e²) = (|rel|² − R²) / (b + √(R² − e²)); the second form has no
-    cancellation. Outside the disc b² > R² − e², so the denominator has the sign of b: it is
-    positive exactly when the disc is ahead and the ray meets it. Otherwise it is negative (the
-    disc is behind) or NaN (the ray misses, R² < e²), and fmax(·, 0) turns both into 0, so the
-    quotient is +inf: no branch, no mask. (A quotient that overflows is +inf as well: far
-    beyond any range_max_m.) The floating-point flags these raise are silenced on purpose.
-    """
-    along = dir_x * rel_x + dir_y * rel_y
-    across = dir_x * rel_y - dir_y * rel_x
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # see above
-        return clearance_sq / np.fmax(along + np.sqrt(radius_sq - across * across), 0.0)
 
 
 def _wall_ranges(
@@ -190,7 +132,7 @@ def _wall_ranges(
     # quotient) and one behind it (negative), so the larger quotient is the wall ahead; a beam
     # parallel to the axis (direction ±0) gets +inf and −inf, so +inf, and a denormal direction
     # overflows to ±inf the same way. No branch, no mask; the flags are silenced on purpose.
-    # (In place, to keep the number of (N, beams) temporaries small; see _BLOCK_ENTRIES.)
+    # (In place, to keep the number of (N, beams) temporaries small.)
     px = poses[:, 0:1]
     py = poses[:, 1:2]
     other = np.empty(dir_x.shape)
@@ -216,87 +158,112 @@ def _in_band(ranges_m: np.ndarray, model: LidarModel) -> np.ndarray:
     return np.where(is_return(ranges_m, model.range_min_m, model.range_max_m), ranges_m, np.inf)
 
 
-@dataclass(frozen=True, eq=False)
-class _Pairs:
-    """Candidate (robot, disc) pairs of one scan, the sensor outside the disc; each array (P,)."""
-
-    robot: np.ndarray  # robot index
-    rel_x: np.ndarray  # disc centre in the robot's body frame (m)
-    rel_y: np.ndarray
-    radius_sq: np.ndarray  # R² (m²)
-    clearance_sq: np.ndarray  # |rel|² − R² > 0 (m²)
-    surface_m: np.ndarray  # |rel| − R, a lower bound on every range to this disc
-    first: np.ndarray  # first beam of the sector the disc subtends, in [0, beams)
-    counts: np.ndarray  # beams in that sector (at most beams after padding)
+# The disc caster is one numba kernel (compiled once, cached on disk next to this module): per
+# robot, the discs of the grid cells around it, each intersected with the beams of its sector.
+# error_model="numpy": a division by zero is inf, as in numpy, which the range formula relies on.
+_JIT = njit(cache=True, error_model="numpy")
 
 
-def _merge_pairs(
-    *,
+@_JIT
+def _disc_ranges_kernel(  # noqa: PLR0917 (a kernel: positional by necessity)
+    robot_xy: np.ndarray,
+    heading_cs: np.ndarray,
+    disc_xy: np.ndarray,
+    radii_m: np.ndarray,
+    owner: np.ndarray,
+    grid: tuple[float, float, float, int, int],
+    cell_start: np.ndarray,
+    cell_discs: np.ndarray,
+    beam_cs: np.ndarray,
+    inv_increment: float,
+    reach_m: float,
     nearest: np.ndarray,
-    pairs: _Pairs,
-    select: np.ndarray,
-    beam_dirs: tuple[np.ndarray, np.ndarray],
-    bound: np.ndarray | None,
+    blind: np.ndarray,
 ) -> None:
-    """Intersect the selected pairs with the beams of their sectors and fold the ranges into
-    ``nearest`` (flat, N × 2·beams, doubled beam index) with a minimum.
+    """Fold every (robot, disc, beam of the disc's sector) range into ``nearest`` (N, beams,
+    inf at entry) with a minimum; ``blind[i]`` where robot i's sensor is inside a disc.
 
-    ``beam_dirs`` are the body-frame (cos, sin) of the doubled beam index, each (2·beams,).
-    With ``bound`` (same layout as ``nearest``): a pair is skipped when every beam of its sector
-    already has a return nearer than the disc's surface, so none of its ranges could be the
-    minimum.
-    """
-    cos_beam, sin_beam = beam_dirs
-    beams = cos_beam.size // 2
-    if bound is not None:
-        kept = []
-        for chunk in _chunks(pairs=pairs, select=select):
-            _, flat = _expand(pairs=pairs, chunk=chunk, beams=beams)
-            counts = pairs.counts[chunk]
-            # Slack: a computed range may undercut the surface distance by a few ulps.
-            visible = bound[flat] > np.repeat(pairs.surface_m[chunk] - _CULL_SLACK_M, counts)
-            kept.append(chunk[np.logical_or.reduceat(visible, np.cumsum(counts) - counts)])
-        select = np.concatenate(kept)
-    for chunk in _chunks(pairs=pairs, select=select):
-        beam_idx, flat = _expand(pairs=pairs, chunk=chunk, beams=beams)
-        counts = pairs.counts[chunk]
-        ranges = _ray_circle_ranges(
-            dir_x=cos_beam[beam_idx],
-            dir_y=sin_beam[beam_idx],
-            rel_x=np.repeat(pairs.rel_x[chunk], counts),
-            rel_y=np.repeat(pairs.rel_y[chunk], counts),
-            radius_sq=np.repeat(pairs.radius_sq[chunk], counts),
-            clearance_sq=np.repeat(pairs.clearance_sq[chunk], counts),
-        )
-        np.minimum.at(nearest, flat, ranges)
+    ``grid`` = (x0, y0, cell_m, nx, ny): the discs by cell (``cell_start``/``cell_discs``, CSR),
+    cells at least ``reach_m`` + the largest radius wide, so that every disc whose surface is
+    within ``reach_m`` of a robot lies in the 3 × 3 cells around it. ``heading_cs`` (N, 2) is
+    (cos θ, sin θ) and ``beam_cs`` (2·beams, 2) the body-frame beam directions
+    (``inv_increment`` beams per radian), the doubled index b and b + beams being one beam
+    (a sector past the last beam stays contiguous).
+
+    The range along a unit ray d to a disc at rel (body frame), the sensor outside it: with
+    b = d·rel (distance to the closest approach) and e = d × rel (miss distance), the entry
+    point is at t = b − √(R² − e²) = (|rel|² − R²) / (b + √(R² − e²)); the second form has no
+    cancellation, and |rel|² − R² is computed as (|rel| − R)(|rel| + R) for the same reason.
+    Outside the disc b² > R² − e², so the denominator has the sign of b: it is positive exactly
+    when the disc is ahead and the ray meets it. Otherwise it is negative (behind) or NaN (a
+    miss, R² < e²), and is replaced by 0, so that the quotient is +inf: no return. Every
+    operation is IEEE (no fast-math), so the ranges equal numpy's evaluation of the same formula
+    bit for bit."""
+    x0, y0, cell_m, nx, ny = grid
+    beams = nearest.shape[1]
+    for i in range(robot_xy.shape[0]):
+        px, py = robot_xy[i, 0], robot_xy[i, 1]
+        ch, sh = heading_cs[i, 0], heading_cs[i, 1]
+        gx = math.floor((px - x0) / cell_m)
+        gy = math.floor((py - y0) / cell_m)
+        for ix in range(max(gx - 1, 0), min(gx + 2, nx)):
+            for iy in range(max(gy - 1, 0), min(gy + 2, ny)):
+                cell = ix * ny + iy
+                for k in range(cell_start[cell], cell_start[cell + 1]):
+                    j = cell_discs[k]
+                    if owner[j] == i:
+                        continue
+                    world_x = disc_xy[j, 0] - px
+                    world_y = disc_xy[j, 1] - py
+                    dist_m = math.hypot(world_x, world_y)
+                    radius_m = radii_m[j]
+                    if not dist_m - radius_m <= reach_m:
+                        continue
+                    clearance_sq = (dist_m - radius_m) * (dist_m + radius_m)
+                    if clearance_sq <= 0.0:
+                        blind[i] = True
+                        continue
+                    rel_x = ch * world_x + sh * world_y
+                    rel_y = ch * world_y - sh * world_x
+                    radius_sq = radius_m * radius_m
+                    half_width_rad = math.asin(min(radius_m / dist_m, 1.0))
+                    bearing_rad = math.atan2(rel_y, rel_x)
+                    first = math.floor((bearing_rad - half_width_rad) * inv_increment) - 1
+                    last = math.floor((bearing_rad + half_width_rad) * inv_increment) + 2
+                    count = min(last - first + 1, beams)
+                    first %= beams
+                    for b in range(first, first + count):
+                        dir_x, dir_y = beam_cs[b, 0], beam_cs[b, 1]
+                        along = dir_x * rel_x + dir_y * rel_y
+                        across = dir_x * rel_y - dir_y * rel_x
+                        den = along + math.sqrt(radius_sq - across * across)
+                        # np.fmax(den, 0.0): den where den ≥ 0, else (negative or NaN) 0.0.
+                        range_m = clearance_sq / (den if den >= 0.0 else 0.0)
+                        beam = b - beams if b >= beams else b
+                        if range_m < nearest[i, beam]:
+                            nearest[i, beam] = range_m
 
 
-def _chunks(*, pairs: _Pairs, select: np.ndarray) -> list[np.ndarray]:
-    """Split the selected pairs (whole) into runs of about _BLOCK_ENTRIES entries; no empties."""
-    if select.size == 0:
-        return []
-    ends = np.cumsum(pairs.counts[select])
-    if ends[-1] <= _BLOCK_ENTRIES:
-        return [select]
-    cuts = np.searchsorted(ends, np.arange(_BLOCK_ENTRIES, int(ends[-1]), _BLOCK_ENTRIES))
-    return [chunk for chunk in np.split(select, np.unique(cuts)) if chunk.size > 0]
-
-
-def _expand(*, pairs: _Pairs, chunk: np.ndarray, beams: int) -> tuple[np.ndarray, np.ndarray]:
-    """One entry per (pair, beam of its sector): the doubled beam index and the flat index
-    robot · 2·beams + beam, each (sum of counts,)."""
-    counts = pairs.counts[chunk]
-    starts = np.cumsum(counts) - counts
-    beam_idx = np.arange(int(starts[-1] + counts[-1])) + np.repeat(
-        pairs.first[chunk] - starts, counts
-    )
-    return beam_idx, beam_idx + np.repeat(pairs.robot[chunk] * (2 * beams), counts)
-
-
-def _fold(doubled: np.ndarray, beams: int) -> np.ndarray:
-    """(N·2·beams,) doubled-index minima → (N, beams)."""
-    doubled = doubled.reshape(-1, 2 * beams)
-    return np.minimum(doubled[:, :beams], doubled[:, beams:])
+def _disc_grid(
+    centers_m: np.ndarray, radii_m: np.ndarray, reach_m: float
+) -> tuple[tuple[float, float, float, int, int], np.ndarray, np.ndarray]:
+    """The discs by grid cell for :func:`_disc_ranges_kernel`: (x0, y0, cell_m, nx, ny) and the
+    CSR arrays (cell_start (nx·ny + 1,), cell_discs (C,)). Cells are reach_m + the largest
+    radius wide, wider where the discs are spread so far that the grid would exceed 4 cells per
+    disc (a few obstacles far away)."""
+    lo = centers_m.min(axis=0)
+    extent = centers_m.max(axis=0) - lo
+    cell_m = reach_m + float(radii_m.max())
+    budget = 4 * centers_m.shape[0] + 64
+    while (int(extent[0] / cell_m) + 1) * (int(extent[1] / cell_m) + 1) > budget:
+        cell_m *= 2.0
+    nx, ny = int(extent[0] / cell_m) + 1, int(extent[1] / cell_m) + 1
+    cx = np.minimum(np.floor((centers_m[:, 0] - lo[0]) / cell_m).astype(np.int64), nx - 1)
+    cy = np.minimum(np.floor((centers_m[:, 1] - lo[1]) / cell_m).astype(np.int64), ny - 1)
+    cell = cx * ny + cy
+    order = np.argsort(cell, kind="stable")
+    cell_start = np.searchsorted(cell[order], np.arange(nx * ny + 1)).astype(np.int64)
+    return (float(lo[0]), float(lo[1]), cell_m, nx, ny), cell_start, order.astype(np.int64)
 
 
 def _circle_ranges_culled(
@@ -313,132 +280,42 @@ def _circle_ranges_culled(
 
     Exact, in-band: wherever the brute-force minimum over every disc and ``other_m`` lies in
     [range_min_m, range_max_m] this returns it bit for bit, and elsewhere a value outside it.
-    Three cullings keep the work near the number of (robot, beam, visible disc) triples:
+    Two cullings keep the work near the number of (robot, disc in range, sector beam) triples:
 
-    1. range: discs whose surface is beyond range_max_m are dropped;
+    1. range: discs whose surface is beyond range_max_m are dropped, found through a uniform
+       grid (only the discs of the cells around a robot are looked at);
     2. sector: a disc is intersected only with the beams of the angular sector it subtends,
-       widened by one beam on each side (rounding never drops a grazing hit);
-    3. occlusion (only where sectors overlap a lot): each robot's discs are taken in passes by
-       rank of surface distance (see _PASS_RANKS); in a later pass a disc is skipped when every
-       beam of its sector already has a return nearer than its surface.
+       widened by one beam on each side (rounding never drops a grazing hit).
     """
     n = poses.shape[0]
     beams = model.beams
     if n == 0 or centers_m.shape[0] == 0:
         return other_m.copy()
-    rel_x, rel_y, dist_m, radius_sq, clearance_sq = _circle_geometry(
-        poses=poses, centers_m=centers_m, radii_m=radii_m
-    )
-    surface_m = dist_m - radii_m[None, :]
-    candidate = (surface_m <= model.range_max_m + _CULL_SLACK_M) & (
-        owner[None, :] != np.arange(n)[:, None]
-    )
-    # A sensor inside a disc is blind: that disc is at range 0 along every beam.
-    blind = (candidate & (clearance_sq <= 0.0)).any(axis=1)
-    candidate &= ~blind[:, None]
-    robot_idx, disc_idx = np.nonzero(candidate)
-    pairs = _sector_pairs(
-        robot_idx=robot_idx,
-        disc_idx=disc_idx,
-        rel_x=rel_x,
-        rel_y=rel_y,
-        dist_m=dist_m,
-        radii_m=radii_m,
-        radius_sq=radius_sq,
-        clearance_sq=clearance_sq,
-        surface_m=surface_m,
-        model=model,
-    )
-    passes = _occlusion_passes(
-        pairs=pairs, candidate=candidate, surface_m=surface_m, disc_idx=disc_idx, beams=beams
-    )
-    nearest = _nearest_by_passes(pairs=pairs, passes=passes, model=model, other_m=other_m)
-    return np.where(blind[:, None], 0.0, np.minimum(_fold(nearest, beams), other_m))
-
-
-def _sector_pairs(
-    *,
-    robot_idx: np.ndarray,
-    disc_idx: np.ndarray,
-    rel_x: np.ndarray,
-    rel_y: np.ndarray,
-    dist_m: np.ndarray,
-    radii_m: np.ndarray,
-    radius_sq: np.ndarray,
-    clearance_sq: np.ndarray,
-    surface_m: np.ndarray,
-    model: LidarModel,
-) -> _Pairs:
-    """The candidate (robot, disc) pairs with the sector [bearing − half_width, bearing +
-    half_width] each disc covers, in beam units, widened by one beam on each side. The (N, M)
-    grids are indexed by ``robot_idx``, ``disc_idx``."""
-    beams = model.beams
-    rel_x = rel_x[robot_idx, disc_idx]
-    rel_y = rel_y[robot_idx, disc_idx]
-    dist_m = dist_m[robot_idx, disc_idx]
-    inv_increment = 1.0 / model.angle_increment_rad
-    half_width_rad = np.arcsin(np.minimum(radii_m[disc_idx] / dist_m, 1.0))
-    bearing_rad = np.arctan2(rel_y, rel_x) - model.angle_min_rad
-    first = np.floor((bearing_rad - half_width_rad) * inv_increment).astype(np.int64) - 1
-    last = np.floor((bearing_rad + half_width_rad) * inv_increment).astype(np.int64) + 2
-    return _Pairs(
-        robot=robot_idx,
-        rel_x=rel_x,
-        rel_y=rel_y,
-        radius_sq=radius_sq[0, disc_idx],
-        clearance_sq=clearance_sq[robot_idx, disc_idx],
-        surface_m=surface_m[robot_idx, disc_idx],
-        first=np.mod(first, beams),
-        counts=np.minimum(last - first + 1, beams),
-    )
-
-
-def _occlusion_passes(
-    *,
-    pairs: _Pairs,
-    candidate: np.ndarray,
-    surface_m: np.ndarray,
-    disc_idx: np.ndarray,
-    beams: int,
-) -> list[np.ndarray]:
-    """The pairs split into passes by the rank of their surface distance among the robot's
-    candidates (see _PASS_RANKS); one pass of all pairs where sectors overlap little."""
-    n = candidate.shape[0]
-    if int(pairs.counts.sum()) <= _OCCLUSION_MIN_OVERLAP * n * beams:
-        return [np.arange(pairs.robot.size)]  # little overlap: occlusion tests would not pay
-    ranked = np.where(candidate, surface_m, np.inf)
-    pass_grid = np.zeros(candidate.shape, dtype=np.int8)
-    for rank in _PASS_RANKS:
-        if rank < candidate.shape[1]:
-            kth_m = np.partition(ranked, rank - 1, axis=1)[:, rank - 1]
-            pass_grid += surface_m > kth_m[:, None]
-    pass_of = pass_grid[pairs.robot, disc_idx]
-    return [np.flatnonzero(pass_of == k) for k in range(len(_PASS_RANKS) + 1)]
-
-
-def _nearest_by_passes(
-    *, pairs: _Pairs, passes: list[np.ndarray], model: LidarModel, other_m: np.ndarray
-) -> np.ndarray:
-    """(N·2·beams,) nearest disc return per doubled beam index, pass by pass; from the second
-    pass on, a disc is skipped where every beam of its sector already has a nearer return."""
-    n = other_m.shape[0]
-    beams = model.beams
-    # Beam index b and b + beams are the same beam, so a sector wrapping past the last beam stays
-    # contiguous: first + j < 2·beams for j < count ≤ beams.
+    reach_m = model.range_max_m + _CULL_SLACK_M
+    grid, cell_start, cell_discs = _disc_grid(centers_m, radii_m, reach_m)
     cos_beam, sin_beam = _beam_unit_vectors(model)
-    beam_dirs = (np.concatenate([cos_beam, cos_beam]), np.concatenate([sin_beam, sin_beam]))
-    nearest = np.full(n * 2 * beams, np.inf)
-    for pass_idx, select in enumerate(passes):
-        if select.size == 0:
-            continue
-        bound = None
-        if pass_idx > 0:
-            # Anything beyond range_max_m is no return, so it bounds the search like a hit.
-            folded = np.minimum(_fold(nearest, beams), other_m)
-            folded = np.minimum(folded, model.range_max_m + _CULL_SLACK_M)
-            bound = np.concatenate([folded, folded], axis=1).reshape(-1)
-        _merge_pairs(nearest=nearest, pairs=pairs, select=select, beam_dirs=beam_dirs, bound=bound)
-    return nearest
+    beam_cs = np.column_stack(
+        [np.concatenate([cos_beam, cos_beam]), np.concatenate([sin_beam, sin_beam])]
+    )
+    heading_cs = np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
+    nearest = np.full((n, beams), np.inf)
+    blind = np.zeros(n, dtype=np.bool_)
+    _disc_ranges_kernel(
+        np.ascontiguousarray(poses[:, :2]),
+        heading_cs,
+        np.ascontiguousarray(centers_m),
+        np.ascontiguousarray(radii_m),
+        owner,
+        grid,
+        cell_start,
+        cell_discs,
+        beam_cs,
+        1.0 / model.angle_increment_rad,
+        reach_m,
+        nearest,
+        blind,
+    )
+    return np.where(blind[:, None], 0.0, np.minimum(nearest, other_m))
 
 
 def _as_float_array(value: object, *, name: str, shape: tuple[int | None, ...]) -> np.ndarray:

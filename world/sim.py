@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from swarm.geometry import integrate_unicycle
-from swarm.messages import Odom, Scan
+from swarm.messages import Odom, Scan, assemble
 from swarm.scenario import Scenario
 from world.lidar import LidarModel, cast_scans
 from world.obstacles import ObstaclePath, obstacle_radii, obstacle_states
@@ -125,6 +125,27 @@ class WorldModel:
             omega_radps=float(state.velocity[robot, 1]),
         )
 
+    def odoms(self, state: WorldState) -> list[Odom]:
+        """Every robot's odometry, :meth:`odom` of each in one pass (the world's per-tick
+        cost at a thousand robots: a frozen dataclass's ``__init__`` and numpy scalar reads per
+        robot cost more than the encoding)."""
+        t_s, tick = state.t_s, state.tick
+        return [
+            assemble(
+                Odom,
+                {
+                    "t_s": t_s,
+                    "tick": tick,
+                    "x_m": x,
+                    "y_m": y,
+                    "theta_rad": th,
+                    "v_mps": v,
+                    "omega_radps": w,
+                },
+            )
+            for (x, y, th), (v, w) in zip(state.pose.tolist(), state.velocity.tolist(), strict=True)
+        ]
+
     def scans(self, state: WorldState, rng: np.random.Generator | None) -> list[Scan]:
         """One scan per robot at the state's pose (robots and obstacles as discs)."""
         centers = np.vstack([state.pose[:, :2], self.obstacle_positions(state.t_s)])
@@ -139,6 +160,7 @@ class WorldModel:
             rng=rng,
         )
         m = self.lidar
+        ranges_f32 = ranges.astype(np.float32)  # one conversion; each row a contiguous view
         return [
             Scan(
                 t_s=state.t_s,
@@ -147,7 +169,7 @@ class WorldModel:
                 angle_increment_rad=m.angle_increment_rad,
                 range_min_m=m.range_min_m,
                 range_max_m=m.range_max_m,
-                ranges_m=ranges[i].astype(np.float32),
+                ranges_m=ranges_f32[i],
             )
             for i in range(self.n_robots)
         ]

@@ -21,7 +21,7 @@ from swarm.config.validate import (
     type_name,
 )
 
-MAX_ROBOTS = 500
+MAX_ROBOTS = 1000  # `swarm bench world` simulates a thousand (issue 23)
 COORD_LIMIT_M = 1000.0  # |x|, |y| bound on every position: catches mm-for-m slips
 ANGLE_LIMIT_RAD = 2.0 * math.pi  # |θ| bound on every angle given in a file
 

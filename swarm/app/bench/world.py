@@ -35,8 +35,8 @@ def bench_world(
         for _ in range(ticks + 10):
             t0 = time.perf_counter_ns()
             state = world.step(state, commands)
-            for i in range(n):
-                world.odom(state, i).encode()
+            for odom in world.odoms(state):
+                odom.encode()
             t1 = time.perf_counter_ns()
             if world.is_lidar_tick(state.tick):
                 for scan in world.scans(state, rng):

@@ -496,7 +496,7 @@ BAD_FILES: list[tuple[str, str, str]] = [
     ("bad_layout_kind", HEADER + '[layout]\nkind = "grid"\nn = 3\n', "layout.kind"),
     ("field_not_for_kind", HEADER + RANDOM + "radius_m = 2.0\n", "layout.radius_m"),
     ("n_zero", HEADER + CIRCLE.replace("n = 4", "n = 0"), "layout.n"),
-    ("n_too_many", HEADER + CIRCLE.replace("n = 4", "n = 501"), "layout.n"),
+    ("n_too_many", HEADER + CIRCLE.replace("n = 4", "n = 1001"), "layout.n"),
     (
         "explicit_n_mismatch",
         HEADER + TWO_ROBOTS.replace('"explicit"', '"explicit"\nn = 3'),

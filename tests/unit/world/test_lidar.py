@@ -360,17 +360,56 @@ def test_noise_never_pushes_a_return_out_of_band() -> None:
 # --- culling equals brute force ------------------------------------------------------------
 
 
+def circle_geometry(
+    *, poses: np.ndarray, centers_m: np.ndarray, radii_m: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The oracle's geometry, numpy over every (robot, disc) pair, each (N, C): the disc centre
+    in the robot's body frame (rel_x, rel_y), its distance |rel|, R², and |rel|² − R² (≤ 0:
+    the sensor is inside)."""
+    world_x = centers_m[None, :, 0] - poses[:, 0:1]
+    world_y = centers_m[None, :, 1] - poses[:, 1:2]
+    cos_heading = np.cos(poses[:, 2:3])
+    sin_heading = np.sin(poses[:, 2:3])
+    rel_x = cos_heading * world_x + sin_heading * world_y  # body_from_world rotation R(−θ)
+    rel_y = cos_heading * world_y - sin_heading * world_x
+    dist_m = np.hypot(world_x, world_y)
+    radius_m = radii_m[None, :]
+    # (|rel| − R)(|rel| + R) rather than |rel|² − R²: no cancellation near the surface.
+    clearance_sq = (dist_m - radius_m) * (dist_m + radius_m)
+    return rel_x, rel_y, dist_m, radius_m * radius_m, clearance_sq
+
+
+def ray_circle_ranges(
+    *,
+    dir_x: np.ndarray,
+    dir_y: np.ndarray,
+    rel_x: np.ndarray,
+    rel_y: np.ndarray,
+    radius_sq: np.ndarray,
+    clearance_sq: np.ndarray,
+) -> np.ndarray:
+    """The oracle's ranges, numpy: distance along unit rays from the origin to the entry point
+    of discs centred at rel, inf on a miss, for a sensor outside the disc — the formula that
+    world/lidar.py's kernel evaluates (derived in its docstring), fmax(·, 0) mapping a disc
+    behind or a miss to +inf. The floating-point flags these raise are silenced on purpose."""
+    along = dir_x * rel_x + dir_y * rel_y
+    across = dir_x * rel_y - dir_y * rel_x
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # see above
+        return clearance_sq / np.fmax(along + np.sqrt(radius_sq - across * across), 0.0)
+
+
 def brute_force_true_ranges(
     m: LidarModel, poses, centers, radii, owner, *, arena=None
 ) -> np.ndarray:
-    """Every (robot, beam, disc) triple through the module's own kernels, no culling at all,
-    then the same in-band rule: must equal cast_scans bit for bit."""
+    """Every (robot, beam, disc) triple through the numpy formulas above, no culling at all,
+    then the same in-band rule: must equal cast_scans (a compiled kernel over a grid) bit for
+    bit."""
     n = poses.shape[0]
-    rel_x, rel_y, _, radius_sq, clearance_sq = lidar._circle_geometry(
+    rel_x, rel_y, _, radius_sq, clearance_sq = circle_geometry(
         poses=poses, centers_m=centers, radii_m=radii
     )
     cos_beam, sin_beam = lidar._beam_unit_vectors(m)
-    t = lidar._ray_circle_ranges(
+    t = ray_circle_ranges(
         dir_x=cos_beam[None, :, None],
         dir_y=sin_beam[None, :, None],
         rel_x=rel_x[:, None, :],
@@ -432,21 +471,12 @@ def crowd(seed: int):
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_culling_equals_brute_force_in_a_crowd(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Sectors overlap many times over, so the occlusion passes run (checked) and prune."""
+def test_culling_equals_brute_force_in_a_crowd(seed: int) -> None:
+    """Sectors overlap many times over: the nearest disc of every beam among dozens."""
     poses, centers, radii, owner = crowd(seed)
     m = model(360)
     arena = ([-1.6, -1.6], [1.6, 1.6])
-    bounded = []
-    merge = lidar._merge_pairs
-
-    def spy(**kwargs):
-        bounded.append(kwargs["bound"] is not None)
-        return merge(**kwargs)
-
-    monkeypatch.setattr(lidar, "_merge_pairs", spy)
     got = scan(m, poses, centers, radii, owner, arena=arena)
-    assert any(bounded), "the occlusion passes did not run; make the crowd denser"
     np.testing.assert_array_equal(
         got, brute_force_true_ranges(m, poses, centers, radii, owner, arena=arena)
     )
@@ -591,3 +621,24 @@ def test_scan_points_land_on_the_surfaces() -> None:
         assert np.all(gaps.min(axis=1) <= TOL_M)
         checked += len(points_world)
     assert checked > 100
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_grid_equals_brute_force_at_bench_density_with_far_obstacles(seed: int) -> None:
+    """`swarm bench world`'s density (2.25 m² per robot) over many grid cells, robots on cell
+    borders and beyond the discs' extent, and obstacles far out (the grid's cells widen)."""
+    rng = np.random.default_rng(seed)
+    n, half_m = 150, 0.5 * math.sqrt(150 * 2.25)
+    xy = rng.uniform(-half_m, half_m, size=(n, 2))
+    xy[:5, 0] = np.round(xy[:5, 0] / 3.65) * 3.65  # on cell borders (cell = 3.5 m + R_max)
+    poses = np.column_stack([xy, rng.uniform(-math.pi, math.pi, n)])
+    far = np.array([[400.0, -300.0], [half_m + 3.0, 0.0]])
+    centers = np.vstack([xy, rng.uniform(-half_m, half_m, size=(10, 2)), far])
+    radii = np.concatenate([np.full(n, 0.15), rng.uniform(0.1, 0.5, 12)])
+    owner = np.concatenate([np.arange(n), -np.ones(12, dtype=int)])
+    outside = np.array([[half_m + 4.0, 0.5, 3.0], [401.0, -300.0, 0.0]])  # sensors off the grid
+    poses = np.vstack([poses, outside])
+    m = model(360)
+    got = scan(m, poses, centers, radii, owner)
+    np.testing.assert_array_equal(got, brute_force_true_ranges(m, poses, centers, radii, owner))
+    assert np.isfinite(got[-1]).sum() > 0  # the far sensor sees the far obstacle
