@@ -15,6 +15,7 @@
 #   DASHBOARD_WEB_PORT   web viewer port (9090)
 #   DASHBOARD_GRPC_PORT  the viewer's gRPC data port (9877)
 #   SWARM_IMAGE          the image built from docker/Dockerfile (safeswarm:latest)
+#   SWARM_AGENT_IMAGE    the agents' slim image, its target `agent` (safeswarm-agent:latest)
 # Access control is on: the one-shot service `acl` writes every process's credentials and the
 # router's access control into the volume `acl` (/data/acl) before the others start; the router
 # enforces them, each client logs in with its own (agents: the first free agent-K.json).
@@ -122,6 +123,12 @@ services:
 
   agent:
     <<: *swarm
+    # The slim image: the agent's dependencies only (no rerun, matplotlib or docs tooling).
+    image: ${SWARM_AGENT_IMAGE:-safeswarm-agent:latest}
+    build:
+      context: .
+      dockerfile: docker/Dockerfile
+      target: agent
     command:
       - swarm
       - agent

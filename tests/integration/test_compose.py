@@ -134,7 +134,11 @@ def test_services_ports_replicas_and_pinned_router(acl: Path) -> None:
         assert _flag(cmd, "--connect") == ROUTER_EP, name
         assert int(_flag(cmd, "--connect-timeout-ms")) >= 10_000, name
         _parses(cmd, acl)
-        assert s[name]["image"] == s["world"]["image"]
+        if name != "agent":  # the agents run the slim image, built from the same Dockerfile
+            assert s[name]["image"] == s["world"]["image"]
+        assert s[name]["build"]["dockerfile"] == "docker/Dockerfile", name
+    assert s["agent"]["build"]["target"] == "agent"
+    assert s["agent"]["image"] != s["world"]["image"]
     world, agent, dash = (s[n]["command"] for n in CLIENTS)
     assert world[:3] == ["swarm", "world", "circle"] and "--realtime" in world
     assert agent[:2] == ["swarm", "agent"] and _flag(agent, "--id") == "auto"
@@ -394,13 +398,16 @@ def _docker_engine() -> str | None:
         return "docker info timed out"
     if info.returncode != 0:
         return "no Docker engine running (start dockerd to run it)"
-    image = subprocess.run(["docker", "image", "inspect", REAL_IMAGE], capture_output=True)
-    if image.returncode != 0:
-        return f"image {REAL_IMAGE} not built (docker-compose build, README 'Docker compose')"
+    for name in (REAL_IMAGE, REAL_AGENT_IMAGE):
+        image = subprocess.run(["docker", "image", "inspect", name], capture_output=True)
+        if image.returncode != 0:
+            return f"image {name} not built (docker-compose build, README 'Docker compose')"
     return None
 
 
 REAL_IMAGE = "safeswarm:latest"  # docker-compose.yml's SWARM_IMAGE default
+REAL_AGENT_IMAGE = "safeswarm-agent:latest"  # and its SWARM_AGENT_IMAGE default
+REAL_ENV = {**ENV, "SWARM_IMAGE": REAL_IMAGE, "SWARM_AGENT_IMAGE": REAL_AGENT_IMAGE}
 
 
 @pytest.mark.docker
@@ -414,7 +421,7 @@ def test_real_compose_up(tmp_path: Path) -> None:
         pytest.skip(why)
     project = f"sstest{time.time_ns() % 10**9}"
     compose = ["docker-compose", "-p", project, "-f", str(COMPOSE), "-f", str(LOCAL)]
-    env = {**ENV, "SWARM_IMAGE": REAL_IMAGE}
+    env = REAL_ENV
 
     def dc(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
         return subprocess.run(
@@ -494,3 +501,58 @@ def test_real_compose_up(tmp_path: Path) -> None:
             up.kill()
     assert down.returncode == 0, down.stderr
     assert took < 20, f"docker-compose down took {took:.1f} s"  # init: true forwards SIGTERM
+
+
+@pytest.mark.docker
+@pytest.mark.timeout(300)
+def test_real_compose_restarts_a_crashed_agent_not_a_stopped_one() -> None:
+    """The README's restart claim, on a real engine: an agent container whose process dies on
+    its own (here SIGKILL from the host, exit 137: what the kernel's OOM killer does; a crash
+    exits 1 the same way) is restarted by Docker (restart: on-failure) and drives its robot
+    again; one stopped by the user (`docker kill`; `docker stop` alike) stays stopped —
+    Docker's rule for a container stopped by hand."""
+    if why := _docker_engine():
+        pytest.skip(why)
+    project = f"sstest{time.time_ns() % 10**9}"
+    compose = ["docker-compose", "-p", project, "-f", str(COMPOSE), "-f", str(LOCAL)]
+    env = {**REAL_ENV, "SCENARIO": "headon", "AGENTS": "2"}
+
+    def dc(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [*compose, *args], capture_output=True, text=True, timeout=timeout, env=env
+        )
+
+    def state(n: int, field: str) -> str:
+        """A field of the container's inspect (``State.Status``, ``RestartCount``)."""
+        got = subprocess.run(
+            ["docker", "inspect", "-f", "{{." + field + "}}", f"{project}_agent_{n}"],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        return got.stdout.strip()
+
+    def wait(what: str, predicate: Any, timeout_s: float = 90.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            assert time.monotonic() < deadline, f"{what} within {timeout_s} s"
+            time.sleep(0.5)
+
+    try:
+        up = dc("up", "-d", "--no-build", "world", "agent")
+        assert up.returncode == 0, up.stderr
+        wait("two agents driving", lambda: dc("logs", "agent").stdout.count("driving robot") == 2)
+        # A crash: the agent's process (docker-init's child) killed from the host.
+        init_pid = state(1, "State.Pid")
+        children = Path(f"/proc/{init_pid}/task/{init_pid}/children").read_text().split()
+        assert children, "docker-init has no child process"
+        subprocess.run(["kill", "-KILL", children[0]], check=True)
+        wait("the crashed agent restarted", lambda: int(state(1, "RestartCount") or 0) >= 1)
+        wait("it drives again", lambda: dc("logs", "agent").stdout.count("driving robot") >= 3)
+        assert state(1, "State.Running") == "true"
+        # Stopped by the user: Docker does not restart it.
+        subprocess.run(["docker", "kill", f"{project}_agent_2"], check=True, capture_output=True)
+        time.sleep(10.0)  # Docker's first restart delay is 100 ms: a restart would have come
+        assert (state(2, "State.Status"), state(2, "RestartCount")) == ("exited", "0")
+    finally:
+        dc("down", "-v", "--remove-orphans", timeout=60)
