@@ -148,8 +148,11 @@ def test_bench_load_e2e_and_scale_over_zenoh(tmp_path: Path) -> None:
     # The transport floor: 25 round trips through its own router and echo process, over a
     # reliable link (none lost), each one a real two-hop round trip.
     floor = e2e["transport_floor_us"]
-    assert (floor["samples"], floor["lost"]) == (25, 0)
-    _measured(floor)
+    assert floor == e2e["transport_floor_routes_us"]["routed"]
+    # And without the router (peer), from shared memory (peer-shm): the same round trips.
+    for route, measured in e2e["transport_floor_routes_us"].items():
+        assert (measured["route"], measured["samples"], measured["lost"]) == (route, 25, 0)
+        _measured(measured)
     # A command makes the same two-hop round trip and a control step on top: its latency is
     # not below the floor (half of it: the two are measured at different moments).
     latency = e2e["rows"][0]["e2e_latency_us"]
