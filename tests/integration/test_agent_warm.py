@@ -11,7 +11,13 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 from tests.integration.procs import ENV
+
+# On a fresh clone's cold numba cache the probe compiles the perception kernels (once for every
+# later process: the cache is on disk), a minute or more on a loaded machine; seconds after.
+pytestmark = pytest.mark.timeout(600)
 
 PROBE = """
 import math
