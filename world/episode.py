@@ -85,11 +85,8 @@ class Episode:
         """Odometry of every robot at the current tick, and scans when one is due (None for a
         robot whose scan [realism] loses). Call once per tick: the errors advance with it."""
         world, st, sensors = self.world, self.state, self.sensors
-        if sensors is None:
-            odoms = [world.odom(st, i) for i in range(self.n)]
-        else:
-            pose = sensors.measured_pose(st.pose)
-            odoms = [world.odom(st, i, pose=pose) for i in range(self.n)]
+        pose = None if sensors is None else sensors.measured_pose(st.pose)
+        odoms = world.odoms(st, pose=pose)
         if not (scans and world.is_lidar_tick(st.tick)):
             return odoms, None
         if sensors is None:

@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from swarm.geometry import integrate_unicycle
-from swarm.messages import Odom, Scan
+from swarm.messages import Odom, Scan, assemble
 from swarm.scenario import Scenario
 from world.lidar import LidarModel, cast_scans
 from world.obstacles import ObstaclePath, obstacle_radii, obstacle_states
@@ -140,10 +140,8 @@ class WorldModel:
             tick=tick, t_s=self.time_of(tick), pose=pose, velocity=velocity, base=base
         )
 
-    def odom(self, state: WorldState, robot: int, *, pose: np.ndarray | None = None) -> Odom:
-        """Robot ``robot``'s odometry; ``pose``: the (N, 3) poses to report instead of the
-        truth (a [realism] localization error)."""
-        x, y, th = (state.pose if pose is None else pose)[robot]
+    def odom(self, state: WorldState, robot: int) -> Odom:
+        x, y, th = state.pose[robot]
         return Odom(
             t_s=state.t_s,
             tick=state.tick,
@@ -153,6 +151,29 @@ class WorldModel:
             v_mps=float(state.velocity[robot, 0]),
             omega_radps=float(state.velocity[robot, 1]),
         )
+
+    def odoms(self, state: WorldState, *, pose: np.ndarray | None = None) -> list[Odom]:
+        """Every robot's odometry, :meth:`odom` of each in one pass (the world's per-tick
+        cost at a thousand robots: a frozen dataclass's ``__init__`` and numpy scalar reads per
+        robot cost more than the encoding); ``pose``: the (N, 3) poses to report instead of
+        the truth (a [realism] localization error)."""
+        t_s, tick = state.t_s, state.tick
+        reported = state.pose if pose is None else pose
+        return [
+            assemble(
+                Odom,
+                {
+                    "t_s": t_s,
+                    "tick": tick,
+                    "x_m": x,
+                    "y_m": y,
+                    "theta_rad": th,
+                    "v_mps": v,
+                    "omega_radps": w,
+                },
+            )
+            for (x, y, th), (v, w) in zip(reported.tolist(), state.velocity.tolist(), strict=True)
+        ]
 
     def scans(
         self,
@@ -169,20 +190,22 @@ class WorldModel:
         for count in np.unique(counts).tolist():
             robots = np.flatnonzero(counts == count)
             model = self.lidar if count == self.lidar.beams else replace(self.lidar, beams=count)
+            everyone = len(robots) == self.n_robots
             # Robots outside this group are bodies like obstacles: renumber the owners (an
             # obstacle's -1 indexes the extra last entry, which is -1 too).
             index = np.full(self.n_robots + 1, -1)
             index[robots] = np.arange(len(robots))
             ranges = cast_scans(
                 model,
-                poses=state.pose[robots],
+                poses=state.pose if everyone else state.pose[robots],
                 circle_centers_m=centers,
                 circle_radii_m=self._radii,
-                owner=index[self._owner] if len(robots) < self.n_robots else self._owner,
+                owner=self._owner if everyone else index[self._owner],
                 arena_min_m=self.arena_min_m,
                 arena_max_m=self.arena_max_m,
                 rng=rng,
             )
+            ranges_f32 = ranges.astype(np.float32)  # one conversion; each row a contiguous view
             for row, i in enumerate(robots.tolist()):
                 out[i] = Scan(
                     t_s=state.t_s,
@@ -191,6 +214,6 @@ class WorldModel:
                     angle_increment_rad=model.angle_increment_rad,
                     range_min_m=model.range_min_m,
                     range_max_m=model.range_max_m,
-                    ranges_m=ranges[row].astype(np.float32),
+                    ranges_m=ranges_f32[row],
                 )
         return [scan for scan in out if scan is not None]
