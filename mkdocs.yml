@@ -83,6 +83,7 @@ nav:
       - Actuator limits and the QP: theory/limits.md
       - Vision pipeline: theory/vision.md
       - Braking CBF on hardware: theory/brake.md
+      - Spatial interest (who hears whom): theory/interest.md
   - Guides:
       - Run a scenario, read its report: guides/run.md
       - Write a scenario file: guides/scenarios.md

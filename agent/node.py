@@ -5,8 +5,10 @@ else. The agent asks ``world/join`` for a robot (``--id auto``) or claims one (`
 reply carries the scenario, so the agent needs no files. It subscribes to ITS OWN ``odom`` and
 (modes that read it: ``reads_scan`` in :mod:`swarm.modes`) ITS OWN ``scan`` only — and,
 in the modes that read neighbours (``state`` and the baselines ``robotarium``, ``orca``:
-``reads_peers`` in :mod:`swarm.modes`), to every robot's ``peer`` — and publishes its
-``cmd_vel``, ``peer`` (those modes) and ``telemetry``.
+``reads_peers`` in :mod:`swarm.modes`), to the Peers of the cells of the plane around its robot
+(:mod:`swarm.interest`: its own cell and adjacent ones, moved as it crosses a border, so the
+router delivers only the neighbours that can matter) — and publishes its ``cmd_vel``, ``peer``
+(those modes, on the key of the cell it stands in) and ``telemetry``.
 Decentralization is a property of this wiring: the key expressions it declares are recorded
 in :attr:`AgentNode.declared` and logged at start.
 
@@ -73,6 +75,7 @@ from swarm.faults import (
     SampleBuffer,
 )
 from swarm.geometry import integrate_pose  # pure kinematics, shared with the simulator
+from swarm.interest import Cell, CellGrid, Hearing
 from swarm.join import token_attachment
 from swarm.keys import Keys
 from swarm.messages import (
@@ -137,12 +140,19 @@ class AgentNode:
         self._now_t_s: float | None = None  # t_s of the latest plausible odometry
         self._traceback_logged = False
         self._scan_rx: Any = None
-        self._peer_rx: Any = None
+        self._session: zenoh.Session | None = None
+        self._grid: CellGrid | None = None  # the Peer cells (modes that read or send Peers)
+        self._hearing: Hearing | None = None  # the cells heard (modes that read Peers)
+        self._peer_subs: dict[Cell, tuple[Any, Any]] = {}  # cell → (subscriber, its channel)
+        self._peer_pubs: dict[Cell, Any] = {}  # cell → publisher of our Peer there
+        self._peer_center: Cell | None = None  # the cell whose ring of publishers is declared
+        self._peer_opts: dict[str, Any] = {}
         self._peers: dict[int, tuple[Peer | None, Peer]] = {}  # id → (previous, latest)
         self._lock = threading.Condition()
         self._world_alive = threading.Event()
         self._world_seen = False
         self._rejoin = threading.Event()
+        self._rid = -1
         self.claim = b""  # the Zenoh attachment of every Cmd: the claim token of the last join
 
     @property
@@ -281,20 +291,86 @@ class AgentNode:
 
     def _check_peer(self, peer: Peer, key: str) -> str | None:
         assert self._bounds is not None
-        return peer_reason(
+        why = peer_reason(
             self._bounds, peer, key_id=self.keys.robot_id_of(key), now_t_s=self._now_t_s
         )
+        if why is None and self._hearing is not None:
+            # A Peer on another cell's key is heard by the wrong agents (a sender with another
+            # cell size, or one that hides): it must not pass as the neighbour's whereabouts.
+            cell, on = self._hearing.grid.cell_of(peer.x_m, peer.y_m), self.keys.cell_of(key)
+            if on != cell:
+                return f"at ({peer.x_m:.6g}, {peer.y_m:.6g}) in cell {cell}, on the key of {on}"
+        return why
 
     def _check_scan(self, scan: Scan, _key: str) -> str | None:
         assert self._bounds is not None
         return scan_reason(self._bounds, scan, now_t_s=self._now_t_s)
 
     def _drain_peers(self) -> None:
-        if self._peer_rx is None:
-            return
-        for peer in self._take(self._peer_rx, Peer.decode, self._check_peer):
-            held = self._peers.get(peer.id)
-            self._peers[peer.id] = (None if held is None else held[1], peer)
+        for _, rx in self._peer_subs.values():
+            for peer in self._take(rx, Peer.decode, self._check_peer):
+                held = self._peers.get(peer.id)
+                self._peers[peer.id] = (None if held is None else held[1], peer)
+
+    # --- spatial interest (swarm.interest) ------------------------------------------------------
+    def _hear(self, cells: frozenset[Cell], dropped: frozenset[Cell] = frozenset()) -> None:
+        """Subscribe to the Peers of ``cells`` and stop hearing ``dropped``; what came in from a
+        dropped cell is read first (it is as good as any other)."""
+        assert self._session is not None
+        for cell in dropped:
+            sub, rx = self._peer_subs[cell]
+            for peer in self._take(rx, Peer.decode, self._check_peer):
+                held = self._peers.get(peer.id)
+                self._peers[peer.id] = (None if held is None else held[1], peer)
+            del self._peer_subs[cell]
+            sub.undeclare()
+        for cell in cells:
+            self._peer_subs[cell] = self._channel(
+                self._session, self.keys.peer_cell(cell), PEER_QUEUE
+            )
+
+    def _move_hearing(self, x_m: float, y_m: float) -> None:
+        """A step: the cells around the robot at (x, y), subscriptions moved before the step's
+        command goes out (so they reach the router before any Peer of the next tick)."""
+        assert self._hearing is not None
+        added, dropped = self._hearing.step(x_m, y_m)
+        if added or dropped:
+            self._hear(added, dropped)
+            cells = sorted(self._hearing.current)
+            log.info("%s", json.dumps({"event": "hearing", "robot": self._rid, "cells": cells}))
+
+    def _peer_publisher(self, cell: Cell) -> Any:
+        """The publisher of our Peer in ``cell``, with those of the cells around it declared
+        ahead: a robot that crosses into a cell finds its publisher known to the routers."""
+        assert self._session is not None
+        pubs = self._peer_pubs
+        if cell != self._peer_center:
+            self._peer_center = cx, cy = cell
+            ring = {(cx + i, cy + j) for i in (-1, 0, 1) for j in (-1, 0, 1)}
+            for old in set(pubs) - ring:
+                pubs.pop(old).undeclare()
+            for c in ring - set(pubs):
+                pubs[c] = self._session.declare_publisher(
+                    self.keys.peer(self._rid, c), **self._peer_opts
+                )
+        return pubs[cell]
+
+    def _prune_peers(self, now_t_s: float, *, speed_mps: float, timeout_s: float) -> None:
+        """Forget the neighbours we may no longer hear: those whose latest Peer, grown by how
+        far they may have gone since (at most ``timeout_s`` of it: the world stops a silent
+        robot), reaches beyond the cells we subscribe to. Kept, a Peer that left our cells
+        would stand as a ghost; a neighbour that matters is always deep inside them."""
+        assert self._hearing is not None
+        grid, cells = self._hearing.grid, self._hearing.current
+        gone = [
+            i
+            for i, (_, q) in self._peers.items()
+            if not grid.covers(
+                cells, q.x_m, q.y_m, speed_mps * (min(max(now_t_s - q.t_s, 0.0), timeout_s))
+            )
+        ]
+        for i in gone:
+            del self._peers[i]
 
     def _latest_scan(self) -> Scan | None:
         if self._scan_rx is None:  # a mode that does not read scans
@@ -302,19 +378,30 @@ class AgentNode:
         scans = self._take(self._scan_rx, Scan.decode, self._check_scan)
         return scans[-1] if scans else None
 
-    def _peers_before(self, tick: int, *, wait_s: float) -> list[Peer]:
+    def _peers_before(self, tick: int, *, wait_s: float, step_m: float = 0.0) -> list[Peer]:
         """Each neighbour's latest Peer stamped before ``tick``.
 
         In lockstep (``wait_s`` > 0) this is exactly tick − 1 for every neighbour that answered
-        tick − 2, whichever agents have already answered tick itself: we wait, at most
-        ``wait_s``, for the stragglers' tick − 1 message (Zenoh does not order messages of
-        different publishers), which keeps lockstep runs deterministic.
+        tick − 2 from where its tick − 1 Peer is sure to reach us, whichever agents have already
+        answered tick itself: we wait, at most ``wait_s``, for the stragglers' tick − 1 message
+        (Zenoh does not order messages of different publishers), which keeps lockstep runs
+        deterministic. Sure to reach us: ``step_m`` (how far a robot moves in a tick, at most)
+        per tick since, and one more, inside the cells we heard through the last steps
+        (:attr:`swarm.interest.Hearing.sure`); a neighbour nearer the edge may leave our cells
+        and is too far to matter (docs/theory/interest.md).
         """
         out = []
         deadline = time.monotonic() + wait_s
         self._drain_peers()
-        while wait_s > 0:
-            behind = [lt for _, lt in self._peers.values() if tick - 3 <= lt.tick < tick - 1]
+        hearing = self._hearing
+        while wait_s > 0 and hearing is not None:
+            grid, sure = hearing.grid, hearing.sure
+            behind = [
+                lt
+                for _, lt in self._peers.values()
+                if tick - 3 <= lt.tick < tick - 1
+                and grid.covers(sure, lt.x_m, lt.y_m, step_m * (tick - lt.tick))
+            ]
             if not behind or time.monotonic() >= deadline:
                 break
             time.sleep(PEER_POLL_S)
@@ -366,15 +453,24 @@ class AgentNode:
             self._subscribe(session, k.odom(rid), on_odom)
             spec = mode_spec(scenario.mode)
             if spec.reads_scan:
-                self._scan_rx = self._channel(session, k.scan(rid), SCAN_QUEUE)
+                self._scan_rx = self._channel(session, k.scan(rid), SCAN_QUEUE)[1]
+            self._session, self._rid = session, rid
+            self._peer_opts = publisher_options(lockstep=assignment.clock == "lockstep")
+            grid = CellGrid.of(scenario.control, v_max_mps=scenario.robot.v_max_mps)
+            if spec.reads_peers or spec.publishes_peer:
+                self._grid = grid
             if spec.reads_peers:
-                self._peer_rx = self._channel(session, k.robot("*", "peer"), PEER_QUEUE)
+                # The first cells from where the robot is meant to start (in lockstep it is
+                # there): heard before the world's first tick, as every Peer of it must be.
+                start = scenario.robots[rid].start
+                self._hearing = Hearing(grid)
+                self._hear(self._hearing.start(start.x_m, start.y_m))
             session.liveliness().declare_subscriber(
                 k.alive("world", "*"), self._on_world_token, history=True
             )
             opts = publisher_options(lockstep=assignment.clock == "lockstep")
             pub_cmd = session.declare_publisher(k.cmd_vel(rid), **opts)
-            pub_peer = session.declare_publisher(k.peer(rid), **opts)
+            pub_peer = self._peer_publisher  # a cell's publisher, by the cell the Peer is in
             pub_tel = session.declare_publisher(k.telemetry(rid), **opts)
             log.info(
                 "%s", json.dumps({"event": "subscriptions", "robot": rid, "keys": self.declared})
@@ -411,18 +507,18 @@ class AgentNode:
                     )
         return Exit.INTERRUPTED if stop.is_set() else Exit.OK
 
-    def _channel(self, session: zenoh.Session, key: str, capacity: int) -> Any:
+    def _channel(self, session: zenoh.Session, key: str, capacity: int) -> tuple[Any, Any]:
         """A subscriber whose samples wait in a channel for the main loop (see below); behind
-        the fault injector, in a buffer that the injector fills.
+        the fault injector, in a buffer that the injector fills: (subscriber, channel).
 
         A ring: when full it drops the oldest sample. A FIFO would block Zenoh's worker when
         full — the one thread that also delivers odometry (swarm.session.COMPACT_RUNTIME) —
         and a flood of Peer messages would then stall the loop that drains them."""
         if self._faults is not None:
             buffer = SampleBuffer(capacity)
-            self._subscribe(session, key, self._faults.wrap(buffer.put))
-            return buffer
-        return self._subscribe(session, key, zenoh.handlers.RingChannel(capacity))
+            return self._subscribe(session, key, self._faults.wrap(buffer.put)), buffer
+        sub = self._subscribe(session, key, zenoh.handlers.RingChannel(capacity))
+        return sub, sub
 
     def _loop(
         self,
@@ -513,7 +609,21 @@ class AgentNode:
         began_ns = time.perf_counter_ns()
         peer_wait_s = PEER_WAIT_S if lockstep else 0.0
         scan = self._latest_scan()
-        peers = self._peers_before(odom.tick, wait_s=peer_wait_s)
+        robot = controller.robot
+        # How far a robot may move in a tick, with the plausibility checks' slack of 2.
+        speed_mps = 2.0 * robot.limits.v_max_mps
+        if self._hearing is not None:
+            self._move_hearing(odom.x_m, odom.y_m)
+        peers = self._peers_before(
+            odom.tick, wait_s=peer_wait_s, step_m=speed_mps * controller.dt_s
+        )
+        if self._hearing is not None:
+            self._prune_peers(
+                odom.t_s - controller.dt_s,
+                speed_mps=speed_mps,
+                timeout_s=controller.config.peer_timeout_s,
+            )
+            peers = [q for q in peers if q.id in self._peers]
         fresh_scan = scan if scan is not None and scan.tick != loop.last_scan_tick else None
         age_s = 0.0 if lockstep else self._odom_age_s(stamp_s)
         tick_began = time.monotonic() - age_s
@@ -557,7 +667,9 @@ class AgentNode:
         loop.last_tick = odom.tick
         rest: list[tuple[Any, bytes]] = []
         if mode_spec(mode).publishes_peer:
-            rest.append((pub_peer, controller.peer_message(odom, loop.state).encode()))
+            peer = controller.peer_message(odom, loop.state)
+            assert self._grid is not None
+            rest.append((pub_peer(self._grid.cell_of(peer.x_m, peer.y_m)), peer.encode()))
         tel = telemetry_message(
             robot_id=rid,
             mode=mode,
@@ -575,7 +687,7 @@ class AgentNode:
                 tick_began + PUBLISH_PHASE * controller.dt_s,
                 rest,
                 read_due=tick_began + READ_PHASE * controller.dt_s
-                if self._peer_rx is not None
+                if self._hearing is not None
                 else math.inf,
             )
         outbox.flush(time.monotonic())

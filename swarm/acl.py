@@ -7,9 +7,9 @@ the wire contract of its role (DESIGN.md, Processes); everything else is denied:
 =============  =====================================================  ==========================
 subject        may send (ingress at the router)                       may receive (egress)
 =============  =====================================================  ==========================
-``agent-K``    put ``robot/K/{cmd_vel,peer,telemetry}``; its token    ``robot/K/{scan,odom}``,
-               ``alive/agent/K``; query ``world/join``; subscribe     every ``peer``,
-               to what it may receive, and to ``alive/world/*``       ``world/{clock,events}``;
+``agent-K``    put ``robot/K/{cmd_vel,telemetry}``, ``peer/*/*/K``;   ``robot/K/{scan,odom}``,
+               its token ``alive/agent/K``; query ``world/join``;     ``peer/*/*/*`` (any cell),
+               subscribe to what it may receive, ``alive/world/*``    ``world/{clock,events}``;
                                                                       join replies; world tokens
 ``world``      put every ``scan``/``odom``, ``world/{truth,clock,     every ``cmd_vel`` and
                events}``; serve and reply ``world/join``; its token   ``telemetry``; join queries;
@@ -119,8 +119,10 @@ def agent_grant(keys: Keys, robot_id: int, *, modes: Sequence[ModeSpec] = MODES)
     """Agent K running any of ``modes``: what those modes read and send (swarm.modes)."""
     k = robot_id
     scan = (keys.scan(k),) if any(m.reads_scan for m in modes) else ()
-    peers = (keys.robot("*", "peer"),) if any(m.reads_peers for m in modes) else ()
-    own_peer = (keys.peer(k),) if any(m.publishes_peer for m in modes) else ()
+    # Peers travel on the key of their robot's cell (swarm.interest): an agent hears the cells
+    # around it, whichever they are, and puts its own Peer in whichever cell it stands in.
+    peers = (keys.peers,) if any(m.reads_peers for m in modes) else ()
+    own_peer = (keys.peers_of(k),) if any(m.publishes_peer for m in modes) else ()
     receive = (*scan, keys.odom(k), *peers, keys.clock, keys.events)
     return Grant(
         user=agent_user(k),

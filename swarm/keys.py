@@ -13,6 +13,7 @@ DEFAULT_NAMESPACE = "swarm"
 # Where a node finds the router (and a router listens) unless told otherwise: Zenoh's own port.
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 ROLES = ("world", "agent", "hw", "dashboard")
+_CELL_RE = re.compile(r"^-?[0-9]+$")
 _NS_RE = re.compile(r"^[A-Za-z0-9_\-]+(/[A-Za-z0-9_\-]+)*$")
 
 
@@ -37,11 +38,25 @@ class Keys:
     def cmd_vel(self, robot_id: int | str) -> str:
         return self.robot(robot_id, "cmd_vel")
 
-    def peer(self, robot_id: int | str) -> str:
-        return self.robot(robot_id, "peer")
-
     def telemetry(self, robot_id: int | str) -> str:
         return self.robot(robot_id, "telemetry")
+
+    # --- Peer, on the key of the cell its robot stands in (swarm.interest) ----------------------
+    def peer(self, robot_id: int | str, cell: tuple[int | str, int | str]) -> str:
+        return f"{self.ns}/peer/{cell[0]}/{cell[1]}/{robot_id}"
+
+    def peer_cell(self, cell: tuple[int, int]) -> str:
+        """Every Peer of one cell: what an agent subscribes to, one cell at a time."""
+        return self.peer("*", cell)
+
+    @property
+    def peers(self) -> str:
+        """Every Peer of every cell (dashboards, access control)."""
+        return self.peer("*", ("*", "*"))
+
+    def peers_of(self, robot_id: int | str) -> str:
+        """One robot's Peers in whichever cell (what its agent may publish)."""
+        return self.peer(robot_id, ("*", "*"))
 
     # --- world -------------------------------------------------------------------------------
     @property
@@ -70,15 +85,30 @@ class Keys:
             raise ValueError(f"role {role!r} not in {ROLES}")
         return f"{self.ns}/alive/{role}/{ident}"
 
-    def robot_id_of(self, key: str) -> int | None:
-        """The robot id in ``{ns}/robot/{id}/{topic}`` or ``{ns}/alive/{role}/{id}``, else None."""
+    def _rest(self, key: str) -> list[str] | None:
         ns_parts = self.ns.split("/")
         parts = key.split("/")
-        if parts[: len(ns_parts)] != ns_parts:
+        return parts[len(ns_parts) :] if parts[: len(ns_parts)] == ns_parts else None
+
+    def robot_id_of(self, key: str) -> int | None:
+        """The robot id in ``{ns}/robot/{id}/{topic}``, ``{ns}/peer/{cx}/{cy}/{id}`` or
+        ``{ns}/alive/{role}/{id}``, else None."""
+        rest = self._rest(key)
+        if rest is None:
             return None
-        rest = parts[len(ns_parts) :]
         if len(rest) == 3 and rest[0] == "robot" and rest[1].isdigit():
             return int(rest[1])
         if len(rest) == 3 and rest[0] == "alive" and rest[2].isdigit():
             return int(rest[2])
+        if self.cell_of(key) is not None and rest[3].isdigit():
+            return int(rest[3])
         return None
+
+    def cell_of(self, key: str) -> tuple[int, int] | None:
+        """The cell (cx, cy) in ``{ns}/peer/{cx}/{cy}/{id}``, else None."""
+        rest = self._rest(key)
+        if rest is None or len(rest) != 4 or rest[0] != "peer":
+            return None
+        if not (_CELL_RE.match(rest[1]) and _CELL_RE.match(rest[2])):
+            return None
+        return int(rest[1]), int(rest[2])

@@ -40,6 +40,7 @@ from typing import Any
 import swarm.config.baselines as baseline_config
 import swarm.config.control as control_config
 import swarm.config.perception as perception_config
+import swarm.interest as interest
 import swarm.keys as keys_module
 import swarm.messages as messages
 import swarm.metrics as metrics
@@ -352,7 +353,11 @@ WIRE_ROUTES: dict[str, tuple[str, str, str]] = {
     "{ns}/robot/{id}/scan": ("world, hw_adapter", "agent (its own), dashboard", "Scan"),
     "{ns}/robot/{id}/odom": ("world, hw_adapter", "agent (its own)", "Odom"),
     "{ns}/robot/{id}/cmd_vel": ("agent", "world, hw_adapter", "Cmd"),
-    "{ns}/robot/{id}/peer": ("agent (mode state)", "the other agents (mode state)", "Peer"),
+    "{ns}/peer/{cx}/{cy}/{id}": (
+        "agent (modes that send Peers), in the cell it stands in",
+        "the agents whose cells are near (modes that read Peers)",
+        "Peer",
+    ),
     "{ns}/robot/{id}/telemetry": ("agent", "dashboard", "Telemetry"),
     "{ns}/world/truth": ("world", "dashboard (never an agent)", "Truth"),
     "{ns}/world/clock": ("world", "everyone", "Clock"),
@@ -375,7 +380,9 @@ def key_patterns() -> list[str]:
     prefix = keys.ns + "/"
     found: list[str] = []
     for name, member in inspect.getmembers(keys_module.Keys):
-        if name.startswith("_") or name in ("robot", "robot_id_of", "alive"):
+        # Not keys of their own: the robot's topics, parsers, and the wildcards over Peer cells.
+        skip = ("robot", "robot_id_of", "cell_of", "alive", "peer_cell", "peers", "peers_of")
+        if name.startswith("_") or name in skip:
             continue
         if isinstance(member, property):
             found.append(getattr(keys, name))
@@ -383,10 +390,33 @@ def key_patterns() -> list[str]:
             params = list(inspect.signature(member).parameters)
             if params == ["self", "robot_id"]:
                 found.append(getattr(keys, name)("{id}"))
+            elif params == ["self", "robot_id", "cell"]:
+                found.append(getattr(keys, name)("{id}", ("{cx}", "{cy}")))
     found += [keys.alive(role, "{id}") for role in keys_module.ROLES]
     patterns = ["{ns}/" + k.removeprefix(prefix) for k in found]
     order = {k: i for i, k in enumerate(WIRE_ROUTES)}
     return sorted(patterns, key=lambda k: order.get(k, len(order)))
+
+
+def peer_cells() -> str:
+    """How a Peer's cell is computed (swarm.interest), with the default scenario's numbers."""
+    control = control_config.ControlConfig()
+    v_max_mps = scenario_module.RobotSpec().v_max_mps
+    grid = interest.CellGrid.of(control, v_max_mps=v_max_mps)
+    return (
+        "## Peer cells\n\n"
+        "A Peer travels on the key of the cell of the plane its robot stands in: "
+        "`(cx, cy) = (⌊x_m / cell_m⌋, ⌊y_m / cell_m⌋)`, the Peer's own `x_m`, `y_m` (a Peer on "
+        "another cell's key is dropped as implausible). Every agent of a scenario derives "
+        "`cell_m` from it: the interaction radius "
+        "`control.sensing_radius_m + 2 · robot.v_max_mps · control.peer_timeout_s + "
+        f"{interest.INTEREST_MARGIN_M:g} m`, plus a hysteresis of {interest.HYSTERESIS_M:g} m "
+        f"({grid.cell_m:.3f} m for the defaults). An agent subscribes to "
+        "`{ns}/peer/{cx}/{cy}/*` for every cell within the interaction radius of its robot "
+        "(its own and adjacent ones: nine at most) and moves them as it crosses a border; a "
+        "reader of every Peer (a dashboard) subscribes to `{ns}/peer/*/*/*`. Why this changes "
+        "no command: [spatial interest](../theory/interest.md).\n"
+    )
 
 
 def message_classes() -> list[type[messages.Message]]:
@@ -447,6 +477,7 @@ def wire_reference() -> str:
         )
         rows.append([md_code(key), md_text(writer), md_text(reader), shown])
     out.append(table(["key expression", "written by", "read by", "payload"], rows))
+    out.append(peer_cells())
     out.append(
         "## Messages\n\n"
         f"Every message is a msgpack map with an integer `schema` (today "
@@ -1033,6 +1064,7 @@ SOURCE_FILES = (
     "swarm/scenario/load.py",
     "swarm/modes.py",
     "swarm/keys.py",
+    "swarm/interest.py",
     "swarm/messages.py",
     "swarm/metrics.py",
     "swarm/geometry.py",

@@ -3,12 +3,12 @@
 ``python -m tests.fakes.flooder --connect EP --robots N --rounds R --out counts.json``
 
 It waits for the world's clock, then in each round puts, on every robot K's ``odom``, ``scan``,
-``peer`` and ``cmd_vel`` key, one message that decodes (every number finite, every type right)
-and is near the run in every field but one, which is extreme: a position of 1e200, a speed of
-1e300, a tick of 2⁶³ − 1, a time of 1e300, a neighbour id that is not its key's, a range of
-3e38... Rounds cycle through the fields, so every field of every message is tried. The commands
-carry no claim token. It writes how many messages it put on each key, the test's expectation
-of what the nodes count.
+``peer`` (in the origin's cell) and ``cmd_vel`` key, one message that decodes (every number
+finite, every type right) and is near the run in every field but one, which is extreme: a
+position of 1e200, a speed of 1e300, a tick of 2⁶³ − 1, a time of 1e300, a neighbour id that is
+not its key's, a range of 3e38... Rounds cycle through the fields, so every field of every
+message is tried. The commands carry no claim token. It writes how many messages it put on each
+key, the test's expectation of what the nodes count.
 """
 
 from __future__ import annotations
@@ -139,7 +139,9 @@ def flood(
             for kind, variants in kinds.items():
                 options = variants(rid, now.t_s, now.tick)
                 msg = options[r % len(options)]
-                key = keys.robot(rid, kind)
+                # A Peer goes on its cell's key (swarm.interest): the origin's, (0, 0), which
+                # every agent of a swarm about the origin hears.
+                key = keys.peer(rid, (0, 0)) if kind == "peer" else keys.robot(rid, kind)
                 session.put(key, msg.encode(), **opts)  # type: ignore[arg-type]
                 sent[key] += 1
         time.sleep(period_s)

@@ -85,7 +85,7 @@ def test_flood_of_extreme_messages_is_dropped_counted_and_harmless(
     world_sent = sum(sent[keys.cmd_vel(i)] for i in range(n))
     assert _dropped(counters["world"]) == world_sent
     # An agent reads its own odom, its own scan (vision) and every robot's peer (state).
-    all_peers = sum(sent[keys.peer(i)] for i in range(n))
+    all_peers = sum(sent[keys.peer(i, (0, 0))] for i in range(n))
     for i in range(n):
         expected = sent[keys.odom(i)]
         expected += sent[keys.scan(i)] if reads.reads_scan else 0

@@ -207,7 +207,7 @@ def test_wire_reference_lists_every_key_and_message_field(gen: ModuleType) -> No
         keys.scan("{id}"),
         keys.odom("{id}"),
         keys.cmd_vel("{id}"),
-        keys.peer("{id}"),
+        keys.peer("{id}", ("{cx}", "{cy}")),
         keys.telemetry("{id}"),
         keys.truth,
         keys.clock,

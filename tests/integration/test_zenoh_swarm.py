@@ -78,8 +78,8 @@ def test_lockstep_over_zenoh_matches_inprocess(tmp_path: Path) -> None:
 
 def test_agents_subscribe_only_to_their_own_sensors(tmp_path: Path) -> None:
     """Decentralization is in the wiring: each agent's declared subscriptions are its own
-    odom (its own scan in modes vision/brake) and, in mode state, every peer; the run succeeds
-    without world/truth."""
+    odom (its own scan in modes vision/brake) and, in mode state, the Peers of the cells around
+    it; the run succeeds without world/truth."""
     ep = endpoint()
     with processes(tmp_path) as procs:
         procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
@@ -112,7 +112,15 @@ def test_agents_subscribe_only_to_their_own_sensors(tmp_path: Path) -> None:
         rid = KEYS.robot_id_of(keys[0])
         assert rid is not None
         ids.add(rid)
-        assert keys == [KEYS.odom(rid), KEYS.robot("*", "peer")]  # mode state reads no scan
+        # Mode state reads no scan; its neighbours' Peers only from the cells around its start
+        # (swarm.interest): its own and adjacent ones, nine at most.
+        assert keys[0] == KEYS.odom(rid)
+        cells = [KEYS.cell_of(key) for key in keys[1:]]
+        assert all(
+            c is not None and key == KEYS.peer_cell(c)
+            for c, key in zip(cells, keys[1:], strict=True)
+        )
+        assert 1 <= len(set(cells)) == len(cells) <= 9, keys
         assert KEYS.truth not in keys
     assert ids == {0, 1}
     record = read_record(tmp_path / "run")

@@ -33,7 +33,7 @@ def _all(grants: dict[str, acl.Grant], flow: str, message: str) -> dict[str, set
 def test_an_agent_publishes_only_its_own_keys(grants: dict[str, acl.Grant]) -> None:
     for k in range(N):
         g = grants[acl.agent_user(k)]
-        assert set(g.ingress["put"]) == {KEYS.cmd_vel(k), KEYS.peer(k), KEYS.telemetry(k)}
+        assert set(g.ingress["put"]) == {KEYS.cmd_vel(k), KEYS.peers_of(k), KEYS.telemetry(k)}
         assert set(g.ingress["liveliness_token"]) == {KEYS.alive("agent", k)}
         assert set(g.ingress["query"]) == {KEYS.join}
         assert "declare_queryable" not in g.ingress and "reply" not in g.ingress
@@ -44,7 +44,7 @@ def test_an_agent_reads_only_its_own_sensors_every_peer_and_the_clock(
 ) -> None:
     for k in range(N):
         g = grants[acl.agent_user(k)]
-        readable = {KEYS.scan(k), KEYS.odom(k), KEYS.robot("*", "peer"), KEYS.clock, KEYS.events}
+        readable = {KEYS.scan(k), KEYS.odom(k), KEYS.peers, KEYS.clock, KEYS.events}
         assert set(g.ingress["declare_subscriber"]) == readable
         assert set(g.egress["put"]) == readable
         assert KEYS.truth not in g.egress["put"]
@@ -63,8 +63,8 @@ def test_an_agent_is_granted_what_its_mode_reads_and_sends() -> None:
         subscribed, puts = set(g.ingress["declare_subscriber"]), set(g.ingress["put"])
         assert set(g.egress["put"]) == subscribed
         assert (KEYS.scan(k) in subscribed) == spec.reads_scan, spec.name
-        assert (KEYS.robot("*", "peer") in subscribed) == spec.reads_peers, spec.name
-        assert (KEYS.peer(k) in puts) == spec.publishes_peer, spec.name
+        assert (KEYS.peers in subscribed) == spec.reads_peers, spec.name
+        assert (KEYS.peers_of(k) in puts) == spec.publishes_peer, spec.name
         assert {KEYS.odom(k), KEYS.clock, KEYS.events} <= subscribed
         assert {KEYS.cmd_vel(k), KEYS.telemetry(k)} <= puts
     union = acl.agent_grant(KEYS, k, modes=(mode_spec("state"), mode_spec("vision")))
@@ -105,7 +105,7 @@ def test_publishers_are_told_of_the_subscribers_they_feed(grants: dict[str, acl.
     """A declared publisher sends only once told of a matching subscriber (egress
     declare_subscriber): the world's wildcard cmd_vel subscriber reaches each agent."""
     agent = grants[acl.agent_user(1)].egress["declare_subscriber"]
-    assert KEYS.robot("*", "cmd_vel") in agent and KEYS.robot("*", "peer") in agent
+    assert KEYS.robot("*", "cmd_vel") in agent and KEYS.peers in agent
     assert KEYS.robot("*", "telemetry") in agent
     world = grants[acl.WORLD].egress["declare_subscriber"]
     assert {KEYS.scan(0), KEYS.odom(3), KEYS.truth, KEYS.robot("*", "scan")} <= set(world)

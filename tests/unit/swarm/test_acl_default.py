@@ -83,18 +83,18 @@ def test_the_generated_configuration_grants_every_subject_only_its_keys(n: int) 
     section = json.loads(acl.listener_overrides(Path("/x"), grants)["access_control"])
     assert section["enabled"] and section["default_permission"] == "deny"
     assert {s["id"] for s in section["subjects"]} == {g.user for g in grants}
-    shared = {KEYS.robot("*", "peer"), KEYS.clock, KEYS.events, KEYS.join}
+    shared = {KEYS.peers, KEYS.clock, KEYS.events, KEYS.join}
     for k in range(n):
-        own = {KEYS.robot(k, kind) for kind in ("scan", "odom", "cmd_vel", "peer", "telemetry")}
+        own = {KEYS.robot(k, kind) for kind in ("scan", "odom", "cmd_vel", "telemetry")}
         for rule in _rules_of(section, acl.agent_user(k)):
             keys = set(rule["key_exprs"])
             if rule["messages"] == ["put"] and rule["flows"] == ["ingress"]:
-                assert keys == {KEYS.cmd_vel(k), KEYS.peer(k), KEYS.telemetry(k)}
+                assert keys == {KEYS.cmd_vel(k), KEYS.peers_of(k), KEYS.telemetry(k)}
             elif rule["messages"] == ["put"]:  # what it is sent
                 assert keys == {KEYS.scan(k), KEYS.odom(k)} | (shared - {KEYS.join})
             elif rule["messages"] == ["declare_subscriber"] and rule["flows"] == ["egress"]:
                 # only told of the subscribers of what it may publish: no data flows
-                puts = (KEYS.cmd_vel(k), KEYS.peer(k), KEYS.telemetry(k))
+                puts = (KEYS.cmd_vel(k), KEYS.peers_of(k), KEYS.telemetry(k))
                 assert all(any(acl.intersects(key, p) for p in puts) for key in keys), rule
             else:
                 alive = {KEYS.alive("agent", k), KEYS.alive("world", "*")}

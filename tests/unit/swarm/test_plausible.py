@@ -18,6 +18,8 @@ from agent.control.controller import Controller
 from agent.control.pipeline import Observation
 from agent.node import AgentNode, AgentNodeConfig
 from hw_adapter.node import HwNode, HwNodeConfig
+from swarm.config.control import ControlConfig
+from swarm.interest import CellGrid, Hearing
 from swarm.join import Grant, token_attachment
 from swarm.keys import Keys
 from swarm.messages import Cmd, Odom, Peer, Scan
@@ -137,8 +139,8 @@ def test_agent_drops_and_counts_implausible_odometry() -> None:
     on_sample(_sample(KEYS.odom(0), ODOM))  # type: ignore[arg-type]
     assert stored == [ODOM] and node._now_t_s == ODOM.t_s
     # A Peer stamped 1e300 s is "now"-checked against that odometry.
-    assert node._check_peer(_with(PEER, t_s=1e300), KEYS.peer(1)) is not None
-    assert node._check_peer(PEER, KEYS.peer(1)) is None
+    assert node._check_peer(_with(PEER, t_s=1e300), KEYS.peer(1, (0, 0))) is not None
+    assert node._check_peer(PEER, KEYS.peer(1, (0, 0))) is None
 
 
 def test_agent_brakes_and_goes_on_when_a_step_raises(caplog: pytest.LogCaptureFixture) -> None:
@@ -197,3 +199,16 @@ def test_hw_adapter_sends_nothing_for_an_implausible_command() -> None:
     assert sent == [] and node.counters["implausible"] == 1
     node._on_cmd(_sample(KEYS.cmd_vel(0), Cmd(t_s=0.0, tick=0, v_mps=0.1, omega_radps=0.0)))
     assert len(sent) == 1
+
+
+def test_agent_drops_a_peer_on_the_key_of_another_cell() -> None:
+    """A Peer travels on its own cell's key (swarm.interest): on another's it would be heard
+    by the wrong agents, and is refused as implausible."""
+    node = AgentNode(AgentNodeConfig(session=SessionConfig()))
+    node._bounds = B
+    grid = CellGrid.of(ControlConfig(), v_max_mps=0.22)
+    node._hearing = Hearing(grid)
+    own = grid.cell_of(PEER.x_m, PEER.y_m)
+    assert node._check_peer(PEER, KEYS.peer(1, own)) is None
+    why = node._check_peer(PEER, KEYS.peer(1, (own[0] + 1, own[1])))
+    assert why is not None and "cell" in why
