@@ -3,7 +3,8 @@
 ``--config FILE`` loads a Zenoh configuration file first (``swarm acl`` writes one with the
 access control and the user dictionary; file paths in it are relative to its folder);
 ``--acl DIR`` is ``--config DIR/router.json5``. ``--listen`` replaces the file's endpoints;
-``--tls-cert/--tls-key`` (and ``--tls-ca --mtls``) serve ``tls/`` endpoints.
+``--tls-cert/--tls-key`` (and ``--tls-ca --mtls``) serve ``tls/`` endpoints. ``--connect`` links it
+to other routers: one swarm over several hosts, each with its own router.
 
 Listening beyond loopback without an access control of its own (``--acl``, or a ``--config``
 with one), the router generates credentials for ``--robots`` robots and enforces them
@@ -21,6 +22,7 @@ from swarm.args import robot_count
 from swarm.keys import DEFAULT_NAMESPACE, Keys
 from swarm.proc import Exit, add_log_arguments, setup_logging, stop_on_signals
 from swarm.session import (
+    CLIENT_RETRY,
     DEFAULT_ENDPOINT,
     SessionConfig,
     SessionError,
@@ -46,6 +48,14 @@ def add_router_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="ENDPOINT",
         help=f"endpoint(s) to listen on (default: the config file's, else {DEFAULT_ENDPOINT})",
+    )
+    p.add_argument(
+        "--connect",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help="another router to link to (repeatable): a swarm over several hosts, each with its "
+        "own router (docs/guides/network.md)",
     )
     src = p.add_mutually_exclusive_group()
     src.add_argument(
@@ -97,7 +107,17 @@ def config_from_args(args: argparse.Namespace) -> SessionConfig:
             private_key=args.tls_key,
             mutual=args.mtls,
         )
-    config = SessionConfig(mode="router", listen=tuple(listen), connect=(), tls=tls, base_file=base)
+    connect = tuple(args.connect or ())
+    config = SessionConfig(
+        mode="router",
+        listen=tuple(listen),
+        connect=connect,
+        tls=tls,
+        base_file=base,
+        # A linked router retries its link as briskly as a client does (Zenoh's default for a
+        # router waits up to 4 s between attempts): a host whose link returns rejoins quickly.
+        extra={"connect/retry": CLIENT_RETRY} if connect else {},
+    )
     return secure_listener(
         config,
         lambda: run_grants(Keys(args.namespace), args.robots, hardware=True),
@@ -119,8 +139,9 @@ def run_from_args(args: argparse.Namespace) -> int:
     try:
         with open_session(config):
             log.info(
-                "listening on %s%s",
+                "listening on %s%s%s",
                 ", ".join(config.listen),
+                f", linked to {', '.join(config.connect)}" if config.connect else "",
                 f" (configuration {config.base_file})" if config.base_file else "",
             )
             while not stop.wait(0.5):

@@ -1,0 +1,186 @@
+"""One swarm over several hosts, each with its own Zenoh router, the routers linked.
+
+Hosts are Linux network namespaces: host 0 is the root namespace (its router, the world, some
+agents); hosts 1 and 2 are namespaces joined to it by a veth pair, each running its own router
+(listening on its own loopback, linked to host 0's over the veth) and agents connected to that
+router only. Every Peer between hosts crosses two routers, and only towards the cells its
+readers subscribe to (swarm.interest: the routers filter).
+
+- Lockstep: the run over three routers equals the in-process run (trajectories and commands
+  to 1e-9; the same summary), as a run on one router does (tests/integration/test_zenoh_swarm.py).
+- Realtime: cutting host 1's link stops its robots within the watchdog's 0.5 s, while the
+  robots of hosts 0 and 2 drive on (no watchdog stop, no collision); when the link returns
+  host 1's robots resume and every robot reaches its goal.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from swarm.metrics import summarize
+from swarm.record import read_record
+from tests.faults.harness import (
+    STOP_TOLERANCE_S,
+    Host,
+    Swarm,
+    Timeline,
+    assert_safe,
+    complete_record,
+    distance_to_goal,
+    finish_when_reached,
+    first,
+    hosts,
+    ip,
+    netns_unusable,
+    now,
+    report,
+    still,
+    stop_after,
+    swarm,
+)
+from tests.integration.procs import ENV, Proc, endpoint
+
+pytestmark = pytest.mark.timeout(240)
+# Where each robot's agent runs: host 0 (the root namespace, beside the world) or a namespace.
+PLACES = (0, 0, 1, 1, 2, 2)
+CUT_HOST = 1
+CUT_AT_S = 3.0
+CUT_FOR_S = 2.0  # within Zenoh's 10 s lease: the routers' link survives, TCP retransmits
+
+# Six robots on a circle swap through its centre: robots of every host meet there.
+SCENARIO = """\
+name = "hosts"
+mode = "state"
+duration_s = {duration_s}
+seed = 0
+
+[layout]
+kind = "circle"
+n = 6
+radius_m = 2.0
+center_m = [0.0, 0.0]
+angle_offset_rad = 0.17
+"""
+SUMMARY_FIELDS = (
+    "robots",
+    "ticks",
+    "collisions",
+    "min_separation_m",
+    "reached",
+    "time_to_goal_s",
+    "makespan_s",
+    "deadlocks",
+    "qp_failures",
+)
+
+
+@pytest.fixture(scope="module")
+def netns() -> None:
+    why = netns_unusable()
+    if why is not None:
+        pytest.skip(f"network namespaces unavailable: {why}")
+
+
+@contextmanager
+def linked_hosts(tmp_path: Path, count: int) -> Iterator[tuple[Swarm, list[Host], str]]:
+    """Host 0's router (loopback and every veth), and on each of ``count`` namespaces a router
+    of its own, listening on its loopback and linked to host 0's; the swarm and its endpoint
+    on loopback (the same port in every namespace: each has its own loopback)."""
+    port = endpoint().rsplit(":", 1)[1]
+    local = f"tcp/127.0.0.1:{port}"
+    with hosts(count) as net:
+        listen = [local, *(f"tcp/{h.host_ip}:{port}" for h in net)]
+        with swarm(tmp_path, router_listen=listen, ep=local) as s:
+            s.router("router0")
+            for k, h in enumerate(net, start=1):
+                args = ["-m", "swarm", "router", "--listen", local]
+                args += ["--connect", f"tcp/{h.host_ip}:{port}"]
+                s.add(Proc(f"router{k}", args, tmp_path, prefix=h.prefix))
+            yield s, net, local
+
+
+def _agents(s: Swarm, net: Sequence[Host], ep: str) -> None:
+    for rid, place in enumerate(PLACES):
+        prefix = () if place == 0 else net[place - 1].prefix
+        s.agent(rid, connect=ep, prefix=prefix)
+
+
+@pytest.mark.usefixtures("netns")
+def test_lockstep_over_three_linked_routers_matches_the_inprocess_run(tmp_path: Path) -> None:
+    scenario = tmp_path / "hosts.toml"
+    scenario.write_text(SCENARIO.format(duration_s=25.0))
+    with linked_hosts(tmp_path, 2) as (s, net, ep):
+        args = ["-m", "world", str(scenario), "--connect", ep, "--out", str(tmp_path / "world")]
+        world = s.add(Proc("world", [*args, "--wait-for", str(len(PLACES))], tmp_path))
+        _agents(s, net, ep)
+        assert world.popen.wait(timeout=180) == 0, world.log()[-3000:]
+    inproc = tmp_path / "inproc"
+    run = ["-m", "swarm", "run", str(scenario), "--transport", "inprocess", "--quiet"]
+    done = subprocess.run(
+        [sys.executable, *run, "--out", str(inproc)],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        env=ENV,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    a, b = read_record(tmp_path / "world"), read_record(inproc)
+    assert a.pose.shape == b.pose.shape
+    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.cmd, b.cmd, rtol=0, atol=1e-9)
+    sa, sb = summarize(a), summarize(b)
+    assert {k: sa[k] for k in SUMMARY_FIELDS} == {k: sb[k] for k in SUMMARY_FIELDS}
+    assert sa["collisions"] == 0 and sa["reached"] == len(PLACES)
+
+
+@pytest.mark.usefixtures("netns")
+def test_cutting_one_hosts_link_stops_its_robots_and_the_others_drive_on(
+    tmp_path: Path, record_property: Any
+) -> None:
+    scenario = tmp_path / "hosts.toml"
+    scenario.write_text(SCENARIO.format(duration_s=60.0))
+    cut_robots = [rid for rid, place in enumerate(PLACES) if place == CUT_HOST]
+    with linked_hosts(tmp_path, 2) as (s, net, ep):
+        world = s.world(scenario, wait_for=len(PLACES))
+        _agents(s, net, ep)
+        world.wait_log("run_started", timeout_s=90)
+        time.sleep(CUT_AT_S)
+        link = net[CUT_HOST - 1].host_if
+        before = now()
+        ip("link", "set", link, "down")
+        cut = (before + now()) / 2
+        time.sleep(CUT_FOR_S)
+        before = now()
+        ip("link", "set", link, "up")
+        restored = (before + now()) / 2
+        finish_when_reached(world, tmp_path / "world", timeout_s=90)
+    record = complete_record(tmp_path / "world")
+    timeline = Timeline(record, world)
+    for rid in cut_robots:
+        offset = timeline.offset("watchdog_stop", rid)
+        stop = stop_after(timeline, rid, fault_wall=cut, offset=offset)
+        assert stop.latency_s <= STOP_TOLERANCE_S, (rid, stop.latency_s)
+        resumed = first(~still(record, rid), stop.index)
+        assert resumed is not None, f"robot {rid} never moved again"
+        report(record_property, f"multihost_stop_s_robot{rid}", stop.latency_s)
+        resume_s = float(record.t_s[resumed]) - (restored - offset)
+        report(record_property, f"multihost_restore_to_motion_s_robot{rid}", resume_s)
+    for rid, place in enumerate(PLACES):
+        if place != CUT_HOST:  # the other hosts' robots are never held up by the cut
+            assert not timeline.events("watchdog_stop", rid), rid
+            assert not timeline.events("agent_left", rid), rid
+    summary = assert_safe(record)
+    report(record_property, "multihost_min_separation_m", summary["min_separation_m"], "m")
+    assert summary["reached"] == len(PLACES), [
+        distance_to_goal(record, i) for i in range(len(PLACES))
+    ]
