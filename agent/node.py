@@ -153,6 +153,8 @@ class AgentNode:
         self._world_seen = False
         self._rejoin = threading.Event()
         self._rid = -1
+        self._peers_received = 0  # plausible Peers read (the load of spatial interest)
+        self._steps = 0
         self.claim = b""  # the Zenoh attachment of every Cmd: the claim token of the last join
 
     @property
@@ -309,6 +311,7 @@ class AgentNode:
     def _drain_peers(self) -> None:
         for _, rx in self._peer_subs.values():
             for peer in self._take(rx, Peer.decode, self._check_peer):
+                self._peers_received += 1
                 held = self._peers.get(peer.id)
                 self._peers[peer.id] = (None if held is None else held[1], peer)
 
@@ -478,6 +481,7 @@ class AgentNode:
             token = session.liveliness().declare_token(k.alive("agent", rid))
             if self._faults is not None:
                 log.warning("injecting faults on the receive path: %s", self.cfg.faults.describe())
+            cpu0_s = time.process_time()
             try:
                 self._loop(
                     stop,
@@ -492,6 +496,16 @@ class AgentNode:
                 )
             finally:
                 token.undeclare()
+                # What a tick costs this process (every thread: decoding, wake-ups, the step):
+                # read by benchmarks (docs/BENCHMARKS.md, spatial interest).
+                load = {
+                    "event": "load",
+                    "robot": rid,
+                    "steps": self._steps,
+                    "cpu_s": round(time.process_time() - cpu0_s, 3),
+                    "peers_received": self._peers_received,
+                }
+                log.info("%s", json.dumps(load))
                 log.info(
                     "%s",
                     json.dumps(
@@ -607,6 +621,7 @@ class AgentNode:
         """One control step on a new tick's odometry, and its command, Peer and telemetry."""
         pub_cmd, pub_peer, pub_tel = pubs
         began_ns = time.perf_counter_ns()
+        self._steps += 1
         peer_wait_s = PEER_WAIT_S if lockstep else 0.0
         scan = self._latest_scan()
         robot = controller.robot

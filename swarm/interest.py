@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from swarm.config.control import ControlConfig
@@ -127,3 +128,24 @@ class Hearing:
         self.current = new
         hist.append(new)
         return added, dropped
+
+
+def peers_heard(xy_m: Sequence[Sequence[tuple[float, float]]], grid: CellGrid) -> list[float]:
+    """Per tick, the Peers an agent hears on average (the neighbours standing in the cells it
+    subscribes to: what the routers deliver it), for robots at ``xy_m[t][i]`` — each agent
+    moving its cells as :class:`Hearing` does. A benchmark's load-independent count."""
+    if not xy_m:
+        return []
+    n = len(xy_m[0])
+    hearings = [Hearing(grid) for _ in range(n)]
+    for h, (x, y) in zip(hearings, xy_m[0], strict=True):
+        h.start(x, y)
+    out = []
+    for tick in xy_m:
+        cells = [grid.cell_of(x, y) for x, y in tick]
+        total = 0
+        for i, (h, (x, y)) in enumerate(zip(hearings, tick, strict=True)):
+            h.step(x, y)
+            total += sum(1 for j, c in enumerate(cells) if j != i and c in h.current)
+        out.append(total / n if n else 0.0)
+    return out

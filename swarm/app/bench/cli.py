@@ -17,6 +17,7 @@ from swarm.app.bench.load import bench_load, bench_scale
 from swarm.app.bench.makespan import bench_makespan
 from swarm.app.bench.perception import bench_perception
 from swarm.app.bench.quality import bench_quality
+from swarm.app.bench.scenarios import LAYOUTS
 from swarm.app.bench.targets import judge, target
 from swarm.app.bench.world import bench_world
 from swarm.args import (
@@ -58,10 +59,16 @@ RUNNERS: dict[str, Runner] = {
         mode=a.mode,
         keep_going=a.keep_going,
         hogs=a.cpu_hogs,
+        layout=a.layout,
         say=say,
     ),
     "load": lambda a, say: bench_load(
-        agents=a.agents, seconds=a.seconds, mode=a.mode, hogs=a.cpu_hogs, say=say
+        agents=a.agents,
+        seconds=a.seconds,
+        mode=a.mode,
+        hogs=a.cpu_hogs,
+        layout=a.layout,
+        say=say,
     ),
     "makespan": lambda a, say: bench_makespan(
         seeds=a.seeds, robots=a.robots, jobs=a.jobs, control=a.control, on_progress=say
@@ -120,11 +127,13 @@ def add_bench_arguments(bench: argparse.ArgumentParser) -> None:
         action="store_true",
         help="run every size through --max, past the first miss (an overload sweep)",
     )
+    add_layout_argument(scl)
     add_cpu_hogs_argument(scl)
     lod = sub("load", "N agent processes in realtime: late share, latency, CPU and memory")
     lod.add_argument("--agents", type=robot_count, default=32)
     lod.add_argument("--seconds", type=positive_float, default=60.0)
     lod.add_argument("--mode", default="state")
+    add_layout_argument(lod)
     add_cpu_hogs_argument(lod)
     mks = sub("makespan", "mode state vs the robotarium baseline on many random layouts")
     mks.add_argument(
@@ -149,6 +158,16 @@ def add_cpu_hogs_argument(p: argparse.ArgumentParser) -> None:
         default=0,
         metavar="N",
         help="busy-loop processes run beside the swarm for the whole run (load the machine)",
+    )
+
+
+def add_layout_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--layout",
+        choices=sorted(LAYOUTS),
+        default="circle",
+        help="circle: one swap circle grown with N (everyone meets in the middle); tiles: "
+        "circles of 8 robots 8 m apart, the density constant as N grows",
     )
 
 

@@ -1,13 +1,16 @@
 """Realtime swarms as benchmarks: ``swarm bench load | scale`` (and the runs of ``e2e``).
 
 Each measurement is one real run: the embedded router, the world in realtime (50 Hz) and N agent
-processes over Zenoh (:func:`swarm.app.launcher.run_zenoh`), on the ``circle`` layout scaled to N
-robots (:func:`swarm.app.bench.scenarios.circle_table`). While it runs, every child process is
-sampled from ``/proc`` once a second (CPU time, peak resident memory); the run's own summary
-gives collisions, the late-command share and the world's e2e latency (odom published → the
-matching cmd_vel received), the world's overload counters (``stale_commands``, ``late_ticks``)
-and the agents' (``stale_brakes``, ``overruns``, reported in their telemetry). ``cpu_hogs`` busy
-loops run beside the swarm for the whole run (a machine that others load too).
+processes over Zenoh (:func:`swarm.app.launcher.run_zenoh`), on the ``circle`` layout scaled to
+N robots (:func:`swarm.app.bench.scenarios.circle_table`) or, ``--layout tiles``, on circles of
+8 at a constant density (:func:`~swarm.app.bench.scenarios.tiles_table`). Each row also gives
+the Peers an agent is delivered per tick, counted on the record (:func:`peers_per_tick`). While
+it runs, every child process is sampled from ``/proc`` once a second (CPU time, peak resident
+memory); the run's own summary gives collisions, the late-command share and the world's e2e
+latency (odom published → the matching cmd_vel received), the world's overload counters
+(``stale_commands``, ``late_ticks``) and the agents' (``stale_brakes``, ``overruns``, reported
+in their telemetry). ``cpu_hogs`` busy loops run beside the swarm for the whole run (a machine
+that others load too).
 """
 
 from __future__ import annotations
@@ -27,10 +30,12 @@ from typing import Any
 
 import tomli_w
 
-from swarm.app.bench.scenarios import circle_table
+from swarm.app.bench.scenarios import LAYOUTS
 from swarm.app.bench.targets import REALTIME_RUN, evaluate, verdict
 from swarm.app.launcher import run_zenoh
+from swarm.interest import CellGrid, peers_heard
 from swarm.metrics import load_summary, summarize, write_summary
+from swarm.modes import mode_spec
 from swarm.record import read_record
 from swarm.scenario import Scenario, parse_scenario
 
@@ -149,12 +154,14 @@ def run_realtime(
     out_dir: Path | None = None,
     on_progress: Callable[[str], None] | None = None,
     hogs: int = 0,
+    layout: str = "circle",
 ) -> dict[str, Any]:
-    """One realtime run of ``n`` agent processes for ``seconds`` (beside ``hogs`` busy loops);
+    """One realtime run of ``n`` agent processes for ``seconds`` (beside ``hogs`` busy loops),
+    on ``layout`` (swarm.app.bench.scenarios.LAYOUTS);
     its figures as a dict, ``ok`` when the run met every target of a realtime run
     (swarm.app.bench.targets.REALTIME_RUN)."""
-    table = circle_table(n=n, seconds=seconds, mode=mode)
-    scenario: Scenario = parse_scenario(table, source=f"circle{n}")
+    table = LAYOUTS[layout](n=n, seconds=seconds, mode=mode)
+    scenario: Scenario = parse_scenario(table, source=table["name"])
     run_dir = out_dir or Path(tempfile.mkdtemp(prefix=f"swarm-bench-{n}-"))
     run_dir.mkdir(parents=True, exist_ok=True)
     scenario_file = run_dir / "scenario.toml"
@@ -181,6 +188,7 @@ def run_realtime(
     row = {
         "agents": n,
         "mode": mode,
+        "layout": layout,
         "seconds": seconds,
         "cpu_hogs": hogs,
         "wall_time_s": summary.get("wall_time_s"),  # > seconds: the world ran slower (late ticks)
@@ -198,6 +206,7 @@ def run_realtime(
         "stale_brakes": summary.get("stale_brakes", 0),
         "overruns": summary.get("overruns", 0),
         "e2e_latency_us": summary.get("e2e_latency_us"),
+        "peers_heard_per_agent_tick": peers_per_tick(scenario, run_dir),
         "processes": sampler.by_role(),
         "cpus": os.cpu_count(),
         "run_dir": str(run_dir),
@@ -206,18 +215,36 @@ def run_realtime(
     return row
 
 
+def peers_per_tick(scenario: Scenario, run_dir: Path) -> dict[str, float] | None:
+    """The Peers each agent is delivered per tick (mean over agents; its mean and max over the
+    run), from the record's trajectories and the cells each agent subscribes to
+    (swarm.interest): a count that does not depend on the machine's load. None in a mode
+    that reads no Peers."""
+    if not mode_spec(scenario.mode).reads_peers:
+        return None
+    pose = read_record(run_dir).pose
+    grid = CellGrid.of(scenario.control, v_max_mps=scenario.robot.v_max_mps)
+    heard = peers_heard([[(float(x), float(y)) for x, y, _ in tick] for tick in pose], grid)
+    if not heard:
+        return None
+    return {"mean": round(sum(heard) / len(heard), 2), "max": round(max(heard), 2)}
+
+
 def bench_load(
     *,
     agents: int,
     seconds: float,
     mode: str = "state",
     hogs: int = 0,
+    layout: str = "circle",
     say: Callable[[str], None],
 ) -> dict[str, Any]:
     """One realtime run of ``agents`` agent processes (its ``ok`` becomes the targets' verdict)."""
     result = {
         "benchmark": "load",
-        **run_realtime(n=agents, seconds=seconds, mode=mode, on_progress=say, hogs=hogs),
+        **run_realtime(
+            n=agents, seconds=seconds, mode=mode, on_progress=say, hogs=hogs, layout=layout
+        ),
     }
     del result["ok"]
     return result
@@ -232,6 +259,7 @@ def bench_scale(
     mode: str = "state",
     keep_going: bool = False,
     hogs: int = 0,
+    layout: str = "circle",
     say: Callable[[str], None],
 ) -> dict[str, Any]:
     """Grow the swarm by ``step`` agent processes until a realtime run misses a target of a
@@ -245,12 +273,13 @@ def bench_scale(
         )
     runs, best, missed = [], 0, False
     for n in range(start, maximum + 1, step):
-        r = run_realtime(n=n, seconds=seconds, mode=mode, on_progress=say, hogs=hogs)
+        r = run_realtime(n=n, seconds=seconds, mode=mode, on_progress=say, hogs=hogs, layout=layout)
         runs.append(r)
         say(
             f"N={n}: late share {r['late_command_share']}, collisions {r['collisions']}, "
             f"stale brakes {r['stale_brakes']}, stale commands {r['stale_commands']}, "
-            f"late ticks {r['late_ticks']}"
+            f"late ticks {r['late_ticks']}, Peers heard per agent per tick "
+            f"{r['peers_heard_per_agent_tick']}"
         )
         missed = missed or not r["ok"]
         if not missed:
@@ -260,6 +289,7 @@ def bench_scale(
     return {
         "benchmark": "scale",
         "mode": mode,
+        "layout": layout,
         "cpu_hogs": hogs,
         "largest_realtime_agents": best,
         "collisions_max": max(r["collisions"] for r in runs),

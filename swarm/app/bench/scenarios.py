@@ -26,6 +26,45 @@ def circle_table(*, n: int, seconds: float, mode: str = "state") -> dict[str, An
     return table
 
 
+TILE_ROBOTS = 8  # robots per tile: a circle of 1 m radius at SPACING_M
+TILE_PITCH_M = 8.0  # between tile centres: beyond two Peer cells (swarm.interest) of a Burger
+
+
+def tiles_table(*, n: int, seconds: float, mode: str = "state") -> dict[str, Any]:
+    """``n`` robots in tiles of :data:`TILE_ROBOTS`, each tile a circle swap of its own (start
+    angles offset by 0.17 rad), the tiles on a square grid :data:`TILE_PITCH_M` apart: a swarm
+    whose density does not grow with N, unlike one circle (where every robot meets every
+    other in the middle). The last tile may hold fewer robots."""
+    tiles = math.ceil(n / TILE_ROBOTS)
+    cols = math.ceil(math.sqrt(tiles))
+    radius_m = TILE_ROBOTS * SPACING_M / (2.0 * math.pi)
+    robots = []
+    for i in range(n):
+        tile, k = divmod(i, TILE_ROBOTS)
+        size = min(TILE_ROBOTS, n - tile * TILE_ROBOTS)
+        cx, cy = TILE_PITCH_M * (tile % cols), TILE_PITCH_M * (tile // cols)
+        a = 2.0 * math.pi * k / size + 0.17
+        x, y = cx + radius_m * math.cos(a), cy + radius_m * math.sin(a)
+        robots.append(
+            {
+                "start": {"x_m": x, "y_m": y, "theta_rad": math.remainder(a + math.pi, math.tau)},
+                "goal": {"x_m": 2.0 * cx - x, "y_m": 2.0 * cy - y},
+            }
+        )
+    return {
+        "name": f"tiles{n}",
+        "mode": mode,
+        "duration_s": float(seconds),
+        "seed": 0,
+        "goal": {"deadlock_window_s": min(10.0, float(seconds))},
+        "layout": {"kind": "explicit"},
+        "robots": robots,
+    }
+
+
+LAYOUTS = {"circle": circle_table, "tiles": tiles_table}
+
+
 def random_scenario_table(
     *, n: int, mode: str = "state", seed: int = 0, area_per_robot_m2: float = 2.25
 ) -> dict[str, Any]:

@@ -26,6 +26,7 @@ def _fake_runs(monkeypatch: pytest.MonkeyPatch, collisions: dict[int, int]) -> l
             "stale_brakes": 1,
             "stale_commands": 2,
             "late_ticks": 3,
+            "peers_heard_per_agent_tick": {"mean": 7.0, "max": 9.0},
             "ok": late < 0.01 and collisions.get(n, 0) == 0,
         }
 

@@ -15,6 +15,7 @@ from swarm.interest import (
     CellGrid,
     Hearing,
     interaction_radius_m,
+    peers_heard,
 )
 from swarm.keys import Keys
 
@@ -109,3 +110,11 @@ def test_peer_keys_carry_the_cell_and_parse_back() -> None:
 def test_a_grid_needs_a_finite_positive_side(side_m: float) -> None:
     with pytest.raises(ValueError, match="cell_m"):
         CellGrid(cell_m=side_m, reach_m=1.0)
+
+
+def test_peers_heard_counts_the_neighbours_in_the_heard_cells() -> None:
+    c = GRID.cell_m
+    # Robot 0 and 1 share a cell, robot 2 is three cells away: heard by nobody.
+    tick = [(0.5, 0.5), (1.0, 0.5), (3.5 * c, 0.5)]
+    assert peers_heard([tick, tick], GRID) == [pytest.approx(2 / 3)] * 2
+    assert peers_heard([], GRID) == []

@@ -10,7 +10,12 @@ from typing import Any
 import pytest
 
 from swarm.app.bench.quality import quality_suite
-from swarm.app.bench.scenarios import circle_table, crossing_table, random_scenario_table
+from swarm.app.bench.scenarios import (
+    circle_table,
+    crossing_table,
+    random_scenario_table,
+    tiles_table,
+)
 from swarm.scenario import ScenarioError, load_scenario, parse_scenario, shipped_scenarios
 from tests.unit.swarm.test_scenario import HEADER, TWO_ROBOTS, write
 
@@ -123,6 +128,7 @@ def _bench_tables() -> list[tuple[str, dict[str, Any] | str]]:
         tables += [(label, source) for label, source, _ in quality_suite(quick=quick)]
     sizes = {5, 10, 20, 32, *range(8, 65, 8)}  # e2e, load, scale (24 … 64 in the issue)
     tables += [(f"circle{n}", circle_table(n=n, seconds=30.0)) for n in sorted(sizes)]
+    tables += [(f"tiles{n}", tiles_table(n=n, seconds=30.0)) for n in sorted(sizes)]
     for mode in ("state", "robotarium"):  # makespan: 32 seeds of 8 robots
         tables += [
             (f"makespan-{mode}-{s}", random_scenario_table(n=8, seed=s, mode=mode))
