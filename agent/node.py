@@ -104,6 +104,7 @@ PEER_WAIT_S = 0.5  # lockstep: longest wait for a neighbour's Peer of the previo
 PEER_POLL_S = 0.0002  # lockstep: poll period while waiting for a straggler's Peer
 PEER_QUEUE = 4096  # Peer messages buffered between two steps (N neighbours × a few ticks)
 SCAN_QUEUE = 4  # scans kept between two steps (the latest wins)
+PEER_KEYS_MAX = 4096  # Peer keys whose parse is remembered
 # The diagnostics of a step in which no controller ran (a stale brake, a broken state): its
 # telemetry still carries the agent's counters to the world.
 _Z0 = (0.0, 0.0)
@@ -145,6 +146,7 @@ class AgentNode:
         self._hearing: Hearing | None = None  # the cells heard (modes that read Peers)
         self._peer_subs: dict[Cell, tuple[Any, Any]] = {}  # cell → (subscriber, its channel)
         self._peer_pubs: dict[Cell, Any] = {}  # cell → publisher of our Peer there
+        self._peer_keys: dict[str, tuple[int | None, Cell | None]] = {}  # key → (id, cell)
         self._peer_center: Cell | None = None  # the cell whose ring of publishers is declared
         self._peer_opts: dict[str, Any] = {}
         self._peers: dict[int, tuple[Peer | None, Peer]] = {}  # id → (previous, latest)
@@ -291,15 +293,24 @@ class AgentNode:
             self._now_t_s = odom.t_s
         return why
 
+    def _peer_key(self, key: str) -> tuple[int | None, Cell | None]:
+        """(robot id, cell) of a Peer's key, parsed once per key (a few hundred keys: robots ×
+        the cells they cross; a flood of made-up keys only empties the memo)."""
+        parsed = self._peer_keys.get(key)
+        if parsed is None:
+            if len(self._peer_keys) >= PEER_KEYS_MAX:
+                self._peer_keys.clear()
+            parsed = self._peer_keys[key] = self.keys.peer_of(key)
+        return parsed
+
     def _check_peer(self, peer: Peer, key: str) -> str | None:
         assert self._bounds is not None
-        why = peer_reason(
-            self._bounds, peer, key_id=self.keys.robot_id_of(key), now_t_s=self._now_t_s
-        )
+        key_id, on = self._peer_key(key)
+        why = peer_reason(self._bounds, peer, key_id=key_id, now_t_s=self._now_t_s)
         if why is None and self._hearing is not None:
             # A Peer on another cell's key is heard by the wrong agents (a sender with another
             # cell size, or one that hides): it must not pass as the neighbour's whereabouts.
-            cell, on = self._hearing.grid.cell_of(peer.x_m, peer.y_m), self.keys.cell_of(key)
+            cell = self._hearing.grid.cell_of(peer.x_m, peer.y_m)
             if on != cell:
                 return f"at ({peer.x_m:.6g}, {peer.y_m:.6g}) in cell {cell}, on the key of {on}"
         return why

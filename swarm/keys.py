@@ -112,3 +112,8 @@ class Keys:
         if not (_CELL_RE.match(rest[1]) and _CELL_RE.match(rest[2])):
             return None
         return int(rest[1]), int(rest[2])
+
+    def peer_of(self, key: str) -> tuple[int | None, tuple[int, int] | None]:
+        """(robot id, cell) of a Peer key, each None where the key has none (one parse: what
+        an agent checks of every Peer it reads)."""
+        return self.robot_id_of(key), self.cell_of(key)

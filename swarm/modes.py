@@ -17,7 +17,7 @@ class ModeSpec:
 
     name: str
     reads_scan: bool  # reads its robot's own LIDAR scan (subscribes to robot/K/scan)
-    reads_peers: bool  # reads its neighbours' Peer messages (subscribes to robot/*/peer)
+    reads_peers: bool  # reads its neighbours' Peer messages (subscribes to peer/{cx}/{cy}/*)
     publishes_peer: bool  # publishes its own Peer every tick (for neighbours that read them)
     is_baseline: bool  # a method from the literature, for comparison only
     tracks_robots: bool  # estimates other robots from its scan (telemetry carries estimates)
