@@ -203,7 +203,7 @@ def _garbage(session: zenoh.Session, rng: np.random.Generator) -> None:
             KEYS.scan(rid),
             KEYS.odom(rid),
             KEYS.cmd_vel(rid),
-            KEYS.peer(rid),
+            KEYS.peer(rid, (0, 0)),
             KEYS.telemetry(rid),
         ]
     for key in keys:
