@@ -86,6 +86,7 @@ class ModeState:
     steps: int = 0
     last_t_s: float | None = None  # sim time of the previous step (its odometry stamp)
     faulted: bool = False  # the previous step faulted (:func:`fault_step`)
+    holding: bool = False  # holding still at the goal (:func:`goal_hold`)
 
     def advanced(self, *, z_applied: Vec2, qp_failures: int, t_s: float, **changes: Any) -> Self:
         """The state after one step, with the mode's own ``changes``. Hot path: a copy of this
@@ -141,6 +142,32 @@ def period(setup: ControlSetup, state: ModeState, odom: Odom) -> float:
         return setup.dt_s
     elapsed = odom.t_s - state.last_t_s
     return min(max(elapsed, setup.dt_s), MAX_PERIOD_S) if elapsed > 0 else setup.dt_s
+
+
+def goal_hold(setup: ControlSetup, state: ModeState, odom: Odom) -> bool:
+    """Whether the robot holds still at its goal this tick: once its reference has ended and it
+    is within ``goal_hold_m`` of the goal, until it is pushed beyond ``goal_release_m``.
+
+    Homing towards a goal it has reached, a robot at rest would turn in place towards a vector
+    of millimetres, whose direction odometry noise redraws every tick: it spun at ±ω_max at
+    the goal. Holding, its nominal input brakes and it never turns (:func:`held_input`); a
+    safety filter may still move it out of a neighbour's way. The hysteresis (2 cm in, 5 cm
+    out by default) is ten times the odometry noise of a real base, so noise never toggles it.
+    """
+    gx, gy = setup.trajectory.goal_m
+    d = math.hypot(gx - odom.x_m, gy - odom.y_m)
+    if state.holding:
+        return d <= setup.config.goal_release_m
+    return odom.t_s >= setup.trajectory.end_s and d < setup.config.goal_hold_m
+
+
+NO_TURN: Vec2 = (0.0, 0.0)  # a heading hint that asks for no turn in place
+
+
+def held_input(setup: ControlSetup, odom: Odom, dt: float) -> Vec2:
+    """z of a robot holding at its goal: brake along the heading to rest (never sideways, so
+    it never turns). Its heading hint is :data:`NO_TURN`."""
+    return brake_z(setup, odom, dt)
 
 
 def nominal_input(setup: ControlSetup, odom: Odom, dt: float) -> Vec2:

@@ -44,6 +44,12 @@ class ControlConfig:
     # --- homing law once the reference has ended (a robot held up goes home, tracking.py) ------
     homing_gain_per_s: float = 2.0  # λ: v_home = min(λ d, speed); slows within speed/λ of goal
     homing_speed_fraction: float = 1.0  # homing speed as a fraction of v_max_mps
+    # --- holding at the goal (every mode, pipeline.goal_hold) --------------------------------
+    # Once the reference has ended, a robot closer than goal_hold_m to its goal holds still
+    # (brakes, never turns) until it is pushed farther than goal_release_m away: a hysteresis
+    # wide enough that odometry noise (millimetres) never toggles it.
+    goal_hold_m: float = 0.02
+    goal_release_m: float = 0.05
     # --- second-order CBF ḧ + k₁ḣ + k₂h ≥ 0 (conditions checked in barriers.py) --------------
     k1_per_s: float = 2.0  # k₁ > 0
     k2_per_s2: float = 0.75  # k₂ > 0, k₁² ≥ 4k₂ (real roots: h never oscillates below 0)
@@ -89,6 +95,12 @@ class ControlConfig:
             else:
                 hi = UPPER_BOUNDS.get(f.name)
                 real_field(self, f.name, lo=0.0, lo_open=True, hi=hi, prefix=prefix)
+        if self.goal_release_m <= self.goal_hold_m:
+            raise ConfigError(
+                "control.goal_hold_m, control.goal_release_m",
+                "need goal_release_m > goal_hold_m "
+                f"(got {self.goal_release_m}, {self.goal_hold_m})",
+            )
         if self.k1_per_s**2 < 4.0 * self.k2_per_s2:
             raise ConfigError(
                 "control.k1_per_s, control.k2_per_s2",

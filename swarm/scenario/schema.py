@@ -82,6 +82,12 @@ class Scenario:
                 "goal.deadlock_window_s",
                 f"must be ≤ duration_s = {fmt(duration_s)}, got {fmt(window_s)}",
             )
+        hold_m = self.control.goal_hold_m
+        if hold_m >= self.goal.tolerance_m:  # a robot holding short of its goal never reaches it
+            raise ConfigError(
+                "control.goal_hold_m",
+                f"must be < goal.tolerance_m = {fmt(self.goal.tolerance_m)}, got {fmt(hold_m)}",
+            )
         object.__setattr__(self, "robots", tuple(self.robots))
         object.__setattr__(self, "obstacles", tuple(self.obstacles))
         self._check_robots()

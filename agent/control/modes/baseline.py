@@ -29,6 +29,7 @@ from agent.control.pipeline import (
     Observation,
     Vec2,
     applied_along_track,
+    goal_hold,
     make_cmd,
     period,
     predicted_peers,
@@ -88,7 +89,9 @@ class BaselineMode:
     def initial_state(self) -> ModeState:
         return ModeState()
 
-    def problem(self, odom: Odom, peers: Sequence[Peer], dt: float) -> VelocityProblem:
+    def problem(
+        self, odom: Odom, peers: Sequence[Peer], dt: float, *, holding: bool = False
+    ) -> VelocityProblem:
         setup, lim, rob = self.setup, self.setup.robot.limits, self.setup.robot
         theta, v = odom.theta_rad, odom.v_mps
         proj_m, traj = self.projection_m, setup.trajectory
@@ -97,8 +100,10 @@ class BaselineMode:
         u_now = unicycle_to_si(
             v_mps=v, omega_radps=odom.omega_radps, theta_rad=theta, distance_m=proj_m
         )
+        # The same start time and cruise speed as the trajectory's; nothing before the start
+        # nor while holding at the goal (goal_hold).
         u_nom: Vec2 = (0.0, 0.0)
-        if odom.t_s >= traj.t0_s:  # the same start time and cruise speed as the trajectory's
+        if odom.t_s >= traj.t0_s and not holding:
             u_nom = go_to_goal(
                 p=p,
                 goal=traj.goal_m,
@@ -121,7 +126,8 @@ class BaselineMode:
         odom, lim = obs.odom, self.setup.robot.limits
         dt = period(self.setup, state, odom)
         theta, v = odom.theta_rad, odom.v_mps
-        problem = self.problem(odom, obs.peers, dt)
+        holding = goal_hold(self.setup, state, odom)
+        problem = self.problem(odom, obs.peers, dt, holding=holding)
         answer = self.solve(problem)
         failures, n_active = state.qp_failures, answer.n_active
         if answer.ok:
@@ -152,6 +158,7 @@ class BaselineMode:
             z_applied=z_applied,
             qp_failures=failures,
             t_s=odom.t_s,
+            holding=holding,
             **self.changes(state, answer),
         )
         return make_cmd(odom, v_cmd, w_cmd), new_state, diag

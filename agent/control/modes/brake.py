@@ -1,7 +1,9 @@
 """Mode ``brake``: the relative-degree-one CBF-QP over u = (v, ω) (lab 2.1) on the closest
 scan point of each angular sector: ḣ ≥ −γ h along the unicycle, h = ‖p − o‖² − D².
 
-An infeasible solve stops the robot, is counted in the state and flagged in the diagnostics.
+An infeasible solve (an obstacle closing faster than the limits let the robot back off) takes
+the least-violating speed instead (:func:`least_violating_speed`), is counted in the state and
+flagged in the diagnostics.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agent.control.pipeline import (
+    NO_TURN,
     ROW_ACTIVE_SLACK,
     ControlSetup,
     Diagnostics,
@@ -19,6 +22,8 @@ from agent.control.pipeline import (
     Observation,
     applied_along_track,
     command_from_z,
+    goal_hold,
+    held_input,
     make_cmd,
     nominal_input,
     period,
@@ -59,6 +64,29 @@ def sector_closest(pts_world: np.ndarray, odom: Odom, n_sectors: int) -> np.ndar
     return pts_world[order[first]]
 
 
+def least_violating_speed(barrier: list[tuple[float, float, float, float]], v_max: float) -> float:
+    """The speed of an infeasible step: the rows ``a₀ v ≥ b`` bound v from above (points
+    ahead) and below (points behind); the midpoint of the crossed bounds, or the one bound
+    there is, within ±v_max. Pressed by an obstacle closing faster than the robot can back
+    off, stopping (the old fallback) let it walk over the robot; backing off at v_max is the
+    least-bad answer. Brake mode's rows are linear in v alone, so this is exact."""
+    upper, lower = math.inf, -math.inf
+    for a0, _, b, _ in barrier:
+        if a0 < 0.0:
+            upper = min(upper, b / a0)
+        elif a0 > 0.0:
+            lower = max(lower, b / a0)
+    if math.isinf(upper) and math.isinf(lower):
+        v = 0.0
+    elif math.isinf(lower):
+        v = upper
+    elif math.isinf(upper):
+        v = lower
+    else:
+        v = 0.5 * (upper + lower)
+    return min(max(v, -v_max), v_max)
+
+
 class BrakeMode:
     def __init__(self, setup: ControlSetup) -> None:
         self.setup = setup
@@ -71,12 +99,14 @@ class BrakeMode:
         setup, odom, qp = self.setup, obs.odom, self.qp
         cfg, rob = setup.config, setup.robot
         dt = period(setup, state, odom)
-        z_track = nominal_input(setup, odom, dt)
+        holding = goal_hold(setup, state, odom)
+        z_track = held_input(setup, odom, dt) if holding else nominal_input(setup, odom, dt)
         # Only brake reads the scan as world points; vision folds it into its own tracks.
         points = state.scan_points_world if obs.scan is None else scan_to_world(obs.scan, odom)
         theta, v = odom.theta_rad, odom.v_mps
         z = clip_to_limits(z_track, theta_rad=theta, v_mps=v, dt_s=dt, limits=rob.limits)
-        v_nom, w_nom = command_from_z(setup, z, odom, dt, heading_hint=z_track)
+        hint = NO_TURN if holding else z_track
+        v_nom, w_nom = command_from_z(setup, z, odom, dt, heading_hint=hint)
         qp.set_cost(2.0, 0.0, 2.0, -2.0 * v_nom, -2.0 * w_nom)  # ‖u − u_nom‖²
         v_max, w_max = rob.limits.v_max_mps, rob.limits.omega_max_radps
         c, s = math.cos(theta), math.sin(theta)
@@ -98,7 +128,7 @@ class BrakeMode:
             n_active = sum(1 for a0, _, b, _ in barrier if a0 * v_cmd - b < ROW_ACTIVE_SLACK)
             status = QpStatus.OK
         else:
-            v_cmd, w_cmd, n_active = 0.0, 0.0, 0
+            v_cmd, w_cmd, n_active = least_violating_speed(barrier, v_max), 0.0, 0
             status = QpStatus.INFEASIBLE
             failures += 1
         z_applied = applied_along_track(odom, v_cmd, dt)
@@ -107,6 +137,10 @@ class BrakeMode:
             status, res.solve_us, min_h, len(barrier), n_active, z_track, z_applied, (0.0, 0.0)
         )
         new_state = state.advanced(
-            z_applied=z_applied, qp_failures=failures, t_s=odom.t_s, scan_points_world=points
+            z_applied=z_applied,
+            qp_failures=failures,
+            t_s=odom.t_s,
+            scan_points_world=points,
+            holding=holding,
         )
         return make_cmd(odom, v_cmd, w_cmd), new_state, diag

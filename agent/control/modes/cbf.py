@@ -41,6 +41,7 @@ from agent.control.perception import (
 from agent.control.perception import initial_state as perception_initial_state
 from agent.control.perception import update as perception_update
 from agent.control.pipeline import (
+    NO_TURN,
     ROW_ACTIVE_SLACK,
     ControlSetup,
     Diagnostics,
@@ -49,6 +50,8 @@ from agent.control.pipeline import (
     Vec2,
     brake_z,
     command_from_z,
+    goal_hold,
+    held_input,
     make_cmd,
     nominal_input,
     period,
@@ -227,13 +230,14 @@ class CbfMode:
     def step(self, state: ModeState, obs: Observation) -> tuple[Cmd, ModeState, Diagnostics]:
         setup, odom = self.setup, obs.odom
         dt = period(setup, state, odom)
-        z_track = nominal_input(setup, odom, dt)
+        holding = goal_hold(setup, state, odom)
+        z_track = held_input(setup, odom, dt) if holding else nominal_input(setup, odom, dt)
         discs, points, changes = self.source.obstacles(state, obs)
         cfg, rob = setup.config, setup.robot
         theta, v = odom.theta_rad, odom.v_mps
         c, s = math.cos(theta), math.sin(theta)
         p = (odom.x_m, odom.y_m)
-        bias = self._bias(p, odom.t_s, discs)
+        bias = (0.0, 0.0) if holding else self._bias(p, odom.t_s, discs)
         z_nom = (z_track[0] + bias[0], z_track[1] + bias[1])
         self._set_cost(z_nom, heading=(c, s))
         lo, hi, zn_max = z_bounds(v_mps=v, dt_s=dt, limits=rob.limits)
@@ -242,6 +246,8 @@ class CbfMode:
         hint, zn_lo, zn_hi = z_nom, -zn_max, zn_max
         if abs(v) < cfg.v_singular_mps:
             hint = self._turn_aim(barrier, z_nom, heading=(c, s), box=(lo, hi))
+            if holding and hint == z_nom:  # no neighbour to make way for: no turn at all
+                hint = NO_TURN
             # Below the singular speed the robot turns in place (tracking.py) and the lateral
             # acceleration it really produces is v·ω_turn: pin z_n to it, so the QP predicts
             # exactly the motion that will be commanded.
@@ -270,7 +276,9 @@ class CbfMode:
         if min_h < 0.0 and cfg.contact_guard:  # inside a margin
             z, v_cmd = self._guarded(z, v_cmd, odom, barrier, dt)
         diag = Diagnostics(status, res.solve_us, min_h, len(barrier), n_active, z_track, z, bias)
-        new_state = state.advanced(z_applied=z, qp_failures=failures, t_s=odom.t_s, **changes)
+        new_state = state.advanced(
+            z_applied=z, qp_failures=failures, t_s=odom.t_s, holding=holding, **changes
+        )
         return make_cmd(odom, v_cmd, w_cmd), new_state, diag
 
     def _bias(self, p: Vec2, t_s: float, discs: list[Disc]) -> Vec2:

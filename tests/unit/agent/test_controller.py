@@ -135,7 +135,8 @@ def test_a_robot_late_at_the_end_of_its_reference_goes_home_at_speed(
     """Once the reference has ended the nominal input is the homing law (tracking.homing_accel),
     not the PD on the goal: 1 m short of (2, 1) and facing it, the robot is within the 5 cm
     tolerance in 1 m / v_max + 0.5 s (the PD with ω_n = 0.8 rad/s would crawl the last 0.4 m
-    in ~4 s), every command within limits, and stops there."""
+    in ~4 s), every command within limits, and stops there: it holds still from within
+    goal_hold_m (pipeline.goal_hold), where it brakes from the homing law's λ·d."""
     traj, cfg, lim = tracking.trajectory, tracking.config, tracking.robot.limits
     heading = math.atan2(1.0, 2.0)
     t0 = traj.end_s + 1.0
@@ -160,8 +161,8 @@ def test_a_robot_late_at_the_end_of_its_reference_goes_home_at_speed(
         if arrival is None and math.hypot(odom.x_m - 2.0, odom.y_m - 1.0) <= 0.05:
             arrival = odom.t_s - t0
     assert arrival is not None and arrival <= 1.0 / lim.v_max_mps + 0.5
-    assert math.hypot(odom.x_m - 2.0, odom.y_m - 1.0) < 1e-3
-    assert abs(odom.v_mps) < 1e-3
+    assert math.hypot(odom.x_m - 2.0, odom.y_m - 1.0) < cfg.goal_hold_m
+    assert odom.v_mps == 0.0 and odom.omega_radps == 0.0
 
 
 # --- mode state -----------------------------------------------------------------------------------
