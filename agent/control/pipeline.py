@@ -87,6 +87,8 @@ class ModeState:
     last_t_s: float | None = None  # sim time of the previous step (its odometry stamp)
     faulted: bool = False  # the previous step faulted (:func:`fault_step`)
     holding: bool = False  # holding still at the goal (:func:`goal_hold`)
+    still_s: float = 0.0  # how long the robot has stood in a still ring (symmetry.still_ring)
+    escape_until_s: float = -math.inf  # escaping a still ring until this sim time
 
     def advanced(self, *, z_applied: Vec2, qp_failures: int, t_s: float, **changes: Any) -> Self:
         """The state after one step, with the mode's own ``changes``. Hot path: a copy of this

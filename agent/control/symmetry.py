@@ -131,3 +131,41 @@ def keep_right_bias(
             bx -= back * v_pref[0] / sp
             by -= back * v_pref[1] / sp
     return bx, by
+
+
+def still_ring(
+    *, p: Vec2, v_mps: float, discs: Sequence[Disc], slow_mps: float, near_m: float
+) -> bool:
+    """Whether the ego stands in a still ring this tick: at rest (|v| < ``slow_mps``), with a
+    neighbour within ``near_m`` of its barrier distance, and every such neighbour at rest too.
+
+    The keep-right bias acts through the nominal input; once two mirror-image barrier rows are
+    active the QP's answer is their vertex whatever the nominal is (docs/theory/deadlock.md),
+    and a ring of robots each pulled towards the common centre stands still for good. Read
+    from the robot's own odometry and its neighbours' discs (Peers in mode state, tracks in
+    mode vision): no coordinator, no randomness.
+    """
+    if abs(v_mps) >= slow_mps:
+        return False
+    px, py = p
+    blocked = False
+    for ox, oy, ovx, ovy, _, _, distance_m, _ in discs:
+        reach = distance_m + near_m
+        if (ox - px) ** 2 + (oy - py) ** 2 <= reach * reach:
+            if ovx * ovx + ovy * ovy >= slow_mps * slow_mps:
+                return False  # a neighbour is moving: the jam may clear by itself
+            blocked = True
+    return blocked
+
+
+def escape_input(*, p: Vec2, goal: Vec2, accel_mps2: float) -> Vec2:
+    """The nominal input of a robot escaping a still ring: keep right of the line to its goal,
+    without the goal pull (which held the ring closed). Every robot of a symmetric ring turns
+    the same way round, so the ring rotates and opens instead of pushing against itself; once
+    turned, no robot's line to its goal runs through the common centre any more, and the
+    mirror symmetry that held the QP on the line is gone."""
+    ex, ey = goal[0] - p[0], goal[1] - p[1]
+    d = math.hypot(ex, ey)
+    if d < 1e-9:
+        return 0.0, 0.0
+    return accel_mps2 * ey / d, -accel_mps2 * ex / d

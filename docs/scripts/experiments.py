@@ -32,6 +32,9 @@ from world.sim import WorldModel, WorldState
 # The keep-right rule cannot be switched off by configuration (every gain must be > 0); this
 # acceleration is so small that the rule's bias is below the QP's tolerance: "off" in effect.
 KEEP_RIGHT_OFF_MPS2 = 1e-12
+# The barrier page's head-on example closes at 2 × 0.176 m/s (0.8 v_max: the reference's cruise
+# speed when the page was measured; the default is now v_max). Kept so that its numbers hold.
+BARRIER_SPEED_FRACTION = 0.8
 
 
 @dataclass(frozen=True)
@@ -147,6 +150,7 @@ def head_on_approach(
         keep_right_accel_mps2=KEEP_RIGHT_OFF_MPS2,
         q_tangent=1.0,
         q_normal=1.0,
+        speed_fraction=BARRIER_SPEED_FRACTION,
     )
     rob = base.robot
     limits = Limits(

@@ -139,7 +139,7 @@ def fig_initial_condition() -> None:
     base = load_scenario("headon")
     cfg = base.control
     _, lam_max = gain_roots(cfg.k1_per_s, cfg.k2_per_s2)
-    cruise = cfg.speed_fraction * base.robot.v_max_mps
+    cruise = ex.BARRIER_SPEED_FRACTION * base.robot.v_max_mps
     dist = 2 * base.robot.radius_m + base.robot.safety_margin_m
     d_star = ex.critical_gap_m(closing_speed_mps=2 * cruise, distance_m=dist, lam_per_s=lam_max)
     fig, (a, b) = plt.subplots(1, 2, figsize=(9.0, 3.4))

@@ -35,7 +35,8 @@ UPPER_BOUNDS = {
 class ControlConfig:
     # --- nominal trajectory -------------------------------------------------------------
     trajectory: str = "trapezoid"  # "trapezoid" (fast default) or "sinusoid" (the lab's timing)
-    speed_fraction: float = 0.8  # cruise speed of the reference as a fraction of v_max_mps
+    # The reference cruises at v_max: a limit, not a target (the CBF-QP does the slowing).
+    speed_fraction: float = 1.0  # cruise speed of the reference as a fraction of v_max_mps
     accel_fraction: float = 0.25  # reference acceleration as a fraction of accel_max_mps2
     # --- tracking law z = p̈_d + K_d ė + K_p e (pole placement, see tracking.py) ---------------
     tracking_omega_n_radps: float = 0.8  # natural frequency of the closed-loop error dynamics
@@ -64,6 +65,13 @@ class ControlConfig:
     # the bias widens the miss there instead of keeping right (symmetry.py, crossings).
     keep_right_side_miss_m: float = 0.05
     keep_right_side_cone_deg: float = 45.0  # half-angle of "ahead", about the preferred heading
+    # --- escape from a still ring (symmetry.still_ring, modes state and vision) --------------
+    # A robot at rest short of its goal, with a neighbour within escape_near_m of its barrier
+    # distance and every such neighbour at rest too, for escape_after_s, drops its goal pull
+    # and keeps right alone (the ring turns and opens) for escape_for_s.
+    escape_after_s: float = 1.0
+    escape_for_s: float = 2.0
+    escape_near_m: float = 0.05
     # --- singular region of the dynamic extension (v → 0) ------------------------------------
     v_singular_mps: float = 0.02  # below this |v| the robot turns in place instead of z_n / v
     heading_gain_per_s: float = 4.0  # proportional gain of the in-place turn

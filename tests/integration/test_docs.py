@@ -290,7 +290,9 @@ def test_theory_numbers_are_the_code_defaults() -> None:
     assert (c.keep_right_side_miss_m, c.keep_right_side_cone_deg) == (0.05, 45.0)
     assert (c.v_singular_mps, c.heading_gain_per_s, c.slow_mps) == (0.02, 4.0, 0.03)
     assert (c.brake_gamma_per_s, c.brake_sectors, c.tracking_feedback_max_mps2) == (5.0, 12, 0.35)
-    assert (c.speed_fraction, c.accel_fraction) == (0.8, 0.25)
+    assert (c.speed_fraction, c.accel_fraction) == (1.0, 0.25)
+    assert (c.goal_hold_m, c.goal_release_m) == (0.02, 0.05)
+    assert (c.escape_after_s, c.escape_for_s, c.escape_near_m) == (1.0, 2.0, 0.05)
     assert (c.homing_gain_per_s, c.homing_speed_fraction) == (2.0, 1.0)
     assert (r.radius_m, r.safety_margin_m) == (0.15, 0.05)
     assert (r.v_max_mps, r.omega_max_radps, r.accel_max_mps2) == (0.22, 2.84, 1.0)
@@ -314,7 +316,7 @@ def test_complex_gains_are_refused_by_the_configuration() -> None:
 def _critical_gap(ex: ModuleType) -> float:
     base = load_scenario("headon")
     _, lam_max = gain_roots(base.control.k1_per_s, base.control.k2_per_s2)
-    cruise = base.control.speed_fraction * base.robot.v_max_mps
+    cruise = ex.BARRIER_SPEED_FRACTION * base.robot.v_max_mps
     dist = 2 * base.robot.radius_m + base.robot.safety_margin_m
     return float(
         ex.critical_gap_m(closing_speed_mps=2 * cruise, distance_m=dist, lam_per_s=lam_max)
@@ -373,7 +375,7 @@ def test_the_contact_guard_keeps_a_bad_start_out_of_contact(ex: ModuleType, gap_
     assert bare.h.min() < 0.0 and guarded.h.min() < 0.0  # both entered the margin
     assert guarded.h.min() > bare.h.min()  # ... the guarded pair less deeply
     assert closest(guarded) > 2 * base.robot.radius_m  # no contact
-    cruise = base.control.speed_fraction * base.robot.v_max_mps
+    cruise = ex.BARRIER_SPEED_FRACTION * base.robot.v_max_mps
     braking_m = cruise**2 / (2 * base.robot.accel_max_mps2)
     assert closest(guarded) >= dist - 2 * braking_m - 1e-3  # 1 mm: the 20 ms sampling
 

@@ -58,7 +58,7 @@ from agent.control.pipeline import (
     predicted_peers,
 )
 from agent.control.qp import DenseQp, QpResult
-from agent.control.symmetry import keep_right_bias
+from agent.control.symmetry import escape_input, keep_right_bias, still_ring
 from agent.control.tracking import turn_in_place_rate, z_bounds
 from swarm.geometry import vector_to_body, vector_to_world
 from swarm.messages import Cmd, Odom, QpStatus, Scan
@@ -239,6 +239,11 @@ class CbfMode:
         p = (odom.x_m, odom.y_m)
         bias = (0.0, 0.0) if holding else self._bias(p, odom.t_s, discs)
         z_nom = (z_track[0] + bias[0], z_track[1] + bias[1])
+        still_s, escape_until_s = self._still_ring(state, odom, discs, holding, dt)
+        if odom.t_s < escape_until_s:
+            z_nom = escape_input(
+                p=p, goal=setup.trajectory.goal_m, accel_mps2=cfg.keep_right_accel_mps2
+            )
         self._set_cost(z_nom, heading=(c, s))
         lo, hi, zn_max = z_bounds(v_mps=v, dt_s=dt, limits=rob.limits)
         barrier = self._barrier(p, (v * c, v * s), discs, points)
@@ -277,9 +282,34 @@ class CbfMode:
             z, v_cmd = self._guarded(z, v_cmd, odom, barrier, dt)
         diag = Diagnostics(status, res.solve_us, min_h, len(barrier), n_active, z_track, z, bias)
         new_state = state.advanced(
-            z_applied=z, qp_failures=failures, t_s=odom.t_s, holding=holding, **changes
+            z_applied=z,
+            qp_failures=failures,
+            t_s=odom.t_s,
+            holding=holding,
+            still_s=still_s,
+            escape_until_s=escape_until_s,
+            **changes,
         )
         return make_cmd(odom, v_cmd, w_cmd), new_state, diag
+
+    def _still_ring(
+        self, state: ModeState, odom: Odom, discs: list[Disc], holding: bool, dt: float
+    ) -> tuple[float, float]:
+        """(time stood in a still ring, end of the escape): a robot that has stood in one
+        (symmetry.still_ring) for ``escape_after_s`` escapes for ``escape_for_s``."""
+        cfg, t = self.setup.config, odom.t_s
+        escape_until_s = state.escape_until_s
+        if holding or t < escape_until_s:
+            return 0.0, escape_until_s
+        p = (odom.x_m, odom.y_m)
+        if not still_ring(
+            p=p, v_mps=odom.v_mps, discs=discs, slow_mps=cfg.slow_mps, near_m=cfg.escape_near_m
+        ):
+            return 0.0, escape_until_s
+        still_s = state.still_s + dt
+        if still_s >= cfg.escape_after_s:
+            return 0.0, t + cfg.escape_for_s
+        return still_s, escape_until_s
 
     def _bias(self, p: Vec2, t_s: float, discs: list[Disc]) -> Vec2:
         """The keep-right bias (symmetry.py) towards the preferred velocity."""

@@ -509,9 +509,11 @@ def test_step_contract_and_diagnostics(baseline: Controller) -> None:
 
 
 def test_alone_it_heads_for_the_goal_at_cruise(baseline: Controller) -> None:
-    state, odom = baseline.initial_state(), _odom(t=1.0, x=-2.0, y=0.0, theta=0.0, v=0.176)
+    # The cruise speed is the reference's, speed_fraction · v_max (v_max since issue 22).
+    cruise = baseline.config.speed_fraction * 0.22
+    state, odom = baseline.initial_state(), _odom(t=1.0, x=-2.0, y=0.0, theta=0.0, v=cruise)
     cmd, _, diag = baseline.step(state, Observation(odom=odom))
-    assert cmd.v_mps == pytest.approx(0.8 * 0.22, abs=QP_TOL)
+    assert cmd.v_mps == pytest.approx(cruise, abs=QP_TOL)
     assert cmd.omega_radps == pytest.approx(0.0, abs=1e-4)
     assert diag.n_constraints == 0 and math.isnan(diag.min_h)
 

@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agent.control.barriers import Disc
-from agent.control.symmetry import keep_right_bias
+from agent.control.symmetry import escape_input, keep_right_bias, still_ring
 
 ACCEL = 0.35
 HORIZON = 5.0
@@ -255,3 +255,43 @@ def test_the_bias_never_brakes(
     assert np.all(np.isfinite(b))
     assert np.linalg.norm(b) <= ACCEL * (1 + 1e-12)
     assert b @ np.array(v_pref) >= -1e-12 * max(1.0, float(np.linalg.norm(v_pref)))
+
+
+# --- the still ring and its escape ----------------------------------------------------------
+
+
+def _ring(n: int) -> list[tuple[float, float]]:
+    """n positions on the circle where neighbours are exactly D apart (a closed still ring)."""
+    r = 0.5 * D / math.sin(math.pi / n)
+    angles = [2 * math.pi * i / n for i in range(n)]
+    return [(r * math.cos(a), r * math.sin(a)) for a in angles]
+
+
+def test_a_closed_ring_of_standing_robots_is_a_still_ring() -> None:
+    ring = _ring(5)
+    discs = [_disc(x, y) for x, y in ring[1:]]
+    assert still_ring(p=ring[0], v_mps=0.0, discs=discs, slow_mps=0.03, near_m=0.05)
+
+
+@pytest.mark.parametrize(
+    ("v_ego", "v_neighbour", "gap_m"),
+    [(0.05, 0.0, 0.0), (0.0, 0.05, 0.0), (0.0, 0.0, 0.06)],
+    ids=["ego moving", "neighbour moving", "nobody near"],
+)
+def test_no_still_ring_while_anyone_near_moves_or_nobody_is_near(
+    v_ego: float, v_neighbour: float, gap_m: float
+) -> None:
+    discs = [_disc(D + gap_m, 0.0, vx=v_neighbour)]
+    assert not still_ring(p=(0.0, 0.0), v_mps=v_ego, discs=discs, slow_mps=0.03, near_m=0.05)
+    assert not still_ring(p=(0.0, 0.0), v_mps=0.0, discs=[], slow_mps=0.03, near_m=0.05)
+
+
+def test_the_escape_keeps_right_of_the_goal_and_turns_a_ring_one_way_round() -> None:
+    """Right of the line to the goal, at the bias's peak; for a ring each robot heading across,
+    every escape points the same way round the centre (counter-clockwise)."""
+    for x, y in _ring(6):
+        e = np.array(escape_input(p=(x, y), goal=(-3 * x, -3 * y), accel_mps2=ACCEL))
+        assert np.linalg.norm(e) == pytest.approx(ACCEL)
+        assert _cross((-x, -y), e) < 0.0  # right of the heading to the goal
+        assert _cross((x, y), e) > 0.0  # counter-clockwise about the centre
+    assert escape_input(p=(1.0, 1.0), goal=(1.0, 1.0), accel_mps2=ACCEL) == (0.0, 0.0)
