@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from swarm.app.bench.control import bench_control
+from swarm.app.bench.crowded import bench_crowded
 from swarm.app.bench.e2e import bench_e2e
 from swarm.app.bench.load import bench_load, bench_scale
 from swarm.app.bench.makespan import bench_makespan
@@ -65,6 +66,15 @@ RUNNERS: dict[str, Runner] = {
     ),
     "makespan": lambda a, say: bench_makespan(
         seeds=a.seeds, robots=a.robots, jobs=a.jobs, control=a.control, on_progress=say
+    ),
+    "crowded": lambda a, say: bench_crowded(
+        sizes=tuple(a.sizes),
+        modes=tuple(a.modes),
+        max_radius_m=a.max_radius_m,
+        step_m=a.step_m,
+        jobs=a.jobs,
+        control=a.control,
+        on_progress=say,
     ),
     "quality": lambda a, say: bench_quality(
         modes=tuple(a.modes) if a.modes else ("state", "robotarium", "orca"),
@@ -133,6 +143,15 @@ def add_bench_arguments(bench: argparse.ArgumentParser) -> None:
     mks.add_argument("--robots", type=PAIR_OR_MORE, default=8, help="robots per layout")
     mks.add_argument("--jobs", type=positive_int, default=2, help="worker processes")
     add_control_argument(mks)
+    crd = sub("crowded", "exactly symmetric circle swaps from R_min(N) = 0.4/sin(π/N) up")
+    crd.add_argument(
+        "--sizes", type=PAIR_OR_MORE, nargs="+", default=list(range(2, 21)), help="robots N"
+    )
+    crd.add_argument("--modes", nargs="+", default=["state", "vision"])
+    crd.add_argument("--max-radius-m", type=positive_float, default=5.0)
+    crd.add_argument("--step-m", type=positive_float, default=0.25)
+    crd.add_argument("--jobs", type=positive_int, default=2, help="worker processes")
+    add_control_argument(crd)
     qua = sub("quality", "scenario suite × controllers: collisions, separation, makespan")
     qua.add_argument("--modes", nargs="+", default=None, help="default: state robotarium orca")
     qua.add_argument("--quick", action="store_true", help="a short suite (CI)")

@@ -10,7 +10,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from swarm.app.bench.scenarios import circle_table, crossing_table, random_scenario_table
+from swarm.app.bench.scenarios import (
+    case_label,
+    circle_table,
+    crossing_table,
+    crowded_table,
+    random_scenario_table,
+)
 from swarm.app.runner import run_inprocess
 from swarm.metrics import summarize
 from swarm.modes import MODE_NAMES
@@ -21,7 +27,8 @@ from swarm.scenario import build_control, load_scenario, parse_scenario
 def quality_suite(*, quick: bool = False) -> list[tuple[str, dict[str, Any] | str, bool]]:
     """(label, scenario table or shipped name, peers needed) of the quality benchmark: exact
     circles of 2–20 robots (offset 0), random start/goal sets from seeds, a crossing, the
-    head-on swap, and the vision scenarios (mode vision only: the baselines read peers)."""
+    head-on swap, the vision scenarios (mode vision only: the baselines read peers) and crowded
+    exact circles (also in mode vision)."""
     sizes = (2, 5) if quick else (2, 3, 4, 6, 8, 12, 16, 20)
     seeds = (0,) if quick else (0, 1, 2, 3)
     suite: list[tuple[str, dict[str, Any] | str, bool]] = [
@@ -33,7 +40,26 @@ def quality_suite(*, quick: bool = False) -> list[tuple[str, dict[str, Any] | st
     ]
     suite += [("crossing6", crossing_table(), True), ("headon", "headon", True)]
     suite += [("vision", "vision", False)] + ([] if quick else [("vision8", "vision8", False)])
+    crowded = ((5, 0.7),) if quick else CROWDED
+    suite += [
+        (case_label(n, r), crowded_table(n=n, radius_m=r, mode="state"), True) for n, r in crowded
+    ]
     return suite
+
+
+# Crowded starts (swarm.app.bench.crowded): the two of issue 22 (5 robots on 0.7 m, 6 on 0.9 m:
+# still rings before the escape) and two more at R_min(N), neighbouring starts 0.8 m apart.
+CROWDED = ((5, 0.7), (6, 0.9), (8, 1.0453), (12, 1.5455))
+
+
+def suite_modes(label: str, peers: bool, modes: tuple[str, ...]) -> tuple[str, ...]:
+    """The modes a suite entry runs in: the vision scenarios in vision only (the baselines
+    read peers), the crowded circles in vision as well as ``modes``."""
+    if not peers:
+        return ("vision",)
+    if label.startswith("circle") and "-r" in label and "vision" not in modes:
+        return (*modes, "vision")
+    return modes
 
 
 def bench_quality(
@@ -61,7 +87,7 @@ def bench_quality(
     rows = []
     with tempfile.TemporaryDirectory(prefix="swarm-quality-") as tmp:
         for label, source, peers in suite:
-            for mode in modes if peers else ("vision",):
+            for mode in suite_modes(label, peers, modes):
                 if isinstance(source, str):
                     scenario = load_scenario(source, mode=mode)
                 else:

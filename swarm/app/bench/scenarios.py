@@ -68,3 +68,26 @@ def crossing_table(*, per_stream: int = 3, spacing_m: float = 0.8) -> dict[str, 
         "layout": {"kind": "explicit"},
         "robots": robots,
     }
+
+
+START_SPACING_M = 0.8  # neighbouring starts at R_min: 2 R sin(π/N) = 0.8 m
+CROWDED_SLACK_S = 40.0  # sim time beyond the straight crossing at v_max before a case is cut off
+
+
+def min_radius_m(n: int) -> float:
+    """R_min(N) = 0.4 / sin(π/N): the radius at which neighbouring starts are 0.8 m apart."""
+    return 0.5 * START_SPACING_M / math.sin(math.pi / n)
+
+
+def crowded_table(*, n: int, radius_m: float, mode: str, v_max_mps: float = 0.22) -> dict[str, Any]:
+    """The scenario table of one case: the shipped circle with ``n`` robots on ``radius_m``,
+    lasting the straight crossing at v_max plus :data:`CROWDED_SLACK_S`."""
+    seconds = math.ceil(2.0 * radius_m / v_max_mps + CROWDED_SLACK_S)
+    table = circle_table(n=n, seconds=float(seconds), mode=mode)
+    table["name"] = f"crowded{n}"
+    table["layout"]["radius_m"] = radius_m
+    return table
+
+
+def case_label(n: int, radius_m: float) -> str:
+    return f"circle{n}-r{radius_m:.2f}"

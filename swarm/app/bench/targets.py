@@ -111,6 +111,16 @@ TARGETS: dict[str, tuple[Target, ...]] = {
             optional=True,
         ),
     ),
+    "crowded": (
+        Target("crowded_runs_min", "cases run", "len(rows)", ">=", 1),
+        Target(
+            "crowded_failed_max",
+            "cases with a collision, a deadlock, a robot not home or a limit violation",
+            "failed_total",
+            "==",
+            0,
+        ),
+    ),
     "quality": (
         Target("state_runs_min", "runs of mode state", "len(rows[mode=state])", ">=", 1),
         Target(

@@ -1,0 +1,48 @@
+"""Crowded exact-symmetric starts (issue 22): a bounded form of ``swarm bench crowded``.
+
+Before the still-ring escape, 5 robots on a 0.7 m circle and 6 on 0.9 m closed into a still
+ring at exactly the pair distance and stayed there (0/5 and 0/6 reached). Each case here is
+one in-process lockstep run (bit-identical to a Zenoh lockstep run).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import pytest
+
+from swarm.app.bench.crowded import _case_row, bench_crowded, radii_m
+from swarm.app.bench.scenarios import min_radius_m
+
+
+def test_the_sweep_starts_at_r_min_with_starts_0_8_m_apart() -> None:
+    for n in (2, 5, 20):
+        r0 = min_radius_m(n)
+        assert 2.0 * r0 * math.sin(math.pi / n) == pytest.approx(0.8)
+        rs = radii_m(n)
+        assert rs[0] == pytest.approx(r0, abs=1e-4) and rs[-1] <= 5.0 < rs[-1] + 0.25
+        assert all(b - a == pytest.approx(0.25) for a, b in itertools.pairwise(rs))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("n", "radius_m", "mode"),
+    [(5, 0.7, "state"), (6, 0.9, "state"), (8, 1.0453, "state"), (5, 0.7, "vision")],
+)
+def test_crowded_exact_circles_resolve(n: int, radius_m: float, mode: str) -> None:
+    """0 collisions, 0 deadlocks, every robot home, no limit violation, within twice the
+    straight crossing at v_max plus 10 s (a roundabout from a standing start)."""
+    row = _case_row((n, radius_m, mode, {}))
+    assert row["collisions"] == 0 and row["deadlocks"] == 0
+    assert row["reached"] == n and row["limit_violations"] == 0
+    assert row["passed"]
+    assert row["makespan_s"] <= 2.0 * (2.0 * radius_m / 0.22) + 10.0
+
+
+def test_bench_crowded_reports_each_case_and_rejects_bad_sizes() -> None:
+    with pytest.raises(ValueError, match="sizes"):
+        bench_crowded(sizes=(1,))
+    res = bench_crowded(sizes=(2,), modes=("state",), max_radius_m=0.5, jobs=1)
+    assert [r["scenario"] for r in res["rows"]] == ["circle2-r0.40"]
+    assert res["failed_total"] == 0 and res["modes"]["state"]["failed"] == []
