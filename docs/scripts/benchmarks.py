@@ -49,6 +49,8 @@ RUNS: dict[str, list[str]] = {
     "overload-hogs": ["load", "--agents", "20", "--seconds", "30", "--cpu-hogs", "2"],
     "quality": ["quality"],
     "makespan": ["makespan", "--seeds", "96"],
+    "crowded": ["crowded", "--modes", "state"],
+    "crowded-vision": ["crowded", "--modes", "vision"],
 }
 
 
@@ -644,6 +646,51 @@ def quality_section() -> list[str]:
     return parts
 
 
+def crowded_section() -> list[str]:
+    """`swarm bench crowded` (state; vision where it was run), one row per robot count."""
+    runs = [r for name in ("crowded", "crowded-vision") if (r := load(name))]
+    if not runs:
+        return []
+    rows = [row for r in runs for row in r["rows"]]
+    modes = [m for m in ("state", "vision") if any(row["mode"] == m for row in rows)]
+    header = ["N", "R_min m", "radii"]
+    for m in modes:
+        header += [f"{m} passed", f"{m} makespan s", f"{m} min sep m"]
+    body = []
+    for n in sorted({row["robots"] for row in rows}):
+        of_n = [row for row in rows if row["robots"] == n]
+        radii = sorted({row["radius_m"] for row in of_n})
+        line: list[Any] = [n, fmt(radii[0], 3), f"{fmt(radii[0], 2)}–{fmt(radii[-1], 2)}"]
+        for m in modes:
+            got = [row for row in of_n if row["mode"] == m]
+            spans = [row["makespan_s"] for row in got if row["makespan_s"] is not None]
+            line += [
+                f"{sum(row['passed'] for row in got)}/{len(got)}" if got else "—",
+                f"{fmt(min(spans), 1)}–{fmt(max(spans), 1)}" if spans else "—",
+                fmt(min(row["min_separation_m"] for row in got), 3) if got else "—",
+            ]
+        body.append(line)
+    failed = [f"{f} ({m})" for r in runs for m, v in r["modes"].items() for f in v["failed"]]
+    return [
+        "## Crowded starts — `swarm bench crowded`",
+        "",
+        "Exactly symmetric circle swaps (start angles 2πi/N, no offset, each robot to the "
+        "point across), N = 2 … 20, every radius from R_min(N) = 0.4 / sin(π/N) (neighbouring "
+        "starts 0.8 m apart) to 5 m in steps of 0.25 m; a case passes with 0 collisions, "
+        "0 deadlocks, every robot home and no limit violation. In-process lockstep runs, "
+        "`--jobs` worker processes. Makespan and min separation: the range over the radii "
+        "of each N. Before the still-ring escape ([deadlock page](theory/deadlock.md), "
+        "Crowded starts) 5 robots on 0.7 m and 6 on 0.9 m closed into a still ring (0/5, 0/6 "
+        "reached), and so did every N from 5 up at its R_min.",
+        "",
+        table(header, body),
+        "",
+        f"Cases failed: {', '.join(failed) or 'none'}. "
+        + " ".join(targets_text(r) for r in runs),
+        "",
+    ]
+
+
 def makespan_section() -> list[str]:
     """`swarm bench makespan`, with its plot and the studies of the rule."""
     parts: list[str] = []
@@ -842,6 +889,7 @@ def render() -> None:
         *scale_sections(),
         *overload_section(),
         *quality_section(),
+        *crowded_section(),
         *makespan_section(),
     ]
     PAGE.write_text("\n".join(parts))

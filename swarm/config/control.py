@@ -66,12 +66,12 @@ class ControlConfig:
     keep_right_side_miss_m: float = 0.05
     keep_right_side_cone_deg: float = 45.0  # half-angle of "ahead", about the preferred heading
     # --- escape from a still ring (symmetry.still_ring, modes state and vision) --------------
-    # A robot at rest short of its goal, with a neighbour within escape_near_m of its barrier
+    # A robot at rest short of its goal, with a neighbour within escape_near_m beyond its pair
     # distance and every such neighbour at rest too, for escape_after_s, drops its goal pull
     # and keeps right alone (the ring turns and opens) for escape_for_s.
     escape_after_s: float = 1.0
     escape_for_s: float = 2.0
-    escape_near_m: float = 0.05
+    escape_near_m: float = 0.5
     # --- singular region of the dynamic extension (v → 0) ------------------------------------
     v_singular_mps: float = 0.02  # below this |v| the robot turns in place instead of z_n / v
     heading_gain_per_s: float = 4.0  # proportional gain of the in-place turn

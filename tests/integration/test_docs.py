@@ -292,7 +292,7 @@ def test_theory_numbers_are_the_code_defaults() -> None:
     assert (c.brake_gamma_per_s, c.brake_sectors, c.tracking_feedback_max_mps2) == (5.0, 12, 0.35)
     assert (c.speed_fraction, c.accel_fraction) == (1.0, 0.25)
     assert (c.goal_hold_m, c.goal_release_m) == (0.02, 0.05)
-    assert (c.escape_after_s, c.escape_for_s, c.escape_near_m) == (1.0, 2.0, 0.05)
+    assert (c.escape_after_s, c.escape_for_s, c.escape_near_m) == (1.0, 2.0, 0.5)
     assert (c.homing_gain_per_s, c.homing_speed_fraction) == (2.0, 1.0)
     assert (r.radius_m, r.safety_margin_m) == (0.15, 0.05)
     assert (r.v_max_mps, r.omega_max_radps, r.accel_max_mps2) == (0.22, 2.84, 1.0)

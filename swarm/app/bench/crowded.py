@@ -34,8 +34,13 @@ def radii_m(n: int, *, max_radius_m: float = 5.0, step_m: float = 0.25) -> list[
 def crowded_cases(
     sizes: Sequence[int], *, max_radius_m: float = 5.0, step_m: float = 0.25
 ) -> list[tuple[int, float]]:
-    """Every (N, R) of the sweep, N in ``sizes``."""
-    return [(n, r) for n in sizes for r in radii_m(n, max_radius_m=max_radius_m, step_m=step_m)]
+    """Every (N, R) of the sweep, N in ``sizes``: the most crowded radius of every N first,
+    then each N's next one, so that a sweep cut short has covered the hard cases of every N."""
+    per_n = [radii_m(n, max_radius_m=max_radius_m, step_m=step_m) for n in sizes]
+    depth = max((len(rs) for rs in per_n), default=0)
+    return [
+        (n, rs[k]) for k in range(depth) for n, rs in zip(sizes, per_n, strict=True) if k < len(rs)
+    ]
 
 
 def _case_row(job: tuple[int, float, str, dict[str, Any]]) -> dict[str, Any]:
@@ -92,7 +97,8 @@ def bench_crowded(
                     f"{row['scenario']:16s} {row['mode']:8s} "
                     f"{'pass' if row['passed'] else 'FAIL'} reached {row['reached']}/"
                     f"{row['robots']} deadlocks {row['deadlocks']} collisions "
-                    f"{row['collisions']} makespan {row['makespan_s']}"
+                    f"{row['collisions']} limit violations {row['limit_violations']} "
+                    f"makespan {row['makespan_s']} min separation {row['min_separation_m']:.3f}"
                 )
     per_mode: dict[str, dict[str, Any]] = {
         mode: {
