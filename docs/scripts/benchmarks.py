@@ -685,8 +685,7 @@ def crowded_section() -> list[str]:
         "",
         table(header, body),
         "",
-        f"Cases failed: {', '.join(failed) or 'none'}. "
-        + " ".join(targets_text(r) for r in runs),
+        f"Cases failed: {', '.join(failed) or 'none'}. " + " ".join(targets_text(r) for r in runs),
         "",
     ]
 
