@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import platform
 import subprocess
 import sys
@@ -653,14 +654,15 @@ def crowded_section() -> list[str]:
         return []
     rows = [row for r in runs for row in r["rows"]]
     modes = [m for m in ("state", "vision") if any(row["mode"] == m for row in rows)]
-    header = ["N", "R_min m", "radii"]
+    header = ["N", "R_min m", "radii run m"]
     for m in modes:
         header += [f"{m} passed", f"{m} makespan s", f"{m} min sep m"]
     body = []
     for n in sorted({row["robots"] for row in rows}):
         of_n = [row for row in rows if row["robots"] == n]
         radii = sorted({row["radius_m"] for row in of_n})
-        line: list[Any] = [n, fmt(radii[0], 3), f"{fmt(radii[0], 2)}–{fmt(radii[-1], 2)}"]
+        r_min = 0.4 / math.sin(math.pi / n)
+        line: list[Any] = [n, fmt(r_min, 3), f"{fmt(radii[0], 2)}–{fmt(radii[-1], 2)}"]
         for m in modes:
             got = [row for row in of_n if row["mode"] == m]
             spans = [row["makespan_s"] for row in got if row["makespan_s"] is not None]
@@ -671,6 +673,22 @@ def crowded_section() -> list[str]:
             ]
         body.append(line)
     failed = [f"{f} ({m})" for r in runs for m, v in r["modes"].items() for f in v["failed"]]
+    partial = [
+        f"{', '.join(r['modes'])}: {len(r['rows'])} of {len(r['rows']) + len(r['left'])} cases "
+        f"run (cut short; every N's most crowded radii run first), left: "
+        f"`swarm bench crowded --modes {' '.join(r['modes'])}`"
+        for r in runs
+        if r.get("partial")
+    ]
+    if "vision" not in modes:
+        partial.append("vision: not run yet (`swarm bench crowded --modes vision`)")
+    q = load("quality")
+    if q and not any("-r" in row["scenario"] for row in q["rows"]):
+        partial.append(
+            "the quality table above predates the reference at v_max and the escape, and "
+            "lacks its four crowded circles (5 on 0.7 m, 6 on 0.9 m, 8 and 12 at R_min, every "
+            "mode): `swarm bench quality`"
+        )
     return [
         "## Crowded starts — `swarm bench crowded`",
         "",
@@ -687,6 +705,7 @@ def crowded_section() -> list[str]:
         "",
         f"Cases failed: {', '.join(failed) or 'none'}. " + " ".join(targets_text(r) for r in runs),
         "",
+        *([f"Partial: {'; '.join(partial)}.", ""] if partial else []),
     ]
 
 
@@ -725,9 +744,44 @@ def makespan_section() -> list[str]:
             "",
             f"![makespan ratio per layout](img/bench/{img})",
             "",
+            *makespan_vmax(load("makespan-vmax")),
             *makespan_study(mk, load("quality")),
         ]
     return parts
+
+
+def makespan_vmax(v: dict[str, Any] | None) -> list[str]:
+    """The first layouts of the study rerun with the reference at v_max and the still-ring
+    escape (a run cut short: the JSON holds the layouts it reached), against the run above."""
+    if not v:
+        return []
+
+    def cell(st: dict[str, Any]) -> list[Any]:
+        return [f"{st['no_slower']}/{st['compared']}", fmt(st["mean"], 3), fmt(st["worst"], 3)]
+
+    return [
+        "**At v_max, with the still-ring escape** (issue 22; the run above is before them): "
+        f"`swarm bench makespan --seeds 96` again, seeds 0–{v['seeds_run'] - 1}, per layout "
+        "in docs/bench/makespan-vmax.json. The robotarium baseline's go-to-goal cap is the "
+        "same field as our cruise speed, so it went to v_max too:",
+        "",
+        table(
+            ["comparison", "first no slower", "mean ratio", "worst"],
+            [
+                ["state / robotarium, both at v_max (now)", *cell(v["new_vs_new"])],
+                ["state / robotarium, both at 0.8 v_max (the run above)", *cell(v["old_vs_old"])],
+                ["state at v_max / robotarium at 0.8 v_max", *cell(v["new_vs_old_baseline"])],
+                ["state at v_max / state at 0.8 v_max", *cell(v["new_vs_old_state"])],
+            ],
+        ),
+        "",
+        "Ours got faster, the baseline more so: with the way clear it drives straight at its "
+        "cap, and raising the cap from 0.8 to 1.0 v_max buys it the whole 25 %, where our "
+        "robots, slowed by their barrier rows and the keep-right detours, gain less. Against "
+        "the baseline at equal caps the study is worse than before (**NOT met**: the issue's "
+        "'no worse than 84/90, worst 1.14×'); see docs/decisions.md.",
+        "",
+    ]
 
 
 def makespan_study(mk: dict[str, Any], q: dict[str, Any] | None) -> list[str]:
