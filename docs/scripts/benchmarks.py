@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import platform
 import subprocess
 import sys
@@ -49,6 +50,8 @@ RUNS: dict[str, list[str]] = {
     "overload-hogs": ["load", "--agents", "20", "--seconds", "30", "--cpu-hogs", "2"],
     "quality": ["quality"],
     "makespan": ["makespan", "--seeds", "96"],
+    "crowded": ["crowded", "--modes", "state"],
+    "crowded-vision": ["crowded", "--modes", "vision"],
 }
 
 
@@ -644,6 +647,68 @@ def quality_section() -> list[str]:
     return parts
 
 
+def crowded_section() -> list[str]:
+    """`swarm bench crowded` (state; vision where it was run), one row per robot count."""
+    runs = [r for name in ("crowded", "crowded-vision") if (r := load(name))]
+    if not runs:
+        return []
+    rows = [row for r in runs for row in r["rows"]]
+    modes = [m for m in ("state", "vision") if any(row["mode"] == m for row in rows)]
+    header = ["N", "R_min m", "radii run m"]
+    for m in modes:
+        header += [f"{m} passed", f"{m} makespan s", f"{m} min sep m"]
+    body = []
+    for n in sorted({row["robots"] for row in rows}):
+        of_n = [row for row in rows if row["robots"] == n]
+        radii = sorted({row["radius_m"] for row in of_n})
+        r_min = 0.4 / math.sin(math.pi / n)
+        line: list[Any] = [n, fmt(r_min, 3), f"{fmt(radii[0], 2)}–{fmt(radii[-1], 2)}"]
+        for m in modes:
+            got = [row for row in of_n if row["mode"] == m]
+            spans = [row["makespan_s"] for row in got if row["makespan_s"] is not None]
+            line += [
+                f"{sum(row['passed'] for row in got)}/{len(got)}" if got else "—",
+                f"{fmt(min(spans), 1)}–{fmt(max(spans), 1)}" if spans else "—",
+                fmt(min(row["min_separation_m"] for row in got), 3) if got else "—",
+            ]
+        body.append(line)
+    failed = [f"{f} ({m})" for r in runs for m, v in r["modes"].items() for f in v["failed"]]
+    partial = [
+        f"{', '.join(r['modes'])}: {len(r['rows'])} of {len(r['rows']) + len(r['left'])} cases "
+        f"run (cut short; every N's most crowded radii run first), left: "
+        f"`swarm bench crowded --modes {' '.join(r['modes'])}`"
+        for r in runs
+        if r.get("partial")
+    ]
+    if "vision" not in modes:
+        partial.append("vision: not run yet (`swarm bench crowded --modes vision`)")
+    q = load("quality")
+    if q and not any("-r" in row["scenario"] for row in q["rows"]):
+        partial.append(
+            "the quality table above predates the reference at v_max and the escape, and "
+            "lacks its four crowded circles (5 on 0.7 m, 6 on 0.9 m, 8 and 12 at R_min, every "
+            "mode): `swarm bench quality`"
+        )
+    return [
+        "## Crowded starts — `swarm bench crowded`",
+        "",
+        "Exactly symmetric circle swaps (start angles 2πi/N, no offset, each robot to the "
+        "point across), N = 2 … 20, every radius from R_min(N) = 0.4 / sin(π/N) (neighbouring "
+        "starts 0.8 m apart) to 5 m in steps of 0.25 m; a case passes with 0 collisions, "
+        "0 deadlocks, every robot home and no limit violation. In-process lockstep runs, "
+        "`--jobs` worker processes. Makespan and min separation: the range over the radii "
+        "of each N. Before the still-ring escape ([deadlock page](theory/deadlock.md), "
+        "Crowded starts) 5 robots on 0.7 m and 6 on 0.9 m closed into a still ring (0/5, 0/6 "
+        "reached), and so did every N from 5 up at its R_min.",
+        "",
+        table(header, body),
+        "",
+        f"Cases failed: {', '.join(failed) or 'none'}. " + " ".join(targets_text(r) for r in runs),
+        "",
+        *([f"Partial: {'; '.join(partial)}.", ""] if partial else []),
+    ]
+
+
 def makespan_section() -> list[str]:
     """`swarm bench makespan`, with its plot and the studies of the rule."""
     parts: list[str] = []
@@ -679,9 +744,44 @@ def makespan_section() -> list[str]:
             "",
             f"![makespan ratio per layout](img/bench/{img})",
             "",
+            *makespan_vmax(load("makespan-vmax")),
             *makespan_study(mk, load("quality")),
         ]
     return parts
+
+
+def makespan_vmax(v: dict[str, Any] | None) -> list[str]:
+    """The first layouts of the study rerun with the reference at v_max and the still-ring
+    escape (a run cut short: the JSON holds the layouts it reached), against the run above."""
+    if not v:
+        return []
+
+    def cell(st: dict[str, Any]) -> list[Any]:
+        return [f"{st['no_slower']}/{st['compared']}", fmt(st["mean"], 3), fmt(st["worst"], 3)]
+
+    return [
+        "**At v_max, with the still-ring escape** (issue 22; the run above is before them): "
+        f"`swarm bench makespan --seeds 96` again, seeds 0–{v['seeds_run'] - 1}, per layout "
+        "in docs/bench/makespan-vmax.json. The robotarium baseline's go-to-goal cap is the "
+        "same field as our cruise speed, so it went to v_max too:",
+        "",
+        table(
+            ["comparison", "first no slower", "mean ratio", "worst"],
+            [
+                ["state / robotarium, both at v_max (now)", *cell(v["new_vs_new"])],
+                ["state / robotarium, both at 0.8 v_max (the run above)", *cell(v["old_vs_old"])],
+                ["state at v_max / robotarium at 0.8 v_max", *cell(v["new_vs_old_baseline"])],
+                ["state at v_max / state at 0.8 v_max", *cell(v["new_vs_old_state"])],
+            ],
+        ),
+        "",
+        "Ours got faster, the baseline more so: with the way clear it drives straight at its "
+        "cap, and raising the cap from 0.8 to 1.0 v_max buys it the whole 25 %, where our "
+        "robots, slowed by their barrier rows and the keep-right detours, gain less. Against "
+        "the baseline at equal caps the study is worse than before (**NOT met**: the issue's "
+        "'no worse than 84/90, worst 1.14×'); see docs/decisions.md.",
+        "",
+    ]
 
 
 def makespan_study(mk: dict[str, Any], q: dict[str, Any] | None) -> list[str]:
@@ -842,6 +942,7 @@ def render() -> None:
         *scale_sections(),
         *overload_section(),
         *quality_section(),
+        *crowded_section(),
         *makespan_section(),
     ]
     PAGE.write_text("\n".join(parts))

@@ -35,7 +35,8 @@ UPPER_BOUNDS = {
 class ControlConfig:
     # --- nominal trajectory -------------------------------------------------------------
     trajectory: str = "trapezoid"  # "trapezoid" (fast default) or "sinusoid" (the lab's timing)
-    speed_fraction: float = 0.8  # cruise speed of the reference as a fraction of v_max_mps
+    # The reference cruises at v_max: a limit, not a target (the CBF-QP does the slowing).
+    speed_fraction: float = 1.0  # cruise speed of the reference as a fraction of v_max_mps
     accel_fraction: float = 0.25  # reference acceleration as a fraction of accel_max_mps2
     # --- tracking law z = p̈_d + K_d ė + K_p e (pole placement, see tracking.py) ---------------
     tracking_omega_n_radps: float = 0.8  # natural frequency of the closed-loop error dynamics
@@ -44,6 +45,12 @@ class ControlConfig:
     # --- homing law once the reference has ended (a robot held up goes home, tracking.py) ------
     homing_gain_per_s: float = 2.0  # λ: v_home = min(λ d, speed); slows within speed/λ of goal
     homing_speed_fraction: float = 1.0  # homing speed as a fraction of v_max_mps
+    # --- holding at the goal (every mode, pipeline.goal_hold) --------------------------------
+    # Once the reference has ended, a robot closer than goal_hold_m to its goal holds still
+    # (brakes, never turns) until it is pushed farther than goal_release_m away: a hysteresis
+    # wide enough that odometry noise (millimetres) never toggles it.
+    goal_hold_m: float = 0.02
+    goal_release_m: float = 0.05
     # --- second-order CBF ḧ + k₁ḣ + k₂h ≥ 0 (conditions checked in barriers.py) --------------
     k1_per_s: float = 2.0  # k₁ > 0
     k2_per_s2: float = 0.75  # k₂ > 0, k₁² ≥ 4k₂ (real roots: h never oscillates below 0)
@@ -58,6 +65,13 @@ class ControlConfig:
     # the bias widens the miss there instead of keeping right (symmetry.py, crossings).
     keep_right_side_miss_m: float = 0.05
     keep_right_side_cone_deg: float = 45.0  # half-angle of "ahead", about the preferred heading
+    # --- escape from a still ring (symmetry.still_ring, modes state and vision) --------------
+    # A robot at rest short of its goal, with a neighbour within escape_near_m beyond its pair
+    # distance and every such neighbour at rest too, for escape_after_s, drops its goal pull
+    # and keeps right alone (the ring turns and opens) for escape_for_s.
+    escape_after_s: float = 1.0
+    escape_for_s: float = 2.0
+    escape_near_m: float = 0.5
     # --- singular region of the dynamic extension (v → 0) ------------------------------------
     v_singular_mps: float = 0.02  # below this |v| the robot turns in place instead of z_n / v
     heading_gain_per_s: float = 4.0  # proportional gain of the in-place turn
@@ -93,6 +107,12 @@ class ControlConfig:
             else:
                 hi = UPPER_BOUNDS.get(f.name)
                 real_field(self, f.name, lo=0.0, lo_open=True, hi=hi, prefix=prefix)
+        if self.goal_release_m <= self.goal_hold_m:
+            raise ConfigError(
+                "control.goal_hold_m, control.goal_release_m",
+                "need goal_release_m > goal_hold_m "
+                f"(got {self.goal_release_m}, {self.goal_hold_m})",
+            )
         if self.k1_per_s**2 < 4.0 * self.k2_per_s2:
             raise ConfigError(
                 "control.k1_per_s, control.k2_per_s2",

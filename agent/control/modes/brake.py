@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agent.control.pipeline import (
+    NO_TURN,
     ROW_ACTIVE_SLACK,
     ControlSetup,
     Diagnostics,
@@ -21,6 +22,8 @@ from agent.control.pipeline import (
     Observation,
     applied_along_track,
     command_from_z,
+    goal_hold,
+    held_input,
     make_cmd,
     nominal_input,
     period,
@@ -89,12 +92,14 @@ class BrakeMode:
         setup, odom, qp = self.setup, obs.odom, self.qp
         cfg, rob = setup.config, setup.robot
         dt = period(setup, state, odom)
-        z_track = nominal_input(setup, odom, dt)
+        holding = goal_hold(setup, state, odom)
+        z_track = held_input(setup, odom, dt) if holding else nominal_input(setup, odom, dt)
         # Only brake reads the scan as world points; vision folds it into its own tracks.
         points = state.scan_points_world if obs.scan is None else scan_to_world(obs.scan, odom)
         theta, v = odom.theta_rad, odom.v_mps
         z = clip_to_limits(z_track, theta_rad=theta, v_mps=v, dt_s=dt, limits=rob.limits)
-        v_nom, w_nom = command_from_z(setup, z, odom, dt, heading_hint=z_track)
+        hint = NO_TURN if holding else z_track
+        v_nom, w_nom = command_from_z(setup, z, odom, dt, heading_hint=hint)
         qp.set_cost(2.0, 0.0, 2.0, -2.0 * v_nom, -2.0 * w_nom)  # ‖u − u_nom‖²
         v_max, w_max = rob.limits.v_max_mps, rob.limits.omega_max_radps
         c, s = math.cos(theta), math.sin(theta)
@@ -126,6 +131,10 @@ class BrakeMode:
             status, res.solve_us, min_h, len(barrier), n_active, z_track, z_applied, (0.0, 0.0)
         )
         new_state = state.advanced(
-            z_applied=z_applied, qp_failures=failures, t_s=odom.t_s, scan_points_world=points
+            z_applied=z_applied,
+            qp_failures=failures,
+            t_s=odom.t_s,
+            scan_points_world=points,
+            holding=holding,
         )
         return make_cmd(odom, v_cmd, w_cmd), new_state, diag

@@ -41,6 +41,7 @@ from agent.control.perception import (
 from agent.control.perception import initial_state as perception_initial_state
 from agent.control.perception import update as perception_update
 from agent.control.pipeline import (
+    NO_TURN,
     ROW_ACTIVE_SLACK,
     ControlSetup,
     Diagnostics,
@@ -49,13 +50,15 @@ from agent.control.pipeline import (
     Vec2,
     brake_z,
     command_from_z,
+    goal_hold,
+    held_input,
     make_cmd,
     nominal_input,
     period,
     predicted_peers,
 )
 from agent.control.qp import DenseQp, QpResult
-from agent.control.symmetry import keep_right_bias
+from agent.control.symmetry import escape_input, keep_right_bias, still_ring
 from agent.control.tracking import turn_in_place_rate, z_bounds
 from swarm.geometry import vector_to_body, vector_to_world
 from swarm.messages import Cmd, Odom, QpStatus, Scan
@@ -230,14 +233,20 @@ class CbfMode:
     def step(self, state: ModeState, obs: Observation) -> tuple[Cmd, ModeState, Diagnostics]:
         setup, odom = self.setup, obs.odom
         dt = period(setup, state, odom)
-        z_track = nominal_input(setup, odom, dt)
+        holding = goal_hold(setup, state, odom)
+        z_track = held_input(setup, odom, dt) if holding else nominal_input(setup, odom, dt)
         discs, points, changes = self.source.obstacles(state, obs)
         cfg, rob = setup.config, setup.robot
         theta, v = odom.theta_rad, odom.v_mps
         c, s = math.cos(theta), math.sin(theta)
         p = (odom.x_m, odom.y_m)
-        bias = self._bias(p, odom.t_s, discs)
+        bias = (0.0, 0.0) if holding else self._bias(p, odom.t_s, discs)
         z_nom = (z_track[0] + bias[0], z_track[1] + bias[1])
+        still_s, escape_until_s = self._still_ring(state, odom, discs, holding, dt)
+        if odom.t_s < escape_until_s:
+            z_nom = escape_input(
+                p=p, goal=setup.trajectory.goal_m, accel_mps2=cfg.keep_right_accel_mps2
+            )
         self._set_cost(z_nom, heading=(c, s))
         lo, hi, zn_max = z_bounds(v_mps=v, dt_s=dt, limits=rob.limits)
         barrier = self._barrier(p, (v * c, v * s), discs, points)
@@ -245,6 +254,8 @@ class CbfMode:
         hint, zn_lo, zn_hi = z_nom, -zn_max, zn_max
         if abs(v) < cfg.v_singular_mps:
             hint = self._turn_aim(barrier, z_nom, heading=(c, s), box=(lo, hi))
+            if holding and hint == z_nom:  # no neighbour to make way for: no turn at all
+                hint = NO_TURN
             # Below the singular speed the robot turns in place (tracking.py) and the lateral
             # acceleration it really produces is v·ω_turn: pin z_n to it, so the QP predicts
             # exactly the motion that will be commanded.
@@ -273,8 +284,35 @@ class CbfMode:
         if min_h < 0.0 and cfg.contact_guard:  # inside a margin
             z, v_cmd = self._guarded(z, v_cmd, odom, barrier, dt)
         diag = Diagnostics(status, res.solve_us, min_h, len(barrier), n_active, z_track, z, bias)
-        new_state = state.advanced(z_applied=z, qp_failures=failures, t_s=odom.t_s, **changes)
+        new_state = state.advanced(
+            z_applied=z,
+            qp_failures=failures,
+            t_s=odom.t_s,
+            holding=holding,
+            still_s=still_s,
+            escape_until_s=escape_until_s,
+            **changes,
+        )
         return make_cmd(odom, v_cmd, w_cmd), new_state, diag
+
+    def _still_ring(
+        self, state: ModeState, odom: Odom, discs: list[Disc], holding: bool, dt: float
+    ) -> tuple[float, float]:
+        """(time stood in a still ring, end of the escape): a robot that has stood in one
+        (symmetry.still_ring) for ``escape_after_s`` escapes for ``escape_for_s``."""
+        cfg, t = self.setup.config, odom.t_s
+        escape_until_s = state.escape_until_s
+        if holding or t < escape_until_s:
+            return 0.0, escape_until_s
+        p = (odom.x_m, odom.y_m)
+        if not still_ring(
+            p=p, v_mps=odom.v_mps, discs=discs, slow_mps=cfg.slow_mps, near_m=cfg.escape_near_m
+        ):
+            return 0.0, escape_until_s
+        still_s = state.still_s + dt
+        if still_s >= cfg.escape_after_s:
+            return 0.0, t + cfg.escape_for_s
+        return still_s, escape_until_s
 
     def _bias(self, p: Vec2, t_s: float, discs: list[Disc]) -> Vec2:
         """The keep-right bias (symmetry.py) towards the preferred velocity."""
