@@ -6,6 +6,7 @@ site_description: Safe, decentralized control of a TurtleBot swarm with control 
 docs_dir: docs
 exclude_docs: |
   scripts/
+  bench/notes/
   assets/katex/SOURCE.txt
 
 validation: # broken links and anchors are warnings, so --strict fails on them

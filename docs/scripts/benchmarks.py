@@ -929,6 +929,15 @@ def overload_section() -> list[str]:
     return parts
 
 
+NOTES = DATA / "notes"  # hand-written sections measured without a `swarm bench` JSON
+
+
+def notes_sections() -> list[str]:
+    """Sections measured by tests or one-off commands rather than by a `swarm bench` run (each
+    names its commands), kept as Markdown in docs/bench/notes/ and placed after the rest."""
+    return [path.read_text().rstrip() + "\n" for path in sorted(NOTES.glob("*.md"))]
+
+
 def render() -> None:
     IMG.mkdir(parents=True, exist_ok=True)
     parts = [
@@ -944,6 +953,7 @@ def render() -> None:
         *quality_section(),
         *crowded_section(),
         *makespan_section(),
+        *notes_sections(),
     ]
     PAGE.write_text("\n".join(parts))
     print(f"wrote {PAGE}", file=sys.stderr)
