@@ -66,6 +66,14 @@ class WheelModel:
         return pose, wheels
 
 
+def latency_split(latency_s: float, dt_s: float) -> tuple[int, float]:
+    """A command latency as (whole ticks, the rest in s): within a tick the previous command
+    acts for the rest before the newer one arrives (the world's base and the controller's
+    prediction both split it so)."""
+    lag = math.floor(latency_s / dt_s + 1e-9)
+    return lag, max(0.0, latency_s - lag * dt_s)
+
+
 def wheel_model(cfg: RealismConfig, *, v_max_mps: float, omega_max_radps: float) -> WheelModel:
     """The wheels a scenario's ``[realism]`` describes."""
     return WheelModel(

@@ -25,8 +25,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from swarm.actuation import wheel_model
+from swarm.actuation import latency_split, wheel_model
 from swarm.config.realism import RealismConfig
+from swarm.geometry import wrap_angle
 from swarm.messages import Scan
 
 
@@ -49,9 +50,7 @@ class Base:
     ) -> None:
         self.dt_s = dt_s
         self.model = wheel_model(cfg, v_max_mps=v_max_mps, omega_max_radps=omega_max_radps)
-        self.lag_ticks = math.floor(cfg.cmd_latency_s / dt_s + 1e-9)
-        # Within a tick the previous command acts this long before the newer one arrives.
-        self.split_s = max(0.0, cfg.cmd_latency_s - self.lag_ticks * dt_s)
+        self.lag_ticks, self.split_s = latency_split(cfg.cmd_latency_s, dt_s)
 
     def initial(self, n: int) -> BaseState:
         return BaseState(received=np.zeros((self.lag_ticks + 2, n, 2)), wheels_mps=np.zeros((n, 2)))
@@ -104,7 +103,7 @@ class Sensors:
             out[:, :2] += cfg.pose_noise_std_m * self._pose_rng.standard_normal((self.n, 2))
         if cfg.heading_noise_std_rad > 0.0:
             noisy = out[:, 2] + cfg.heading_noise_std_rad * self._pose_rng.standard_normal(self.n)
-            out[:, 2] = np.angle(np.exp(1j * noisy))
+            out[:, 2] = wrap_angle(noisy)
         return out
 
     def commands_lost(self) -> np.ndarray:

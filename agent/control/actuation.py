@@ -13,12 +13,11 @@ stamped with measured time). Pure: the commands in flight are carried in the mod
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarm.actuation import WheelModel
+from swarm.actuation import WheelModel, latency_split
 from swarm.geometry import Vec2
 from swarm.messages import Odom, assemble
 
@@ -32,9 +31,9 @@ class ActuationModel:
     split_s: float = field(init=False)  # the rest of it (s)
 
     def __post_init__(self) -> None:
-        lag = math.floor(self.latency_s / self.dt_s + 1e-9)
+        lag, split_s = latency_split(self.latency_s, self.dt_s)
         object.__setattr__(self, "lag_ticks", lag)
-        object.__setattr__(self, "split_s", max(0.0, self.latency_s - lag * self.dt_s))
+        object.__setattr__(self, "split_s", split_s)
 
     @property
     def history(self) -> int:
