@@ -105,6 +105,9 @@ PEER_POLL_S = 0.0002  # lockstep: poll period while waiting for a straggler's Pe
 PEER_QUEUE = 4096  # Peer messages buffered between two steps (N neighbours × a few ticks)
 SCAN_QUEUE = 4  # scans kept between two steps (the latest wins)
 PEER_KEYS_MAX = 4096  # Peer keys whose parse is remembered
+# A Peer this many ticks older than its sender's latest comes from a restarted clock (a new
+# world, a restarted hardware adapter), not from reordering across cell channels.
+PEER_REORDER_TICKS = 5
 # The diagnostics of a step in which no controller ran (a stale brake, a broken state): its
 # telemetry still carries the agent's counters to the world.
 _Z0 = (0.0, 0.0)
@@ -112,6 +115,24 @@ NO_CONTROL = Diagnostics(QpStatus.NO_QP, math.nan, math.nan, 0, 0, _Z0, _Z0, _Z0
 # Realtime: odometry is predicted forward by its age, at most this far (older data means a
 # stalled link or clocks that disagree, and is logged): a bound on a skewed clock's harm.
 MAX_ODOM_AGE_S = 0.25
+
+
+def keep_newest(held: tuple[Peer | None, Peer] | None, peer: Peer) -> tuple[Peer | None, Peer]:
+    """A neighbour's two newest Peers by tick, (previous, latest), with ``peer`` added.
+
+    Arrival order is not tick order: each cell has its own subscriber and channel, and a
+    neighbour crossing a border sends tick t − 1 on one cell's key and t on the other's, which
+    the loop may drain in either order. A Peer far older than the latest (by more than
+    :data:`PEER_REORDER_TICKS`) starts its sender's clock afresh.
+    """
+    if held is None:
+        return None, peer
+    prev, latest = held
+    if peer.tick > latest.tick or peer.tick < latest.tick - PEER_REORDER_TICKS:
+        return latest, peer
+    if peer.tick < latest.tick and (prev is None or peer.tick > prev.tick):
+        return peer, latest
+    return held  # a duplicate, or older than both
 
 
 class JoinRefusedError(RuntimeError):
@@ -323,8 +344,7 @@ class AgentNode:
         for _, rx in self._peer_subs.values():
             for peer in self._take(rx, Peer.decode, self._check_peer):
                 self._peers_received += 1
-                held = self._peers.get(peer.id)
-                self._peers[peer.id] = (None if held is None else held[1], peer)
+                self._peers[peer.id] = keep_newest(self._peers.get(peer.id), peer)
 
     # --- spatial interest (swarm.interest) ------------------------------------------------------
     def _hear(self, cells: frozenset[Cell], dropped: frozenset[Cell] = frozenset()) -> None:
@@ -334,8 +354,7 @@ class AgentNode:
         for cell in dropped:
             sub, rx = self._peer_subs[cell]
             for peer in self._take(rx, Peer.decode, self._check_peer):
-                held = self._peers.get(peer.id)
-                self._peers[peer.id] = (None if held is None else held[1], peer)
+                self._peers[peer.id] = keep_newest(self._peers.get(peer.id), peer)
             del self._peer_subs[cell]
             sub.undeclare()
         for cell in cells:
