@@ -70,8 +70,6 @@ radius_m = 2.0
 center_m = [0.0, 0.0]
 angle_offset_rad = 0.17
 """
-LINKED_POSE_TOL_M = 5e-3  # 15x the 0.3 mm measured
-LINKED_CMD_TOL = 0.05  # m/s and rad/s: 3x the one-tick difference measured
 SUMMARY_FIELDS = (
     "robots",
     "ticks",
@@ -138,23 +136,13 @@ def test_lockstep_over_three_linked_routers_matches_the_inprocess_run(tmp_path: 
     assert done.returncode == 0, done.stderr[-3000:]
     a, b = read_record(tmp_path / "world"), read_record(inproc)
     assert a.pose.shape == b.pose.shape
-    # Not bit for bit across linked routers: in fresh-clone CI runs robot 5's command at tick
-    # 552 of 1070 differed by 0.016 and the poses then by up to 0.3 mm (docs/decisions.md,
-    # "Open: lockstep across linked routers"). One router is exact
-    # (tests/integration/test_interest.py). So: poses within 5 mm, commands within 0.05, the
-    # summary's counts equal and its times within one tick.
-    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=LINKED_POSE_TOL_M)
-    np.testing.assert_allclose(a.cmd, b.cmd, rtol=0, atol=LINKED_CMD_TOL)
+    # Bit for bit, as on one router: the agents keep each neighbour's Peers by tick, whichever
+    # router path or cell channel brought them first (agent.node.keep_newest).
+    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.cmd, b.cmd, rtol=0, atol=1e-9)
     sa, sb = summarize(a), summarize(b)
     for k in SUMMARY_FIELDS:
-        if k == "min_separation_m":
-            assert sa[k] == pytest.approx(sb[k], abs=LINKED_POSE_TOL_M), k
-        elif k == "time_to_goal_s" or k == "makespan_s":
-            assert np.allclose(
-                np.array(sa[k], float), np.array(sb[k], float), atol=0.021, equal_nan=True
-            ), k
-        else:
-            assert sa[k] == sb[k], k
+        assert np.array_equal(np.array(sa[k], float), np.array(sb[k], float), equal_nan=True), k
     assert sa["collisions"] == 0 and sa["reached"] == len(PLACES)
 
 
