@@ -20,6 +20,9 @@ subject        may send (ingress at the router)                       may receiv
 ``dashboard``  subscribe only (no put, no query, no token)            ``world/{truth,events}``,
                                                                       every ``telemetry`` and
                                                                       ``scan``
+a link         what the agents behind it may send, together           what they may receive;
+``NAME``       (``--link NAME=K,...``; password and certificate)      the world's ``world/join``
+``uplink``     at the linked router: the mirror of its link           (by certificate only)
 =============  =====================================================  ==========================
 
 A rule is checked twice: when the message enters the router from its sender (ingress) and when it
@@ -51,6 +54,7 @@ the mode of its run, grants that mode's alone.
 
 from __future__ import annotations
 
+import dataclasses
 import fcntl
 import ipaddress
 import json
@@ -68,6 +72,7 @@ from swarm.modes import MODES, ModeSpec, mode_spec
 DEFAULT_LISTEN = DEFAULT_ENDPOINT  # the router listens where the nodes look for it
 WORLD = "world"
 DASHBOARD = "dashboard"
+UPLINK = "uplink"  # a linked router's subject for the swarm's router
 ROUTER_CONFIG_FILE = "router.json5"
 DICTIONARY_FILE = "credentials.txt"  # the router's user:password list
 # `swarm router` does not know the swarm it routes for: its generated access control has
@@ -101,10 +106,16 @@ class Grant:
     user: str
     ingress: Mapping[str, tuple[str, ...]] = field(default_factory=dict)  # the user sends
     egress: Mapping[str, tuple[str, ...]] = field(default_factory=dict)  # the user is sent
+    # A linked router is named by its TLS certificate's common name too (mutual TLS): both
+    # ends of a link can check a certificate, only the opening end presents a password.
+    common_name: str | None = None
+    password: bool = True  # the subject logs in with user/password (the dictionary has it)
 
     def __post_init__(self) -> None:
         if not self.user or ":" in self.user or not self.user.isascii():
             raise ValueError(f"user name {self.user!r}: ASCII, non-empty, no ':'")
+        if not self.password and self.common_name is None:
+            raise ValueError(f"{self.user}: a subject needs a password or a certificate")
         for kind in (*self.ingress, *self.egress):
             if kind not in MESSAGES:
                 raise ValueError(f"{self.user}: unknown Zenoh ACL message type {kind!r}")
@@ -192,17 +203,98 @@ def dashboard_grant(keys: Keys) -> Grant:
 
 
 def swarm_grants(
-    keys: Keys, n_robots: int, *, hardware: bool = True, modes: Sequence[ModeSpec] = MODES
+    keys: Keys,
+    n_robots: int,
+    *,
+    hardware: bool = True,
+    modes: Sequence[ModeSpec] = MODES,
+    links: Mapping[str, Sequence[int]] | None = None,
 ) -> list[Grant]:
     """Every subject of a swarm of ``n_robots``: agents (running any of ``modes``), the world,
-    a dashboard and (if ``hardware``) one hardware adapter per robot."""
+    a dashboard, (if ``hardware``) one hardware adapter per robot, and per entry NAME → robots
+    of ``links`` a linked router carrying those robots' agents (:func:`link_grant`)."""
     if n_robots < 1:
         raise ValueError(f"a swarm needs at least one robot, got {n_robots}")
     grants = [agent_grant(keys, k, modes=modes) for k in range(n_robots)]
     grants += [world_grant(keys), dashboard_grant(keys)]
     if hardware:
         grants += [hw_grant(keys, k) for k in range(n_robots)]
+    for name, robots in (links or {}).items():
+        grants.append(link_grant(keys, name, robots, n_robots=n_robots, modes=modes))
     return with_listeners(grants)
+
+
+# --- linked routers ------------------------------------------------------------------------------
+
+
+def _merged(tables: Iterable[Mapping[str, tuple[str, ...]]]) -> dict[str, tuple[str, ...]]:
+    out: dict[str, tuple[str, ...]] = {}
+    for table in tables:
+        for message, key_exprs in table.items():
+            out[message] = tuple(dict.fromkeys((*out.get(message, ()), *key_exprs)))
+    return out
+
+
+def link_grant(
+    keys: Keys,
+    name: str,
+    robots: Sequence[int],
+    *,
+    n_robots: int,
+    modes: Sequence[ModeSpec] = MODES,
+) -> Grant:
+    """A router linked to this one that carries the agents of ``robots`` (its own clients),
+    identified by user/password *and* its certificate's common name ``name`` (mutual TLS).
+
+    It may do what those agents may, together, and no more: it speaks for them, the linked
+    router checks each of them itself (:func:`uplink_grant` is its side). Routers also tell
+    each other of queryables and liveliness subscribers (the world's ``world/join`` and its
+    watch on agents' tokens), which a client never needs to be told."""
+    bad = [k for k in robots if not 0 <= k < n_robots]
+    if bad or not robots:
+        raise ValueError(f"link {name}: robots {list(robots)}: need some of 0..{n_robots - 1}")
+    agents = [agent_grant(keys, k, modes=modes) for k in dict.fromkeys(robots)]
+    egress = _merged(a.egress for a in agents)
+    egress["declare_queryable"] = (keys.join,)
+    egress["declare_liveliness_subscriber"] = (keys.alive("agent", "*"),)
+    return Grant(
+        user=name,
+        ingress=_merged(a.ingress for a in agents),
+        egress=egress,
+        common_name=name,
+    )
+
+
+def uplink_grant(keys: Keys, link: Grant, *, upstream_cn: str) -> Grant:
+    """The linked router's side of ``link`` (a grant of :func:`swarm_grants` with its
+    listeners): the swarm's router, identified by its certificate's common name, may send
+    this router what the link may receive, and be sent what the link may send."""
+    return Grant(
+        user=UPLINK,
+        ingress=link.egress,
+        egress=link.ingress,
+        common_name=upstream_cn,
+        password=False,
+    )
+
+
+def linked_router_grants(
+    keys: Keys,
+    n_robots: int,
+    *,
+    name: str,
+    robots: Sequence[int],
+    upstream_cn: str,
+    hardware: bool = True,
+    modes: Sequence[ModeSpec] = MODES,
+) -> list[Grant]:
+    """The subjects of a router linked to the swarm's as ``name``: the agents of ``robots``
+    (its clients) and the swarm's router (:func:`uplink_grant`), for a swarm's router whose
+    grants are ``swarm_grants(keys, n_robots, hardware=hardware, modes=modes)``."""
+    full = swarm_grants(keys, n_robots, hardware=hardware, modes=modes, links={name: robots})
+    link = next(g for g in full if g.user == name)
+    agents = [agent_grant(keys, k, modes=modes) for k in dict.fromkeys(robots)]
+    return with_listeners([*agents, uplink_grant(keys, link, upstream_cn=upstream_cn)])
 
 
 def run_grants(
@@ -233,11 +325,8 @@ def with_listeners(grants: Sequence[Grant]) -> list[Grant]:
     for g in grants:
         puts = g.ingress.get("put", ())
         heard = tuple(dict.fromkeys(s for s in subscribed if any(intersects(s, p) for p in puts)))
-        out.append(
-            Grant(
-                g.user, g.ingress, {**g.egress, "declare_subscriber": heard} if heard else g.egress
-            )
-        )
+        egress = {**g.egress, "declare_subscriber": heard} if heard else g.egress
+        out.append(dataclasses.replace(g, egress=egress))
     return out
 
 
@@ -265,7 +354,12 @@ def access_control(grants: Iterable[Grant]) -> dict[str, Any]:
                         "key_exprs": list(key_exprs),
                     }
                 )
-        subjects.append({"id": g.user, "usernames": [g.user]})
+        subject: dict[str, Any] = {"id": g.user}
+        if g.password:
+            subject["usernames"] = [g.user]
+        if g.common_name is not None:  # with a password too: both must match
+            subject["cert_common_names"] = [g.common_name]
+        subjects.append(subject)
         policies.append({"id": g.user, "rules": ids, "subjects": [g.user]})
     return {
         "enabled": True,
@@ -458,7 +552,7 @@ def write_acl(
     lock = os.open(out_dir, os.O_RDONLY)  # the folder itself: one writer at a time
     try:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        users = [g.user for g in grants]
+        users = [g.user for g in grants if g.password]
         known = known_passwords(out_dir, users) if keep else {}
         return _write_files(
             out_dir, grants, passwords(users, make=make_password, known=known), listen

@@ -32,6 +32,7 @@ if TYPE_CHECKING:
 DEFAULT_HOSTS = ("127.0.0.1", "localhost")
 DEFAULT_DAYS = 30  # validity of a test deployment's certificates
 CA_NAME = "safeswarm test CA"
+ROUTER_NAME = "router"  # the router certificate: its file name and common name
 
 
 @dataclass(frozen=True)
@@ -186,7 +187,7 @@ def write_certs(
         raise ValueError("the router certificate needs at least one host name or address")
     out_dir.mkdir(parents=True, exist_ok=True)
     ca = make_ca(days=days)
-    issued = {"ca": ca, "router": issue(ca, "router", hosts=hosts, server=True, days=days)}
+    issued = {"ca": ca, ROUTER_NAME: issue(ca, ROUTER_NAME, hosts=hosts, server=True, days=days)}
     for name in clients:
         issued[name] = issue(ca, name, server=False, days=days)
     paths = {}

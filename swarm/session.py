@@ -342,7 +342,8 @@ def open_session(config: SessionConfig) -> zenoh.Session:
 # --- the flags every node shares -----------------------------------------------------------------
 
 
-def _credentials_file(value: str) -> tuple[str, str]:
+def credentials_file(value: str) -> tuple[str, str]:
+    """An argparse ``type=``: (user, password) from a `swarm acl` credentials file."""
     try:
         return read_credentials(Path(value))
     except (OSError, ValueError) as exc:
@@ -392,7 +393,7 @@ def add_session_arguments(p: argparse.ArgumentParser, *, listen: bool = False) -
     g.add_argument("--namespace", default=DEFAULT_NAMESPACE, help="key expression namespace")
     g.add_argument(
         "--credentials",
-        type=_credentials_file,
+        type=credentials_file,
         default=None,
         metavar="FILE",
         help="user name and password from a file written by `swarm acl` (e.g. agent-0.json)",

@@ -4,7 +4,9 @@
 access control and the user dictionary; file paths in it are relative to its folder);
 ``--acl DIR`` is ``--config DIR/router.json5``. ``--listen`` replaces the file's endpoints;
 ``--tls-cert/--tls-key`` (and ``--tls-ca --mtls``) serve ``tls/`` endpoints. ``--connect`` links it
-to other routers: one swarm over several hosts, each with its own router.
+to other routers: one swarm over several hosts, each with its own router; with access control
+on both, the link is mutual TLS (``--tls-cert`` is then this router's client certificate too)
+and ``--credentials`` the password it presents (``swarm acl --link``/``--linked``).
 
 Listening beyond loopback without an access control of its own (``--acl``, or a ``--config``
 with one), the router generates credentials for ``--robots`` robots and enforces them
@@ -28,6 +30,7 @@ from swarm.session import (
     SessionError,
     TlsConfig,
     add_listener_arguments,
+    credentials_file,
     file_endpoints,
     file_has_access_control,
     listen_endpoint,
@@ -82,6 +85,14 @@ def add_router_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--mtls", action="store_true", help="accept only clients with a certificate from --tls-ca"
     )
+    p.add_argument(
+        "--credentials",
+        type=credentials_file,
+        default=None,
+        metavar="FILE",
+        help="the user name and password this router presents on its --connect links (the "
+        "NAME.json of `swarm acl --link NAME=...` at the router it links to)",
+    )
     add_listener_arguments(p)
     p.add_argument(
         "--robots",
@@ -108,10 +119,15 @@ def config_from_args(args: argparse.Namespace) -> SessionConfig:
             mutual=args.mtls,
         )
     connect = tuple(args.connect or ())
+    if args.credentials is not None and not connect:
+        raise ValueError("--credentials are for the links of --connect: give --connect too")
+    user, password = args.credentials or (None, None)
     config = SessionConfig(
         mode="router",
         listen=tuple(listen),
         connect=connect,
+        user=user,
+        password=password,
         tls=tls,
         base_file=base,
         # A linked router retries its link as briskly as a client does (Zenoh's default for a

@@ -11,11 +11,12 @@ from swarm.acl import (
     DEFAULT_LISTEN,
     ROUTER_CONFIG_FILE,
     agent_user,
+    linked_router_grants,
     swarm_grants,
     write_acl,
 )
 from swarm.args import SCENARIO_HELP, Number, add_n_argument, add_scenario_argument
-from swarm.certs import DEFAULT_DAYS, DEFAULT_HOSTS, write_certs
+from swarm.certs import DEFAULT_DAYS, DEFAULT_HOSTS, ROUTER_NAME, write_certs
 from swarm.keys import DEFAULT_NAMESPACE, Keys
 from swarm.proc import Exit
 from swarm.scenario import ScenarioError, load_scenario
@@ -41,6 +42,30 @@ def add_acl_arguments(p: argparse.ArgumentParser) -> None:
         "--no-hw", action="store_true", help="no hw-K subjects (simulation only: world only)"
     )
     p.add_argument(
+        "--link",
+        action="append",
+        type=link_spec,
+        default=None,
+        metavar="NAME=K,K,...",
+        help="a router linked to this one that carries the agents of robots K (repeatable): "
+        "NAME is the common name of its TLS certificate (`swarm certs --client NAME`); it logs "
+        "in with NAME.json",
+    )
+    p.add_argument(
+        "--linked",
+        type=link_spec,
+        default=None,
+        metavar="NAME=K,K,...",
+        help="write instead the access control of the linked router NAME: the agents of robots "
+        "K, and the swarm's router (certificate common name --upstream-cn)",
+    )
+    p.add_argument(
+        "--upstream-cn",
+        default=ROUTER_NAME,
+        metavar="CN",
+        help=f"with --linked: the common name of the swarm router's certificate ({ROUTER_NAME})",
+    )
+    p.add_argument(
         "--keep",
         action="store_true",
         help="keep the password of every subject whose USER.json is in --out already (running "
@@ -55,7 +80,25 @@ def run_acl(args: argparse.Namespace) -> int:
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return Exit.BAD_INPUT
-    grants = swarm_grants(keys, len(scenario.robots), hardware=not args.no_hw)
+    n = len(scenario.robots)
+    try:
+        if args.linked is not None:
+            if args.link:
+                raise ValueError("--linked writes a linked router's access control: no --link")
+            name, robots = args.linked
+            grants = linked_router_grants(
+                keys,
+                n,
+                name=name,
+                robots=robots,
+                upstream_cn=args.upstream_cn,
+                hardware=not args.no_hw,
+            )
+        else:
+            grants = swarm_grants(keys, n, hardware=not args.no_hw, links=dict(args.link or ()))
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return Exit.BAD_INPUT
     try:
         written = write_acl(
             args.out, grants, listen=args.listen or [DEFAULT_LISTEN], keep=args.keep
@@ -63,15 +106,37 @@ def run_acl(args: argparse.Namespace) -> int:
     except (OSError, ValueError) as exc:
         print(f"error: {args.out}: {exc}", file=sys.stderr)
         return Exit.BAD_INPUT
-    print(f"{len(grants)} subjects for {len(scenario.robots)} robots of {scenario.name}:")
+    print(f"{len(grants)} subjects for {n} robots of {scenario.name}:")
     for name, path in written.items():
         print(f"  {name:12s} {path}")
+    if args.linked is not None:
+        print(
+            f"run: swarm router --acl {args.out} --connect tls/SWARM_ROUTER:PORT --tls-ca CA "
+            f"--tls-cert {args.linked[0]}.pem --tls-key {args.linked[0]}.key --credentials "
+            f"{args.linked[0]}.json (from the swarm router's folder); its agents with "
+            f"--credentials {args.out}/agent-K.json"
+        )
+        return 0
     print(
         f"run: swarm router --acl {args.out}; every node with --credentials "
         f"{args.out}/USER.json (e.g. swarm agent --id 0 --credentials "
         f"{args.out}/{agent_user(0)}.json)"
     )
     return 0
+
+
+def link_spec(value: str) -> tuple[str, tuple[int, ...]]:
+    """An argparse ``type=``: ``NAME=K,K,...`` → (NAME, robots)."""
+    name, sep, ids = value.partition("=")
+    try:
+        robots = tuple(int(k) for k in ids.split(","))
+    except ValueError:
+        robots = ()
+    if not sep or not name or ":" in name or not robots or min(robots) < 0:
+        raise argparse.ArgumentTypeError(
+            f"{value!r}: need NAME=K,K,... (a certificate name, robot ids ≥ 0), e.g. router-b=2,3"
+        )
+    return name, robots
 
 
 def add_certs_arguments(p: argparse.ArgumentParser) -> None:

@@ -3,6 +3,7 @@ the real router is exercised in tests/integration/test_acl.py and test_tls.py)."
 
 from __future__ import annotations
 
+import contextlib
 import json
 import stat
 from pathlib import Path
@@ -277,3 +278,96 @@ def test_router_acl_dir_and_listen_override(tmp_path: Path) -> None:
         ValueError, match=r"router\.json5: cannot read Zenoh configuration: no such"
     ):
         config_from_args(parse(["router", "--acl", str(tmp_path / "nope")]))
+
+
+# --- linked routers -------------------------------------------------------------------------------
+
+
+def _link_grants() -> tuple[dict[str, acl.Grant], dict[str, acl.Grant]]:
+    at_a = {g.user: g for g in acl.swarm_grants(KEYS, N, links={"router-b": (2, 3)})}
+    at_b = {
+        g.user: g
+        for g in acl.linked_router_grants(
+            KEYS, N, name="router-b", robots=(2, 3), upstream_cn="router"
+        )
+    }
+    return at_a, at_b
+
+
+def test_a_link_may_do_what_its_agents_may_together_and_no_more() -> None:
+    at_a, _ = _link_grants()
+    link = at_a["router-b"]
+    puts = set(link.ingress["put"])
+    assert {KEYS.cmd_vel(2), KEYS.cmd_vel(3), KEYS.peers_of(2), KEYS.telemetry(3)} <= puts
+    assert not puts & {KEYS.cmd_vel(0), KEYS.cmd_vel(1), KEYS.truth, KEYS.scan(2)}
+    received = set(link.egress["put"])
+    assert {KEYS.scan(2), KEYS.odom(3), KEYS.peers, KEYS.clock} <= received
+    assert not received & {KEYS.scan(0), KEYS.odom(1), KEYS.truth}
+    assert link.egress["declare_queryable"] == (KEYS.join,)  # routers route world/join
+    # Identified by its password and its certificate's common name, both.
+    subject = next(
+        s for s in acl.access_control(at_a.values())["subjects"] if s["id"] == "router-b"
+    )
+    assert subject == {
+        "id": "router-b",
+        "usernames": ["router-b"],
+        "cert_common_names": ["router-b"],
+    }
+
+
+def test_the_linked_routers_side_is_the_mirror_of_the_link() -> None:
+    at_a, at_b = _link_grants()
+    link, up = at_a["router-b"], at_b[acl.UPLINK]
+    assert set(at_b) == {"agent-2", "agent-3", acl.UPLINK}
+    for message, keys in link.egress.items():
+        assert set(keys) <= set(up.ingress[message]), message
+    for message, keys in link.ingress.items():
+        assert set(keys) <= set(up.egress[message]), message
+    subject = next(s for s in acl.access_control(at_b.values())["subjects"] if s["id"] == "uplink")
+    assert subject == {"id": "uplink", "cert_common_names": ["router"]}  # no password: it listens
+
+
+def test_a_linked_routers_folder_has_no_password_for_the_uplink(tmp_path: Path) -> None:
+    _, at_b = _link_grants()
+    written = acl.write_acl(tmp_path, list(at_b.values()), listen=["tcp/127.0.0.1:7999"])
+    assert set(written) == {"router", "dictionary", "agent-2", "agent-3"}
+    users = {line.split(":")[0] for line in (tmp_path / acl.DICTIONARY_FILE).read_text().split()}
+    assert users == {"agent-2", "agent-3"}
+
+
+@pytest.mark.parametrize(
+    ("args", "why"),
+    [
+        (["--link", "router-b=2,9"], "need some of 0..3"),
+        (["--link", "router-b"], "NAME=K,K"),
+        (["--link", "router-b=x"], "NAME=K,K"),
+        (["--linked", "b=1", "--link", "c=2"], "no --link"),
+    ],
+)
+def test_swarm_acl_link_flags_are_checked(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], why: str
+) -> None:
+    with (
+        pytest.raises(SystemExit)
+        if "=" not in args[1] or args[1].endswith("=x")
+        else contextlib.nullcontext()
+    ):
+        code = main(["acl", "circle", "--n", str(N), "--out", str(tmp_path / "a"), *args])
+        assert code == 2
+    assert why in capsys.readouterr().err
+    assert not (tmp_path / "a").exists()  # nothing written
+
+
+def test_grant_needs_a_password_or_a_certificate() -> None:
+    with pytest.raises(ValueError, match="password or a certificate"):
+        acl.Grant("x", password=False)
+
+
+def test_router_presents_credentials_on_its_links_only(tmp_path: Path) -> None:
+    written = acl.write_acl(tmp_path, [acl.dashboard_grant(KEYS)], listen=["tcp/127.0.0.1:7997"])
+    parse = build_parser().parse_args
+    creds = ["--credentials", str(written["dashboard"])]
+    c = config_from_args(parse(["router", "--connect", "tcp/127.0.0.1:2", *creds]))
+    assert (c.user, c.connect) == ("dashboard", ("tcp/127.0.0.1:2",))
+    with pytest.raises(ValueError, match="give --connect too"):
+        config_from_args(parse(["router", *creds]))
