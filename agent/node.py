@@ -100,7 +100,11 @@ from swarm.session import (
 from swarm.staleness import SimRate, StalenessBound, stale_peer_is_near
 
 log = logging.getLogger("agent")
-PEER_WAIT_S = 0.5  # lockstep: longest wait for a neighbour's Peer of the previous tick
+# Lockstep: the longest wait for a neighbour's Peer of the previous tick. Long enough for a
+# neighbour descheduled between its command and its Peer on a loaded machine (a shorter wait
+# gives up and the run no longer reproduces: counted as peer_waits); a neighbour that died is
+# waited for on two ticks only (the window of _peers_before).
+PEER_WAIT_S = 2.0
 PEER_POLL_S = 0.0002  # lockstep: poll period while waiting for a straggler's Peer
 PEER_QUEUE = 4096  # Peer messages buffered between two steps (N neighbours × a few ticks)
 SCAN_QUEUE = 4  # scans kept between two steps (the latest wins)
@@ -154,6 +158,7 @@ class AgentNode:
         self.cfg = config
         self.keys = config.keys
         self.declared: list[str] = []  # every key expression this node subscribed to
+        self._stop = threading.Event()  # run() sets its own
         self.counters = Counters(log)  # dropped, implausible, faults: reported in telemetry
         self._odom: queue.Queue[tuple[Odom, float | None]] = queue.Queue()  # (odom, stamp)
         self._faults = FaultInjector(config.faults) if config.faults.active else None
@@ -435,7 +440,13 @@ class AgentNode:
                 if tick - 3 <= lt.tick < tick - 1
                 and grid.covers(sure, lt.x_m, lt.y_m, step_m * (tick - lt.tick))
             ]
-            if not behind or time.monotonic() >= deadline:
+            if not behind or self._stop.is_set():
+                break
+            if time.monotonic() >= deadline:
+                for lt in behind:
+                    self.counters.count(
+                        "peer_waits", f"robot {lt.id}", f"no Peer of tick {tick - 1} in {wait_s} s"
+                    )
                 break
             time.sleep(PEER_POLL_S)
             self._drain_peers()
@@ -460,6 +471,7 @@ class AgentNode:
     # --- main loop ----------------------------------------------------------------------------
     def run(self, stop: threading.Event | None = None) -> int:
         stop = stop or threading.Event()
+        self._stop = stop  # a lockstep wait for a straggler's Peer ends on it too
         k = self.keys
         with open_session(self.cfg.session) as session:
             assignment = self.join(session, self.cfg.want_id, stop=stop)

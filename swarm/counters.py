@@ -28,6 +28,8 @@ COUNTERS: Mapping[str, str] = {
     "late_ticks": "a world tick that started later than one control period behind schedule",
     "stale_commands": "a command whose stamp was too far behind the current tick: robot braked",
     "commanded_excess": "a command beyond the robot's limits (clamped by the base before use)",
+    "peer_waits": "lockstep: a neighbour's Peer of the previous tick that did not come within "
+    "the wait: the step used an older one (the run may not reproduce)",
     "fallbacks": "a tick whose QP was infeasible or failed: the agent applied its braking fallback",
     "watchdog_stops": "a robot stopped because its last command was older than the watchdog",
     "liveliness_stops": "a robot stopped at once because its agent's liveliness token went away",

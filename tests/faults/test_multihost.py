@@ -15,15 +15,12 @@ readers subscribe to (swarm.interest: the routers filter).
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 
 from swarm.metrics import summarize
@@ -47,7 +44,7 @@ from tests.faults.harness import (
     stop_after,
     swarm,
 )
-from tests.integration.procs import ENV, Proc, endpoint
+from tests.integration.procs import Proc, assert_same_as_inprocess, endpoint
 
 pytestmark = pytest.mark.timeout(240)
 # Where each robot's agent runs: host 0 (the root namespace, beside the world) or a namespace.
@@ -70,17 +67,6 @@ radius_m = 2.0
 center_m = [0.0, 0.0]
 angle_offset_rad = 0.17
 """
-SUMMARY_FIELDS = (
-    "robots",
-    "ticks",
-    "collisions",
-    "min_separation_m",
-    "reached",
-    "time_to_goal_s",
-    "makespan_s",
-    "deadlocks",
-    "qp_failures",
-)
 
 
 @pytest.fixture(scope="module")
@@ -123,26 +109,10 @@ def test_lockstep_over_three_linked_routers_matches_the_inprocess_run(tmp_path: 
         world = s.add(Proc("world", [*args, "--wait-for", str(len(PLACES))], tmp_path))
         _agents(s, net, ep)
         assert world.popen.wait(timeout=180) == 0, world.log()[-3000:]
-    inproc = tmp_path / "inproc"
-    run = ["-m", "swarm", "run", str(scenario), "--transport", "inprocess", "--quiet"]
-    done = subprocess.run(
-        [sys.executable, *run, "--out", str(inproc)],
-        capture_output=True,
-        text=True,
-        timeout=180,
-        env=ENV,
-        check=False,
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
-    a, b = read_record(tmp_path / "world"), read_record(inproc)
-    assert a.pose.shape == b.pose.shape
     # Bit for bit, as on one router: the agents keep each neighbour's Peers by tick, whichever
     # router path or cell channel brought them first (agent.node.keep_newest).
-    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(a.cmd, b.cmd, rtol=0, atol=1e-9)
-    sa, sb = summarize(a), summarize(b)
-    for k in SUMMARY_FIELDS:
-        assert np.array_equal(np.array(sa[k], float), np.array(sb[k], float), equal_nan=True), k
+    assert_same_as_inprocess(tmp_path / "world", str(scenario), tmp_path / "inproc")
+    sa = summarize(read_record(tmp_path / "world"))
     assert sa["collisions"] == 0 and sa["reached"] == len(PLACES)
 
 

@@ -14,10 +14,26 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TypeVar
 
+import numpy as np
+
 from swarm.app.launcher import free_tcp_port
+from swarm.metrics import summarize
 from swarm.proc import LOG_LINE, LOG_TIME_FORMAT
+from swarm.record import read_record
 
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+# What two runs that are the same run share exactly (assert_same_as_inprocess).
+SAME_RUN_FIELDS = (
+    "robots",
+    "ticks",
+    "collisions",
+    "min_separation_m",
+    "reached",
+    "time_to_goal_s",
+    "makespan_s",
+    "deadlocks",
+    "qp_failures",
+)
 POLL_S = 0.05  # how often wait_until asks again: well below any timing a test asserts
 
 
@@ -142,3 +158,38 @@ def processes(log_dir: Path) -> Iterator[list[Proc]]:
     finally:
         for p in reversed(procs):
             p.stop()
+
+
+def swarm_cli(*args: str, timeout_s: float = 60.0) -> subprocess.CompletedProcess[str]:
+    """``python -m swarm ARGS`` as a user runs it, asserted to exit 0 (stderr on failure)."""
+    r = subprocess.run(
+        [sys.executable, "-m", "swarm", *args],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=timeout_s,
+        check=False,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    return r
+
+
+def assert_same_run(run_dir: Path, other_dir: Path) -> None:
+    """The two recorded lockstep runs are the same run: poses and commands to 1e-9, the same
+    summary (:data:`SAME_RUN_FIELDS`)."""
+    a, b = read_record(run_dir), read_record(other_dir)
+    sa, sb = summarize(a), summarize(b)
+    # A lockstep run stops reproducing where an agent gave up waiting for a Peer: say so.
+    why = f"peer_waits {sa.get('peer_waits')}, counters {sa.get('counters')}"
+    assert a.pose.shape == b.pose.shape, why
+    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-9, err_msg=why)
+    np.testing.assert_allclose(a.cmd, b.cmd, rtol=0, atol=1e-9, err_msg=why)
+    for k in SAME_RUN_FIELDS:
+        assert np.array_equal(np.array(sa[k], float), np.array(sb[k], float), equal_nan=True), k
+
+
+def assert_same_as_inprocess(run_dir: Path, scenario: str, out: Path, *args: str) -> None:
+    """The lockstep run recorded in ``run_dir`` equals ``swarm run SCENARIO --transport
+    inprocess ARGS`` (into ``out``): :func:`assert_same_run`."""
+    swarm_cli("run", scenario, "--transport", "inprocess", "--quiet", "--out", str(out), *args)
+    assert_same_run(run_dir, out)

@@ -25,7 +25,7 @@ from swarm.keys import Keys
 from swarm.metrics import summarize
 from swarm.record import read_record
 from swarm.session import SessionConfig, SessionError, open_session
-from tests.integration.procs import ENV, Proc, endpoint, processes
+from tests.integration.procs import ENV, Proc, endpoint, processes, swarm_cli
 
 pytestmark = pytest.mark.timeout(240)
 KEYS = Keys()
@@ -36,15 +36,7 @@ PUTS = 10
 
 def _make_acl(out: Path, ep: str, *args: str) -> None:
     """`swarm acl ARGS --out OUT --listen EP` (the CLI, as a user runs it)."""
-    r = subprocess.run(
-        [sys.executable, "-m", "swarm", "acl", *args, "--out", str(out), "--listen", ep],
-        capture_output=True,
-        text=True,
-        env=ENV,
-        timeout=60,
-        check=False,
-    )
-    assert r.returncode == 0, r.stderr
+    swarm_cli("acl", *args, "--out", str(out), "--listen", ep)
 
 
 def _client(

@@ -16,7 +16,7 @@ from swarm.interest import CellGrid
 from swarm.keys import Keys
 from swarm.record import read_record
 from swarm.scenario import load_scenario
-from tests.integration.procs import ENV
+from tests.integration.procs import ENV, assert_same_run
 
 # Six robots on a circle of radius 4 m swap across it: they start in cells apart (neighbours
 # 4 m apart, beyond the 3 m sensing radius; opposite ones 8 m), each crosses at least one
@@ -62,10 +62,8 @@ def test_agents_hearing_their_cells_match_the_inprocess_run(tmp_path: Path) -> N
     file.write_text(SCENARIO)
     _run(str(file), "--out", str(tmp_path / "zenoh"))
     _run(str(file), "--transport", "inprocess", "--out", str(tmp_path / "inproc"))
-    a, b = read_record(tmp_path / "zenoh"), read_record(tmp_path / "inproc")
-    assert a.pose.shape == b.pose.shape
-    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(a.cmd, b.cmd, rtol=0, atol=1e-9)
+    assert_same_run(tmp_path / "zenoh", tmp_path / "inproc")
+    a = read_record(tmp_path / "zenoh")
     # The robots came within sensing range of each other: the neighbours did matter.
     xy = a.pose[:, :, :2]
     d = np.linalg.norm(xy[:, :, None, :] - xy[:, None, :, :], axis=-1)

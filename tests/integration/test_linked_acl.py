@@ -11,12 +11,9 @@ between two routers is mutual TLS, each end naming the other by its certificate'
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from swarm.acl import read_credentials
@@ -25,7 +22,13 @@ from swarm.keys import Keys
 from swarm.metrics import summarize
 from swarm.record import read_record
 from swarm.session import SessionConfig, open_session
-from tests.integration.procs import ENV, Proc, processes, wait_until
+from tests.integration.procs import (
+    Proc,
+    assert_same_as_inprocess,
+    processes,
+    swarm_cli,
+    wait_until,
+)
 
 pytestmark = pytest.mark.timeout(240)
 KEYS = Keys()
@@ -46,18 +49,6 @@ angle_offset_rad = 0.3
 """
 
 
-def _swarm(*args: str) -> None:
-    r = subprocess.run(
-        [sys.executable, "-m", "swarm", *args],
-        capture_output=True,
-        text=True,
-        env=ENV,
-        timeout=60,
-        check=False,
-    )
-    assert r.returncode == 0, r.stderr
-
-
 class Mesh:
     """Router A (the swarm's: tcp for its clients, mutual TLS for links) and the folders."""
 
@@ -66,10 +57,10 @@ class Mesh:
         self.pki, self.acl_a, self.acl_b = tmp_path / "pki", tmp_path / "acl-a", tmp_path / "acl-b"
         self.a = f"tcp/127.0.0.1:{free_tcp_port()}"
         self.link = f"tls/127.0.0.1:{free_tcp_port()}"
-        _swarm("certs", "--out", str(self.pki), "--client", LINK, "--client", "intruder")
+        swarm_cli("certs", "--out", str(self.pki), "--client", LINK, "--client", "intruder")
         ids = ",".join(map(str, BEHIND_B))
-        _swarm("acl", self.scenario, "--out", str(self.acl_a), "--link", f"{LINK}={ids}")
-        _swarm("acl", self.scenario, "--out", str(self.acl_b), "--linked", f"{LINK}={ids}")
+        swarm_cli("acl", self.scenario, "--out", str(self.acl_a), "--link", f"{LINK}={ids}")
+        swarm_cli("acl", self.scenario, "--out", str(self.acl_b), "--linked", f"{LINK}={ids}")
 
     def tls(self, name: str) -> list[str]:
         return [
@@ -123,21 +114,8 @@ def test_lockstep_across_two_access_controlled_routers_equals_the_inprocess_run(
                 Proc(f"agent{k}", [*args, "--credentials", str(acl / f"agent-{k}.json")], tmp_path)
             )
         assert world.popen.wait(timeout=180) == 0, world.log()[-3000:]
-    inproc = tmp_path / "inproc"
-    run = ["-m", "swarm", "run", mesh.scenario, "--transport", "inprocess", "--quiet"]
-    done = subprocess.run(
-        [sys.executable, *run, "--out", str(inproc)],
-        capture_output=True,
-        text=True,
-        timeout=180,
-        env=ENV,
-        check=False,
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
-    a, c = read_record(tmp_path / "run"), read_record(inproc)
-    assert a.pose.shape == c.pose.shape
-    np.testing.assert_allclose(a.pose, c.pose, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(a.cmd, c.cmd, rtol=0, atol=1e-9)
+    assert_same_as_inprocess(tmp_path / "run", mesh.scenario, tmp_path / "inproc")
+    a = read_record(tmp_path / "run")
     s = summarize(a)
     assert (s["collisions"], s["reached"], s["decode_errors"]) == (0, 4, 0)
 

@@ -12,8 +12,6 @@
 from __future__ import annotations
 
 import stat
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -22,21 +20,13 @@ from swarm.acl import read_credentials, swarm_grants, write_acl
 from swarm.app.launcher import free_tcp_port
 from swarm.keys import Keys
 from swarm.session import SessionConfig, SessionError, TlsConfig, open_session
-from tests.integration.procs import ENV, Proc, processes, wait_until
+from tests.integration.procs import Proc, processes, swarm_cli, wait_until
 
 pytestmark = pytest.mark.timeout(180)
 
 
 def _certs(out: Path) -> Path:
-    r = subprocess.run(
-        [sys.executable, "-m", "swarm", "certs", "--out", str(out), "--client", "agent-0"],
-        capture_output=True,
-        text=True,
-        env=ENV,
-        timeout=60,
-        check=False,
-    )
-    assert r.returncode == 0, r.stderr
+    swarm_cli("certs", "--out", str(out), "--client", "agent-0")
     return out
 
 

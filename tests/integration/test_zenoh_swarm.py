@@ -21,7 +21,7 @@ from swarm.keys import Keys
 from swarm.metrics import load_summary
 from swarm.record import Record, read_record
 from swarm.session import client_config, open_session
-from tests.integration.procs import ENV, Proc, endpoint, processes, wait_until
+from tests.integration.procs import ENV, Proc, assert_same_run, endpoint, processes, wait_until
 
 pytestmark = pytest.mark.timeout(240)
 KEYS = Keys()
@@ -54,10 +54,7 @@ def test_lockstep_over_zenoh_matches_inprocess(tmp_path: Path) -> None:
         "run", "circle", "--transport", "inprocess", "--out", str(tmp_path / "inproc"), "--quiet"
     )
     assert i.returncode == 0, i.stderr[-3000:]
-    a, b = read_record(tmp_path / "zenoh"), read_record(tmp_path / "inproc")
-    assert a.pose.shape == b.pose.shape
-    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(a.cmd, b.cmd, rtol=0, atol=1e-9)
+    assert_same_run(tmp_path / "zenoh", tmp_path / "inproc")
     s = load_summary(tmp_path / "zenoh")
     assert s["transport"] == "zenoh"
     assert (s["collisions"], s["reached"], s["decode_errors"]) == (0, 5, 0)
@@ -85,10 +82,7 @@ def test_realism_lockstep_over_zenoh_matches_inprocess(tmp_path: Path) -> None:
     assert z.returncode == 0, z.stderr[-3000:]
     i = _swarm(*common, "--transport", "inprocess", "--out", str(tmp_path / "inproc"))
     assert i.returncode == 0, i.stderr[-3000:]
-    a, b = read_record(tmp_path / "zenoh"), read_record(tmp_path / "inproc")
-    assert a.pose.shape == b.pose.shape
-    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(a.cmd, b.cmd, rtol=0, atol=1e-9)
+    assert_same_run(tmp_path / "zenoh", tmp_path / "inproc")
     s = load_summary(tmp_path / "zenoh")
     assert (s["collisions"], s["reached"], s["decode_errors"], s["implausible"]) == (0, 2, 0, 0)
 
