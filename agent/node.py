@@ -47,6 +47,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import os
 import queue
 import threading
 import time
@@ -133,6 +134,31 @@ def keep_newest(held: tuple[Peer | None, Peer] | None, peer: Peer) -> tuple[Peer
     if peer.tick < latest.tick and (prev is None or peer.tick > prev.tick):
         return peer, latest
     return held  # a duplicate, or older than both
+
+
+_SWITCHES = {"voluntary_ctxt_switches": "voluntary", "nonvoluntary_ctxt_switches": "involuntary"}
+
+
+def thread_switches() -> dict[str, int]:
+    """This process's context switches so far, voluntary (a thread went to sleep: each one a
+    wake-up later) and involuntary (preempted), over all its threads; zeros where /proc is
+    not there (not Linux)."""
+    out = {"voluntary": 0, "involuntary": 0}
+    try:
+        tasks = os.listdir("/proc/self/task")
+    except OSError:
+        return out
+    for tid in tasks:
+        try:
+            with open(f"/proc/self/task/{tid}/status") as f:
+                for line in f:
+                    name, _, value = line.partition(":")
+                    kind = _SWITCHES.get(name)
+                    if kind is not None:
+                        out[kind] += int(value)
+        except (OSError, ValueError):
+            continue  # a thread that ended meanwhile
+    return out
 
 
 class JoinRefusedError(RuntimeError):
@@ -478,7 +504,7 @@ class AgentNode:
             token = session.liveliness().declare_token(k.alive("agent", rid))
             if self._faults is not None:
                 log.warning("injecting faults on the receive path: %s", self.cfg.faults.describe())
-            cpu0_s = time.process_time()
+            cpu0_s, switches0 = time.process_time(), thread_switches()
             try:
                 while True:
                     rejoined = self._loop(stop, session, drive)
@@ -489,13 +515,15 @@ class AgentNode:
             finally:
                 token.undeclare()
                 # What a tick costs this process (every thread: decoding, wake-ups, the step):
-                # read by benchmarks (docs/BENCHMARKS.md, spatial interest).
+                # read by benchmarks (swarm.app.bench.load.agent_load, docs/BENCHMARKS.md).
+                switches = thread_switches()
                 load = {
                     "event": "load",
                     "robot": rid,
                     "steps": self._steps,
                     "cpu_s": round(time.process_time() - cpu0_s, 3),
                     "peers_received": self._peers_received,
+                    **{f"{k}_switches": switches[k] - switches0[k] for k in switches},
                 }
                 log.info("%s", json.dumps(load))
                 log.info(

@@ -71,6 +71,7 @@ RUNNERS: dict[str, Runner] = {
         mode=a.mode,
         hogs=a.cpu_hogs,
         layout=a.layout,
+        lockstep=a.lockstep,
         say=say,
     ),
     "makespan": lambda a, say: bench_makespan(
@@ -150,6 +151,12 @@ def add_bench_arguments(bench: argparse.ArgumentParser) -> None:
     lod.add_argument("--mode", default="state")
     add_layout_argument(lod)
     add_cpu_hogs_argument(lod)
+    lod.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="the world's lockstep clock instead of realtime: what an agent's tick costs "
+        "(agent_tick), without deadlines to miss",
+    )
     mks = sub("makespan", "mode state vs the robotarium baseline on many random layouts")
     mks.add_argument(
         "--seeds", type=positive_int, default=32, help="random layouts (seeds 0, 1, …)"

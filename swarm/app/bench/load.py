@@ -16,9 +16,11 @@ that others load too).
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import re
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -155,11 +157,13 @@ def run_realtime(
     on_progress: Callable[[str], None] | None = None,
     hogs: int = 0,
     layout: str = "circle",
+    lockstep: bool = False,
 ) -> dict[str, Any]:
     """One realtime run of ``n`` agent processes for ``seconds`` (beside ``hogs`` busy loops),
     on ``layout`` (swarm.app.bench.scenarios.LAYOUTS);
     its figures as a dict, ``ok`` when the run met every target of a realtime run
-    (swarm.app.bench.targets.REALTIME_RUN)."""
+    (swarm.app.bench.targets.REALTIME_RUN). ``lockstep``: the same swarm on the world's
+    lockstep clock instead (what an agent's tick costs, without realtime's deadlines)."""
     table = LAYOUTS[layout](n=n, seconds=seconds, mode=mode)
     scenario: Scenario = parse_scenario(table, source=table["name"])
     run_dir = out_dir or Path(tempfile.mkdtemp(prefix=f"swarm-bench-{n}-"))
@@ -179,7 +183,7 @@ def run_realtime(
 
     with cpu_hogs(hogs):
         status = run_zenoh(
-            scenario, scenario_file, run_dir, realtime=True, on_progress=progress
+            scenario, scenario_file, run_dir, realtime=not lockstep, on_progress=progress
         ).world_status
     summary_file = run_dir / "summary.json"
     if not summary_file.exists():  # the world died before writing its summary: from the record
@@ -189,6 +193,7 @@ def run_realtime(
         "agents": n,
         "mode": mode,
         "layout": layout,
+        "clock": "lockstep" if lockstep else "realtime",
         "seconds": seconds,
         "cpu_hogs": hogs,
         "wall_time_s": summary.get("wall_time_s"),  # > seconds: the world ran slower (late ticks)
@@ -207,12 +212,45 @@ def run_realtime(
         "overruns": summary.get("overruns", 0),
         "e2e_latency_us": summary.get("e2e_latency_us"),
         "peers_heard_per_agent_tick": peers_per_tick(scenario, run_dir),
+        "agent_tick": agent_load(run_dir),
         "processes": sampler.by_role(),
         "cpus": os.cpu_count(),
         "run_dir": str(run_dir),
     }
     row["ok"] = verdict(evaluate(REALTIME_RUN, row)) is True
     return row
+
+
+def agent_load(run_dir: Path) -> dict[str, float] | None:
+    """What a tick costs an agent process, from the ``load`` line each agent logs at exit
+    (agent.node): CPU per step over every thread (ms; median and max over the agents), and
+    per step the context switches (``voluntary``: a thread went to sleep, one wake-up each;
+    ``involuntary``: preempted) and the Peers read (medians). None when no agent stepped."""
+    rows = []
+    for path in sorted((run_dir / "logs").glob("agent*.log")):
+        for line in path.read_text(errors="replace").splitlines():
+            at = line.find('{"event": "load"')
+            if at >= 0:
+                row = json.loads(line[at:])
+                if row.get("steps"):
+                    rows.append(row)
+    if not rows:
+        return None
+
+    def per_step(key: str, scale: float = 1.0) -> list[float]:
+        return [scale * r.get(key, math.nan) / r["steps"] for r in rows]
+
+    cpu_ms = per_step("cpu_s", 1e3)
+    return {
+        "agents": len(rows),
+        "cpu_ms_per_step_median": round(statistics.median(cpu_ms), 3),
+        "cpu_ms_per_step_max": round(max(cpu_ms), 3),
+        "voluntary_switches_per_step": round(statistics.median(per_step("voluntary_switches")), 2),
+        "involuntary_switches_per_step": round(
+            statistics.median(per_step("involuntary_switches")), 2
+        ),
+        "peers_read_per_step": round(statistics.median(per_step("peers_received")), 2),
+    }
 
 
 def peers_per_tick(scenario: Scenario, run_dir: Path) -> dict[str, float] | None:
@@ -237,13 +275,21 @@ def bench_load(
     mode: str = "state",
     hogs: int = 0,
     layout: str = "circle",
+    lockstep: bool = False,
     say: Callable[[str], None],
 ) -> dict[str, Any]:
-    """One realtime run of ``agents`` agent processes (its ``ok`` becomes the targets' verdict)."""
+    """One realtime run of ``agents`` agent processes (its ``ok`` becomes the targets' verdict);
+    ``lockstep``: on the world's lockstep clock."""
     result = {
         "benchmark": "load",
         **run_realtime(
-            n=agents, seconds=seconds, mode=mode, on_progress=say, hogs=hogs, layout=layout
+            n=agents,
+            seconds=seconds,
+            mode=mode,
+            on_progress=say,
+            hogs=hogs,
+            layout=layout,
+            lockstep=lockstep,
         ),
     }
     del result["ok"]
