@@ -44,17 +44,18 @@ JSON line (``{"event": "counters", ...}``), which the benchmarks read.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
 import os
-import queue
 import threading
 import time
 import traceback
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import zenoh
 
@@ -101,6 +102,7 @@ from swarm.session import (
 from swarm.staleness import SimRate, StalenessBound, stale_peer_is_near
 
 log = logging.getLogger("agent")
+T = TypeVar("T")
 PEER_WAIT_S = 0.5  # lockstep: longest wait for a neighbour's Peer of the previous tick
 PEER_POLL_S = 0.0002  # lockstep: poll period while waiting for a straggler's Peer
 PEER_QUEUE = 4096  # Peer messages buffered between two steps (N neighbours × a few ticks)
@@ -161,6 +163,41 @@ def thread_switches() -> dict[str, int]:
     return out
 
 
+class Latest(Generic[T]):
+    """The latest of the items that one thread puts, for one consumer thread that waits for
+    it: the odometry from Zenoh's callback thread to the loop.
+
+    A bare lock, released by a put, is what the consumer waits on: one C call each way, where a
+    ``queue.Queue`` builds a condition and a lock in Python on every wait (a step's
+    hand-over cost several times more). Items wait in a deque (atomic append and pop); a
+    put that lands while the consumer is draining leaves the lock released, so the next wait
+    returns at once with nothing: :meth:`get` then returns None, as on a timeout."""
+
+    def __init__(self) -> None:
+        self._items: deque[T] = deque()
+        self._ready = threading.Lock()
+        self._ready.acquire()  # held while nothing is put
+
+    def put(self, item: T) -> None:
+        self._items.append(item)
+        with contextlib.suppress(RuntimeError):  # released already: a wake-up is pending
+            self._ready.release()
+
+    def get(self, timeout_s: float) -> T | None:
+        """The latest item put since the last get (the older ones are dropped), waiting at
+        most ``timeout_s`` for one; None when none came."""
+        if not self._ready.acquire(timeout=max(timeout_s, 0.0)):
+            return None
+        latest = None
+        while self._items:
+            latest = self._items.popleft()
+        return latest
+
+    def clear(self) -> None:
+        self._ready.acquire(blocking=False)
+        self._items.clear()
+
+
 class JoinRefusedError(RuntimeError):
     pass
 
@@ -181,7 +218,7 @@ class AgentNode:
         self.keys = config.keys
         self.declared: list[str] = []  # every key expression this node subscribed to
         self.counters = Counters(log)  # dropped, implausible, faults: reported in telemetry
-        self._odom: queue.Queue[tuple[Odom, float | None]] = queue.Queue()  # (odom, stamp)
+        self._odom: Latest[tuple[Odom, float | None]] = Latest()  # (odom, stamp)
         self._faults = FaultInjector(config.faults) if config.faults.active else None
         self._stale = RateLimitedLog(log)
         self._bounds: Bounds | None = None  # the scenario's, once joined
@@ -367,10 +404,14 @@ class AgentNode:
         return scan_reason(self._bounds, scan, now_t_s=self._now_t_s)
 
     def _drain_peers(self) -> None:
+        # Once per step for every cell heard: a loop without the list of _take.
+        peers, accept, check = self._peers, self._accept, self._check_peer
         for _, rx in self._peer_subs.values():
-            for peer in self._take(rx, Peer.decode, self._check_peer):
-                self._peers_received += 1
-                self._peers[peer.id] = keep_newest(self._peers.get(peer.id), peer)
+            while (sample := rx.try_recv()) is not None:
+                peer = accept(sample, Peer.decode, check)
+                if peer is not None:
+                    self._peers_received += 1
+                    peers[peer.id] = keep_newest(peers.get(peer.id), peer)
 
     # --- spatial interest (swarm.interest) ------------------------------------------------------
     def _hear(self, cells: frozenset[Cell], dropped: frozenset[Cell] = frozenset()) -> None:
@@ -556,8 +597,7 @@ class AgentNode:
         self._bounds = Bounds.from_scenario(scenario, run_clock=lockstep)
         self._now_t_s = None
         self._peers.clear()  # the previous world's ticks
-        while not self._odom.empty():
-            self._odom.get_nowait()
+        self._odom.clear()
         log.info(
             "driving robot %d of %s in mode %s (%s)",
             rid,
@@ -676,21 +716,16 @@ class AgentNode:
     def _latest_odom(self, outbox: PhasedOutbox) -> tuple[Odom, float | None] | None:
         """The latest odometry and its stamp; None when none came within the outbox's wait (then
         what is due is published, and the neighbours' Peers read if their phase has come)."""
-        try:
-            odom, stamp_s = self._odom.get(timeout=outbox.wait_s(time.monotonic(), 0.2))
-        except queue.Empty:
+        # The latest odometry wins (realtime); lockstep has one pending at most.
+        latest = self._odom.get(outbox.wait_s(time.monotonic(), 0.2))
+        if latest is None:
             now = time.monotonic()
             outbox.flush(now)
             if outbox.take_read(now):
                 self._drain_peers()
             return None
         outbox.flush()  # a new tick: nothing of the last one waits any longer
-        while True:  # latest odometry wins (realtime); lockstep has one pending at most
-            try:
-                odom, stamp_s = self._odom.get_nowait()
-            except queue.Empty:
-                break
-        return odom, stamp_s
+        return latest
 
     def _step(
         self,
@@ -761,9 +796,12 @@ class AgentNode:
             loop.last_scan_tick = fresh_scan.tick
         # The command first: it is what the world waits for (e2e latency); the neighbours'
         # Peer next; telemetry, read by no robot, last. In realtime those two wait for the
-        # common publishing phase (PhasedOutbox); lockstep neighbours wait for the Peer.
+        # common publishing phase (PhasedOutbox) and the command goes at once; in lockstep
+        # all three go together once built, so that one wake-up of Zenoh's worker sends them
+        # in one batch (docs/decisions.md, a cheaper agent tick).
         loop.last_cmd = cmd.encode()
-        pub_cmd.put(loop.last_cmd, attachment=self.claim)
+        if not lockstep:
+            pub_cmd.put(loop.last_cmd, attachment=self.claim)
         loop.in_flight = (cmd.v_mps, cmd.omega_radps)
         loop.last_tick = odom.tick
         rest: list[tuple[Any, bytes]] = []
@@ -782,6 +820,7 @@ class AgentNode:
         rest.append((pub_tel, tel.encode()))
         outbox = loop.outbox
         if lockstep:
+            pub_cmd.put(loop.last_cmd, attachment=self.claim)
             outbox.hold(tick_began, rest)
         else:
             outbox.hold(

@@ -226,7 +226,7 @@ class Message:
         """
         kind = cls.__name__
         enc = [f"def encode(self):\n    return _packb({{'schema': {SCHEMA}"]
-        dec = ["def decode(obj):", "    get = obj.get", "    d = {}"]
+        dec = ["def decode(obj):", *cls._fast_decode(), "    get = obj.get", "    d = {}"]
         defaults: dict[str, Any] = {}
         for name, ann, cols, inf_ok, default in cls._fields():
             a = f"self.{name}"
@@ -287,6 +287,34 @@ class Message:
         codec = (namespace["encode"], namespace["decode"])
         cls._compiled = codec
         return codec
+
+    @classmethod
+    def _fast_decode(cls) -> list[str]:
+        """The lines of a fast path at the head of the generated decoder, for a message whose
+        fields are all required floats and ints (Odom, Cmd, Peer: the ones every tick carries):
+        every field read at once and all of them checked in one expression (a sum of x − x is
+        0.0 only when every x is finite), falling through to the field-by-field path above
+        whenever anything is off, which then accepts the same values or raises its own error."""
+        codec = cls._fields()
+        if any(ann not in ("float", "int") or d is not _MISSING for _, ann, _, _, d in codec):
+            return []
+        names = [name for name, *_ in codec]
+        floats = [f"f{i}" for i, (_, ann, *_) in enumerate(codec) if ann == "float"]
+        ints = [f"f{i}" for i, (_, ann, *_) in enumerate(codec) if ann == "int"]
+        ok = [f"type({v}) is float" for v in floats]
+        ok += [f"type({v}) is int and 0 <= {v} < 9223372036854775808" for v in ints]
+        if floats:
+            ok.append(" + ".join(f"{v} - {v}" for v in floats) + " == 0.0")
+        values = ", ".join(f"{n!r}: f{i}" for i, n in enumerate(names))
+        return [
+            "    try:",
+            *(f"        f{i} = obj[{n!r}]" for i, n in enumerate(names)),
+            "    except KeyError:",
+            "        pass",
+            "    else:",
+            f"        if {' and '.join(ok)}:",
+            f"            return _assemble(cls, {{{values}}})",
+        ]
 
     def check(self) -> None:
         """Cross-field validation after decoding; raise DecodeError."""

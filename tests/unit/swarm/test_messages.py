@@ -196,3 +196,37 @@ def test_wrong_shaped_msgpack_only_ever_raises_decode_error(obj: dict) -> None:
             for f in msg.__dataclass_fields__
             if isinstance(getattr(msg, f), float)
         )
+
+
+@pytest.mark.parametrize(
+    ("change", "expect"),
+    [
+        ({}, None),  # the fast path
+        ({"x_m": 1}, None),  # an integer where a float goes: the field-by-field path takes it
+        ({"extra": "ignored"}, None),
+        ({"tick": 2**63}, "tick: out of range"),
+        ({"tick": -1}, "tick: out of range"),
+        ({"tick": True}, "tick: expected an integer"),
+        ({"y_m": math.inf}, "y_m: not finite"),
+        ({"x_m": math.nan, "y_m": -math.inf}, "x_m: not finite"),
+    ],
+)
+def test_the_fast_path_of_a_scalar_message_decides_as_the_field_by_field_one(
+    change: dict, expect: str | None
+) -> None:
+    """Odom, Cmd and Peer decode through a fast path that falls back to the field-by-field
+    checks; whatever it accepts, the field-by-field decoder accepts with the same values."""
+    peer = next(m for m in SAMPLES if isinstance(m, Peer))
+    raw = msgpack.packb({**msgpack.unpackb(peer.encode()), **change})
+    if expect is not None:
+        with pytest.raises(DecodeError, match=expect):
+            Peer.decode(raw)
+        return
+    obj = msgpack.unpackb(raw)
+    want = {
+        f.name: float(obj[f.name]) if f.type == "float" else obj[f.name]
+        for f in dataclasses.fields(Peer)
+    }
+    got = Peer.decode(raw)
+    assert dataclasses.asdict(got) == want
+    assert all(type(getattr(got, f)) is type(v) for f, v in want.items())
