@@ -171,6 +171,13 @@ def test_bench_load_e2e_and_scale_over_zenoh(tmp_path: Path) -> None:
     assert load["met"] == (
         load["world_status"] == 0 and load["collisions"] == 0 and load["late_command_share"] < 0.01
     )
+    # What a step cost each agent, from the load line it logs at exit: some CPU, some wake-ups.
+    tick = load["agent_tick"]
+    assert tick["agents"] == 3 and tick["cpu_ms_per_step_median"] > 0, tick
+    assert tick["voluntary_switches_per_step"] > 0, tick
+    locked = bench(tmp_path, "load", "--agents", "2", "--seconds", "2", "--lockstep")
+    assert locked["clock"] == "lockstep" and locked["late_commands"] == 0, locked
+    assert locked["agent_tick"]["agents"] == 2 and locked["agent_tick"]["peers_read_per_step"] > 0
     e2e = bench(tmp_path, "e2e", "--agents", "2", "--seconds", "4", "--floor-samples", "25")
     assert [row["agents"] for row in e2e["rows"]] == [2]
     # The transport floor: 25 round trips through its own router and echo process, over a
