@@ -23,6 +23,7 @@ cross to hardware (Odom, Scan, Cmd, Peer) have exactly the fields DESIGN.md fixe
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable
 from dataclasses import MISSING, dataclass, field, fields
 from enum import IntEnum
@@ -142,6 +143,21 @@ def _check_counts(where: str, counts: dict) -> None:
 
 
 _unpackb = msgpack.unpackb
+# One msgpack Packer per thread: ``msgpack.packb`` builds a Packer (and its buffer) on every
+# call, which was about half of encoding an Odom. A Packer is not thread-safe (its buffer is
+# shared by the calls), so each thread keeps its own; it resets its buffer after every pack,
+# failed ones too.
+_packers = threading.local()
+
+
+def _pack(obj: dict[str, Any]) -> bytes:
+    """``msgpack.packb(obj, use_bin_type=True)``: the same bytes, from this thread's Packer."""
+    try:
+        packer = _packers.packer
+    except AttributeError:
+        packer = _packers.packer = msgpack.Packer(use_bin_type=True)
+    return packer.pack(obj)
+
 
 M = TypeVar("M", bound="Message")
 T = TypeVar("T")
@@ -266,10 +282,10 @@ class Message:
             else:  # pragma: no cover - a programming error in a message definition
                 raise TypeError(f"{kind}.{name}: unsupported annotation {ann!r}")
             dec.append(f"    d[{name!r}] = v")
-        enc.append("}, use_bin_type=True)")
+        enc.append("})")
         dec += ["    return _assemble(cls, d)"]
         namespace: dict[str, Any] = {
-            "_packb": msgpack.packb,
+            "_packb": _pack,
             "_f32": _f32_bytes,
             "_nan_to_nil": _nan_to_nil,
             "_int_or_nil": _int_or_nil,

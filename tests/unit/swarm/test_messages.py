@@ -230,3 +230,16 @@ def test_the_fast_path_of_a_scalar_message_decides_as_the_field_by_field_one(
     got = Peer.decode(raw)
     assert dataclasses.asdict(got) == want
     assert all(type(getattr(got, f)) is type(v) for f, v in want.items())
+
+
+def test_encoding_is_msgpack_packb_and_a_failed_encoding_leaves_nothing_behind() -> None:
+    """Messages encode through one msgpack Packer per thread: the bytes of ``packb``, and a pack
+    that raises (a value msgpack cannot pack) does not leak into the next message's bytes."""
+    for msg in SAMPLES:
+        obj = msgpack.unpackb(msg.encode())
+        assert msg.encode() == msgpack.packb(obj, use_bin_type=True)
+    tel = next(m for m in SAMPLES if isinstance(m, Telemetry))
+    with pytest.raises(TypeError):
+        dataclasses.replace(tel, counters={"x": object()}).encode()
+    assert tel.encode() == msgpack.packb(msgpack.unpackb(tel.encode()), use_bin_type=True)
+    assert type(tel).decode(tel.encode()).counters == tel.counters
