@@ -44,16 +44,18 @@ JSON line (``{"event": "counters", ...}``), which the benchmarks read.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
-import queue
+import os
 import threading
 import time
 import traceback
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import zenoh
 
@@ -100,6 +102,7 @@ from swarm.session import (
 from swarm.staleness import SimRate, StalenessBound, stale_peer_is_near
 
 log = logging.getLogger("agent")
+T = TypeVar("T")
 # Lockstep: the longest wait for a neighbour's Peer of the previous tick. Long enough for a
 # neighbour descheduled between its command and its Peer on a loaded machine (a shorter wait
 # gives up and the run no longer reproduces: counted as peer_waits); a neighbour that died is
@@ -139,6 +142,66 @@ def keep_newest(held: tuple[Peer | None, Peer] | None, peer: Peer) -> tuple[Peer
     return held  # a duplicate, or older than both
 
 
+_SWITCHES = {"voluntary_ctxt_switches": "voluntary", "nonvoluntary_ctxt_switches": "involuntary"}
+
+
+def thread_switches() -> dict[str, int]:
+    """This process's context switches so far, voluntary (a thread went to sleep: each one a
+    wake-up later) and involuntary (preempted), over all its threads; zeros where /proc is
+    not there (not Linux)."""
+    out = {"voluntary": 0, "involuntary": 0}
+    try:
+        tasks = os.listdir("/proc/self/task")
+    except OSError:
+        return out
+    for tid in tasks:
+        try:
+            with open(f"/proc/self/task/{tid}/status") as f:
+                for line in f:
+                    name, _, value = line.partition(":")
+                    kind = _SWITCHES.get(name)
+                    if kind is not None:
+                        out[kind] += int(value)
+        except (OSError, ValueError):
+            continue  # a thread that ended meanwhile
+    return out
+
+
+class Latest(Generic[T]):
+    """The latest of the items that one thread puts, for one consumer thread that waits for
+    it: the odometry from Zenoh's callback thread to the loop.
+
+    A bare lock, released by a put, is what the consumer waits on: one C call each way, where a
+    ``queue.Queue`` builds a condition and a lock in Python on every wait (a step's
+    hand-over cost several times more). Items wait in a deque (atomic append and pop); a
+    put that lands while the consumer is draining leaves the lock released, so the next wait
+    returns at once with nothing: :meth:`get` then returns None, as on a timeout."""
+
+    def __init__(self) -> None:
+        self._items: deque[T] = deque()
+        self._ready = threading.Lock()
+        self._ready.acquire()  # held while nothing is put
+
+    def put(self, item: T) -> None:
+        self._items.append(item)
+        with contextlib.suppress(RuntimeError):  # released already: a wake-up is pending
+            self._ready.release()
+
+    def get(self, timeout_s: float) -> T | None:
+        """The latest item put since the last get (the older ones are dropped), waiting at
+        most ``timeout_s`` for one; None when none came."""
+        if not self._ready.acquire(timeout=max(timeout_s, 0.0)):
+            return None
+        latest = None
+        while self._items:
+            latest = self._items.popleft()
+        return latest
+
+    def clear(self) -> None:
+        self._ready.acquire(blocking=False)
+        self._items.clear()
+
+
 class JoinRefusedError(RuntimeError):
     pass
 
@@ -160,7 +223,7 @@ class AgentNode:
         self.declared: list[str] = []  # every key expression this node subscribed to
         self._stop = threading.Event()  # run() sets its own
         self.counters = Counters(log)  # dropped, implausible, faults: reported in telemetry
-        self._odom: queue.Queue[tuple[Odom, float | None]] = queue.Queue()  # (odom, stamp)
+        self._odom: Latest[tuple[Odom, float | None]] = Latest()  # (odom, stamp)
         self._faults = FaultInjector(config.faults) if config.faults.active else None
         self._stale = RateLimitedLog(log)
         self._bounds: Bounds | None = None  # the scenario's, once joined
@@ -346,10 +409,14 @@ class AgentNode:
         return scan_reason(self._bounds, scan, now_t_s=self._now_t_s)
 
     def _drain_peers(self) -> None:
+        # Once per step for every cell heard: a loop without the list of _take.
+        peers, accept, check = self._peers, self._accept, self._check_peer
         for _, rx in self._peer_subs.values():
-            for peer in self._take(rx, Peer.decode, self._check_peer):
-                self._peers_received += 1
-                self._peers[peer.id] = keep_newest(self._peers.get(peer.id), peer)
+            while (sample := rx.try_recv()) is not None:
+                peer = accept(sample, Peer.decode, check)
+                if peer is not None:
+                    self._peers_received += 1
+                    peers[peer.id] = keep_newest(peers.get(peer.id), peer)
 
     # --- spatial interest (swarm.interest) ------------------------------------------------------
     def _hear(self, cells: frozenset[Cell], dropped: frozenset[Cell] = frozenset()) -> None:
@@ -490,7 +557,7 @@ class AgentNode:
             token = session.liveliness().declare_token(k.alive("agent", rid))
             if self._faults is not None:
                 log.warning("injecting faults on the receive path: %s", self.cfg.faults.describe())
-            cpu0_s = time.process_time()
+            cpu0_s, switches0 = time.process_time(), thread_switches()
             try:
                 while True:
                     rejoined = self._loop(stop, session, drive)
@@ -501,13 +568,15 @@ class AgentNode:
             finally:
                 token.undeclare()
                 # What a tick costs this process (every thread: decoding, wake-ups, the step):
-                # read by benchmarks (docs/BENCHMARKS.md, spatial interest).
+                # read by benchmarks (swarm.app.bench.load.agent_load, docs/BENCHMARKS.md).
+                switches = thread_switches()
                 load = {
                     "event": "load",
                     "robot": rid,
                     "steps": self._steps,
                     "cpu_s": round(time.process_time() - cpu0_s, 3),
                     "peers_received": self._peers_received,
+                    **{f"{k}_switches": switches[k] - switches0[k] for k in switches},
                 }
                 log.info("%s", json.dumps(load))
                 log.info(
@@ -540,8 +609,7 @@ class AgentNode:
         self._bounds = Bounds.from_scenario(scenario, run_clock=lockstep)
         self._now_t_s = None
         self._peers.clear()  # the previous world's ticks
-        while not self._odom.empty():
-            self._odom.get_nowait()
+        self._odom.clear()
         log.info(
             "driving robot %d of %s in mode %s (%s)",
             rid,
@@ -660,21 +728,16 @@ class AgentNode:
     def _latest_odom(self, outbox: PhasedOutbox) -> tuple[Odom, float | None] | None:
         """The latest odometry and its stamp; None when none came within the outbox's wait (then
         what is due is published, and the neighbours' Peers read if their phase has come)."""
-        try:
-            odom, stamp_s = self._odom.get(timeout=outbox.wait_s(time.monotonic(), 0.2))
-        except queue.Empty:
+        # The latest odometry wins (realtime); lockstep has one pending at most.
+        latest = self._odom.get(outbox.wait_s(time.monotonic(), 0.2))
+        if latest is None:
             now = time.monotonic()
             outbox.flush(now)
             if outbox.take_read(now):
                 self._drain_peers()
             return None
         outbox.flush()  # a new tick: nothing of the last one waits any longer
-        while True:  # latest odometry wins (realtime); lockstep has one pending at most
-            try:
-                odom, stamp_s = self._odom.get_nowait()
-            except queue.Empty:
-                break
-        return odom, stamp_s
+        return latest
 
     def _step(
         self,
@@ -745,9 +808,12 @@ class AgentNode:
             loop.last_scan_tick = fresh_scan.tick
         # The command first: it is what the world waits for (e2e latency); the neighbours'
         # Peer next; telemetry, read by no robot, last. In realtime those two wait for the
-        # common publishing phase (PhasedOutbox); lockstep neighbours wait for the Peer.
+        # common publishing phase (PhasedOutbox) and the command goes at once; in lockstep
+        # all three go together once built, so that one wake-up of Zenoh's worker sends them
+        # in one batch (docs/decisions.md, a cheaper agent tick).
         loop.last_cmd = cmd.encode()
-        pub_cmd.put(loop.last_cmd, attachment=self.claim)
+        if not lockstep:
+            pub_cmd.put(loop.last_cmd, attachment=self.claim)
         loop.in_flight = (cmd.v_mps, cmd.omega_radps)
         loop.last_tick = odom.tick
         rest: list[tuple[Any, bytes]] = []
@@ -766,6 +832,7 @@ class AgentNode:
         rest.append((pub_tel, tel.encode()))
         outbox = loop.outbox
         if lockstep:
+            pub_cmd.put(loop.last_cmd, attachment=self.claim)
             outbox.hold(tick_began, rest)
         else:
             outbox.hold(

@@ -23,6 +23,7 @@ cross to hardware (Odom, Scan, Cmd, Peer) have exactly the fields DESIGN.md fixe
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable
 from dataclasses import MISSING, dataclass, field, fields
 from enum import IntEnum
@@ -142,6 +143,21 @@ def _check_counts(where: str, counts: dict) -> None:
 
 
 _unpackb = msgpack.unpackb
+# One msgpack Packer per thread: ``msgpack.packb`` builds a Packer (and its buffer) on every
+# call, which was about half of encoding an Odom. A Packer is not thread-safe (its buffer is
+# shared by the calls), so each thread keeps its own; it resets its buffer after every pack,
+# failed ones too.
+_packers = threading.local()
+
+
+def _pack(obj: dict[str, Any]) -> bytes:
+    """``msgpack.packb(obj, use_bin_type=True)``: the same bytes, from this thread's Packer."""
+    try:
+        packer = _packers.packer
+    except AttributeError:
+        packer = _packers.packer = msgpack.Packer(use_bin_type=True)
+    return packer.pack(obj)
+
 
 M = TypeVar("M", bound="Message")
 T = TypeVar("T")
@@ -226,7 +242,7 @@ class Message:
         """
         kind = cls.__name__
         enc = [f"def encode(self):\n    return _packb({{'schema': {SCHEMA}"]
-        dec = ["def decode(obj):", "    get = obj.get", "    d = {}"]
+        dec = ["def decode(obj):", *cls._fast_decode(), "    get = obj.get", "    d = {}"]
         defaults: dict[str, Any] = {}
         for name, ann, cols, inf_ok, default in cls._fields():
             a = f"self.{name}"
@@ -266,10 +282,10 @@ class Message:
             else:  # pragma: no cover - a programming error in a message definition
                 raise TypeError(f"{kind}.{name}: unsupported annotation {ann!r}")
             dec.append(f"    d[{name!r}] = v")
-        enc.append("}, use_bin_type=True)")
+        enc.append("})")
         dec += ["    return _assemble(cls, d)"]
         namespace: dict[str, Any] = {
-            "_packb": msgpack.packb,
+            "_packb": _pack,
             "_f32": _f32_bytes,
             "_nan_to_nil": _nan_to_nil,
             "_int_or_nil": _int_or_nil,
@@ -287,6 +303,34 @@ class Message:
         codec = (namespace["encode"], namespace["decode"])
         cls._compiled = codec
         return codec
+
+    @classmethod
+    def _fast_decode(cls) -> list[str]:
+        """The lines of a fast path at the head of the generated decoder, for a message whose
+        fields are all required floats and ints (Odom, Cmd, Peer: the ones every tick carries):
+        every field read at once and all of them checked in one expression (a sum of x − x is
+        0.0 only when every x is finite), falling through to the field-by-field path above
+        whenever anything is off, which then accepts the same values or raises its own error."""
+        codec = cls._fields()
+        if any(ann not in ("float", "int") or d is not _MISSING for _, ann, _, _, d in codec):
+            return []
+        names = [name for name, *_ in codec]
+        floats = [f"f{i}" for i, (_, ann, *_) in enumerate(codec) if ann == "float"]
+        ints = [f"f{i}" for i, (_, ann, *_) in enumerate(codec) if ann == "int"]
+        ok = [f"type({v}) is float" for v in floats]
+        ok += [f"type({v}) is int and 0 <= {v} < 9223372036854775808" for v in ints]
+        if floats:
+            ok.append(" + ".join(f"{v} - {v}" for v in floats) + " == 0.0")
+        values = ", ".join(f"{n!r}: f{i}" for i, n in enumerate(names))
+        return [
+            "    try:",
+            *(f"        f{i} = obj[{n!r}]" for i, n in enumerate(names)),
+            "    except KeyError:",
+            "        pass",
+            "    else:",
+            f"        if {' and '.join(ok)}:",
+            f"            return _assemble(cls, {{{values}}})",
+        ]
 
     def check(self) -> None:
         """Cross-field validation after decoding; raise DecodeError."""
