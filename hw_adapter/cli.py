@@ -161,6 +161,13 @@ def _add_limit_arguments(p: argparse.ArgumentParser) -> None:
         default=HwNodeConfig.watchdog_s,
         help="stale cmd_vel → zero command",
     )
+    p.add_argument(
+        "--control-hz",
+        type=positive_float,
+        default=None,
+        help="the swarm's control rate: a message's tick is its stamp's period of it (default: "
+        f"scenario, else {MappingConfig.control_hz:g})",
+    )
 
 
 def _add_stand_in_arguments(p: argparse.ArgumentParser) -> None:
@@ -284,6 +291,7 @@ def _config_from_args(args: argparse.Namespace) -> HwNodeConfig:
             limits=_limits(args, scenario),
             relative_pose=not args.absolute_pose,
             start=_start_pose(scenario, robot_index),
+            control_hz=_control_hz(args, scenario),
             **config_values(args, MAPPING_FLAGS),
         ),
         watchdog_s=args.watchdog_s,
@@ -306,6 +314,13 @@ def _limits(args: argparse.Namespace, scenario: Scenario | None) -> CommandLimit
             default.omega_max_radps if args.omega_max_radps is None else args.omega_max_radps
         ),
     )
+
+
+def _control_hz(args: argparse.Namespace, scenario: Scenario | None) -> float:
+    """The flag's control rate, else the scenario's, else DESIGN.md's default."""
+    if args.control_hz is not None:
+        return float(args.control_hz)
+    return scenario.timing.control_hz if scenario is not None else MappingConfig.control_hz
 
 
 def _start_pose(scenario: Scenario | None, robot_index: int) -> Pose2:

@@ -34,7 +34,12 @@ Conventions (DESIGN.md, Frames and units):
   base for the whole swarm, so that an agent can compare its neighbours' messages with its own
   (DESIGN.md, Time; the robots' clocks synchronised, docs/decisions.md "One time base"). The
   agent's trajectory starts at the Assignment's ``t0_s`` on that same clock.
-  ``tick`` is a counter per stream (odometry, scans).
+  ``tick`` is the control period the stamp falls in on that time base, ``round(t_s ·
+  control_hz)`` (:func:`period_tick`; never going back): on the simulator's clock exactly the
+  world's tick, and on every robot the same tick for the same instant. Agents compare their
+  neighbours' Peers by tick (the newest one from an earlier tick than their own odometry's);
+  a counter per adapter made the ticks of two robots unrelated, and a neighbour whose adapter
+  had counted two more messages was never used (docs/decisions.md, "The circle through ROS 2").
 * **Cmd**: clamped to the robot's limits (a NaN becomes 0), stamped by the caller.
 
 State is explicit: :class:`MappingState` in, a new one out.
@@ -59,6 +64,7 @@ from swarm.geometry import (
     wrap_angle,  # one angle convention, (−π, π], for the whole project
 )
 from swarm.messages import Cmd, Odom, Scan
+from swarm.scenario import Timing
 
 LASER_SCAN = "sensor_msgs/msg/LaserScan"
 ODOMETRY = "nav_msgs/msg/Odometry"
@@ -124,9 +130,13 @@ class MappingConfig:
     scan_yaw_offset_rad: float = 0.0  # yaw of the laser frame in the body frame (mounting)
     cmd_type: str = "twist_stamped"  # "twist_stamped" (TurtleBot3 on Jazzy) | "twist"
     cmd_frame_id: str = "base_link"  # header.frame_id of a TwistStamped
+    # The swarm's control rate: a message's tick is the period of this rate its stamp falls in
+    # (the scenario's [timing] control_hz; DESIGN.md's default without one).
+    control_hz: float = Timing.control_hz
 
     def __post_init__(self) -> None:
         string_field(self, "time_source", choices=TIME_SOURCES)
+        real_field(self, "control_hz", lo=1.0, hi=1000.0)
         string_field(self, "cmd_type", choices=tuple(CMD_TYPES))
         real_field(self, "min_range_floor_m", lo=0.0)
         real_field(self, "scan_yaw_offset_rad")
@@ -137,8 +147,8 @@ class MappingConfig:
 @dataclass(frozen=True)
 class MappingState:
     odom_origin: Pose2 | None = None  # the first odometry pose, in the odometry frame
-    odom_tick: int = 0  # tick of the next Odom
-    scan_tick: int = 0  # tick of the next Scan
+    odom_tick: int = -1  # tick of the latest Odom (-1: none yet)
+    scan_tick: int = -1  # tick of the latest Scan
 
 
 # --- small helpers ---------------------------------------------------------------------------
@@ -170,6 +180,14 @@ def _stamp_ns(header: Any) -> int:
     if not 0 <= nanosec < _NS_PER_S:
         raise MappingError(f"header.stamp.nanosec: out of range ({nanosec})")
     return int(sec) * _NS_PER_S + int(nanosec)
+
+
+def period_tick(t_s: float, *, control_hz: float, last_tick: int) -> int:
+    """The tick of a message stamped ``t_s``: the control period it falls in on the swarm's
+    one time base, never before ``last_tick`` (a stamp that steps back must not look like a
+    restarted clock, which resets an agent). Rounded, not floored: the simulator stamps tick k
+    with ``k · dt``, which floats put a hair below or above k periods."""
+    return max(round(t_s * control_hz), last_tick)
 
 
 def _time(header: Any, config: MappingConfig, receive_ns: int) -> float:
@@ -234,16 +252,17 @@ def scan_from_ros(
         reach_m = math.hypot(*mount_m)
         range_min, range_max = max(0.0, range_min - reach_m), range_max + reach_m
     t_s = _time(msg.header, config, receive_ns)
+    tick = period_tick(t_s, control_hz=config.control_hz, last_tick=state.scan_tick)
     scan = Scan(
         t_s=t_s,
-        tick=state.scan_tick,
+        tick=tick,
         angle_min_rad=angle_min_body,
         angle_increment_rad=inc,
         range_min_m=range_min,
         range_max_m=range_max,
         ranges_m=out,
     )
-    return scan, replace(state, scan_tick=state.scan_tick + 1)
+    return scan, replace(state, scan_tick=tick)
 
 
 # --- /odom → Odom ------------------------------------------------------------------------------
@@ -272,16 +291,17 @@ def odom_from_ros(
             state = replace(state, odom_origin=pose)
         assert state.odom_origin is not None
         pose = config.start.compose(state.odom_origin.inverse().compose(pose))
+    tick = period_tick(t_s, control_hz=config.control_hz, last_tick=state.odom_tick)
     odom = Odom(
         t_s=t_s,
-        tick=state.odom_tick,
+        tick=tick,
         x_m=pose.x_m,
         y_m=pose.y_m,
         theta_rad=pose.theta_rad,
         v_mps=v_mps,
         omega_radps=omega_radps,
     )
-    return odom, replace(state, odom_tick=state.odom_tick + 1)
+    return odom, replace(state, odom_tick=tick)
 
 
 # --- Cmd → /cmd_vel ----------------------------------------------------------------------------

@@ -25,7 +25,6 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -147,10 +146,8 @@ class Ros2Bridge:
         keys: Keys,
         prefix: str,
         scan_x_m: float,
-        control_hz: float,
         agents_keys: Keys | None = None,
     ) -> None:
-        self.control_hz = control_hz
         self.n_robots, self.keys, self.prefix, self.scan_x_m = n_robots, keys, prefix, scan_x_m
         # The agents' namespace (the hardware adapters'): their telemetry is relayed to the
         # world's, so that its record and summary hold it as in any run.
@@ -172,18 +169,17 @@ class Ros2Bridge:
         self._clock_pub.publish(msg)
 
     def _relay_telemetry(self, session: zenoh.Session, agents: Keys) -> None:
-        """The agents' telemetry onto the world's keys of the same robot, with the world's tick
-        of its stamp (an adapter counts its own ticks; the stamps are the sim clock's)."""
+        """The agents' telemetry onto the world's keys of the same robot, as it is: the adapters'
+        ticks are the periods of the sim clock's stamps, the world's own ticks."""
         pubs = {
             rid: session.declare_publisher(self.keys.telemetry(rid)) for rid in range(self.n_robots)
         }
 
         def relay(sample: zenoh.Sample) -> None:
             rid = agents.robot_id_of(str(sample.key_expr))
-            tel = self.decode(Telemetry, sample)
+            tel = self.decode(Telemetry, sample)  # decoded: a bad one is counted, not relayed
             if rid in pubs and tel is not None:
-                tick = round(tel.t_s * self.control_hz)
-                pubs[rid].put(replace(tel, tick=tick).encode())
+                pubs[rid].put(sample.payload.to_bytes())
 
         session.declare_subscriber(agents.telemetry("*"), relay)
 
@@ -285,7 +281,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         keys=Keys(args.namespace),
         prefix=args.ros_prefix,
         scan_x_m=args.scan_x_m,
-        control_hz=scenario.timing.control_hz,
         agents_keys=None if args.agents_namespace is None else Keys(args.agents_namespace),
     )
     try:

@@ -142,23 +142,49 @@ def test_bad_scans_are_refused(kwargs: dict[str, Any], match: str) -> None:
 # --- time and ticks ----------------------------------------------------------------------------
 
 
-def test_t_s_is_ros_time_and_ticks_count_per_stream() -> None:
-    """t_s is the stamp itself (one time base for every adapter), whatever came first."""
+def test_t_s_is_ros_time_and_ticks_are_its_control_periods() -> None:
+    """t_s is the stamp itself (one time base for every adapter), whatever came first; a tick
+    is the control period (50 Hz) the stamp falls in, not a count of messages."""
     config, state = AT_BASE, MappingState()
-    odom0, state = mapping.odom_from_ros(odometry(stamp_ns=STAMP_NS), state, config)
+    base_ns = STAMP_NS + 3_000_000  # 12.65 periods past a whole second: no rounding tie
+    odom0, state = mapping.odom_from_ros(odometry(stamp_ns=base_ns), state, config)
     scan0, state = mapping.scan_from_ros(
-        laser_scan([1.0], stamp_ns=STAMP_NS + 5_000_000), state, config
+        laser_scan([1.0], stamp_ns=base_ns + 5_000_000), state, config
     )
-    odom1, state = mapping.odom_from_ros(odometry(stamp_ns=STAMP_NS + 20_000_000), state, config)
+    odom1, state = mapping.odom_from_ros(odometry(stamp_ns=base_ns + 20_000_000), state, config)
     scan1, state = mapping.scan_from_ros(
-        laser_scan([1.0], stamp_ns=STAMP_NS + 205_000_000), state, config
+        laser_scan([1.0], stamp_ns=base_ns + 205_000_000), state, config
     )
-    t0_s = STAMP_NS / 1_000_000_000
+    t0_s = base_ns / 1_000_000_000
     # float64 at 1.7e9 s resolves 2.4e-7 s: far below any period the agents compare.
     assert (odom0.t_s, odom1.t_s) == (t0_s, pytest.approx(t0_s + 0.02, abs=1e-6))
     assert (scan0.t_s, scan1.t_s) == pytest.approx((t0_s + 0.005, t0_s + 0.205), abs=1e-6)
-    assert (odom0.tick, odom1.tick, scan0.tick, scan1.tick) == (0, 1, 0, 1)
-    assert state.odom_tick == 2 and state.scan_tick == 2
+    k0 = round(t0_s * config.control_hz)
+    assert (odom0.tick, odom1.tick, scan0.tick, scan1.tick) == (k0, k0 + 1, k0, k0 + 10)
+    assert (state.odom_tick, state.scan_tick) == (k0 + 1, k0 + 10)
+
+
+def test_sim_clock_ticks_are_the_worlds() -> None:
+    """On the simulator's clock (tick k stamped k · dt, as world.ros2 serves it) every tick
+    maps back to k, floats a hair either side of k periods included."""
+    state = MappingState()
+    for k in range(1, 2000):
+        t_ns = round(k * 0.02 * 1e9)
+        odom, state = mapping.odom_from_ros(odometry(stamp_ns=t_ns), state, AT_BASE)
+        assert odom.tick == k
+
+
+def test_ticks_never_go_back() -> None:
+    """A stamp that steps back (a driver's jitter) or stays within a period keeps the tick: an
+    agent takes a lower tick for a restarted clock and starts afresh."""
+    state = MappingState()
+    ticks = []
+    for offset_ms in (0, 20, 15, 24, 40):
+        odom, state = mapping.odom_from_ros(
+            odometry(stamp_ns=STAMP_NS + 3_000_000 + offset_ms * 1_000_000), state, AT_BASE
+        )
+        ticks.append(odom.tick)
+    assert [k - ticks[0] for k in ticks] == [0, 1, 1, 1, 2]
 
 
 def test_receive_time_source_and_unstamped_messages() -> None:
@@ -171,14 +197,15 @@ def test_receive_time_source_and_unstamped_messages() -> None:
 
 
 def test_adapters_started_apart_share_one_time_base() -> None:
-    """Two adapters whose first messages are 3 s apart stamp the same instant alike."""
+    """Two adapters whose first messages are 3 s apart stamp the same instant alike, t_s and
+    tick: agents compare their neighbours' Peers by tick."""
     config = AT_BASE
     _, early = mapping.odom_from_ros(odometry(stamp_ns=STAMP_NS), MappingState(), config)
     late = MappingState()
     at_ns = STAMP_NS + 3_000_000_000
     a, _ = mapping.odom_from_ros(odometry(stamp_ns=at_ns), early, config)
     b, _ = mapping.odom_from_ros(odometry(stamp_ns=at_ns), late, config)
-    assert a.t_s == b.t_s
+    assert (a.t_s, a.tick) == (b.t_s, b.tick)
 
 
 # --- /odom → Odom ------------------------------------------------------------------------------
@@ -330,7 +357,8 @@ def test_laser_scan_cdr_round_trip_field_by_field() -> None:
     assert scan.angle_min_rad == pytest.approx(-0.5) and scan.angle_increment_rad == pytest.approx(
         0.1
     )
-    assert (scan.t_s, scan.tick, state.scan_tick) == (STAMP_NS / 1_000_000_000, 0, 1)
+    t_s = STAMP_NS / 1_000_000_000
+    assert (scan.t_s, scan.tick, state.scan_tick) == (t_s, round(t_s * 50), round(t_s * 50))
 
 
 def test_odometry_cdr_round_trip_field_by_field() -> None:
