@@ -25,6 +25,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -146,8 +147,10 @@ class Ros2Bridge:
         keys: Keys,
         prefix: str,
         scan_x_m: float,
+        control_hz: float,
         agents_keys: Keys | None = None,
     ) -> None:
+        self.control_hz = control_hz
         self.n_robots, self.keys, self.prefix, self.scan_x_m = n_robots, keys, prefix, scan_x_m
         # The agents' namespace (the hardware adapters'): their telemetry is relayed to the
         # world's, so that its record and summary hold it as in any run.
@@ -169,17 +172,20 @@ class Ros2Bridge:
         self._clock_pub.publish(msg)
 
     def _relay_telemetry(self, session: zenoh.Session, agents: Keys) -> None:
-        """The agents' telemetry onto the world's keys of the same robot, as it is: the adapters'
-        ticks are the periods of the sim clock's stamps, the world's own ticks."""
+        """The agents' telemetry onto the world's keys of the same robot, with the tick of its
+        stamp: an agent stamps it with the time its command takes effect (its odometry's, one
+        period on), and through this chain most commands reach the world a tick after their
+        odometry's, so the world records it with the tick whose command it explains."""
         pubs = {
             rid: session.declare_publisher(self.keys.telemetry(rid)) for rid in range(self.n_robots)
         }
 
         def relay(sample: zenoh.Sample) -> None:
             rid = agents.robot_id_of(str(sample.key_expr))
-            tel = self.decode(Telemetry, sample)  # decoded: a bad one is counted, not relayed
+            tel = self.decode(Telemetry, sample)
             if rid in pubs and tel is not None:
-                pubs[rid].put(sample.payload.to_bytes())
+                tick = round(tel.t_s * self.control_hz)
+                pubs[rid].put(replace(tel, tick=tick).encode())
 
         session.declare_subscriber(agents.telemetry("*"), relay)
 
@@ -281,6 +287,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         keys=Keys(args.namespace),
         prefix=args.ros_prefix,
         scan_x_m=args.scan_x_m,
+        control_hz=scenario.timing.control_hz,
         agents_keys=None if args.agents_namespace is None else Keys(args.agents_namespace),
     )
     try:

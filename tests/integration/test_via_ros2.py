@@ -22,12 +22,11 @@ pytest.importorskip("rclpy", reason="the ros2 extra (pip install 'safeswarm[ros2
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 
 # The ROS 2 chain adds one hop each way (DDS, ~ms) to the direct realtime loop: the robots'
-# arrival times may move by a few control periods, not by a second (issue 20's bound).
+# arrival times may move by a few control periods, not by a second (issue 20's bound). The
+# circle once resolved its exact swap differently through the chain (27.08, 27.56 s against
+# 24.44 s): the adapters counted ticks per robot, and agents pick neighbours' Peers by tick
+# (docs/decisions.md, "The circle through ROS 2").
 MAKESPAN_TOL_S = 1.0
-# The 5-robot circle at the v_max nominal: the chain's few ms change which way the exact swap
-# resolves, and one of its outcomes is slower (via ROS 2, runs with no stale command: 24.44,
-# 27.08, 27.56 s against 24.44 s directly). Issue 20's 1 s holds for headon, not for the circle.
-SCENARIO_TOL_S = {"headon": MAKESPAN_TOL_S, "circle": 4.0}
 # A chain of 12 realtime processes on 2 cores sometimes falls behind: the world then refuses
 # commands as stale (swarm.staleness) and the swap resolves another way (measured: 24.44 s with
 # 0 stale commands as directly, 25.26 s with 20). Such a run says the machine was busy, not
@@ -81,7 +80,7 @@ def test_through_ros2_as_directly(tmp_path: Path, scenario: str) -> None:
     )
     for s in (direct, ros2):
         assert s["collisions"] == 0 and s["reached"] == n, s
-    assert abs(shifted_s - direct["makespan_s"]) <= SCENARIO_TOL_S[scenario]
+    assert abs(shifted_s - direct["makespan_s"]) <= MAKESPAN_TOL_S
     assert ros2["control_step_us"]["p50"] is not None  # the agents' telemetry reached the record
 
 
