@@ -33,7 +33,9 @@ MAKESPAN_TOL_S = 1.0
 # that the chain is wrong: it is run again, once.
 CLEAN_TRIES = 2
 # Per-adapter clocks would put robot 1's trajectory 3 s late; a realtime head-on through ROS 2
-# ends in one of two outcomes whose arrivals differ by up to 0.9 s (measured, v_max nominal).
+# ended in one of two outcomes whose arrivals differ by up to 0.9 s (measured, v_max nominal).
+# Those two came from the adapters' per-robot tick counters (one robot blind to the other,
+# docs/decisions.md "The circle through ROS 2"); kept until re-measured with one tick per instant.
 ARRIVAL_TOL_S = 1.5
 
 
