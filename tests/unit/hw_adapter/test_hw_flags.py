@@ -6,10 +6,11 @@ import logging
 
 import pytest
 
-from hw_adapter.cli import MAPPING_FLAGS, build_parser, refused_flags
+from hw_adapter.cli import MAPPING_FLAGS, _control_hz, build_parser, refused_flags
 from hw_adapter.mapping import MappingConfig
 from hw_adapter.node import HwNode, HwNodeConfig
 from swarm.config.flags import config_values
+from swarm.scenario import load_scenario
 from swarm.session import SessionConfig
 from tests.fakes.ros import laser_scan
 
@@ -24,6 +25,16 @@ def test_hw_adapter_mapping_flags_mirror_mapping_config() -> None:
         **config_values(build_parser().parse_args(["--id", "0"]), MAPPING_FLAGS)
     )
     assert defaults == MappingConfig()
+
+
+def test_the_control_rate_of_ticks_is_the_flags_else_the_scenarios() -> None:
+    """Ticks are periods of the swarm's control rate: --control-hz, else the scenario's, else
+    DESIGN.md's 50 Hz."""
+    circle = load_scenario("circle")
+    parse = build_parser().parse_args
+    assert _control_hz(parse(["--id", "0"]), None) == 50.0
+    assert _control_hz(parse(["--id", "0"]), circle) == circle.timing.control_hz
+    assert _control_hz(parse(["--id", "0", "--control-hz", "20"]), circle) == 20.0
 
 
 @pytest.mark.parametrize(
