@@ -171,7 +171,7 @@ FIELD_NOTES: dict[str, str] = {
     "arena.min_m": "lower-left corner [x, y] of the walls",
     "arena.max_m": "upper-right corner [x, y] of the walls",
     "t_s": "sim time (robot time on hardware) the message belongs to",
-    "tick": "world tick the message belongs to (hardware: a counter)",
+    "tick": "world tick the message belongs to (hardware: the control period of its stamp)",
     "Odom.x_m": "position x, world frame",
     "Odom.y_m": "position y, world frame",
     "Odom.theta_rad": "heading, counter-clockwise from world x",
