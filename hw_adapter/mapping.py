@@ -40,7 +40,10 @@ Conventions (DESIGN.md, Frames and units):
   neighbours' Peers by tick (the newest one from an earlier tick than their own odometry's);
   a counter per adapter made the ticks of two robots unrelated, and a neighbour whose adapter
   had counted two more messages was never used (docs/decisions.md, "The circle through ROS 2").
-* **Cmd**: clamped to the robot's limits (a NaN becomes 0), stamped by the caller.
+* **Cmd**: clamped to the robot's limits (a NaN becomes 0), stamped by the caller with
+  :func:`cmd_stamp_ns`: the time of the tick whose odometry it answers, so that whoever reads
+  it (the simulator's bridge and its staleness rule, a driver's command timeout) sees how old
+  the state behind it is, the whole loop included; the adapter's own stops are stamped now.
 
 State is explicit: :class:`MappingState` in, a new one out.
 """
@@ -338,6 +341,15 @@ def clamp_cmd(cmd: Cmd, limits: CommandLimits) -> tuple[float, float]:
         return min(max(value, -bound), bound) if math.isfinite(value) else 0.0
 
     return clamp(cmd.v_mps, limits.v_max_mps), clamp(cmd.omega_radps, limits.omega_max_radps)
+
+
+def cmd_stamp_ns(cmd: Cmd, config: MappingConfig, *, now_ns: int) -> int:
+    """The header stamp of ``cmd`` as a TwistStamped: the start of the control period it
+    answers (its tick, :func:`period_tick`) on the robot's ROS clock; ``now_ns`` for a command
+    with no such tick (tick 0: the adapter's own stops)."""
+    if cmd.tick <= 0:
+        return int(now_ns)
+    return round(cmd.tick * _NS_PER_S / config.control_hz)
 
 
 def cmd_to_ros(cmd: Cmd, config: MappingConfig, *, stamp_ns: int, types: RosTypes) -> Any:

@@ -99,8 +99,9 @@ class _RmwZenohTransport:
 
     def send_cmd(self, cmd: Cmd) -> None:
         now_ns = time.time_ns()
+        stamp_ns = mapping.cmd_stamp_ns(cmd, self._mapping, now_ns=now_ns)
         self._cmd.publish(
-            mapping.cmd_to_cdr(cmd, self._mapping, stamp_ns=now_ns), timestamp_ns=now_ns
+            mapping.cmd_to_cdr(cmd, self._mapping, stamp_ns=stamp_ns), timestamp_ns=now_ns
         )
 
     def close(self) -> None:
@@ -212,7 +213,8 @@ class _RclpyTransport:
         )
 
     def send_cmd(self, cmd: Cmd) -> None:
-        stamp_ns = self._node.get_clock().now().nanoseconds
+        now_ns = self._node.get_clock().now().nanoseconds
+        stamp_ns = mapping.cmd_stamp_ns(cmd, self._mapping, now_ns=now_ns)
         self._cmd.publish(
             mapping.cmd_to_ros(cmd, self._mapping, stamp_ns=stamp_ns, types=self._types)
         )

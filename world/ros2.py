@@ -122,9 +122,17 @@ class _Robot:
             latest = self.latest
         if latest is None or self.pub_cmd is None:
             return
+        # Stamped with the tick it answers (hw_adapter.mapping.cmd_stamp_ns), so the world's
+        # staleness rule measures the whole loop, ROS hops included; one stamped later than the
+        # latest odometry (an adapter's own stop, stamped now), or not stamped at all (a hand
+        # driven topic), is the latest's.
+        stamp = msg.header.stamp
+        stamp_s = stamp.sec + stamp.nanosec * 1e-9
+        hz = self.bridge.control_hz
+        tick = latest.tick if stamp_s <= 0.0 else min(round(stamp_s * hz), latest.tick)
         cmd = Cmd(
-            t_s=latest.t_s,
-            tick=latest.tick,
+            t_s=tick / hz,
+            tick=tick,
             v_mps=float(msg.twist.linear.x),
             omega_radps=float(msg.twist.angular.z),
         )

@@ -196,6 +196,21 @@ def test_receive_time_source_and_unstamped_messages() -> None:
     assert (a.t_s, b.t_s) == (1.0, 1.5)
 
 
+def test_a_command_is_stamped_with_the_tick_it_answers() -> None:
+    """A TwistStamped carries the time of the odometry period its command answers (the whole
+    loop's age is then readable at the robot and by the simulator's staleness rule); the
+    adapter's own stops (tick 0) are stamped now."""
+    odom, _ = mapping.odom_from_ros(
+        odometry(stamp_ns=STAMP_NS + 3_000_000), MappingState(), AT_BASE
+    )
+    answer = Cmd(t_s=odom.t_s + 0.03, tick=odom.tick, v_mps=0.1, omega_radps=0.0)
+    stamp_ns = mapping.cmd_stamp_ns(answer, AT_BASE, now_ns=STAMP_NS + 90_000_000)
+    assert stamp_ns == round(odom.tick * 1e9 / AT_BASE.control_hz)
+    assert abs(stamp_ns - (STAMP_NS + 3_000_000)) <= 10_000_000  # within half a period
+    stop = Cmd(t_s=0.0, tick=0, v_mps=0.0, omega_radps=0.0)
+    assert mapping.cmd_stamp_ns(stop, AT_BASE, now_ns=123) == 123
+
+
 def test_adapters_started_apart_share_one_time_base() -> None:
     """Two adapters whose first messages are 3 s apart stamp the same instant alike, t_s and
     tick: agents compare their neighbours' Peers by tick."""
