@@ -28,9 +28,10 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 # (docs/decisions.md, "The circle through ROS 2").
 MAKESPAN_TOL_S = 1.0
 # A chain of 12 realtime processes on 2 cores sometimes falls behind: the world then refuses
-# commands as stale (swarm.staleness) and the swap resolves another way (measured: 24.44 s with
-# 0 stale commands as directly, 25.26 s with 20). Such a run says the machine was busy, not
-# that the chain is wrong: it is run again, once.
+# commands as stale (swarm.staleness; the commands carry the tick they answer through ROS 2, so
+# this is the whole loop's age) and the swap resolves another way (measured: 24.44 s with 0
+# stale commands as directly, 25.26 s with 20; stalls brake a robot for several ticks in a row).
+# Such a run says the machine was busy, not that the chain is wrong: it is run again, once.
 CLEAN_TRIES = 2
 # Per-adapter clocks would put robot 1's trajectory 3 s late; a realtime head-on through ROS 2
 # ended in one of two outcomes whose arrivals differ by up to 0.9 s (measured, v_max nominal).
