@@ -148,7 +148,6 @@ class _RclpyTransport:
                 HistoryPolicy,
                 QoSProfile,
                 ReliabilityPolicy,
-                qos_profile_sensor_data,
             )
             from rclpy.signals import SignalHandlerOptions
             from rclpy.utilities import get_rmw_implementation_identifier
@@ -174,9 +173,13 @@ class _RclpyTransport:
             reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.VOLATILE,
         )
-        best_effort = QoSProfile(
+        # The robot's streams keep only their latest message: the agent acts on its latest
+        # odometry and scan anyway, and a deeper queue behind a starved executor stays full,
+        # which delays every message by the whole queue (docs/decisions.md, "The circle
+        # through ROS 2": ten ticks per queue on a loaded machine).
+        latest = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
-            depth=10,
+            depth=1,
             reliability=ReliabilityPolicy.BEST_EFFORT,
             durability=DurabilityPolicy.VOLATILE,
         )
@@ -187,17 +190,18 @@ class _RclpyTransport:
             LaserScan,
             "scan",
             lambda m: node.on_ros_scan(m, receive_ns=clock.now().nanoseconds),
-            qos_profile_sensor_data,
+            latest,
         )
         self._odom = self._node.create_subscription(
             Odometry,
             "odom",
             lambda m: node.on_ros_odom(m, receive_ns=clock.now().nanoseconds),
-            best_effort,
+            latest,
         )
         self._qos = {
-            "scan": "best_effort keep_last 5 (sensor data)",
-            "odom": "best_effort keep_last 10 (matches reliable and best-effort publishers)",
+            "scan": "best_effort keep_last 1 (the latest)",
+            "odom": "best_effort keep_last 1 (the latest; matches reliable and best-effort "
+            "publishers)",
             "cmd_vel": "reliable keep_last 10",
         }
         self._executor = SingleThreadedExecutor()

@@ -70,7 +70,10 @@ class _Robot:
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pub_odom = node.create_publisher(Odometry, "odom", reliable)
         self.pub_scan = node.create_publisher(LaserScan, "scan", qos_profile_sensor_data)
-        node.create_subscription(TwistStamped, "cmd_vel", self.on_ros_cmd, reliable)
+        # The latest command wins (the world's rule): a deeper queue behind a starved executor
+        # stays full and delays every command by it.
+        latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        node.create_subscription(TwistStamped, "cmd_vel", self.on_ros_cmd, latest)
         self.latest: Odom | None = None  # the world's latest odometry: stamps the commands
         self.lock = threading.Lock()
         self.pub_cmd: Any = None
