@@ -99,8 +99,9 @@ class _RmwZenohTransport:
 
     def send_cmd(self, cmd: Cmd) -> None:
         now_ns = time.time_ns()
+        stamp_ns = mapping.cmd_stamp_ns(cmd, self._mapping, now_ns=now_ns)
         self._cmd.publish(
-            mapping.cmd_to_cdr(cmd, self._mapping, stamp_ns=now_ns), timestamp_ns=now_ns
+            mapping.cmd_to_cdr(cmd, self._mapping, stamp_ns=stamp_ns), timestamp_ns=now_ns
         )
 
     def close(self) -> None:
@@ -147,7 +148,6 @@ class _RclpyTransport:
                 HistoryPolicy,
                 QoSProfile,
                 ReliabilityPolicy,
-                qos_profile_sensor_data,
             )
             from rclpy.signals import SignalHandlerOptions
             from rclpy.utilities import get_rmw_implementation_identifier
@@ -173,9 +173,13 @@ class _RclpyTransport:
             reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.VOLATILE,
         )
-        best_effort = QoSProfile(
+        # The robot's streams keep only their latest message: the agent acts on its latest
+        # odometry and scan anyway, and a deeper queue behind a starved executor stays full,
+        # which delays every message by the whole queue (docs/decisions.md, "The circle
+        # through ROS 2": ten ticks per queue on a loaded machine).
+        latest = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
-            depth=10,
+            depth=1,
             reliability=ReliabilityPolicy.BEST_EFFORT,
             durability=DurabilityPolicy.VOLATILE,
         )
@@ -186,17 +190,18 @@ class _RclpyTransport:
             LaserScan,
             "scan",
             lambda m: node.on_ros_scan(m, receive_ns=clock.now().nanoseconds),
-            qos_profile_sensor_data,
+            latest,
         )
         self._odom = self._node.create_subscription(
             Odometry,
             "odom",
             lambda m: node.on_ros_odom(m, receive_ns=clock.now().nanoseconds),
-            best_effort,
+            latest,
         )
         self._qos = {
-            "scan": "best_effort keep_last 5 (sensor data)",
-            "odom": "best_effort keep_last 10 (matches reliable and best-effort publishers)",
+            "scan": "best_effort keep_last 1 (the latest)",
+            "odom": "best_effort keep_last 1 (the latest; matches reliable and best-effort "
+            "publishers)",
             "cmd_vel": "reliable keep_last 10",
         }
         self._executor = SingleThreadedExecutor()
@@ -212,7 +217,8 @@ class _RclpyTransport:
         )
 
     def send_cmd(self, cmd: Cmd) -> None:
-        stamp_ns = self._node.get_clock().now().nanoseconds
+        now_ns = self._node.get_clock().now().nanoseconds
+        stamp_ns = mapping.cmd_stamp_ns(cmd, self._mapping, now_ns=now_ns)
         self._cmd.publish(
             mapping.cmd_to_ros(cmd, self._mapping, stamp_ns=stamp_ns, types=self._types)
         )

@@ -70,7 +70,10 @@ class _Robot:
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pub_odom = node.create_publisher(Odometry, "odom", reliable)
         self.pub_scan = node.create_publisher(LaserScan, "scan", qos_profile_sensor_data)
-        node.create_subscription(TwistStamped, "cmd_vel", self.on_ros_cmd, reliable)
+        # The latest command wins (the world's rule): a deeper queue behind a starved executor
+        # stays full and delays every command by it.
+        latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        node.create_subscription(TwistStamped, "cmd_vel", self.on_ros_cmd, latest)
         self.latest: Odom | None = None  # the world's latest odometry: stamps the commands
         self.lock = threading.Lock()
         self.pub_cmd: Any = None
@@ -122,9 +125,17 @@ class _Robot:
             latest = self.latest
         if latest is None or self.pub_cmd is None:
             return
+        # Stamped with the tick it answers (hw_adapter.mapping.cmd_stamp_ns), so the world's
+        # staleness rule measures the whole loop, ROS hops included; one stamped later than the
+        # latest odometry (an adapter's own stop, stamped now), or not stamped at all (a hand
+        # driven topic), is the latest's.
+        stamp = msg.header.stamp
+        stamp_s = stamp.sec + stamp.nanosec * 1e-9
+        hz = self.bridge.control_hz
+        tick = latest.tick if stamp_s <= 0.0 else min(round(stamp_s * hz), latest.tick)
         cmd = Cmd(
-            t_s=latest.t_s,
-            tick=latest.tick,
+            t_s=tick / hz,
+            tick=tick,
             v_mps=float(msg.twist.linear.x),
             omega_radps=float(msg.twist.angular.z),
         )
@@ -172,8 +183,10 @@ class Ros2Bridge:
         self._clock_pub.publish(msg)
 
     def _relay_telemetry(self, session: zenoh.Session, agents: Keys) -> None:
-        """The agents' telemetry onto the world's keys of the same robot, with the world's tick
-        of its stamp (an adapter counts its own ticks; the stamps are the sim clock's)."""
+        """The agents' telemetry onto the world's keys of the same robot, with the tick of its
+        stamp: an agent stamps it with the time its command takes effect (its odometry's, one
+        period on), and through this chain most commands reach the world a tick after their
+        odometry's, so the world records it with the tick whose command it explains."""
         pubs = {
             rid: session.declare_publisher(self.keys.telemetry(rid)) for rid in range(self.n_robots)
         }
