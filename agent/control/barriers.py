@@ -248,3 +248,47 @@ def wall_rows(
             )
         )
     return rows
+
+
+def moving_point_row(
+    p: Vec2,
+    heading: Vec2,
+    q: Vec2,
+    *,
+    v_o: Vec2,
+    v_cov: tuple[float, float, float],
+    distance_m: float,
+    gamma_per_s: float,
+    sigmas: float,
+    v_max_mps: float,
+) -> tuple[float, float, float]:
+    """Mode brake's relative-degree-one row for a point ``q`` moving at ``v_o``, for a unicycle
+    at ``p`` that moves along ``heading`` at speed v ∈ [−v_max, v_max]: (a, b, h) of
+    ``a · v ≥ b``.
+
+    h = ‖p − q‖² − D², ḣ = 2 dᵀ (heading v − v_o) with d = p − q; ḣ ≥ −γ h for every obstacle
+    velocity in the ellipse ``sigmas`` standard deviations around ``v_o`` (covariance ``v_cov`` =
+    [σxx, σxy, σyy]): the worst of them adds ``2 · sigmas · √(dᵀ Σ d)`` to the demand, so
+
+        2 dᵀ heading · v ≥ −γ h + 2 dᵀ v_o + 2 · sigmas · √(dᵀ Σ d).
+
+    With v_o = 0 and Σ = 0 it is the static row mode brake has always used. Outside the safe
+    set (h < 0) the demand without the uncertainty term is capped as :func:`recovery_bound`
+    caps it: at most ``RECOVERY_FRACTION`` of what the speed limit allows, never less than
+    ḣ ≥ 0 (the intrusion stops deepening). The uncertainty term is then added as far as the
+    speed limit allows: it never makes a row infeasible that the estimated velocity alone
+    leaves feasible. A row infeasible even so is an obstacle that, as estimated, the robot
+    cannot escape along its heading; the QP reports it.
+    """
+    dx, dy = p[0] - q[0], p[1] - q[1]
+    h = dx * dx + dy * dy - distance_m * distance_m
+    sxx, sxy, syy = v_cov
+    spread = math.sqrt(max(dx * dx * sxx + 2.0 * dx * dy * sxy + dy * dy * syy, 0.0))
+    a = 2.0 * (dx * heading[0] + dy * heading[1])
+    achievable = abs(a) * v_max_mps
+    b_floor = 2.0 * (dx * v_o[0] + dy * v_o[1])
+    b = b_floor - gamma_per_s * h
+    if h < 0.0:
+        b = max(b_floor, min(b, RECOVERY_FRACTION * achievable))
+    b = max(b, min(b + 2.0 * sigmas * spread, achievable))
+    return a, b, h

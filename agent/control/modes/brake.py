@@ -1,5 +1,10 @@
 """Mode ``brake``: the relative-degree-one CBF-QP over u = (v, ω) (lab 2.1) on the closest
-scan point of each angular sector: ḣ ≥ −γ h along the unicycle, h = ‖p − o‖² − D².
+static scan point of each angular sector: ḣ ≥ −γ h along the unicycle, h = ‖p − o‖² − D².
+
+Every cluster of the scan that is not wall is tracked (agent.control.perception.obstacles); a
+moving one gets the velocity-aware row ḣ = 2 (p − o)·(ṗ − ȯ) ≥ −γ h on its closest point,
+moved on with the tracked ȯ between scans, the velocity's uncertainty in the demand
+(agent.control.barriers.moving_point_row; docs/theory/brake.md).
 
 An infeasible solve (an obstacle closing faster than the robot can retreat) gives the speed that
 violates the rows least, without turning — backing away rather than stopping in its path — and
@@ -13,6 +18,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from agent.control.barriers import moving_point_row
+from agent.control.perception.obstacles import (
+    OBSTACLE_PARAMS,
+    MovingObstacle,
+    ObstacleState,
+    update_obstacles,
+)
 from agent.control.pipeline import (
     NO_TURN,
     ROW_ACTIVE_SLACK,
@@ -30,23 +42,31 @@ from agent.control.pipeline import (
 )
 from agent.control.qp import DenseQp
 from agent.control.tracking import clip_to_limits
-from swarm.geometry import scan_points_world
-from swarm.messages import Cmd, Odom, QpStatus, Scan
+from swarm.messages import Cmd, Odom, QpStatus
+
+# Moving obstacles that get a row, the closest first (more are left to their static points'
+# absence: beyond the closest few, a walker is far from being the binding row).
+MOVING_ROWS_MAX = 6
+# A moving obstacle is kept clear of together with where it will be this far ahead: its
+# segment swept along its velocity (docs/theory/brake.md, "Moving obstacles").
+SWEEP_S = 1.5
 
 _EMPTY2 = np.zeros((0, 2))
 
 
 @dataclass(frozen=True)
 class BrakeState(ModeState):
-    """Mode brake's state: the common part and the last scan as world points."""
+    """Mode brake's state: the common part and the obstacle tracks of the scans so far."""
 
-    scan_points_world: np.ndarray = field(default_factory=lambda: _EMPTY2)  # (K, 2)
+    obstacles: ObstacleState = field(default_factory=ObstacleState)
 
-
-def scan_to_world(scan: Scan, odom: Odom) -> np.ndarray:
-    """The returns of ``scan`` as world points, at the scan's pose (the odometry of the same
-    tick)."""
-    return scan_points_world(scan.ranges_m, scan, pose=(odom.x_m, odom.y_m, odom.theta_rad))
+    @property
+    def scan_points_world(self) -> np.ndarray:
+        """(K, 2) the last scan's returns in the world frame, static ones first."""
+        moving = [m.points_world for m in self.obstacles.moving]
+        if not moving:
+            return self.obstacles.static_points_world
+        return np.concatenate([self.obstacles.static_points_world, *moving])
 
 
 def least_violating_speed(rows: list[tuple[float, float]], v_max_mps: float) -> float:
@@ -63,6 +83,52 @@ def least_violating_speed(rows: list[tuple[float, float]], v_max_mps: float) -> 
                 if -v_max_mps < v < v_max_mps:
                     candidates.append(v)
     return max(candidates, key=lambda v: min((a * v - b for a, b in rows), default=0.0))
+
+
+def moving_rows(
+    moving: tuple[MovingObstacle, ...],
+    odom: Odom,
+    *,
+    distance_m: float,
+    gamma_per_s: float,
+    v_max_mps: float,
+    sweep_s: float = SWEEP_S,
+    rows_max: int = MOVING_ROWS_MAX,
+) -> list[tuple[float, float, float]]:
+    """(a, b, h) of ``a · v ≥ b`` for the closest ``rows_max`` moving obstacles: each one's
+    segment moved on at its tracked velocity from its scan to ``odom``'s time and swept along
+    it for ``sweep_s``; the swept set's point closest to the robot (which translates at the
+    obstacle's velocity) gets the row of :func:`~agent.control.barriers.moving_point_row`."""
+    p = np.array([odom.x_m, odom.y_m])
+    p_xy = (odom.x_m, odom.y_m)
+    heading = (math.cos(odom.theta_rad), math.sin(odom.theta_rad))
+    found = []
+    for m in moving:
+        v_o = np.array(m.v_mps)
+        pts = m.points_world + v_o * max(odom.t_s - m.t_s, 0.0)
+        speed2 = float(v_o @ v_o)
+        # Each point's sweep is the segment [q, q + v_o·sweep_s]: its point closest to p.
+        ahead = np.clip((p - pts) @ v_o / speed2, 0.0, sweep_s) if speed2 > 0.0 else 0.0
+        swept = pts + np.multiply.outer(ahead, v_o) if speed2 > 0.0 else pts
+        rel = swept - p
+        d2 = np.einsum("ki,ki->k", rel, rel)
+        i = int(np.argmin(d2))
+        found.append((float(d2[i]), (float(swept[i, 0]), float(swept[i, 1])), m))
+    found.sort(key=lambda item: item[0])
+    return [
+        moving_point_row(
+            p_xy,
+            heading,
+            q,
+            v_o=m.v_mps,
+            v_cov=m.v_cov,
+            distance_m=distance_m,
+            gamma_per_s=gamma_per_s,
+            sigmas=OBSTACLE_PARAMS.moving_sigmas,
+            v_max_mps=v_max_mps,
+        )
+        for _, q, m in found[:rows_max]
+    ]
 
 
 def sector_closest(pts_world: np.ndarray, odom: Odom, n_sectors: int) -> np.ndarray:
@@ -83,7 +149,9 @@ def sector_closest(pts_world: np.ndarray, odom: Odom, n_sectors: int) -> np.ndar
 class BrakeMode:
     def __init__(self, setup: ControlSetup) -> None:
         self.setup = setup
-        self.qp = DenseQp(n_rows=2 + setup.config.brake_sectors, plugin=setup.qp_plugin)
+        self.qp = DenseQp(
+            n_rows=2 + setup.config.brake_sectors + MOVING_ROWS_MAX, plugin=setup.qp_plugin
+        )
 
     def initial_state(self) -> BrakeState:
         return BrakeState()
@@ -94,8 +162,9 @@ class BrakeMode:
         dt = period(setup, state, odom)
         holding = goal_hold(setup, state, odom)
         z_track = held_input(setup, odom, dt) if holding else nominal_input(setup, odom, dt)
-        # Only brake reads the scan as world points; vision folds it into its own tracks.
-        points = state.scan_points_world if obs.scan is None else scan_to_world(obs.scan, odom)
+        obstacles = state.obstacles
+        if obs.scan is not None:
+            obstacles = update_obstacles(obstacles, obs.scan, odom, setup.perception)
         theta, v = odom.theta_rad, odom.v_mps
         z = clip_to_limits(z_track, theta_rad=theta, v_mps=v, dt_s=dt, limits=rob.limits)
         hint = NO_TURN if holding else z_track
@@ -105,11 +174,20 @@ class BrakeMode:
         c, s = math.cos(theta), math.sin(theta)
         dist2 = (rob.radius_m + rob.safety_margin_m) ** 2
         barrier = []
-        for ox, oy in sector_closest(points, odom, cfg.brake_sectors).tolist():
+        static = obstacles.static_points_world
+        for ox, oy in sector_closest(static, odom, cfg.brake_sectors).tolist():
             dx, dy = odom.x_m - ox, odom.y_m - oy
             h = dx * dx + dy * dy - dist2
             # ḣ = 2 dᵀ (cos θ, sin θ) v for a static point: the row is linear in v only.
             barrier.append((2.0 * (dx * c + dy * s), 0.0, -cfg.brake_gamma_per_s * h, h))
+        for a_v, b, h in moving_rows(
+            obstacles.moving,
+            odom,
+            distance_m=rob.radius_m + rob.safety_margin_m,
+            gamma_per_s=cfg.brake_gamma_per_s,
+            v_max_mps=v_max,
+        ):
+            barrier.append((a_v, 0.0, b, h))
         qp.set_rows(
             [(1.0, 0.0, -v_max, v_max), (0.0, 1.0, -w_max, w_max)]
             + [(a0, a1, b, math.inf) for a0, a1, b, _ in barrier]
@@ -134,7 +212,7 @@ class BrakeMode:
             z_applied=z_applied,
             qp_failures=failures,
             t_s=odom.t_s,
-            scan_points_world=points,
+            obstacles=obstacles,
             holding=holding,
         )
         return make_cmd(odom, v_cmd, w_cmd), new_state, diag

@@ -67,7 +67,7 @@ from agent.control.perception.types import (
     ScanRejected,
     Track,
     build,
-    make_tracks,
+    next_state,
     stacks,
 )
 from swarm.config.perception import PerceptionConfig
@@ -78,6 +78,7 @@ __all__ = [
     "PerceptionState",
     "ScanRejected",
     "Track",
+    "freeze",
     "initial_state",
     "predict_discs",
     "scan_to_points_body",
@@ -144,7 +145,7 @@ def _update_kernel(  # noqa: PLR0917 (a kernel: positional by necessity)
     beams = BeamTable(valid_ranges(raw, range_min_m, range_max_m), *beam_args)
     xy, r, beam, starts, ends = segment_kernel(beams, seg_params)
     centers, covs, rng, seg, n_c = detect_kernel(xy, r, beam, starts, ends, beams, seg_params, pose)
-    X, P, meta, last_seen, overflow, associated, n_new, dropped = filter_kernel(
+    X, P, meta, last_seen, overflow, associated, n_new, dropped, _ = filter_kernel(
         tracks, t_s, dt, centers, covs, rng, track_params
     )
     # Static points: every return outside the accepted robot segments (those of detections that
@@ -191,7 +192,7 @@ def update(
         seg_args,
         track_args,
     )
-    new_state = _next_state(state, t_s, tracks=(X, P, meta, last_seen), static_world=static_world)
+    new_state = next_state(state, t_s, tracks=(X, P, meta, last_seen), static_world=static_world)
     n_c, returns, segments, detections, associated, new, dropped, overflow = counts
     diag = build(
         PerceptionDiag,
@@ -225,43 +226,6 @@ def _checked_stamp(state: PerceptionState, scan: Scan, odom: Odom) -> float:
     ):
         raise ScanRejected("Odom: non-finite pose")
     return t_s
-
-
-def _next_state(
-    state: PerceptionState,
-    t_s: float,
-    *,
-    tracks: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    static_world: np.ndarray,
-) -> PerceptionState:
-    """The state after a scan at ``t_s`` from the kernel's tracks (X, P, meta, last seen; see
-    :func:`_update_kernel`); new tracks get the next ids."""
-    X, P, meta, last_seen = tracks
-    freeze(X)  # the tracks hold read-only views
-    freeze(P)
-    freeze(last_seen)
-    src, hits, misses = meta.tolist()
-    old = state.tracks
-    next_id = state.next_id
-    ids: list[int] = []
-    for s in src:
-        if s >= 0:
-            ids.append(old[s].id)
-        else:
-            ids.append(next_id)
-            next_id += 1
-    out = make_tracks(ids, X, P, last_seen=last_seen.tolist(), hits=hits, misses=misses)
-    # The tracks hold row views of the stacks; meta[1:] is [hits, misses].
-    return build(
-        PerceptionState,
-        {
-            "tracks": tuple(out),
-            "next_id": next_id,
-            "last_t_s": t_s,
-            "static_points_world": freeze(static_world),
-            "_stacked": (X, P, last_seen, freeze(meta)[1:]),
-        },
-    )
 
 
 def predict_discs(

@@ -171,12 +171,13 @@ def filter_kernel(  # noqa: PLR0917 (a kernel: positional by necessity)
     det_cov: np.ndarray,
     det_range: np.ndarray,
     params: TrackingParams,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int, int]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int, int, np.ndarray]:
     """Predict, associate, update, delete, create (see the package docstring).
 
     ``tracks`` = (X (T, 6), P (T, 6, 6), last seen (T,), [hits, misses] (2, T)). Returns the
     new tracks (kept old ones in order, then new ones) as (X, P, (3, M) [old index or −1 for a
-    new track, hits, misses], last seen, overflowing detections, associated, new, dropped).
+    new track, hits, misses], last seen, overflowing detections, associated, new, dropped,
+    (M,) the detection each new track holds, −1 where it coasted).
     """
     X0, P0, last_seen0, counts0 = tracks
     max_coast = params.max_coast_s
@@ -211,6 +212,7 @@ def filter_kernel(  # noqa: PLR0917 (a kernel: positional by necessity)
     Po = np.zeros((m, 6, 6))
     meta = np.empty((3, m), np.int64)
     last_o = np.empty(m)
+    det_of = np.full(m, -1, np.int64)
     k = 0
     for t in range(n_t):
         if keep[t]:
@@ -221,6 +223,7 @@ def filter_kernel(  # noqa: PLR0917 (a kernel: positional by necessity)
             meta[1, k] = counts0[0, t] + 1 if seen else counts0[0, t]
             meta[2, k] = 0 if seen else counts0[1, t] + 1
             last_o[k] = t_s if seen else last_seen0[t]
+            det_of[k] = track_det[t]
             k += 1
     for j in free[:n_new]:  # new tracks start at rest
         Xo[k, 0] = det[j, 0]
@@ -232,8 +235,10 @@ def filter_kernel(  # noqa: PLR0917 (a kernel: positional by necessity)
         meta[1, k] = 1
         meta[2, k] = 0
         last_o[k] = t_s
+        det_of[k] = j
         k += 1
-    return Xo, Po, meta, last_o, free[n_new:].copy(), n_d - free.size, n_new, dropped
+    overflow = free[n_new:].copy()
+    return Xo, Po, meta, last_o, overflow, n_d - free.size, n_new, dropped, det_of
 
 
 @JIT

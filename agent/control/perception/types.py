@@ -133,3 +133,40 @@ def make_tracks(
         )
         out.append(tr)
     return out
+
+
+def next_state(
+    state: PerceptionState,
+    t_s: float,
+    *,
+    tracks: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    static_world: np.ndarray,
+) -> PerceptionState:
+    """The state after a scan at ``t_s`` from the kernel's tracks (X, P, meta, last seen; see
+    :func:`agent.control.perception.tracking.filter_kernel`); new tracks get the next ids."""
+    X, P, meta, last_seen = tracks
+    freeze(X)  # the tracks hold read-only views
+    freeze(P)
+    freeze(last_seen)
+    src, hits, misses = meta.tolist()
+    old = state.tracks
+    next_id = state.next_id
+    ids: list[int] = []
+    for s in src:
+        if s >= 0:
+            ids.append(old[s].id)
+        else:
+            ids.append(next_id)
+            next_id += 1
+    out = make_tracks(ids, X, P, last_seen=last_seen.tolist(), hits=hits, misses=misses)
+    # The tracks hold row views of the stacks; meta[1:] is [hits, misses].
+    return build(
+        PerceptionState,
+        {
+            "tracks": tuple(out),
+            "next_id": next_id,
+            "last_t_s": t_s,
+            "static_points_world": freeze(static_world),
+            "_stacked": (X, P, last_seen, freeze(meta)[1:]),
+        },
+    )

@@ -22,6 +22,7 @@ from swarm.app.bench.robustness import MODES as ROBUSTNESS_MODES
 from swarm.app.bench.robustness import bench_robustness
 from swarm.app.bench.scenarios import LAYOUTS
 from swarm.app.bench.targets import judge, target
+from swarm.app.bench.walkers import DIRECTIONS, OFFSETS_S, RADII_M, SPEEDS_MPS, bench_walkers
 from swarm.app.bench.world import bench_world
 from swarm.args import (
     Number,
@@ -90,6 +91,14 @@ RUNNERS: dict[str, Runner] = {
         quick=a.quick,
         only=a.only,
         control=a.control,
+        on_progress=say,
+    ),
+    "walkers": lambda a, say: bench_walkers(
+        directions=tuple(a.directions),
+        speeds_mps=tuple(a.speeds),
+        radii_m=tuple(a.radii),
+        offsets_s=tuple(a.offsets),
+        jobs=a.jobs,
         on_progress=say,
     ),
     "robustness": lambda a, say: bench_robustness(
@@ -173,6 +182,18 @@ def add_bench_arguments(bench: argparse.ArgumentParser) -> None:
     qua.add_argument(
         "--only", nargs="+", default=None, metavar="LABEL", help="run only these suite entries"
     )
+    wlk = sub("walkers", "a walker crossing a mode-brake robot's path from 8 directions")
+    wlk.add_argument("--directions", nargs="+", choices=list(DIRECTIONS), default=list(DIRECTIONS))
+    wlk.add_argument("--speeds", type=positive_float, nargs="+", default=list(SPEEDS_MPS))
+    wlk.add_argument("--radii", type=positive_float, nargs="+", default=list(RADII_M))
+    wlk.add_argument(
+        "--offsets",
+        type=float,
+        nargs="+",
+        default=list(OFFSETS_S),
+        help="s the walker reaches the meeting point after the robot would (early < 0 < late)",
+    )
+    wlk.add_argument("--jobs", type=positive_int, default=2, help="worker processes")
     rob = sub("robustness", "collision-free envelope under latency, localization error, lag")
     rob.add_argument("--modes", nargs="+", default=list(ROBUSTNESS_MODES))
     rob.add_argument("--quick", action="store_true", help="fewer points and scenarios (CI)")

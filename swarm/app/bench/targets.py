@@ -138,6 +138,18 @@ TARGETS: dict[str, tuple[Target, ...]] = {
             0,
         ),
     ),
+    # Issue 21: a walker crossing a mode-brake robot's path from 8 directions, no contact at
+    # 0.15 m/s and below (swarm.app.bench.walkers).
+    "walkers": (
+        Target("walkers_cases_min", "cases at ≤ 0.15 m/s", "cases_at_target", ">=", 1),
+        Target(
+            "walkers_contacts_at_target",
+            "contacts with a walker at ≤ 0.15 m/s",
+            "contacts_at_target",
+            "==",
+            0,
+        ),
+    ),
     # Issue 21: mode state's collision-free envelope reaches these (optional: --modes may
     # leave state out, --quick sweeps fewer values).
     "robustness": (

@@ -1,0 +1,250 @@
+"""Tracks of every obstacle in the scan that is not wall, whatever its size (issue 21).
+
+Per scan: the returns are cut into segments as mode vision cuts them
+(:func:`~agent.control.perception.segmentation.segment_kernel`); a segment wider than
+``wall_half_width_m`` is wall and stays static points. Every other segment is one detection:
+its centroid, pushed away from the sensor by ``π/4`` of its half-width (the centroid of the
+visible half of a disc seen from afar lies ``πr/4`` in front of its centre, so a viewpoint that
+changes does not read as motion), with a position standard deviation of ``meas_std_m +
+meas_std_per_width·half-width`` (the shape of a partly seen body, not the range noise,
+dominates). The detections go through mode vision's filter
+(:func:`~agent.control.perception.tracking.filter_kernel`: constant acceleration, gated greedy
+nearest neighbour, born on every unmatched detection at rest, dropped when unseen for
+``max_coast_s`` or a one-scan phantom).
+
+A track is **moving** when it was seen on this scan, on at least ``min_hits`` scans, and its
+speed exceeds both ``static_speed_mps`` and ``moving_sigmas`` standard deviations of the speed
+along its own direction (once moving, it stays so while faster than ``static_speed_mps``:
+no flicker at the threshold). A moving track hands its segment's points, velocity, velocity
+covariance and acceleration to the controller (:class:`MovingObstacle`); every other return is a
+static point, as cheap as before. Pure code, no I/O, no clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from agent.control.perception.kernel import freeze
+from agent.control.perception.scan import beam_trig, checked
+from agent.control.perception.segmentation import (
+    BeamTable,
+    segment_kernel,
+    segmentation_params,
+    valid_ranges,
+)
+from agent.control.perception.tracking import filter_kernel, tracking_params
+from agent.control.perception.types import (
+    EMPTY_POINTS,
+    PerceptionState,
+    ScanRejected,
+    build,
+    next_state,
+    stacks,
+)
+from swarm.config.perception import PerceptionConfig
+from swarm.messages import Odom, Scan
+
+# The centroid of a half-disc's rim sampled evenly across its chord lies π/4 of the radius in
+# front of the centre (the mean of √(r² − y²) over y uniform in [−r, r]).
+_RIM_CENTROID_DEPTH = math.pi / 4.0
+
+
+class ObstacleParams(NamedTuple):
+    """How segments become obstacle tracks and when a track counts as moving."""
+
+    wall_half_width_m: float = 0.6  # a segment wider than 2× this is wall, never tracked (m)
+    meas_std_m: float = 0.02  # detection position std, fixed part (m)
+    meas_std_per_width: float = 0.05  # … plus this × the segment's half-width
+    static_speed_mps: float = 0.05  # slower than this is static whatever the covariance says
+    moving_sigmas: float = 2.0  # the speed must exceed this many of its standard deviations
+    min_hits: int = 3  # scans a track needs before it may count as moving
+    # White-jerk intensity of the obstacle filter (m/s²/√s): people and carts change velocity
+    # slowly; mode vision's 0.2 (for robots) leaves a walker's speed σ near 0.07 m/s, too
+    # wide to tell 0.1 m/s from rest.
+    accel_noise_mps2: float = 0.05
+
+
+OBSTACLE_PARAMS = ObstacleParams()
+
+
+class MovingObstacle(NamedTuple):
+    """One moving track at the time of its scan, world frame."""
+
+    track_id: int
+    points_world: np.ndarray  # (n, 2) its segment's returns (m)
+    v_mps: tuple[float, float]  # estimated velocity
+    v_cov: tuple[float, float, float]  # its covariance [σxx, σxy, σyy] (m²/s²)
+    a_mps2: tuple[float, float]  # estimated acceleration
+    center_m: tuple[float, float]  # estimated centre
+    half_width_m: float  # half the segment's width: the radius of a disc that covers it
+    t_s: float  # the scan's stamp
+
+
+@dataclass(frozen=True)
+class ObstacleState:
+    """The obstacle tracks (as mode vision's robot tracks), their half-widths, and what the
+    controller reads: the static points and the moving obstacles of the last scan."""
+
+    tracking: PerceptionState = field(
+        default_factory=lambda: PerceptionState((), 0, None, EMPTY_POINTS)
+    )
+    half_widths_m: tuple[float, ...] = ()  # per track, of its last detection
+    moving: tuple[MovingObstacle, ...] = ()
+    rejected_scans: int = 0  # scans refused (ScanRejected): the state was kept
+
+    @property
+    def static_points_world(self) -> np.ndarray:
+        return self.tracking.static_points_world
+
+    @property
+    def moving_ids(self) -> frozenset[int]:
+        return frozenset(m.track_id for m in self.moving) if self.moving else _NO_IDS
+
+
+def update_obstacles(
+    state: ObstacleState,
+    scan: Scan,
+    odom: Odom,
+    config: PerceptionConfig,
+    params: ObstacleParams = OBSTACLE_PARAMS,
+) -> ObstacleState:
+    """Fold one scan (with the odometry of the same tick) into the obstacle tracks (see the
+    module docstring). A scan that :func:`~agent.control.perception.scan.checked` refuses,
+    or that is not later than the previous one, keeps the state and counts it."""
+    try:
+        raw, inc_signed, rmin, rmax = checked(scan)
+        t_s = float(scan.t_s)
+        last = state.tracking.last_t_s
+        if not math.isfinite(t_s) or (last is not None and not t_s > last):
+            raise ScanRejected(f"Scan.t_s: {t_s} is not after the previous scan ({last})")
+    except (ScanRejected, TypeError, ValueError):
+        return _replace(state, rejected_scans=state.rejected_scans + 1)
+    _, cos, sin = beam_trig(raw.size, float(scan.angle_min_rad), inc_signed)
+    inc = abs(inc_signed)
+    circular = raw.size * inc >= 2.0 * math.pi - 0.5 * inc
+    beams = BeamTable(valid_ranges(raw, rmin, rmax), cos, sin, circular, inc, rmin, rmax)
+    xy, _, _, starts, ends = segment_kernel(beams, segmentation_params(config))
+    c, s = math.cos(odom.theta_rad), math.sin(odom.theta_rad)
+    sensor = np.array([odom.x_m, odom.y_m])
+    world = np.empty((xy.shape[1], 2))
+    world[:, 0] = c * xy[0] - s * xy[1] + sensor[0]
+    world[:, 1] = s * xy[0] + c * xy[1] + sensor[1]
+    seg_of_det, det, det_cov, det_range, det_hw = _detections(world, starts, ends, sensor, params)
+    dt = 0.0 if state.tracking.last_t_s is None else t_s - state.tracking.last_t_s
+    track_params = tracking_params(config)._replace(jerk_psd=params.accel_noise_mps2**2)
+    X, P, meta, last_seen, _, _, _, _, det_of = filter_kernel(
+        stacks(state.tracking), t_s, dt, det, det_cov, det_range, track_params
+    )
+    old_hw = state.half_widths_m
+    hw = [
+        det_hw[j] if j >= 0 else (old_hw[src] if src >= 0 else 0.0)
+        for j, src in zip(det_of.tolist(), meta[0].tolist(), strict=True)
+    ]
+    moving_mask = np.zeros(world.shape[0], np.bool_)
+    tracking = next_state(
+        state.tracking, t_s, tracks=(X, P, meta, last_seen), static_world=EMPTY_POINTS
+    )
+    moving: list[MovingObstacle] = []
+    for k, tr in enumerate(tracking.tracks):
+        j = int(det_of[k])
+        was = tr.id in state.moving_ids
+        if j < 0 or not is_moving(
+            tr.x_world, tr.cov_world, hits=tr.hits, was_moving=was, params=params
+        ):
+            continue
+        seg = seg_of_det[j]
+        lo, hi = int(starts[seg]), int(ends[seg]) + 1
+        moving_mask[lo:hi] = True
+        x, p = tr.x_world, tr.cov_world
+        moving.append(
+            MovingObstacle(
+                track_id=tr.id,
+                points_world=freeze(world[lo:hi].copy()),
+                v_mps=(float(x[2]), float(x[3])),
+                v_cov=(float(p[2, 2]), float(p[2, 3]), float(p[3, 3])),
+                a_mps2=(float(x[4]), float(x[5])),
+                center_m=(float(x[0]), float(x[1])),
+                half_width_m=float(hw[k]),
+                t_s=t_s,
+            )
+        )
+    static = freeze(world[~moving_mask]) if moving else freeze(world)
+    tracking = _with_static(tracking, static)
+    return ObstacleState(tracking, tuple(hw), tuple(moving), state.rejected_scans)
+
+
+_NO_IDS: frozenset[int] = frozenset()
+
+
+def is_moving(
+    x_world: np.ndarray,
+    cov_world: np.ndarray,
+    *,
+    hits: int,
+    was_moving: bool,
+    params: ObstacleParams,
+) -> bool:
+    """The rule of the module docstring on one track's state [p, v, a] and covariance; a track
+    moving on the previous scan stays moving while faster than ``static_speed_mps``."""
+    vx, vy = float(x_world[2]), float(x_world[3])
+    speed = math.hypot(vx, vy)
+    if hits < params.min_hits or speed <= params.static_speed_mps:
+        return False
+    if was_moving:
+        return True
+    ux, uy = vx / speed, vy / speed
+    var_along = (
+        ux * ux * cov_world[2, 2] + 2.0 * ux * uy * cov_world[2, 3] + uy * uy * cov_world[3, 3]
+    )
+    return speed > params.moving_sigmas * math.sqrt(max(float(var_along), 0.0))
+
+
+def _detections(
+    world: np.ndarray,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    sensor: np.ndarray,
+    params: ObstacleParams,
+) -> tuple[list[int], np.ndarray, np.ndarray, np.ndarray, list[float]]:
+    """(segment of each detection, centres (D, 2), covariances (D, 2, 2), ranges (D,),
+    half-widths) of the segments that are not wall (see the module docstring)."""
+    segs: list[int] = []
+    centres: list[tuple[float, float]] = []
+    stds: list[float] = []
+    ranges: list[float] = []
+    widths: list[float] = []
+    for seg, (lo, hi) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True)):
+        pts = world[lo : hi + 1]
+        span = pts.max(axis=0) - pts.min(axis=0)
+        half_width = 0.5 * math.hypot(float(span[0]), float(span[1]))
+        if half_width > params.wall_half_width_m:
+            continue
+        mean = pts.mean(axis=0)
+        ray = mean - sensor
+        dist = math.hypot(float(ray[0]), float(ray[1]))
+        push = _RIM_CENTROID_DEPTH * half_width / dist if dist > 0.0 else 0.0
+        centres.append((float(mean[0] + push * ray[0]), float(mean[1] + push * ray[1])))
+        stds.append(params.meas_std_m + params.meas_std_per_width * half_width)
+        ranges.append(dist)
+        widths.append(half_width)
+        segs.append(seg)
+    n = len(segs)
+    det = np.array(centres, dtype=np.float64).reshape(n, 2)
+    cov = np.zeros((n, 2, 2))
+    var = np.square(np.array(stds, dtype=np.float64))
+    cov[:, 0, 0] = var
+    cov[:, 1, 1] = var
+    return segs, det, cov, np.array(ranges, dtype=np.float64), widths
+
+
+def _with_static(tracking: PerceptionState, static: np.ndarray) -> PerceptionState:
+    """``tracking`` with its static points replaced (its stacks kept)."""
+    return build(PerceptionState, {**tracking.__dict__, "static_points_world": static})
+
+
+def _replace(state: ObstacleState, *, rejected_scans: int) -> ObstacleState:
+    return ObstacleState(state.tracking, state.half_widths_m, state.moving, rejected_scans)
