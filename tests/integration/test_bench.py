@@ -133,6 +133,29 @@ def test_bench_robustness_sweeps_one_setting_at_a_time(tmp_path: Path) -> None:
     }
 
 
+def test_bench_walkers_one_case_from_the_command_line(tmp_path: Path) -> None:
+    """One walker case (left, 0.15 m/s, r = 0.2 m, on time): its row, the per-direction
+    summary and the no-contact target judged on it."""
+    r = bench(
+        tmp_path,
+        "walkers",
+        "--directions",
+        "left",
+        "--speeds",
+        "0.15",
+        "--radii",
+        "0.2",
+        "--offsets",
+        "0",
+        "--jobs",
+        "1",
+    )
+    (row,) = r["rows"]
+    assert row["case"] == "left-v0.15-r0.2-dt+0" and row["contacts"] == 0
+    assert r["directions"]["left"]["min_clearance_m_at_target"] == row["min_clearance_m"] > 0.0
+    assert r["contacts_at_target"] == 0 and r["met"] is True
+
+
 def refused(*args: str) -> str:
     """``swarm bench ARGS`` must exit 2 (bad input, nothing run); returns its stderr."""
     r = subprocess.run(
@@ -155,6 +178,7 @@ def test_bench_makespan_rejects_bad_input() -> None:
 def test_bench_quality_rejects_an_unknown_entry() -> None:
     assert "nope" in refused("quality", "--only", "nope")
     assert "nope" in refused("robustness", "--only", "nope")
+    assert "nope" in refused("walkers", "--directions", "nope")
 
 
 def test_bench_load_e2e_and_scale_over_zenoh(tmp_path: Path) -> None:
