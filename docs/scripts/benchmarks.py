@@ -52,6 +52,7 @@ RUNS: dict[str, list[str]] = {
     "makespan": ["makespan", "--seeds", "96"],
     "crowded": ["crowded", "--modes", "state"],
     "crowded-vision": ["crowded", "--modes", "vision"],
+    "walkers": ["walkers", "--offsets", "0"],  # its section: docs/bench/notes/walkers.md
 }
 
 
