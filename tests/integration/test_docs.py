@@ -470,8 +470,9 @@ def test_exact_face_offs_without_keep_right(
 def test_braking_cbf_holds_a_moving_obstacle_off_as_the_steady_state_predicts(
     ex: ModuleType, tmp_path: Path
 ) -> None:
-    """brake.md: an obstacle closing at v_o pushes the robot back to d² − D² = −2 d v_o / γ at
-    the closest; the robot never comes closer than that (to the scan's 1 cm noise)."""
+    """brake.md: a static-point row lets an obstacle closing at v_o push the robot back to
+    d² − D² = −2 d v_o / γ (the formula on the page); tracked as moving (issue 21) the
+    pedestrian of brake_approach is held outside the margin instead."""
     scenario, record, s = ex.run_scenario("brake_approach", tmp_path)
     obstacle = scenario.obstacles[0]
     v_o, gamma = obstacle.speed_mps, scenario.control.brake_gamma_per_s
@@ -483,7 +484,7 @@ def test_braking_cbf_holds_a_moving_obstacle_off_as_the_steady_state_predicts(
         np.linalg.norm(record.pose[:, 0, :2] - record.obstacles[:, 0, :], axis=1)
         - obstacle.radius_m
     )
-    assert d_ss - 0.01 <= surface.min() < dist  # pushed inside the margin, not beyond d_ss
+    assert dist <= surface.min() < dist + 0.05  # outside the margin, and 0.226 m on the page
     assert s["obstacle_contacts"] == 0
 
 
