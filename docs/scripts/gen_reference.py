@@ -1069,6 +1069,7 @@ SOURCE_FILES = (
     "agent/control/modes/robotarium.py",
     "agent/control/modes/orca.py",
     "agent/control/perception/__init__.py",
+    "agent/control/perception/obstacles.py",
     "agent/control/perception/segmentation.py",
     "agent/control/perception/tracking.py",
     "agent/control/perception/types.py",

@@ -12,14 +12,18 @@ violation.
 from __future__ import annotations
 
 import math
-import multiprocessing
 import tempfile
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from swarm.app.bench.quality import all_home, checked_control, quality_row, with_control
+from swarm.app.bench.quality import (
+    all_home,
+    checked_control,
+    pooled_rows,
+    quality_row,
+    with_control,
+)
 from swarm.app.bench.scenarios import case_label, crowded_table, min_radius_m
 from swarm.scenario import parse_scenario
 
@@ -67,6 +71,16 @@ def case_passed(row: dict[str, Any]) -> bool:
     )
 
 
+def _line(row: dict[str, Any]) -> str:
+    return (
+        f"{row['scenario']:16s} {row['mode']:8s} "
+        f"{'pass' if row['passed'] else 'FAIL'} reached {row['reached']}/"
+        f"{row['robots']} deadlocks {row['deadlocks']} collisions "
+        f"{row['collisions']} limit violations {row['limit_violations']} "
+        f"makespan {row['makespan_s']} min separation {row['min_separation_m']:.3f}"
+    )
+
+
 def bench_crowded(
     *,
     sizes: Sequence[int] = tuple(range(2, 21)),
@@ -88,18 +102,7 @@ def bench_crowded(
     control = checked_control(control)
     cases = crowded_cases(sizes, max_radius_m=max_radius_m, step_m=step_m)
     work = [(n, r, mode, control) for mode in modes for n, r in cases]
-    rows: list[dict[str, Any]] = []
-    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        for row in pool.map(_case_row, work):
-            rows.append(row)
-            if on_progress is not None:
-                on_progress(
-                    f"{row['scenario']:16s} {row['mode']:8s} "
-                    f"{'pass' if row['passed'] else 'FAIL'} reached {row['reached']}/"
-                    f"{row['robots']} deadlocks {row['deadlocks']} collisions "
-                    f"{row['collisions']} limit violations {row['limit_violations']} "
-                    f"makespan {row['makespan_s']} min separation {row['min_separation_m']:.3f}"
-                )
+    rows = pooled_rows(_case_row, work, jobs=jobs, line=_line, on_progress=on_progress)
     per_mode: dict[str, dict[str, Any]] = {
         mode: {
             "cases": sum(1 for r in rows if r["mode"] == mode),

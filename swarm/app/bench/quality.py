@@ -4,9 +4,11 @@ summarized as the run summary does (collisions, separation, deadlocks, makespan)
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -169,3 +171,23 @@ def quality_verdict(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "scenarios_compared_with_robotarium": compared,
         "state_slower_than_robotarium_on": slower,
     }
+
+
+def pooled_rows(
+    worker: Callable[[Any], dict[str, Any]],
+    work: Iterable[Any],
+    *,
+    jobs: int,
+    line: Callable[[dict[str, Any]], str],
+    on_progress: Callable[[str], None] | None = None,
+) -> list[dict[str, Any]]:
+    """``worker`` on every item of ``work`` in ``jobs`` spawned processes, the rows in the
+    order of ``work`` (lockstep runs: the result does not depend on ``jobs``); each row is
+    reported as ``line(row)`` as it arrives."""
+    rows: list[dict[str, Any]] = []
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        for row in pool.map(worker, work):
+            rows.append(row)
+            if on_progress is not None:
+                on_progress(line(row))
+    return rows

@@ -18,16 +18,14 @@ clearance, whether the robot reached its goal, and QP failures.
 from __future__ import annotations
 
 import math
-import multiprocessing
 import tempfile
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from swarm.app.bench.quality import quality_row
+from swarm.app.bench.quality import pooled_rows, quality_row
 from swarm.app.runner import run_inprocess
 from swarm.record import read_record
 from swarm.scenario import parse_scenario
@@ -142,6 +140,14 @@ def _case_row(job: tuple[str, float, float, float, float]) -> dict[str, Any]:
     }
 
 
+def _line(row: dict[str, Any]) -> str:
+    return (
+        f"{row['case']:30s} contacts {row['contacts']} min clearance "
+        f"{row['min_clearance_m']:+.3f} m reached {row['reached']} "
+        f"qp failures {row['qp_failures']}"
+    )
+
+
 def bench_walkers(
     *,
     directions: Sequence[str] = tuple(DIRECTIONS),
@@ -173,16 +179,7 @@ def bench_walkers(
         for o in offsets_s
         for d in directions
     ]
-    rows: list[dict[str, Any]] = []
-    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        for row in pool.map(_case_row, work):
-            rows.append(row)
-            if on_progress is not None:
-                on_progress(
-                    f"{row['case']:30s} contacts {row['contacts']} min clearance "
-                    f"{row['min_clearance_m']:+.3f} m reached {row['reached']} "
-                    f"qp failures {row['qp_failures']}"
-                )
+    rows = pooled_rows(_case_row, work, jobs=jobs, line=_line, on_progress=on_progress)
     slow = [r for r in rows if r["speed_mps"] <= TARGET_SPEED_MPS + 1e-9]
     per_direction = {
         d: {
