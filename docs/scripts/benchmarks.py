@@ -52,7 +52,9 @@ RUNS: dict[str, list[str]] = {
     "makespan": ["makespan", "--seeds", "96"],
     "crowded": ["crowded", "--modes", "state"],
     "crowded-vision": ["crowded", "--modes", "vision"],
-    "walkers": ["walkers", "--offsets", "0"],  # its section: docs/bench/notes/walkers.md
+    # Their section: docs/bench/notes/walkers.md (a plain `swarm bench walkers` runs both).
+    "walkers": ["walkers", "--offsets", "0"],
+    "walkers-offsets": ["walkers", "--offsets", "-2", "2", "--speeds", "0.15", "0.1"],
 }
 
 
