@@ -84,6 +84,7 @@ nav:
       - Actuator limits and the QP: theory/limits.md
       - Vision pipeline: theory/vision.md
       - Braking CBF on hardware: theory/brake.md
+      - Robust margins (latency, localization error): theory/robust.md
       - Spatial interest (who hears whom): theory/interest.md
   - Guides:
       - Run a scenario, read its report: guides/run.md

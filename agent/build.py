@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from agent.control.actuation import ActuationModel
 from agent.control.controller import Controller, RobotModel
+from agent.control.pipeline import robust_margin_m
 from agent.control.tracking import Limits
 from agent.control.trajectory import plan_point_to_point
 from swarm.actuation import wheel_model
+from swarm.modes import mode_spec
 from swarm.scenario import Scenario
 
 
@@ -27,15 +29,10 @@ def build_controller(
         accel_fraction=cfg.accel_fraction,
         t0_s=t0_s,
     )
-    robot = RobotModel(
-        robot_id=robot_id,
-        radius_m=r.radius_m,
-        safety_margin_m=r.safety_margin_m,
-        limits=Limits(
-            v_max_mps=r.v_max_mps,
-            omega_max_radps=r.omega_max_radps,
-            accel_max_mps2=r.accel_max_mps2,
-        ),
+    limits = Limits(
+        v_max_mps=r.v_max_mps,
+        omega_max_radps=r.omega_max_radps,
+        accel_max_mps2=r.accel_max_mps2,
     )
     arena = scenario.arena
     realism, dt_s = scenario.realism, 1.0 / scenario.timing.control_hz
@@ -43,6 +40,22 @@ def build_controller(
     if cfg.compensate_actuation and not realism.actuation_ideal:
         wheels = wheel_model(realism, v_max_mps=r.v_max_mps, omega_max_radps=r.omega_max_radps)
         actuation = ActuationModel(latency_s=realism.cmd_latency_s, dt_s=dt_s, wheels=wheels)
+    robust = 0.0
+    if cfg.robust_margins and not realism.is_ideal:
+        robust = robust_margin_m(
+            realism,
+            reads_peers=mode_spec(scenario.mode).reads_peers,
+            compensated=actuation is not None,
+            limits=limits,
+            dt_s=dt_s,
+        )
+    robot = RobotModel(
+        robot_id=robot_id,
+        radius_m=r.radius_m,
+        safety_margin_m=r.safety_margin_m + robust,
+        limits=limits,
+        robust_margin_m=robust,
+    )
     return Controller(
         mode=scenario.mode,
         robot=robot,

@@ -30,6 +30,7 @@ from agent.control.trajectory import Trajectory
 from swarm.config.baselines import OrcaConfig, RobotariumConfig
 from swarm.config.control import ControlConfig
 from swarm.config.perception import PerceptionConfig
+from swarm.config.realism import ERROR_TAIL_PROB, RealismConfig
 from swarm.geometry import Vec2
 from swarm.messages import Cmd, Odom, Peer, QpStatus, Scan, assemble
 
@@ -45,8 +46,9 @@ class RobotModel:
 
     robot_id: int
     radius_m: float
-    safety_margin_m: float
+    safety_margin_m: float  # every barrier's margin beyond contact, robust_margin_m included
     limits: Limits
+    robust_margin_m: float = 0.0  # the part of it the stated error bounds add (robust_margin_m)
 
 
 @dataclass(frozen=True)
@@ -350,3 +352,44 @@ def predicted_peers(setup: ControlSetup, odom: Odom, peers: Sequence[Peer]) -> l
             near.append(PredictedPeer(d2, x, y, dist, silent, q))
     near.sort(key=lambda item: item.d2)
     return near[: cfg.max_neighbors]
+
+
+def robust_margin_m(
+    realism: RealismConfig,
+    *,
+    reads_peers: bool,
+    compensated: bool,
+    limits: Limits,
+    dt_s: float,
+) -> float:
+    """What a robust barrier adds to the margin for the scenario's stated imperfections
+    (docs/theory/robust.md): 0 for an ideal one.
+
+    * Localization: a mode that reads Peers compares two estimated positions, off together by
+      at most ``pair_error_bound_m``; a mode that sees by its scan compares its own estimate
+      with the world (walls, scan points placed in the world frame): ``pose_error_bound_m``.
+    * Latency and wheel lag, ``compensated`` (agent/control/actuation.py predicts over them):
+      the lost commands the predictor does not know of (each off by at most a_max·dt² of
+      travel, as many in a row as happen but with ERROR_TAIL_PROB) and, for a scan mode, the
+      robot's own travel over the latency, which the predicted pose does not undo when it
+      places the scan; a neighbour's Peer is predicted over the latency with the stale-Peer
+      margin (:func:`stale_peer_margin_m`). Not compensated: the robot's travel over the
+      latency and one wheel time constant, and its neighbour's too in a mode that reads Peers.
+    """
+    localization = realism.pair_error_bound_m if reads_peers else realism.pose_error_bound_m
+    latency_s, lag_s = realism.cmd_latency_s, realism.wheel_time_constant_s
+    v_max = limits.v_max_mps
+    if compensated:
+        reach = limits.accel_max_mps2 * dt_s**2 * _losses_in_a_row(realism.cmd_loss_prob)
+        if not reads_peers:
+            reach += v_max * latency_s
+    else:
+        reach = (2.0 if reads_peers else 1.0) * v_max * (latency_s + lag_s)
+    return localization + reach
+
+
+def _losses_in_a_row(p: float) -> int:
+    """The longest run of lost commands that happens with probability above ERROR_TAIL_PROB."""
+    if p <= 0.0:
+        return 0
+    return math.ceil(math.log(ERROR_TAIL_PROB) / math.log(p))

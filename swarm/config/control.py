@@ -87,6 +87,10 @@ class ControlConfig:
     # With a [realism] base that has latency or wheel lag: predict over the latency and lead
     # through the lag (agent/control/actuation.py). Off only to measure what that buys.
     compensate_actuation: bool = True
+    # With [realism] errors: inflate every barrier's margin by the stated position-error bound
+    # and the latency's reach that is not compensated (pipeline.robust_margin_m). Off only to
+    # measure what that buys; an ideal scenario adds nothing either way.
+    robust_margins: bool = True
     # --- braking CBF (mode brake, lab section 2.1) -----------------------------------------
     # γ in ḣ ≥ −γ h. The braking barrier treats scan points as static, so an obstacle closing at
     # v_o pushes the robot back until d² − D² = −2 d v_o / γ: with γ = 5 and D = r + margin =
@@ -99,8 +103,9 @@ class ControlConfig:
         string_field(self, "trajectory", choices=TRAJECTORY_PROFILES, prefix=prefix)
         bool_field(self, "contact_guard", prefix=prefix)
         bool_field(self, "compensate_actuation", prefix=prefix)
+        bool_field(self, "robust_margins", prefix=prefix)
         for f in fields(self):
-            if f.name in ("trajectory", "contact_guard", "compensate_actuation"):
+            if f.name in ("trajectory", "contact_guard", "compensate_actuation", "robust_margins"):
                 continue
             if f.name in INTEGER_FIELDS:
                 integer_field(self, f.name, lo=1, prefix=prefix)

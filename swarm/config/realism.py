@@ -73,10 +73,25 @@ class RealismConfig:
 
     @property
     def pose_error_bound_m(self) -> float:
-        """A bound on the odometry's position error that holds but for 1 sample in ~10⁴
-        (bias + 4σ of drift and of noise, per axis, as a radius): what a robust barrier adds."""
-        per_axis = 4.0 * math.hypot(self.pose_noise_std_m, self.pose_drift_std_m)
-        return self.pose_bias_m + math.sqrt(2.0) * per_axis
+        """A bound on one robot's odometry position error (m, a radius) that a sample exceeds
+        with probability at most :data:`ERROR_TAIL_PROB`: the bias plus the radius of the 2-D
+        Gaussian of drift and noise at that tail (docs/theory/robust.md)."""
+        return self.pose_bias_m + GAUSS_RADIUS_K * math.hypot(
+            self.pose_noise_std_m, self.pose_drift_std_m
+        )
+
+    @property
+    def pair_error_bound_m(self) -> float:
+        """The same bound on the error of the difference of two robots' positions (each with its
+        own independent bias direction, drift and noise): 2 b + k √2 σ."""
+        sigma = math.hypot(self.pose_noise_std_m, self.pose_drift_std_m)
+        return 2.0 * self.pose_bias_m + GAUSS_RADIUS_K * math.sqrt(2.0) * sigma
+
+
+# The per-sample tail of the localization bounds, and the radius (in σ) of an isotropic 2-D
+# Gaussian that holds but that often: P(|e| > k σ) = exp(−k²/2).
+ERROR_TAIL_PROB = 1e-4
+GAUSS_RADIUS_K = math.sqrt(-2.0 * math.log(ERROR_TAIL_PROB))
 
 
 # The checks of every field but the profile (swarm.config.validate's keywords). The upper

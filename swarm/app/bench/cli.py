@@ -19,6 +19,7 @@ from swarm.app.bench.makespan import bench_makespan
 from swarm.app.bench.perception import bench_perception
 from swarm.app.bench.quality import bench_quality
 from swarm.app.bench.robustness import MODES as ROBUSTNESS_MODES
+from swarm.app.bench.robustness import PARTS as ROBUSTNESS_PARTS
 from swarm.app.bench.robustness import bench_robustness
 from swarm.app.bench.scenarios import LAYOUTS
 from swarm.app.bench.targets import judge, target
@@ -93,7 +94,14 @@ RUNNERS: dict[str, Runner] = {
         on_progress=say,
     ),
     "robustness": lambda a, say: bench_robustness(
-        modes=tuple(a.modes), quick=a.quick, only=a.only, jobs=a.jobs, on_progress=say
+        modes=tuple(a.modes),
+        quick=a.quick,
+        only=a.only,
+        jobs=a.jobs,
+        parts=tuple(a.parts),
+        point_labels=a.points,
+        cache=a.cache,
+        on_progress=say,
     ),
 }
 
@@ -179,6 +187,23 @@ def add_bench_arguments(bench: argparse.ArgumentParser) -> None:
     rob.add_argument("--jobs", type=positive_int, default=2, help="worker processes")
     rob.add_argument(
         "--only", nargs="+", default=None, metavar="LABEL", help="run only these suite entries"
+    )
+    rob.add_argument(
+        "--parts",
+        nargs="+",
+        choices=ROBUSTNESS_PARTS,
+        default=list(ROBUSTNESS_PARTS),
+        help="sweep: the one-at-a-time sweep; burger: the shipped scenarios ideal vs the profile",
+    )
+    rob.add_argument(
+        "--points", nargs="+", default=None, metavar="POINT", help="run only these sweep points"
+    )
+    rob.add_argument(
+        "--cache",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="keep every run's row in DIR; a rerun (or another process) takes it from there",
     )
 
 
