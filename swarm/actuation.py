@@ -16,7 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from swarm.config.realism import RealismConfig
-from swarm.geometry import integrate_unicycle
+from swarm.geometry import integrate_pose, integrate_unicycle
+
+Pose = tuple[float, float, float]  # x_m, y_m, theta_rad
+Wheels = tuple[float, float]  # left, right wheel speed (m/s)
 
 SUBSTEP_S = 0.002  # longest substep (the lag is ≥ 10× this wherever it matters)
 
@@ -64,6 +67,41 @@ class WheelModel:
             v, omega = self.unicycle(wheels)
             pose = integrate_unicycle(pose, v, omega, h)
         return pose, wheels
+
+    def advance_one(
+        self, pose: Pose, wheels_mps: Wheels, target_mps: Wheels, duration_s: float
+    ) -> tuple[Pose, Wheels]:
+        """:meth:`advance` for one robot in scalar math (a controller predicts its own base
+        every step, over tens of substeps; numpy on one row costs ~20× more there). The same
+        operations in the same order: equal to :meth:`advance` up to rounding."""
+        if duration_s <= 0.0:
+            return pose, wheels_mps
+        steps = max(1, math.ceil(duration_s / SUBSTEP_S - 1e-9))
+        h = duration_s / steps
+        follow = 1.0 - self.decay(h)
+        slew = math.inf if self.slew_mps2 == 0.0 else self.slew_mps2 * h
+        left, right = wheels_mps
+        target_l, target_r = target_mps
+        v_max, w_max, track = self.v_max_mps, self.omega_max_radps, self.track_m
+        for _ in range(steps):
+            left += min(max((target_l - left) * follow, -slew), slew)
+            right += min(max((target_r - right) * follow, -slew), slew)
+            v = min(max(0.5 * (left + right), -v_max), v_max)
+            omega = min(max((right - left) / track, -w_max), w_max)
+            pose = integrate_pose(pose, v, omega, h)
+        return pose, (left, right)
+
+    def wheels_one(self, v_mps: float, omega_radps: float) -> Wheels:
+        """:meth:`wheels` of one (v, ω)."""
+        b = 0.5 * self.track_m
+        return v_mps - omega_radps * b, v_mps + omega_radps * b
+
+    def unicycle_one(self, wheels_mps: Wheels) -> tuple[float, float]:
+        """:meth:`unicycle` of one robot's wheel speeds."""
+        left, right = wheels_mps
+        v = min(max(0.5 * (left + right), -self.v_max_mps), self.v_max_mps)
+        omega = min(max((right - left) / self.track_m, -self.omega_max_radps), self.omega_max_radps)
+        return v, omega
 
 
 def latency_split(latency_s: float, dt_s: float) -> tuple[int, float]:

@@ -15,8 +15,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from swarm.actuation import WheelModel, latency_split
 from swarm.geometry import Vec2
 from swarm.messages import Odom, assemble
@@ -48,21 +46,20 @@ class ActuationModel:
             return odom
         m = self.wheels
         sent = [(0.0, 0.0)] * (self.history - len(in_flight)) + list(in_flight[-self.history :])
-        pose = np.array([[odom.x_m, odom.y_m, odom.theta_rad]])
-        wheels = m.wheels(np.array([odom.v_mps]), np.array([odom.omega_radps]))
+        pose = (odom.x_m, odom.y_m, odom.theta_rad)
+        wheels = m.wheels_one(odom.v_mps, odom.omega_radps)
         durations = [self.split_s] + [self.dt_s] * (len(sent) - 1)
         for (v, w), duration in zip(sent, durations, strict=True):
-            target = m.wheels(np.array([v]), np.array([w]))
-            pose, wheels = m.advance(pose, wheels, target, duration)
-        v_end, w_end = m.unicycle(wheels)
+            pose, wheels = m.advance_one(pose, wheels, m.wheels_one(v, w), duration)
+        v_end, w_end = m.unicycle_one(wheels)
         values = dict(odom.__dict__)
         values.update(
             t_s=odom.t_s + self.latency_s,
-            x_m=float(pose[0, 0]),
-            y_m=float(pose[0, 1]),
-            theta_rad=float(pose[0, 2]),
-            v_mps=float(v_end[0]),
-            omega_radps=float(w_end[0]),
+            x_m=pose[0],
+            y_m=pose[1],
+            theta_rad=pose[2],
+            v_mps=v_end,
+            omega_radps=w_end,
         )
         return assemble(Odom, values)
 
@@ -73,7 +70,6 @@ class ActuationModel:
         e = m.decay(self.dt_s)
         if e == 0.0:
             return v_mps, omega_radps
-        desired = m.wheels(np.array([v_mps]), np.array([omega_radps]))
-        start = m.wheels(np.array([now.v_mps]), np.array([now.omega_radps]))
-        v, w = m.unicycle((desired - e * start) / (1.0 - e))
-        return float(v[0]), float(w[0])
+        dl, dr = m.wheels_one(v_mps, omega_radps)
+        sl, sr = m.wheels_one(now.v_mps, now.omega_radps)
+        return m.unicycle_one(((dl - e * sl) / (1.0 - e), (dr - e * sr) / (1.0 - e)))

@@ -52,6 +52,7 @@ RUNS: dict[str, list[str]] = {
     "makespan": ["makespan", "--seeds", "96"],
     "crowded": ["crowded", "--modes", "state"],
     "crowded-vision": ["crowded", "--modes", "vision"],
+    "robustness": ["robustness", "--cache", "docs/bench/robustness-cache"],
 }
 
 
@@ -932,6 +933,150 @@ def overload_section() -> list[str]:
 NOTES = DATA / "notes"  # hand-written sections measured without a `swarm bench` JSON
 
 
+SWEEP_TITLES = {
+    "cmd_latency_s": ("command latency", "ms", 1000.0),
+    "pose_noise_std_m": ("localization σ (white, per axis)", "cm", 100.0),
+    "wheel_time_constant_s": ("wheel time constant τ", "s", 1.0),
+}
+ROBUST_MODES = ("state", "vision", "brake", "robotarium", "orca")
+
+
+def _sweep_value(point: str, name: str) -> float | None:
+    """The swept value of ``name`` at a sweep point ('ideal' is 0; other settings None)."""
+    if point == "ideal":
+        return 0.0
+    key, _, value = point.partition("=")
+    return float(value) if key == name else None
+
+
+def plot_robustness(rob: dict[str, Any]) -> str:
+    """The collision-free envelope per mode: for each swept setting, the smallest centre
+    distance over the suite (robot pairs) per mode and value, filled where every run was
+    collision- and contact-free, a cross where one was not."""
+    rows = rob["rows"]
+    modes = [m for m in ROBUST_MODES if any(r["mode"] == m for r in rows)]
+    fig, axes = plt.subplots(1, len(SWEEP_TITLES), figsize=(12, 3.8), sharey=True)
+    for ax, (name, (title, unit, scale)) in zip(axes, SWEEP_TITLES.items(), strict=True):
+        for mode in modes:
+            xs, ys, ok = [], [], []
+            for v in rob["sweeps"].get(name, []):
+                point = "ideal" if v == 0.0 else f"{name}={v:g}"
+                got = [r for r in rows if r["mode"] == mode and r["point"] == point]
+                seps = [r["min_separation_m"] for r in got if r["min_separation_m"] is not None]
+                if not seps:
+                    continue
+                xs.append(v * scale)
+                ys.append(min(seps))
+                ok.append(all(r["collisions"] == 0 and r["obstacle_contacts"] == 0 for r in got))
+            if not xs:
+                continue
+            (line,) = ax.plot(xs, ys, "-", lw=1, label=mode)
+            color = line.get_color()
+            for x, y, good in zip(xs, ys, ok, strict=True):
+                ax.scatter([x], [y], c=color, marker="o" if good else "x", s=25 if good else 70)
+        ax.axhline(0.30, color="red", lw=0.8, ls=":", label="contact (2r)")
+        ax.axhline(0.35, color="grey", lw=0.8, ls=":", label="barrier (2r + δ)")
+        ax.set_xlabel(f"{title} ({unit})")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("min centre distance over the suite (m)")
+    axes[0].legend(fontsize=7)
+    fig.suptitle("robustness: dots every run safe, × a collision or contact", fontsize=10)
+    return save(fig, "robustness.png")
+
+
+def robustness_section() -> list[str]:
+    """`swarm bench robustness`: the envelope per mode and suite, the plot, the Burger check."""
+    rob = load("robustness")
+    if not rob:
+        return []
+    out = [
+        "## Robustness — `swarm bench robustness`",
+        "",
+        "In-process lockstep runs with the world's `[realism]` set one field at a time "
+        "(command latency, white localization noise σ per axis, wheel time constant τ) and "
+        "the Burger profile, over the circle (5 and 10 robots), crossing6 and random8 "
+        "(seeds 0, 1) layouts. The controller compensates the latency and the lag and "
+        "inflates its margins by the stated bounds ([theory](theory/robust.md)). "
+        "*Envelope*: the largest swept value up to which every run of the suite part was "
+        "collision- and contact-free (— : not even the ideal run, or not run).",
+        "",
+    ]
+    if rob.get("rows"):
+        out += [f"![robustness envelope](img/bench/{plot_robustness(rob)})", ""]
+        groups = rob.get("envelope_by_suite", {})
+        header = ["suite", "mode", "latency ms", "σ cm", "τ s", "Burger safe", "runs"]
+        body = []
+        for group, env in groups.items():
+            for mode in [m for m in ROBUST_MODES if m in env]:
+                e = env[mode]
+                n = sum(
+                    1 for r in rob["rows"] if r["mode"] == mode and r["scenario"].startswith(group)
+                )
+                lat, sig = e.get("cmd_latency_s"), e.get("pose_noise_std_m")
+                body.append(
+                    [
+                        group,
+                        mode,
+                        "—" if lat is None else f"{lat * 1000:g}",
+                        "—" if sig is None else f"{sig * 100:g}",
+                        "—"
+                        if e.get("wheel_time_constant_s") is None
+                        else f"{e['wheel_time_constant_s']:g}",
+                        "yes" if e.get("turtlebot3") else "**no**",
+                        str(n),
+                    ]
+                )
+        out += [table(header, body), ""]
+    burger = rob.get("burger")
+    if burger:
+        header = [
+            "scenario",
+            "mode",
+            "collisions",
+            "contacts",
+            "reached",
+            "makespan ideal s",
+            "Burger s",
+            "ratio",
+            "Δ margin mm",
+            "holds",
+        ]
+        body = [
+            [
+                c["scenario"],
+                c["mode"],
+                str(c["collisions"]),
+                str(c["obstacle_contacts"]),
+                f"{c['reached']}/{c['robots']}",
+                fmt(c["ideal_makespan_s"], 2),
+                fmt(c["makespan_s"], 2),
+                fmt(c["makespan_ratio"], 3),
+                fmt((c["robust_margin_m"] or 0.0) * 1000, 1),
+                "yes" if c["safe"] and c["all_reached"] and c["within_slack"] else "**no**",
+            ]
+            for c in burger["checks"]
+        ]
+        out += [
+            "**The Burger check** (`--parts burger`): every shipped scenario in its own mode and "
+            "the quality suite's random layouts (mode state), ideal and with `--realism "
+            f"turtlebot3`; it holds with 0 collisions, 0 contacts, every robot home and the "
+            f"makespan within {burger['makespan_slack'] * 100:g} % of the ideal run.",
+            "",
+            table(header, body),
+            "",
+        ]
+    if rob.get("missing"):
+        out += [
+            f"Not run yet ({len(rob['missing'])} runs; `swarm bench robustness --cache DIR` "
+            "resumes where the cache stops): "
+            + ", ".join(f"`{m}`" for m in rob["missing"][:40])
+            + (" …" if len(rob["missing"]) > 40 else "")
+            + ".",
+            "",
+        ]
+    return [*out, targets_text(rob), ""]
+
+
 def notes_sections() -> list[str]:
     """Sections measured by tests or one-off commands rather than by a `swarm bench` run (each
     names its commands), kept as Markdown in docs/bench/notes/ and placed after the rest."""
@@ -953,6 +1098,7 @@ def render() -> None:
         *quality_section(),
         *crowded_section(),
         *makespan_section(),
+        *robustness_section(),
         *notes_sections(),
     ]
     PAGE.write_text("\n".join(parts))

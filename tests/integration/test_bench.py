@@ -109,7 +109,11 @@ def test_bench_makespan_compares_each_layout_with_the_baseline(tmp_path: Path) -
 def test_bench_robustness_sweeps_one_setting_at_a_time(tmp_path: Path) -> None:
     """The quick sweep on one layout: the ideal run, one value of each swept setting and the
     Burger profile; each run's [realism] is what its point says, and the envelope reads them."""
-    r = bench(tmp_path, "robustness", "--quick", "--only", "crossing6", "--modes", "state")
+    cache = str(tmp_path / "cache")
+    r = bench(
+        tmp_path, "robustness", "--quick", "--only", "crossing6", "--modes", "state",
+        "--parts", "sweep", "--cache", cache,
+    )  # fmt: skip
     points = [row["point"] for row in r["rows"]]
     assert points == ["ideal", "cmd_latency_s=0.1", "pose_noise_std_m=0.03", "turtlebot3"]
     assert [row["realism"] for row in r["rows"]] == [
@@ -130,7 +134,37 @@ def test_bench_robustness_sweeps_one_setting_at_a_time(tmp_path: Path) -> None:
         "state_latency_envelope_s",
         "state_noise_envelope_m",
         "state_turtlebot3_safe",
+        "burger_shipped_safe",
+        "burger_shipped_hold",
     }
+    # The Peer mode's margin grows by the pair bound for the localization noise (4.29 √2 σ),
+    # by nothing for a compensated latency; the ideal run's by nothing.
+    margins = [row["robust_margin_m"] for row in r["rows"]]
+    assert margins[0] == 0.0 and margins[1] == pytest.approx(0.0)
+    assert margins[2] == pytest.approx(4.2919 * 2**0.5 * 0.03, rel=1e-3)
+    # Resumable: the cache holds every run, and a run from it alone gives the same rows.
+    again = bench(
+        tmp_path, "robustness", "--quick", "--only", "crossing6", "--modes", "state",
+        "--parts", "sweep", "--cache", cache, "--cached-only",
+    )  # fmt: skip
+    assert again["rows"] == r["rows"] and again["missing"] == []
+
+
+def test_bench_robustness_burger_check(tmp_path: Path) -> None:
+    """The Burger check on head-on: the ideal run and the profile's, compared (the verdict is
+    complete, so the targets are judged)."""
+    r = bench(tmp_path, "robustness", "--quick", "--parts", "burger", "--only", "headon")
+    b = r["burger"]
+    assert [row["point"] for row in b["rows"]] == ["ideal", "turtlebot3"]
+    (c,) = b["checks"]
+    assert c["scenario"] == "headon" and c["mode"] == "state"
+    ideal, burger = b["rows"]
+    ratio = burger["makespan_s"] / ideal["makespan_s"]
+    assert c["makespan_ratio"] == pytest.approx(ratio, abs=1e-4)
+    assert c["robust_margin_m"] > 0.08  # the pair bound of the profile: 87.9 mm + 0.8 mm
+    assert b["all_safe"] == c["safe"]
+    checks = {x["name"]: x for x in r["target_checks"]}
+    assert checks["burger_shipped_safe"]["met"] == c["safe"]
 
 
 def refused(*args: str) -> str:

@@ -101,6 +101,7 @@ RUNNERS: dict[str, Runner] = {
         parts=tuple(a.parts),
         point_labels=a.points,
         cache=a.cache,
+        cached_only=a.cached_only,
         on_progress=say,
     ),
 }
@@ -204,6 +205,11 @@ def add_bench_arguments(bench: argparse.ArgumentParser) -> None:
         default=None,
         metavar="DIR",
         help="keep every run's row in DIR; a rerun (or another process) takes it from there",
+    )
+    rob.add_argument(
+        "--cached-only",
+        action="store_true",
+        help="with --cache: run nothing, report what DIR holds and list the runs it lacks",
     )
 
 

@@ -55,6 +55,15 @@ PARTS = ("sweep", "burger")
 SHIPPED = ("circle", "circle10", "vision", "vision8", "headon", "brake", "brake_approach")
 RANDOM_SEEDS = (0, 1, 2, 3)
 MAKESPAN_SLACK = 0.10
+SUITE_GROUPS = ("circle", "crossing", "random")
+
+
+def suite_group(label: str) -> str:
+    """The part of the suite a label belongs to: circle5 → circle, random8-seed1 → random."""
+    for group in SUITE_GROUPS:
+        if label.startswith(group):
+            return group
+    raise ValueError(f"suite label {label!r} is in none of {SUITE_GROUPS}")
 
 
 def points(sweeps: dict[str, tuple[float, ...]]) -> list[tuple[str, dict[str, Any]]]:
@@ -126,9 +135,6 @@ def sweep_jobs(
     sweeps = QUICK_SWEEPS if quick else SWEEPS
     scenarios = suite(quick=quick)
     if only is not None:
-        missing = sorted(set(only) - {label for label, _ in scenarios})
-        if missing:
-            raise ValueError(f"no suite entry {missing} (the suite: {[x for x, _ in scenarios]})")
         scenarios = [entry for entry in scenarios if entry[0] in only]
     pts = _chosen(points(sweeps), point_labels)
     return [
@@ -182,12 +188,14 @@ def bench_robustness(
     parts: tuple[str, ...] = PARTS,
     point_labels: list[str] | None = None,
     cache: Path | None = None,
+    cached_only: bool = False,
     on_progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Every suite scenario × mode × point (in ``jobs`` worker processes; lockstep, so the
     result does not depend on ``jobs``), with each mode's envelope, and the Burger check;
     ``only``: these suite labels; ``point_labels``: these sweep points; ``cache``: a directory
-    that keeps every row (a rerun takes them from there)."""
+    that keeps every row (a rerun takes them from there); ``cached_only``: run nothing, report
+    the cache's rows and list the jobs it lacks under ``missing``."""
     unknown = [m for m in modes if m not in MODE_NAMES]
     if unknown:
         raise ValueError(f"unknown controller mode(s) {unknown} (available: {MODE_NAMES})")
@@ -197,14 +205,27 @@ def bench_robustness(
     if jobs < 1:
         raise ValueError(f"need jobs ≥ 1, got {jobs}")
     sweeps = QUICK_SWEEPS if quick else SWEEPS
+    if only is not None:
+        known = [x for x, _ in suite(quick=quick)] if "sweep" in parts else []
+        known += [x for x, _, _ in burger_suite(quick=quick)] if "burger" in parts else []
+        unknown_labels = sorted(set(only) - set(known))
+        if unknown_labels:
+            raise ValueError(f"no suite entry {unknown_labels} (the suites: {known})")
     work: list[tuple[str, Job]] = []
     if "sweep" in parts:
         chosen = sweep_jobs(modes, quick=quick, only=only, point_labels=point_labels)
         work += [("sweep", j) for j in chosen]
     if "burger" in parts:
         work += [("burger", j) for j in burger_jobs(quick=quick, only=only)]
+    if cached_only and cache is None:
+        raise ValueError("cached_only needs a cache directory")
     if cache is not None:
         cache.mkdir(parents=True, exist_ok=True)
+    missing: list[tuple[str, Job]] = []
+    if cached_only:
+        assert cache is not None
+        missing = [(part, job) for part, job in work if not (cache / _key(job)).exists()]
+        work = [(part, job) for part, job in work if (cache / _key(job)).exists()]
     out: dict[str, list[dict[str, Any]]] = {"sweep": [], "burger": []}
     with tempfile.TemporaryDirectory(prefix="swarm-robustness-") as tmp:
         args = [(job, tmp, None if cache is None else str(cache)) for _, job in work]
@@ -220,20 +241,30 @@ def bench_robustness(
                         f"makespan {row['makespan_s']}{' (cached)' if cached else ''}"
                     )
     result: dict[str, Any] = {"benchmark": "robustness", "quick": quick}
+    if cached_only:
+        result["missing"] = [f"{part}: {job[0]} {job[2]} {job[3]}" for part, job in missing]
     if "sweep" in parts:
         rows = out["sweep"]
         result.update(
             sweeps={k: list(v) for k, v in sweeps.items()},
             rows=rows,
             envelope=envelope(rows, sweeps=sweeps, modes=modes),
+            envelope_by_suite={
+                group: envelope(of, sweeps=sweeps, modes=modes)
+                for group in SUITE_GROUPS
+                if (of := [r for r in rows if suite_group(r["scenario"]) == group])
+            },
         )
     if "burger" in parts:
-        result["burger"] = burger_verdict(out["burger"])
+        result["burger"] = burger_verdict(
+            out["burger"], complete=not any(part == "burger" for part, _ in missing)
+        )
     return result
 
 
-def burger_verdict(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Per scenario of the Burger check: the ideal and the profile's run, and what holds."""
+def burger_verdict(rows: list[dict[str, Any]], *, complete: bool = True) -> dict[str, Any]:
+    """Per scenario of the Burger check: the ideal and the profile's run, and what holds; the
+    overall verdicts are None unless every run of the check is there (``complete``)."""
     ideal = {r["scenario"]: r for r in rows if r["point"] == IDEAL}
     checks = []
     for r in rows:
@@ -265,8 +296,9 @@ def burger_verdict(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "rows": rows,
         "checks": checks,
         "makespan_slack": MAKESPAN_SLACK,
-        "all_safe": all(c["safe"] for c in checks),
-        "all_hold": len(holds) == len(checks),
+        "complete": complete,
+        "all_safe": all(c["safe"] for c in checks) if complete else None,
+        "all_hold": len(holds) == len(checks) if complete else None,
         "fails": [c["scenario"] for c in checks if c not in holds],
     }
 
@@ -284,8 +316,10 @@ def envelope(
     for r in rows:
         by_point.setdefault((r["mode"], r["point"]), []).append(r)
 
-    def all_safe(mode: str, point: str) -> bool:
-        return all(safe(r) for r in by_point.get((mode, point), []))
+    def all_safe(mode: str, point: str) -> bool | None:
+        """Every run of the point safe; None where the point has no runs (not measured)."""
+        got = by_point.get((mode, point), [])
+        return all(safe(r) for r in got) if got else None
 
     out: dict[str, dict[str, Any]] = {}
     for mode in modes:
@@ -294,13 +328,14 @@ def envelope(
             reached = None
             for v in values:
                 point = IDEAL if v == 0.0 else f"{name}={v:g}"
-                if not all_safe(mode, point):
+                if not all_safe(mode, point):  # a collision, or not run: the envelope ends
                     break
                 reached = v
             entry[name] = reached
         entry[TURTLEBOT3] = all_safe(mode, TURTLEBOT3)
-        entry["turtlebot3_all_reached"] = all(
-            r["reached"] == r["robots"] for r in by_point.get((mode, TURTLEBOT3), [])
+        burger = by_point.get((mode, TURTLEBOT3), [])
+        entry["turtlebot3_all_reached"] = (
+            all(r["reached"] == r["robots"] for r in burger) if burger else None
         )
         out[mode] = entry
     return out

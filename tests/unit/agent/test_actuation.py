@@ -139,3 +139,26 @@ def test_the_least_violating_speed_matches_a_fine_grid() -> None:
         best = min(a * v - b for a, b in rows)
         assert -V_MAX <= v <= V_MAX
         assert best >= slack.max() - 1.0 * (grid[1] - grid[0]) - 1e-12
+
+
+def test_one_robots_scalar_base_is_the_vector_one() -> None:
+    """swarm.actuation's scalar path (the controller's prediction) against its N-robot path
+    (the world's base) on random states, targets and durations: the same operations, so equal
+    to rounding (1e-12 m, m/s)."""
+    m = wheel_model(
+        RealismConfig(wheel_time_constant_s=0.1, wheel_accel_max_mps2=1.5),
+        v_max_mps=V_MAX,
+        omega_max_radps=W_MAX,
+    )
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        pose = rng.uniform(-3.0, 3.0, 3)
+        wheels = rng.uniform(-0.3, 0.3, 2)
+        target = rng.uniform(-0.3, 0.3, 2)
+        duration = float(rng.uniform(0.0, 0.05))
+        p_vec, w_vec = m.advance(pose[None], wheels[None], target[None], duration)
+        p_one, w_one = m.advance_one(tuple(pose), tuple(wheels), tuple(target), duration)
+        np.testing.assert_allclose(p_one, p_vec[0], atol=1e-12)
+        np.testing.assert_allclose(w_one, w_vec[0], atol=1e-12)
+        v_vec, o_vec = m.unicycle(w_vec)
+        np.testing.assert_allclose(m.unicycle_one(w_one), (v_vec[0], o_vec[0]), atol=1e-12)
