@@ -29,6 +29,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from swarm.app.bench.robustness import suite_group
 from swarm.app.bench.targets import SYMBOLS, TARGETS, Target, checks_of, target
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -973,7 +974,7 @@ def plot_robustness(rob: dict[str, Any]) -> str:
             (line,) = ax.plot(xs, ys, "-", lw=1, label=mode)
             color = line.get_color()
             for x, y, good in zip(xs, ys, ok, strict=True):
-                ax.scatter([x], [y], c=color, marker="o" if good else "x", s=25 if good else 70)
+                ax.scatter([x], [y], color=color, marker="o" if good else "x", s=25 if good else 70)
         ax.axhline(0.30, color="red", lw=0.8, ls=":", label="contact (2r)")
         ax.axhline(0.35, color="grey", lw=0.8, ls=":", label="barrier (2r + δ)")
         ax.set_xlabel(f"{title} ({unit})")
@@ -1022,7 +1023,7 @@ def robustness_section() -> list[str]:
                         "—"
                         if e.get("wheel_time_constant_s") is None
                         else f"{e['wheel_time_constant_s']:g}",
-                        "yes" if e.get("turtlebot3") else "**no**",
+                        {True: "yes", False: "**no**", None: "—"}[e.get("turtlebot3")],
                         str(n),
                     ]
                 )
@@ -1052,26 +1053,33 @@ def robustness_section() -> list[str]:
                 fmt(c["makespan_s"], 2),
                 fmt(c["makespan_ratio"], 3),
                 fmt((c["robust_margin_m"] or 0.0) * 1000, 1),
-                "yes" if c["safe"] and c["all_reached"] and c["within_slack"] else "**no**",
+                "yes" if c["holds"] else "**no**",
             ]
             for c in burger["checks"]
         ]
         out += [
             "**The Burger check** (`--parts burger`): every shipped scenario in its own mode and "
             "the quality suite's random layouts (mode state), ideal and with `--realism "
-            f"turtlebot3`; it holds with 0 collisions, 0 contacts, every robot home and the "
-            f"makespan within {burger['makespan_slack'] * 100:g} % of the ideal run.",
+            "turtlebot3`; it holds with 0 collisions, 0 contacts, every robot home that the "
+            f"ideal run brought home and the makespan within {burger['makespan_slack'] * 100:g} %"
+            " of the ideal run's (`brake` drives at a wall and stops short of its goal by "
+            "design, ideal or not).",
             "",
             table(header, body),
             "",
         ]
     if rob.get("missing"):
+        left: dict[str, int] = {}
+        for m in rob["missing"]:  # "sweep: circle5 vision ideal"
+            part, _, rest = m.partition(": ")
+            label, mode, _point = rest.split(" ")
+            key = f"{mode} on {suite_group(label)}" if part == "sweep" else f"Burger {label}"
+            left[key] = left.get(key, 0) + 1
         out += [
-            f"Not run yet ({len(rob['missing'])} runs; `swarm bench robustness --cache DIR` "
-            "resumes where the cache stops): "
-            + ", ".join(f"`{m}`" for m in rob["missing"][:40])
-            + (" …" if len(rob["missing"]) > 40 else "")
-            + ".",
+            f"**Not run yet**: {len(rob['missing'])} runs of the sweep ("
+            + ", ".join(f"{k}: {n}" for k, n in left.items())
+            + "). `swarm bench robustness --cache DIR` resumes from the cache of the runs above "
+            "(one file per run), and several invocations can share it.",
             "",
         ]
     return [*out, targets_text(rob), ""]

@@ -287,11 +287,15 @@ def burger_verdict(rows: list[dict[str, Any]], *, complete: bool = True) -> dict
                 "makespan_ratio": ratio,
                 "robust_margin_m": r.get("robust_margin_m"),
                 "safe": safe(r),
-                "all_reached": r["reached"] == r["robots"],
-                "within_slack": ratio is not None and ratio <= 1.0 + MAKESPAN_SLACK,
+                # Every robot the ideal run brought home (brake stops short of its goal by
+                # design), and within the slack of the ideal makespan where there is one.
+                "all_reached": i is not None and r["reached"] >= i["reached"],
+                "within_slack": (ratio is not None and ratio <= 1.0 + MAKESPAN_SLACK)
+                or (i is not None and i["makespan_s"] is None),
             }
         )
-    holds = [c for c in checks if c["safe"] and c["all_reached"] and c["within_slack"]]
+        checks[-1]["holds"] = all(checks[-1][k] for k in ("safe", "all_reached", "within_slack"))
+    holds = [c for c in checks if c["holds"]]
     return {
         "rows": rows,
         "checks": checks,
