@@ -53,7 +53,7 @@ RUNS: dict[str, list[str]] = {
     "makespan": ["makespan", "--seeds", "96"],
     "crowded": ["crowded", "--modes", "state"],
     "crowded-vision": ["crowded", "--modes", "vision"],
-    "robustness": ["robustness", "--cache", "docs/bench/robustness-cache"],
+    "robustness": ["robustness", "--cache", "runs/robustness-cache"],  # resumable
 }
 
 
@@ -951,10 +951,11 @@ def _sweep_value(point: str, name: str) -> float | None:
 
 
 def plot_robustness(rob: dict[str, Any]) -> str:
-    """The collision-free envelope per mode: for each swept setting, the smallest centre
-    distance over the suite (robot pairs) per mode and value, filled where every run was
-    collision- and contact-free, a cross where one was not."""
-    rows = rob["rows"]
+    """The collision-free envelope per mode on the circle suite (issue 21's): for each swept
+    setting, the smallest centre distance of the runs per mode and value, a dot where every run
+    was collision- and contact-free, a cross where one was not. A point counts only the runs it
+    has: compare points of one mode where the table says all ran."""
+    rows = [r for r in rob["rows"] if suite_group(r["scenario"]) == "circle"]
     modes = [m for m in ROBUST_MODES if any(r["mode"] == m for r in rows)]
     fig, axes = plt.subplots(1, len(SWEEP_TITLES), figsize=(12, 3.8), sharey=True)
     for ax, (name, (title, unit, scale)) in zip(axes, SWEEP_TITLES.items(), strict=True):
@@ -977,11 +978,17 @@ def plot_robustness(rob: dict[str, Any]) -> str:
                 ax.scatter([x], [y], color=color, marker="o" if good else "x", s=25 if good else 70)
         ax.axhline(0.30, color="red", lw=0.8, ls=":", label="contact (2r)")
         ax.axhline(0.35, color="grey", lw=0.8, ls=":", label="barrier (2r + δ)")
+        top = max(rob["sweeps"].get(name, [0.0]) or [0.0]) * scale
+        ax.set_xlim(-0.05 * top, 1.05 * top)
         ax.set_xlabel(f"{title} ({unit})")
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("min centre distance over the suite (m)")
+    axes[0].set_ylabel("min centre distance, circle5 and circle10 (m)")
     axes[0].legend(fontsize=7)
-    fig.suptitle("robustness: dots every run safe, × a collision or contact", fontsize=10)
+    fig.suptitle(
+        "robustness on the circle suite: a dot where every run was safe, × a collision or contact"
+        " (a point not run is left out)",
+        fontsize=10,
+    )
     return save(fig, "robustness.png")
 
 

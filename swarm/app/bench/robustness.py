@@ -321,9 +321,13 @@ def envelope(
         by_point.setdefault((r["mode"], r["point"]), []).append(r)
 
     def all_safe(mode: str, point: str) -> bool | None:
-        """Every run of the point safe; None where the point has no runs (not measured)."""
+        """Every run of the point safe; None where the point lacks a scenario the mode's ideal
+        point has (not measured, or only in part)."""
         got = by_point.get((mode, point), [])
-        return all(safe(r) for r in got) if got else None
+        wanted = {r["scenario"] for r in by_point.get((mode, IDEAL), [])}
+        if not got or not wanted <= {r["scenario"] for r in got}:
+            return None
+        return all(safe(r) for r in got)
 
     out: dict[str, dict[str, Any]] = {}
     for mode in modes:
