@@ -16,6 +16,7 @@ from collections.abc import Iterator
 import pytest
 
 from swarm.app.cli import build_parser
+from swarm.app.security import link_spec
 from swarm.args import Number, json_object, non_negative_int, robot_id
 from swarm.proc import Exit
 
@@ -51,6 +52,7 @@ TEXT_FLAGS = {
     "client",
     "run_dir",
     "run_dirs",
+    "upstream_cn",
 }
 # Text with a numeric meaning that is not one number: checked by its own parser.
 FORMATTED_FLAGS = {"server_memory_limit": ("lots", "-1MB", "nan%", "150%")}
@@ -134,6 +136,10 @@ def test_every_numeric_flag_refuses_nan_inf_and_out_of_range(
     elif action.type is robot_id:  # auto|K
         for bad in non_negative_int.rejects:
             assert f"argument {flag}" in _parse_error(parser, [*base, f"{flag}={bad}"], capsys)
+    elif action.type is link_spec:  # NAME=K,K,...
+        for bad in ("router-b=nan", "router-b=-1", "router-b=1.5", "router-b", "=1"):
+            assert f"argument {flag}" in _parse_error(parser, [*base, f"{flag}={bad}"], capsys)
+        parser.parse_args([*base, f"{flag}=router-b=0"])
     elif action.type is json_object:
         for bad in ("nan", "-1", "[1]", "{"):
             assert f"argument {flag}" in _parse_error(parser, [*base, f"{flag}={bad}"], capsys)
