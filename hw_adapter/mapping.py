@@ -182,6 +182,8 @@ def _stamp_ns(header: Any) -> int:
         raise MappingError("header.stamp: sec and nanosec must be integers")
     if not 0 <= nanosec < _NS_PER_S:
         raise MappingError(f"header.stamp.nanosec: out of range ({nanosec})")
+    if sec < 0:  # before the epoch: no clock of the swarm's time base reads that
+        raise MappingError(f"header.stamp.sec: negative ({sec})")
     return int(sec) * _NS_PER_S + int(nanosec)
 
 

@@ -27,6 +27,7 @@ TEXT_FLAGS = {
     "mode",
     "modes",
     "only",
+    "points",
     "connect",
     "listen",
     "ros_connect",
@@ -52,6 +53,7 @@ TEXT_FLAGS = {
     "client",
     "run_dir",
     "run_dirs",
+    "cache",
     "upstream_cn",
 }
 # Text with a numeric meaning that is not one number: checked by its own parser.

@@ -190,6 +190,11 @@ def test_ticks_never_go_back() -> None:
 def test_receive_time_source_and_unstamped_messages() -> None:
     with pytest.raises(MappingError, match="stamp"):
         mapping.odom_from_ros(odometry(stamp_ns=0), MappingState(), AT_BASE)
+    # Before the epoch (sec −1): no tick of the swarm's time base, dropped, not tick −1.
+    with pytest.raises(MappingError, match=r"stamp\.sec: negative \(-1\)"):
+        mapping.odom_from_ros(odometry(stamp_ns=-750_000_000), MappingState(), AT_BASE)
+    with pytest.raises(MappingError, match=r"stamp\.sec: negative"):
+        mapping.scan_from_ros(laser_scan([1.0], stamp_ns=-1), MappingState(), AT_BASE)
     config, state = MappingConfig(time_source="receive"), MappingState()
     a, state = mapping.odom_from_ros(odometry(stamp_ns=0), state, config, receive_ns=10**9)
     b, state = mapping.odom_from_ros(odometry(stamp_ns=0), state, config, receive_ns=15 * 10**8)
