@@ -33,11 +33,12 @@ MAKESPAN_TOL_S = 1.0
 # stale commands as directly, 25.26 s with 20; stalls brake a robot for several ticks in a row).
 # Such a run says the machine was busy, not that the chain is wrong: it is run again, once.
 CLEAN_TRIES = 2
-# Per-adapter clocks would put robot 1's trajectory 3 s late; a realtime head-on through ROS 2
-# ended in one of two outcomes whose arrivals differ by up to 0.9 s (measured, v_max nominal).
-# Those two came from the adapters' per-robot tick counters (one robot blind to the other,
-# docs/decisions.md "The circle through ROS 2"); kept until re-measured with one tick per instant.
-ARRIVAL_TOL_S = 1.5
+# Per-adapter clocks would put robot 1's trajectory 3 s late. On one time base, with one tick per
+# instant, six realtime headon runs through ROS 2 (3 together, 3 with robot 1's adapter 3 s
+# late) arrived within 0.04 s of each other and kept 0.6384–0.6387 m: 10 control periods of
+# arrival and issue 20's 1 cm of separation leave room for a machine that is not idle.
+ARRIVAL_TOL_S = 0.2
+MIN_SEPARATION_TOL_M = 0.01
 
 
 def _run(tmp_path: Path, scenario: str, name: str, *flags: str) -> dict[str, Any]:
@@ -90,9 +91,8 @@ def test_through_ros2_as_directly(tmp_path: Path, scenario: str) -> None:
 def test_adapters_started_3_s_apart_behave_as_started_together(tmp_path: Path) -> None:
     """headon through ROS 2 with robot 1's adapter (and agent) started 3 s after robot 0's: on
     one time base (ROS time, here the sim clock) the run is the same as with both together.
-    Each robot's arrival within ARRIVAL_TOL_S (per-adapter clocks put robot 1's 3 s late);
-    the minimum separation within 7 cm: realtime headon runs through ROS 2 end at one of two
-    outcomes, 0.585 m or 0.646 m (6 runs of either kind; within one kind, 1 mm apart)."""
+    Each robot's arrival within ARRIVAL_TOL_S (per-adapter clocks put robot 1's 3 s late) and
+    the minimum separation within MIN_SEPARATION_TOL_M."""
     together = _clean_run(tmp_path, "headon", "together", "--via-ros2")
     apart = _clean_run(tmp_path, "headon", "apart", "--via-ros2", "--via-ros2-stagger-s", "3")
     print(
@@ -104,4 +104,4 @@ def test_adapters_started_3_s_apart_behave_as_started_together(tmp_path: Path) -
         assert s["collisions"] == 0 and s["reached"] == 2, s
     for a, b in zip(apart["time_to_goal_s"], together["time_to_goal_s"], strict=True):
         assert abs(a - b) <= ARRIVAL_TOL_S
-    assert abs(apart["min_separation_m"] - together["min_separation_m"]) <= 0.07
+    assert abs(apart["min_separation_m"] - together["min_separation_m"]) <= MIN_SEPARATION_TOL_M
