@@ -31,8 +31,8 @@ MAKESPAN_TOL_S = 1.0
 # commands as stale (swarm.staleness; the commands carry the tick they answer through ROS 2, so
 # this is the whole loop's age) and the swap resolves another way (measured: 24.44 s with 0
 # stale commands as directly, 25.26 s with 20; stalls brake a robot for several ticks in a row).
-# Such a run says the machine was busy, not that the chain is wrong: it is run again, once.
-CLEAN_TRIES = 2
+# Such a run says the machine was busy, not that the chain is wrong: it is run again (twice).
+CLEAN_TRIES = 3
 # Per-adapter clocks would put robot 1's trajectory 3 s late. On one time base, with one tick per
 # instant, six realtime headon runs through ROS 2 (3 together, 3 with robot 1's adapter 3 s
 # late) arrived within 0.04 s of each other and kept 0.6384–0.6387 m: 10 control periods of
