@@ -8,7 +8,9 @@ only in where the discs come from (an :class:`ObstacleSource`):
 * ``state``   :class:`PeerObstacles`: one disc per neighbour from its ``Peer`` message
               (reciprocal half share).
 * ``vision``  :class:`ScanObstacles`: only the robot's own scan, through perception: every
-              tracked robot predicted to now and the closest static points.
+              tracked robot predicted to now, the closest moving obstacles (every other
+              cluster that moves: agent.control.perception.obstacles) and the closest static
+              points.
 
 An infeasible solve is never silent: it brakes, is counted in the state and flagged in the
 diagnostics.
@@ -36,10 +38,14 @@ from agent.control.perception import (
     PerceptionState,
     ScanRejected,
     predict_discs,
-    static_points,
 )
 from agent.control.perception import initial_state as perception_initial_state
 from agent.control.perception import update as perception_update
+from agent.control.perception.obstacles import (
+    ObstacleState,
+    predict_moving_discs,
+    update_obstacles,
+)
 from agent.control.pipeline import (
     NO_TURN,
     ROW_ACTIVE_SLACK,
@@ -68,6 +74,9 @@ from swarm.messages import Cmd, Odom, QpStatus, Scan
 # symmetric face-off must stay exactly symmetric (docs/theory/deadlock.md).
 HINT_SIN = 1e-3
 N_WALL_ROWS = 4
+# Mode vision: moving obstacles that get a row, the closest first (as mode brake's
+# MOVING_ROWS_MAX: beyond the closest few, a walker is far from being the binding row).
+VISION_MOVING_ROWS = 4
 QpRow = tuple[float, float, float, float]  # lo ≤ (a0, a1) · z ≤ hi
 
 
@@ -77,11 +86,13 @@ class VisionState(ModeState):
 
     perception: PerceptionState = field(default_factory=perception_initial_state)
     rejected_scans: int = 0  # scans perception refused (counted, never acted on)
+    obstacles: ObstacleState = field(default_factory=ObstacleState)  # what is not a robot
 
 
 # What a source finds each tick: (discs, points, changes). Discs are other robots (the
-# keep-right rule and a barrier row each), points static obstacles (a barrier row each),
-# changes the source's part of the next state. A plain tuple: built every step.
+# keep-right rule and a barrier row each), points obstacles that are not robots, static or
+# moving (a barrier row each), changes the source's part of the next state. A plain tuple:
+# built every step.
 Obstacles = tuple[list[Disc], list[Disc], dict[str, Any]]
 
 
@@ -130,7 +141,7 @@ class ScanObstacles:
 
     def __init__(self, setup: ControlSetup) -> None:
         self.setup = setup
-        self.extra_rows = setup.config.vision_static_points
+        self.extra_rows = setup.config.vision_static_points + VISION_MOVING_ROWS
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -150,6 +161,9 @@ class ScanObstacles:
         empty = Scan.decode(empty.encode())
         odom = Odom(t_s=0.0, tick=0, x_m=0.0, y_m=0.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0)
         warm, _ = perception_update(perception_initial_state(), empty, odom, self.setup.perception)
+        update_obstacles(
+            ObstacleState(), empty, odom, self.setup.perception, claimed=warm.robot_segments
+        )
         rob = self.setup.robot
         predict_discs(
             warm,
@@ -163,36 +177,53 @@ class ScanObstacles:
         return VisionState()
 
     def obstacles(self, state: VisionState, obs: Observation) -> Obstacles:
-        """Fold a new scan into the tracks, then the discs the QP must respect — every tracked
-        robot predicted to now (full responsibility, margin inflated by its uncertainty) and
-        the closest static points (walls, other obstacles) as standing discs of radius 0."""
+        """Fold a new scan into the robot tracks and into the obstacle tracks (which leave the
+        robots to the robot tracks); then the discs the QP must respect — every tracked robot
+        predicted to now (full responsibility, margin inflated by its uncertainty), the closest
+        moving obstacles likewise (with their own radius, and their velocity's uncertainty in
+        the margin) and the closest static points (walls, posts, anything standing) as
+        standing discs of radius 0."""
         setup, odom = self.setup, obs.odom
         rob, cfg = setup.robot, setup.config
         perception, rejected = state.perception, state.rejected_scans
+        obstacles = state.obstacles
         if obs.scan is not None:
             try:
                 perception, _ = perception_update(perception, obs.scan, odom, setup.perception)
             except ScanRejected:
                 rejected += 1
+            else:
+                obstacles = update_obstacles(
+                    obstacles,
+                    obs.scan,
+                    odom,
+                    setup.perception,
+                    claimed=perception.robot_segments,
+                    arena=setup.arena,
+                )
+        r, margin, pcfg = rob.radius_m, rob.safety_margin_m, setup.perception
         discs = predict_discs(
-            perception,
-            odom.t_s,
-            ego_radius_m=rob.radius_m,
-            safety_margin_m=rob.safety_margin_m,
-            config=setup.perception,
+            perception, odom.t_s, ego_radius_m=r, safety_margin_m=margin, config=pcfg
+        )[: cfg.max_neighbors]
+        p = (odom.x_m, odom.y_m)
+        moving = predict_moving_discs(
+            obstacles, odom.t_s, ego_radius_m=r, safety_margin_m=margin, config=pcfg
         )
-        discs = discs[: cfg.max_neighbors]
-        pts = static_points(perception)
-        points: list[Disc] = []
+        points = sorted(
+            moving,
+            key=lambda d: math.hypot(d.x_m - p[0], d.y_m - p[1]) - d.distance_m,
+        )[:VISION_MOVING_ROWS]
+        pts = obstacles.static_points_world
         if len(pts):
-            d2 = (pts[:, 0] - odom.x_m) ** 2 + (pts[:, 1] - odom.y_m) ** 2
+            d2 = (pts[:, 0] - p[0]) ** 2 + (pts[:, 1] - p[1]) ** 2
             near = np.argsort(d2, kind="stable")[: cfg.vision_static_points]
             point_dist = rob.radius_m + rob.safety_margin_m
-            points = [
+            points += [
                 Disc(float(x), float(y), 0.0, 0.0, 0.0, 0.0, point_dist, 1.0)
                 for x, y in pts[near].tolist()
             ]
-        return discs, points, {"perception": perception, "rejected_scans": rejected}
+        changes = {"perception": perception, "rejected_scans": rejected, "obstacles": obstacles}
+        return discs, points, changes
 
 
 def _meets(rows: list[QpRow], z: Vec2) -> bool:

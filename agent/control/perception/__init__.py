@@ -127,7 +127,7 @@ def _update_kernel(  # noqa: PLR0917 (a kernel: positional by necessity)
     dt: float,
     seg_args: tuple[Any, ...],
     track_args: tuple[Any, ...],
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[int, ...]]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[int, ...]]:
     """One :func:`update` (steps 1–5) on arrays.
 
     ``raw`` the scan's ranges; ``beam_args`` the fields of a
@@ -136,8 +136,8 @@ def _update_kernel(  # noqa: PLR0917 (a kernel: positional by necessity)
     :func:`~agent.control.perception.types.stacks` gives them; ``seg_args``, ``track_args`` as
     :func:`_kernel_args` gives them. Returns the new tracks as
     :func:`~agent.control.perception.tracking.filter_kernel` does, the static points (K, 2),
-    and the counts [candidates, returns, segments, detections, associated, new, dropped,
-    overflow].
+    which segments are robots that a track holds (S,), and the counts [candidates, returns,
+    segments, detections, associated, new, dropped, overflow].
     """
     seg_params = SegmentationParams(*seg_args)
     track_params = TrackingParams(*track_args)
@@ -157,7 +157,7 @@ def _update_kernel(  # noqa: PLR0917 (a kernel: positional by necessity)
         robot_seg[seg[d]] = False
     static = static_kernel(xy, r, starts, ends, robot_seg, seg_params.static_points_max, pose)
     counts = (n_c, r.size, starts.size, seg.size, associated, n_new, dropped, overflow.size)
-    return X, P, meta, last_seen, static, counts
+    return X, P, meta, last_seen, static, robot_seg, counts
 
 
 def update(
@@ -182,7 +182,7 @@ def update(
     pose = np.array([math.cos(theta), math.sin(theta), float(odom.x_m), float(odom.y_m)])
     dt = 0.0 if state.last_t_s is None else t_s - state.last_t_s
     seg_args, track_args = _kernel_args(config)
-    X, P, meta, last_seen, static_world, counts = _update_kernel(
+    X, P, meta, last_seen, static_world, robot_seg, counts = _update_kernel(
         raw,
         (cos, sin, circular, inc, rmin, rmax),
         pose,
@@ -192,7 +192,13 @@ def update(
         seg_args,
         track_args,
     )
-    new_state = next_state(state, t_s, tracks=(X, P, meta, last_seen), static_world=static_world)
+    new_state = next_state(
+        state,
+        t_s,
+        tracks=(X, P, meta, last_seen),
+        static_world=static_world,
+        robot_segments=robot_seg,
+    )
     n_c, returns, segments, detections, associated, new, dropped, overflow = counts
     diag = build(
         PerceptionDiag,

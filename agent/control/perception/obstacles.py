@@ -18,16 +18,25 @@ along its own direction (once moving, it stays so while faster than ``static_spe
 no flicker at the threshold). A moving track hands its segment's points, velocity, velocity
 covariance and acceleration to the controller (:class:`MovingObstacle`); every other return is a
 static point, as cheap as before. Pure code, no I/O, no clock.
+
+Mode vision runs this beside its robot perception on the same scan. The segments the robot
+tracker holds (``claimed``, from :attr:`PerceptionState.robot_segments`) are still tracked
+here, but a claimed segment of a robot's size is never a moving obstacle (nor static points):
+a robot is one robot track, never also an obstacle. A claimed segment larger than a robot (a
+walker seen from close by, whose visible arc fits a robot's circle) stays a moving obstacle, of
+its own size and with the velocity its track has learnt. :func:`predict_moving_discs` turns
+the moving tracks into second-order barrier discs.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from agent.control.barriers import Disc
 from agent.control.perception.kernel import freeze
 from agent.control.perception.scan import beam_trig, checked
 from agent.control.perception.segmentation import (
@@ -36,7 +45,12 @@ from agent.control.perception.segmentation import (
     segmentation_params,
     valid_ranges,
 )
-from agent.control.perception.tracking import filter_kernel, tracking_params
+from agent.control.perception.tracking import (
+    TrackingParams,
+    discs_kernel,
+    filter_kernel,
+    tracking_params,
+)
 from agent.control.perception.types import (
     EMPTY_POINTS,
     PerceptionState,
@@ -57,6 +71,13 @@ class ObstacleParams(NamedTuple):
     """How segments become obstacle tracks and when a track counts as moving."""
 
     wall_half_width_m: float = 0.6  # a segment wider than 2× this is wall, never tracked (m)
+    # With a known arena, a segment whose returns lie this close to its walls (most of them)
+    # is wall too: the pieces of wall between occluders are short, and the occluders moving
+    # make them seem to walk (m).
+    wall_tolerance_m: float = 0.05
+    # A claimed segment (mode vision: a robot track holds it) is left to that track when its
+    # disc (MovingObstacle.radius_m) is no larger than a robot's radius plus this (m).
+    robot_size_tolerance_m: float = 0.03
     meas_std_m: float = 0.02  # detection position std, fixed part (m)
     meas_std_per_width: float = 0.05  # … plus this × the segment's half-width
     static_speed_mps: float = 0.05  # slower than this is static whatever the covariance says
@@ -82,6 +103,9 @@ class MovingObstacle(NamedTuple):
     center_m: tuple[float, float]  # estimated centre
     half_width_m: float  # half the segment's width: the radius of a disc that covers it
     t_s: float  # the scan's stamp
+    # About center_m: the larger of half_width_m and the farthest return of the segment, so
+    # the disc holds every return seen even when the filtered centre lags the body.
+    radius_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -111,10 +135,24 @@ def update_obstacles(
     odom: Odom,
     config: PerceptionConfig,
     params: ObstacleParams = OBSTACLE_PARAMS,
+    *,
+    claimed: np.ndarray | None = None,
+    arena: tuple[tuple[float, float], tuple[float, float]] | None = None,
 ) -> ObstacleState:
     """Fold one scan (with the odometry of the same tick) into the obstacle tracks (see the
     module docstring). A scan that :func:`~agent.control.perception.scan.checked` refuses,
-    or that is not later than the previous one, keeps the state and counts it."""
+    or that is not later than the previous one, keeps the state and counts it.
+
+    ``claimed``: per segment of this scan (the order of
+    :func:`~agent.control.perception.segmentation.segment_kernel` with ``config``), whether
+    the robot tracker holds it: never static points, and a moving obstacle only when larger
+    than a robot (see the module docstring).
+    ``arena``: the known walls' (min corner, max corner); a segment that lies mostly within
+    ``params.wall_tolerance_m`` of them is wall (static points, never tracked).
+
+    Raises:
+        ValueError: ``claimed`` does not have one entry per segment of this scan.
+    """
     try:
         raw, inc_signed, rmin, rmax = checked(scan)
         t_s = float(scan.t_s)
@@ -133,9 +171,24 @@ def update_obstacles(
     world = np.empty((xy.shape[1], 2))
     world[:, 0] = c * xy[0] - s * xy[1] + sensor[0]
     world[:, 1] = s * xy[0] + c * xy[1] + sensor[1]
-    seg_of_det, det, det_cov, det_range, det_hw = _detections(world, starts, ends, sensor, params)
+    skip = np.zeros(starts.size, np.bool_) if claimed is None else np.asarray(claimed, np.bool_)
+    if skip.shape != starts.shape:
+        raise ValueError(f"claimed: {skip.shape[0]} entries for {starts.size} segments")
+    wall = np.zeros(starts.size, np.bool_)
+    if arena is not None:
+        (x0, y0), (x1, y1) = arena
+        gap = np.minimum(
+            np.minimum(world[:, 0] - x0, x1 - world[:, 0]),
+            np.minimum(world[:, 1] - y0, y1 - world[:, 1]),
+        )
+        on_wall = (gap <= params.wall_tolerance_m).astype(np.float64)
+        for seg, (lo, hi) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True)):
+            wall[seg] |= 2.0 * on_wall[lo : hi + 1].sum() >= hi + 1 - lo
+    seg_of_det, det, det_cov, det_range, det_hw = _detections(
+        world, starts, ends, sensor, params, wall
+    )
     dt = 0.0 if state.tracking.last_t_s is None else t_s - state.tracking.last_t_s
-    track_params = tracking_params(config)._replace(jerk_psd=params.accel_noise_mps2**2)
+    track_params = obstacle_tracking_params(config, params)
     X, P, meta, last_seen, _, _, _, _, det_of = filter_kernel(
         stacks(state.tracking), t_s, dt, det, det_cov, det_range, track_params
     )
@@ -144,7 +197,10 @@ def update_obstacles(
         det_hw[j] if j >= 0 else (old_hw[src] if src >= 0 else 0.0)
         for j, src in zip(det_of.tolist(), meta[0].tolist(), strict=True)
     ]
-    moving_mask = np.zeros(world.shape[0], np.bool_)
+    not_static = np.zeros(world.shape[0], np.bool_)
+    for seg in np.flatnonzero(skip).tolist():  # the robot tracker's points are not static
+        not_static[int(starts[seg]) : int(ends[seg]) + 1] = True
+    robot_size_m = config.robot_radius_m + params.robot_size_tolerance_m
     tracking = next_state(
         state.tracking, t_s, tracks=(X, P, meta, last_seen), static_world=EMPTY_POINTS
     )
@@ -158,8 +214,12 @@ def update_obstacles(
             continue
         seg = seg_of_det[j]
         lo, hi = int(starts[seg]), int(ends[seg]) + 1
-        moving_mask[lo:hi] = True
         x, p = tr.x_world, tr.cov_world
+        pts = world[lo:hi]
+        reach = float(np.sqrt(np.max(np.sum(np.square(pts - x[0:2]), axis=1))))
+        if skip[seg] and max(float(hw[k]), reach) <= robot_size_m:
+            continue  # a robot: its robot track has it
+        not_static[lo:hi] = True
         moving.append(
             MovingObstacle(
                 track_id=tr.id,
@@ -170,9 +230,10 @@ def update_obstacles(
                 center_m=(float(x[0]), float(x[1])),
                 half_width_m=float(hw[k]),
                 t_s=t_s,
+                radius_m=max(float(hw[k]), reach),
             )
         )
-    static = freeze(world[~moving_mask]) if moving else freeze(world)
+    static = freeze(world[~not_static]) if not_static.any() else freeze(world)
     tracking = _with_static(tracking, static)
     return ObstacleState(tracking, tuple(hw), tuple(moving), state.rejected_scans)
 
@@ -203,21 +264,25 @@ def is_moving(
     return speed > params.moving_sigmas * math.sqrt(max(float(var_along), 0.0))
 
 
-def _detections(
+def _detections(  # noqa: PLR0917 (private, one caller)
     world: np.ndarray,
     starts: np.ndarray,
     ends: np.ndarray,
     sensor: np.ndarray,
     params: ObstacleParams,
+    skip: np.ndarray,
 ) -> tuple[list[int], np.ndarray, np.ndarray, np.ndarray, list[float]]:
     """(segment of each detection, centres (D, 2), covariances (D, 2, 2), ranges (D,),
-    half-widths) of the segments that are not wall (see the module docstring)."""
+    half-widths) of the segments that are not wall and not in ``skip`` (see the module
+    docstring)."""
     segs: list[int] = []
     centres: list[tuple[float, float]] = []
     stds: list[float] = []
     ranges: list[float] = []
     widths: list[float] = []
     for seg, (lo, hi) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True)):
+        if skip[seg]:
+            continue
         pts = world[lo : hi + 1]
         span = pts.max(axis=0) - pts.min(axis=0)
         half_width = 0.5 * math.hypot(float(span[0]), float(span[1]))
@@ -239,6 +304,69 @@ def _detections(
     cov[:, 0, 0] = var
     cov[:, 1, 1] = var
     return segs, det, cov, np.array(ranges, dtype=np.float64), widths
+
+
+def obstacle_tracking_params(
+    config: PerceptionConfig, params: ObstacleParams = OBSTACLE_PARAMS
+) -> TrackingParams:
+    """Mode vision's filter parameters with the obstacles' jerk intensity."""
+    return tracking_params(config)._replace(jerk_psd=params.accel_noise_mps2**2)
+
+
+def predict_moving_discs(
+    state: ObstacleState,
+    t_s: float,
+    *,
+    ego_radius_m: float,
+    safety_margin_m: float,
+    config: PerceptionConfig,
+    inflation_sigmas: float = 2.0,
+    horizon_s: float = 1.0,
+    params: ObstacleParams = OBSTACLE_PARAMS,
+) -> list[Disc]:
+    """Every moving obstacle predicted to ``t_s`` as a barrier disc, as
+    :func:`~agent.control.perception.predict_discs` predicts a robot track (constant
+    acceleration, full responsibility) with the obstacle's own radius
+    (:attr:`MovingObstacle.radius_m`).
+
+    ``distance_m = ego_radius_m + radius_m + safety_margin_m + min(κ (σ_pos + horizon_s·σ_vel),
+    inflation_max_m)``, κ = ``inflation_sigmas``, σ_pos and σ_vel the standard deviations of the
+    predicted position and velocity along their worst directions: the true obstacle stays in the
+    inflated disc for ``horizon_s`` ahead however its velocity errs within κσ (the velocity's
+    uncertainty in the margin; docs/theory/vision.md, "Moving obstacles")."""
+    moving = state.moving
+    if not moving:
+        return []
+    by_id = {tr.id: tr for tr in state.tracking.tracks}
+    tracks = [by_id[m.track_id] for m in moving]
+    X0 = np.array([tr.x_world for tr in tracks], dtype=np.float64)
+    P0 = np.array([tr.cov_world for tr in tracks], dtype=np.float64)
+    last_seen = np.array([tr.last_seen_t_s for tr in tracks], dtype=np.float64)
+    t_scan = moving[0].t_s
+    t_now = max(float(t_s), t_scan)
+    if t_now - t_scan > config.max_coast_s:  # the next scan deletes them (as robot tracks)
+        return []
+    base = ego_radius_m + safety_margin_m
+    cap = float(config.inflation_max_m)
+    track_args: tuple[Any, ...] = tuple(obstacle_tracking_params(config, params))  # see .kernel
+    rows = discs_kernel(
+        X0,
+        P0,
+        last_seen,
+        t_now,
+        t_now - t_scan,
+        track_args,
+        float(inflation_sigmas),
+        cap,
+        base,
+    )
+    discs = []
+    for m, row, p in zip(moving, rows.tolist(), P0, strict=True):
+        sigma_v = math.sqrt(max(float(np.linalg.eigvalsh(p[2:4, 2:4])[-1]), 0.0))
+        inflation = min(row[6] - base + inflation_sigmas * horizon_s * sigma_v, cap)
+        row[6] = base + m.radius_m + inflation
+        discs.append(Disc._make(row))
+    return discs
 
 
 def _with_static(tracking: PerceptionState, static: np.ndarray) -> PerceptionState:

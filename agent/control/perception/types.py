@@ -12,6 +12,7 @@ from agent.control.perception.kernel import freeze
 _T = TypeVar("_T")
 
 EMPTY_POINTS = freeze(np.zeros((0, 2)))
+NO_SEGMENTS = freeze(np.zeros(0, dtype=np.bool_))
 
 
 class ScanRejected(ValueError):  # noqa: N818 (the name the callers know)
@@ -48,6 +49,9 @@ class PerceptionState:
     next_id: int  # id of the next new track
     last_t_s: float | None  # stamp of the last accepted scan (s); tracks are at this time
     static_points_world: np.ndarray  # (K, 2) read-only, world frame (m)
+    # Per segment of the last scan (segment_kernel's order): whether it is a robot detection
+    # that a track holds. Mode vision's obstacle tracker leaves these to the robot tracks.
+    robot_segments: np.ndarray = field(default_factory=lambda: NO_SEGMENTS, compare=False)
     # The tracks stacked for the kernels (see :func:`stacks`) when update() made this state
     # (its tracks hold row views of them); None otherwise (the stacks are then built).
     _stacked: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = field(
@@ -141,6 +145,7 @@ def next_state(
     *,
     tracks: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     static_world: np.ndarray,
+    robot_segments: np.ndarray = NO_SEGMENTS,
 ) -> PerceptionState:
     """The state after a scan at ``t_s`` from the kernel's tracks (X, P, meta, last seen; see
     :func:`agent.control.perception.tracking.filter_kernel`); new tracks get the next ids."""
@@ -167,6 +172,7 @@ def next_state(
             "next_id": next_id,
             "last_t_s": t_s,
             "static_points_world": freeze(static_world),
+            "robot_segments": freeze(robot_segments),
             "_stacked": (X, P, last_seen, freeze(meta)[1:]),
         },
     )

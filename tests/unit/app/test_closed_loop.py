@@ -161,3 +161,16 @@ def test_vision_avoids_using_only_the_own_scan(name: str, min_reached: int, tmp_
     assert s["min_separation_m"] >= 2 * scenario.robot.radius_m
     assert s["reached"] >= min_reached
     assert s["limit_violations"] == 0
+
+
+@pytest.mark.slow
+def test_vision_robots_keep_clear_of_walkers_and_posts(tmp_path: Path) -> None:
+    """Issue 21's vision case: six robots past two posts, two walkers crossing their paths
+    (about 45 s of simulated time, 15–30 s of wall time)."""
+    scenario = load_scenario("vision_walkers")
+    assert {o.radius_m for o in scenario.obstacles} == {0.15, 0.2}
+    assert scenario.arena is not None
+    _, s = _run(scenario, tmp_path)
+    assert s["collisions"] == 0
+    assert s["obstacle_contacts"] == 0  # posts, walkers and the four walls
+    assert s["reached"] == len(scenario.robots) == 6

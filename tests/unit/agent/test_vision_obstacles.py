@@ -1,0 +1,123 @@
+"""Mode vision's moving obstacles (issue 21): robot perception and the obstacle tracker on the
+same scans, ray cast by the simulator from discs and walls we placed (the truth is known).
+
+Tolerances: a walker's estimated velocity within 5 cm/s after 3 s of 10 Hz scans (as in
+test_obstacles.py: the filter's speed σ settles near 3.5 cm/s); its predicted centre within
+6 cm of the truth (the segment centroid pushed by π/4 of its half-width is exact only for a
+disc seen from afar; seen from 1–2 m a 0.2 m disc's shows a few cm of bias).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agent.control.perception import initial_state, update
+from agent.control.perception.obstacles import (
+    ObstacleState,
+    predict_moving_discs,
+    update_obstacles,
+)
+from swarm.config.perception import PerceptionConfig
+from tests.unit.agent.test_perception import lidar, make_scan
+
+CFG = PerceptionConfig()
+DT_S = 0.1
+EGO_R, MARGIN = 0.15, 0.05
+ARENA = ((-3.0, -3.0), (3.0, 3.0))
+
+
+def _run(centre0, velocity, radius_m: float, *, seed: int, scans: int = 30, arena=None):
+    """(robot perception, obstacle state, true centre) after ``scans`` scans of an ego at rest
+    at the origin watching one disc start at ``centre0`` and move at ``velocity``."""
+    model = lidar(noise_std_m=0.01)
+    rng = np.random.default_rng(seed)
+    perception, obstacles = initial_state(), ObstacleState()
+    centre = np.asarray(centre0, float)
+    for k in range(scans):
+        t = k * DT_S
+        centre = np.asarray(centre0, float) + np.asarray(velocity, float) * t
+        scan, odom = make_scan(
+            model, (0.0, 0.0, 0.0), [centre], [radius_m], arena=arena, rng=rng, t_s=t, tick=k
+        )
+        perception, _ = update(perception, scan, odom, CFG)
+        obstacles = update_obstacles(
+            obstacles, scan, odom, CFG, claimed=perception.robot_segments, arena=arena
+        )
+    return perception, obstacles, centre
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_moving_robot_is_a_robot_track_only(seed: int) -> None:
+    """A robot-sized disc at 0.2 m/s: one robot track, no moving obstacle, no static point."""
+    perception, obstacles, centre = _run((1.5, -0.8), (0.0, 0.2), 0.15, seed=seed)
+    assert len(perception.tracks) == 1
+    assert obstacles.moving == ()
+    static = obstacles.static_points_world
+    assert static.shape[0] == 0 or np.hypot(*(static - centre).T).min() > 0.3
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_walker_is_a_moving_disc_of_its_size_and_velocity(seed: int) -> None:
+    v = (0.12 * math.cos(2.0 + seed), 0.12 * math.sin(2.0 + seed))
+    _, obstacles, centre = _run((1.6, 0.4), v, 0.2, seed=seed, arena=ARENA)
+    discs = predict_moving_discs(
+        obstacles, 3.0, ego_radius_m=EGO_R, safety_margin_m=MARGIN, config=CFG
+    )
+    assert len(discs) == 1, obstacles.moving
+    d = discs[0]
+    assert math.hypot(d.vx_mps - v[0], d.vy_mps - v[1]) <= 0.05
+    truth = centre + np.asarray(v) * (3.0 - 2.9)  # the last scan was at 2.9 s
+    assert math.hypot(d.x_m - truth[0], d.y_m - truth[1]) <= 0.06
+    # Never smaller than the real walker's barrier distance, never more than the cap beyond.
+    assert EGO_R + 0.2 + MARGIN <= d.distance_m <= EGO_R + 0.2 + MARGIN + 0.06 + CFG.inflation_max_m
+    assert d.share == 1.0
+    # The walker's returns left the static set; the walls' stayed in it.
+    static = obstacles.static_points_world
+    assert np.hypot(*(static - centre).T).min() > 0.3
+    assert static.shape[0] > 100
+
+
+def test_the_velocity_uncertainty_widens_the_disc() -> None:
+    _, obstacles, _ = _run((1.6, 0.4), (-0.1, 0.05), 0.2, seed=7)
+    kw = {"ego_radius_m": EGO_R, "safety_margin_m": MARGIN, "config": CFG}
+    now = predict_moving_discs(obstacles, 3.0, horizon_s=0.0, **kw)[0]
+    ahead = predict_moving_discs(obstacles, 3.0, horizon_s=1.0, **kw)[0]
+    m = obstacles.moving[0]
+    sigma_v = math.sqrt(
+        np.linalg.eigvalsh(np.array([[m.v_cov[0], m.v_cov[1]], [m.v_cov[1], m.v_cov[2]]]))[-1]
+    )
+    assert ahead.distance_m - now.distance_m == pytest.approx(2.0 * sigma_v, rel=1e-9)
+    assert sigma_v > 0.0
+
+
+def test_wall_pieces_between_occluders_are_wall_with_a_known_arena() -> None:
+    """Two posts in front of a wall cut it into pieces; the ego driving by makes the pieces'
+    ends slide. With the arena known they are wall, never tracks; without it they are
+    tracked (what the rule is for)."""
+    model = lidar(noise_std_m=0.01)
+    posts = [(0.0, 2.2), (0.8, 2.2)]
+    near_wall = {None: 0, ARENA: 0}
+    for arena in (None, ARENA):
+        rng = np.random.default_rng(3)
+        state = ObstacleState()
+        for k in range(30):
+            t = k * DT_S
+            pose = (-1.0 + 0.2 * t, 0.5, 0.0)
+            scan, odom = make_scan(
+                model, pose, posts, [0.15, 0.15], arena=ARENA, rng=rng, t_s=t, tick=k
+            )
+            state = update_obstacles(state, scan, odom, CFG, arena=arena)
+            if arena is not None:
+                assert state.moving == (), f"scan {k}: {state.moving}"
+        near_wall[arena] = sum(1 for tr in state.tracking.tracks if tr.x_world[1] > 2.7)
+    assert near_wall[ARENA] == 0
+    assert near_wall[None] > 0
+
+
+def test_claimed_must_match_the_segments() -> None:
+    scan, odom = make_scan(lidar(), (0.0, 0.0, 0.0), [(1.0, 0.0)], [0.2], t_s=1.0)
+    with pytest.raises(ValueError, match="claimed"):
+        update_obstacles(ObstacleState(), scan, odom, CFG, claimed=np.ones(99, np.bool_))
