@@ -119,8 +119,9 @@ def test_shipped_scenarios_say_what_the_brief_says() -> None:
         assert scenario.lidar == LidarSpec()
         assert scenario.goal == GoalSpec()
         assert scenario.control == ControlConfig()
-        assert scenario.obstacles == () or name.startswith("brake")  # the brake tests' obstacle
-        assert scenario.arena is None
+        # Obstacles and walls only where the scenario is about them (brake*, vision_walkers).
+        assert scenario.obstacles == () or name.startswith("brake") or name == "vision_walkers"
+        assert scenario.arena is None or name == "vision_walkers"
         assert scenario.seed == 0
 
 
