@@ -292,3 +292,18 @@ def moving_point_row(
         b = max(b_floor, min(b, RECOVERY_FRACTION * achievable))
     b = max(b, min(b + 2.0 * sigmas * spread, achievable))
     return a, b, h
+
+
+def least_violating(rows: list[tuple[float, float]], lo: float, hi: float) -> float:
+    """The x in [lo, hi] that maximizes the smallest slack a·x − b of the rows (a, b): where no
+    x satisfies them all, the one that violates them least. The slack's minimum is concave
+    and piecewise linear in x: its maximum is at an end of the interval or where two rows
+    cross."""
+    candidates = [lo, hi]
+    for i, (a_i, b_i) in enumerate(rows):
+        for a_j, b_j in rows[i + 1 :]:
+            if a_i != a_j:
+                x = (b_i - b_j) / (a_i - a_j)
+                if lo < x < hi:
+                    candidates.append(x)
+    return max(candidates, key=lambda x: min((a * x - b for a, b in rows), default=0.0))

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agent.control.barriers import moving_point_row
+from agent.control.barriers import least_violating, moving_point_row
 from agent.control.perception.obstacles import (
     OBSTACLE_PARAMS,
     MovingObstacle,
@@ -72,17 +72,9 @@ class BrakeState(ModeState):
 def least_violating_speed(rows: list[tuple[float, float]], v_max_mps: float) -> float:
     """The speed in [−v_max, v_max] that maximizes the smallest slack a·v − b of the rows
     (a, b): where no speed satisfies every ḣ ≥ −γh (an obstacle closing faster than the robot
-    can retreat), the one that violates them least — backing away, not stopping in its path.
-    The slack's minimum is concave and piecewise linear in v: its maximum is at an end of the
-    interval or where two rows cross."""
-    candidates = [-v_max_mps, v_max_mps]
-    for i, (a_i, b_i) in enumerate(rows):
-        for a_j, b_j in rows[i + 1 :]:
-            if a_i != a_j:
-                v = (b_i - b_j) / (a_i - a_j)
-                if -v_max_mps < v < v_max_mps:
-                    candidates.append(v)
-    return max(candidates, key=lambda v: min((a * v - b for a, b in rows), default=0.0))
+    can retreat), the one that violates them least — backing away, not stopping in its path
+    (:func:`~agent.control.barriers.least_violating`)."""
+    return least_violating(rows, -v_max_mps, v_max_mps)
 
 
 def moving_rows(

@@ -29,6 +29,7 @@ from agent.control.barriers import (
     Disc,
     Row,
     contact_guard,
+    least_violating,
     pair_row,
     recovery_bound,
     responsibility_share,
@@ -309,7 +310,7 @@ class CbfMode:
             )
             status, failures = QpStatus.OK, state.qp_failures
         else:
-            z, n_active = brake_z(setup, odom, dt), 0
+            z, n_active = self._fallback(rows, points, odom, dt, box=(lo, hi)), 0
             status, failures = QpStatus.INFEASIBLE, state.qp_failures + 1
         v_cmd, w_cmd = command_from_z(setup, z, odom, dt, heading_hint=hint)
         if min_h < 0.0 and cfg.contact_guard:  # inside a margin
@@ -325,6 +326,27 @@ class CbfMode:
             **changes,
         )
         return make_cmd(odom, v_cmd, w_cmd), new_state, diag
+
+    def _fallback(
+        self, rows: list[QpRow], points: list[Disc], odom: Odom, dt: float, *, box: Vec2
+    ) -> Vec2:
+        """An infeasible QP's input. Against robots and standing things: brake (brake_z).
+        With something moving among the obstacles: the acceleration along the heading that
+        violates the rows least (:func:`~agent.control.barriers.least_violating`) — braking
+        in a walker's path is what lets it walk into the robot; backing or driving away is
+        what a unicycle can do (docs/theory/vision.md, section 6)."""
+        if not any(d.vx_mps or d.vy_mps for d in points):
+            return brake_z(self.setup, odom, dt)
+        c, s = math.cos(odom.theta_rad), math.sin(odom.theta_rad)
+        # Each row scaled by 1/|a|: its slack in m/s² along its own normal, so that no row
+        # counts more for being farther away (|a| = 2 |p − o|).
+        along = [
+            ((ax * c + ay * s) / n, b / n)
+            for ax, ay, b, _ in rows[2:]
+            if (n := math.hypot(ax, ay)) > 0.0
+        ]
+        zt = least_violating(along, *box)
+        return (zt * c, zt * s)
 
     def _still_ring(
         self, state: ModeState, odom: Odom, discs: list[Disc], holding: bool, dt: float

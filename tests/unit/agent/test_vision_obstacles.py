@@ -14,6 +14,10 @@ import math
 import numpy as np
 import pytest
 
+from agent.build import build_controller
+from agent.control.barriers import Disc, least_violating, pair_row
+from agent.control.modes import CbfMode
+from agent.control.modes.cbf import qp_rows
 from agent.control.perception import initial_state, update
 from agent.control.perception.obstacles import (
     ObstacleState,
@@ -21,6 +25,8 @@ from agent.control.perception.obstacles import (
     update_obstacles,
 )
 from swarm.config.perception import PerceptionConfig
+from swarm.messages import Odom
+from swarm.scenario import load_scenario
 from tests.unit.agent.test_perception import lidar, make_scan
 
 CFG = PerceptionConfig()
@@ -121,3 +127,40 @@ def test_claimed_must_match_the_segments() -> None:
     scan, odom = make_scan(lidar(), (0.0, 0.0, 0.0), [(1.0, 0.0)], [0.2], t_s=1.0)
     with pytest.raises(ValueError, match="claimed"):
         update_obstacles(ObstacleState(), scan, odom, CFG, claimed=np.ones(99, np.bool_))
+
+
+def test_least_violating_on_an_interval_matches_a_fine_grid() -> None:
+    """Against an oracle on an asymmetric interval (mode vision's z_t box): the best of
+    200 001 grid points; the slacks differ by at most max|a|·step."""
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        lo, hi = -rng.uniform(0.1, 1.0), rng.uniform(-0.05, 1.0)
+        lo, hi = min(lo, hi), max(lo, hi)
+        grid = np.linspace(lo, hi, 200_001)
+        rows = [(rng.uniform(-1, 1), rng.uniform(-0.5, 0.5)) for _ in range(rng.integers(1, 6))]
+        x = least_violating(rows, lo, hi)
+        slack = np.min([a * grid - b for a, b in rows], axis=0)
+        assert lo <= x <= hi
+        assert min(a * x - b for a, b in rows) >= slack.max() - (grid[1] - grid[0]) - 1e-12
+
+
+def test_an_infeasible_qp_with_a_walker_backs_away_instead_of_braking() -> None:
+    """The fallback of an infeasible QP for a vision robot at rest heading +x with one disc
+    at its front left: standing, it brakes (z = 0 at rest); closing on the robot at 0.14 m/s,
+    the robot reverses as hard as it may (the row's slack grows with −z_t)."""
+    ctrl = build_controller(load_scenario("vision"), 0)
+    mode = ctrl.impl
+    assert isinstance(mode, CbfMode)
+    odom = Odom(t_s=5.0, tick=250, x_m=0.0, y_m=0.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0)
+    lo, hi = -1.0, 1.0
+    p, v = (0.0, 0.0), (0.0, 0.0)
+    for moving, want in ((False, 0.0), (True, lo)):
+        vx, vy = (-0.1, -0.1) if moving else (0.0, 0.0)
+        walker = Disc(0.45, 0.3, vx, vy, 0.0, 0.0, 0.5, 1.0)
+        rows = qp_rows(
+            [pair_row(p, v, walker, ctrl.config.k1_per_s, ctrl.config.k2_per_s2)],
+            heading=(1.0, 0.0),
+            box=(lo, hi, 0.0, 0.0),
+        )
+        z = mode._fallback(rows, [walker], odom, 0.02, box=(lo, hi))
+        assert z == pytest.approx((want, 0.0), abs=1e-12)
