@@ -50,6 +50,14 @@ class WheelModel:
         """The lag's e^(−t/τ) over ``duration_s`` (0 for an instant base)."""
         return 0.0 if self.tau_s == 0.0 else math.exp(-duration_s / self.tau_s)
 
+    def _substeps(self, duration_s: float) -> tuple[int, float, float, float]:
+        """How :meth:`advance` cuts ``duration_s``: the number of substeps, their length, the
+        fraction of the gap to the target the lag closes in one, and the slew bound in one."""
+        steps = max(1, math.ceil(duration_s / SUBSTEP_S - 1e-9))
+        h = duration_s / steps
+        slew = math.inf if self.slew_mps2 == 0.0 else self.slew_mps2 * h
+        return steps, h, 1.0 - self.decay(h), slew
+
     def advance(
         self, pose: np.ndarray, wheels_mps: np.ndarray, target_mps: np.ndarray, duration_s: float
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -57,10 +65,7 @@ class WheelModel:
         the new poses and wheel speeds."""
         if duration_s <= 0.0:
             return pose, wheels_mps
-        steps = max(1, math.ceil(duration_s / SUBSTEP_S - 1e-9))
-        h = duration_s / steps
-        follow = 1.0 - self.decay(h)
-        slew = math.inf if self.slew_mps2 == 0.0 else self.slew_mps2 * h
+        steps, h, follow, slew = self._substeps(duration_s)
         wheels = wheels_mps
         for _ in range(steps):
             wheels = wheels + np.clip((target_mps - wheels) * follow, -slew, slew)
@@ -76,10 +81,7 @@ class WheelModel:
         operations in the same order: equal to :meth:`advance` up to rounding."""
         if duration_s <= 0.0:
             return pose, wheels_mps
-        steps = max(1, math.ceil(duration_s / SUBSTEP_S - 1e-9))
-        h = duration_s / steps
-        follow = 1.0 - self.decay(h)
-        slew = math.inf if self.slew_mps2 == 0.0 else self.slew_mps2 * h
+        steps, h, follow, slew = self._substeps(duration_s)
         left, right = wheels_mps
         target_l, target_r = target_mps
         v_max, w_max, track = self.v_max_mps, self.omega_max_radps, self.track_m
