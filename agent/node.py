@@ -806,11 +806,12 @@ class AgentNode:
             self.counters.count("overruns", f"robot {rid}", f"step took {step_s * 1e3:.1f} ms")
         if fresh_scan is not None:
             loop.last_scan_tick = fresh_scan.tick
-        # The command first: it is what the world waits for (e2e latency); the neighbours'
-        # Peer next; telemetry, read by no robot, last. In realtime those two wait for the
-        # common publishing phase (PhasedOutbox) and the command goes at once; in lockstep
-        # all three go together once built, so that one wake-up of Zenoh's worker sends them
-        # in one batch (docs/decisions.md, a cheaper agent tick).
+        # In realtime the command goes first, at once (it is what the world waits for: e2e
+        # latency), and the Peer and telemetry wait for the common publishing phase
+        # (PhasedOutbox). In lockstep all three go together once built (one wake-up of Zenoh's
+        # worker sends them), the command last: the world advances the tick on its command,
+        # and a telemetry sent after it could arrive a tick late, its QP status lost from the
+        # record (one link keeps the order of one session's puts).
         loop.last_cmd = cmd.encode()
         if not lockstep:
             pub_cmd.put(loop.last_cmd, attachment=self.claim)
@@ -832,16 +833,17 @@ class AgentNode:
         rest.append((pub_tel, tel.encode()))
         outbox = loop.outbox
         if lockstep:
-            pub_cmd.put(loop.last_cmd, attachment=self.claim)
             outbox.hold(tick_began, rest)
-        else:
-            outbox.hold(
-                tick_began + PUBLISH_PHASE * controller.dt_s,
-                rest,
-                read_due=tick_began + READ_PHASE * controller.dt_s
-                if self._hearing is not None
-                else math.inf,
-            )
+            outbox.flush()
+            pub_cmd.put(loop.last_cmd, attachment=self.claim)
+            return
+        outbox.hold(
+            tick_began + PUBLISH_PHASE * controller.dt_s,
+            rest,
+            read_due=tick_began + READ_PHASE * controller.dt_s
+            if self._hearing is not None
+            else math.inf,
+        )
         outbox.flush(time.monotonic())
 
     def _control(

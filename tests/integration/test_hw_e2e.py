@@ -194,7 +194,10 @@ def test_agent_drives_the_fake_turtlebot_and_the_watchdog_stops_it(tmp_path: Pat
     stats = json.loads(line[line.index("{") :])
     print(f"adapter counters: {stats}")
     assert stats["decode_errors"] == 0 and stats["mapping_errors"] == 0
-    assert stats["watchdog_stops"] == 1 and stats["liveliness_stops"] == 1
+    # One watchdog stop is the SIGSTOP's (timed in _check_stops); a loaded machine can starve the
+    # agent past the watchdog once more while it drives (a CI run at load 9: 2), which is the
+    # watchdog doing its job. The liveliness stop is the SIGKILL's, and only it.
+    assert stats["watchdog_stops"] >= 1 and stats["liveliness_stops"] == 1
     assert stats["joins"] == 1
 
 
