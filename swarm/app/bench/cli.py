@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from swarm.app.bench.control import bench_control
-from swarm.app.bench.crowded import bench_crowded
+from swarm.app.bench.crowded import bench_crowded, read_sweep
 from swarm.app.bench.e2e import bench_e2e
 from swarm.app.bench.load import bench_load, bench_scale
 from swarm.app.bench.makespan import bench_makespan
@@ -87,6 +87,7 @@ RUNNERS: dict[str, Runner] = {
         step_m=a.step_m,
         jobs=a.jobs,
         control=a.control,
+        resume=None if a.resume is None else read_sweep(a.resume),
         on_progress=say,
     ),
     "quality": lambda a, say: bench_quality(
@@ -192,6 +193,13 @@ def add_bench_arguments(bench: argparse.ArgumentParser) -> None:
     crd.add_argument("--step-m", type=positive_float, default=0.25)
     crd.add_argument("--jobs", type=positive_int, default=2, help="worker processes")
     add_control_argument(crd)
+    crd.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="JSON",
+        help="an earlier --out of the same sweep: keep its rows, run only the cases it lacks",
+    )
     qua = sub("quality", "scenario suite × controllers: collisions, separation, makespan")
     qua.add_argument("--modes", nargs="+", default=None, help="default: state robotarium orca")
     qua.add_argument("--quick", action="store_true", help="a short suite (CI)")

@@ -11,6 +11,7 @@ violation.
 
 from __future__ import annotations
 
+import json
 import math
 import tempfile
 from collections.abc import Callable, Sequence
@@ -25,6 +26,7 @@ from swarm.app.bench.quality import (
     with_control,
 )
 from swarm.app.bench.scenarios import case_label, crowded_table, min_radius_m
+from swarm.inputs import InputFileError, read_text
 from swarm.scenario import parse_scenario
 
 
@@ -89,12 +91,15 @@ def bench_crowded(
     step_m: float = 0.25,
     jobs: int = 2,
     control: dict[str, Any] | None = None,
+    resume: dict[str, Any] | None = None,
     on_progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Every case of :func:`crowded_cases` in every mode of ``modes``, in ``jobs`` worker
     processes (lockstep runs: the result does not depend on ``jobs``); per case its summary
     and verdict, per mode the cases that failed. ``control`` overrides fields of mode state's
-    ``[control]`` table (swarm.app.bench.quality.with_control)."""
+    ``[control]`` table (swarm.app.bench.quality.with_control). ``resume``: an earlier
+    result of the same sweep (the same step, largest radius and control), whose rows are kept
+    and not run again, so a sweep cut short goes on where it stopped."""
     if any(n < 2 for n in sizes) or jobs < 1 or step_m <= 0.0:
         raise ValueError(
             f"need sizes ≥ 2, jobs ≥ 1, step > 0 (got {list(sizes)}, {jobs}, {step_m})"
@@ -102,7 +107,16 @@ def bench_crowded(
     control = checked_control(control)
     cases = crowded_cases(sizes, max_radius_m=max_radius_m, step_m=step_m)
     work = [(n, r, mode, control) for mode in modes for n, r in cases]
-    rows = pooled_rows(_case_row, work, jobs=jobs, line=_line, on_progress=on_progress)
+    done = _resumed_rows(resume, max_radius_m=max_radius_m, step_m=step_m, control=control)
+    todo = [job for job in work if (case_label(job[0], job[1]), job[2]) not in done]
+    if on_progress is not None and done:
+        on_progress(f"resumed: {len(work) - len(todo)} of {len(work)} cases done, {len(todo)} left")
+    ran = pooled_rows(_case_row, todo, jobs=jobs, line=_line, on_progress=on_progress)
+    fresh = {(r["scenario"], r["mode"]): r for r in ran}
+    rows = [
+        done.get((case_label(n, r), mode)) or fresh[(case_label(n, r), mode)]
+        for n, r, mode, _ in work
+    ]
     per_mode: dict[str, dict[str, Any]] = {
         mode: {
             "cases": sum(1 for r in rows if r["mode"] == mode),
@@ -120,3 +134,36 @@ def bench_crowded(
         "modes": per_mode,
         "failed_total": sum(len(m["failed"]) for m in per_mode.values()),
     }
+
+
+def read_sweep(path: Path) -> dict[str, Any]:
+    """An earlier sweep's JSON (``swarm bench crowded --out``), for ``resume``."""
+    text = read_text(path, what="crowded sweep")
+    try:
+        loaded = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputFileError(path, f"not JSON: {exc}") from None
+    if not isinstance(loaded, dict):
+        raise InputFileError(path, "not a JSON object")
+    return loaded
+
+
+def _resumed_rows(
+    resume: dict[str, Any] | None, *, max_radius_m: float, step_m: float, control: dict[str, Any]
+) -> dict[tuple[str, str], dict[str, Any]]:
+    """The rows of an earlier crowded sweep by (case, mode); refused unless it is the same
+    sweep, whose rows would otherwise mix two different experiments."""
+    if resume is None:
+        return {}
+    if resume.get("benchmark") != "crowded":
+        raise ValueError(f"--resume: not a crowded sweep (benchmark {resume.get('benchmark')!r})")
+    same = {"max_radius_m": max_radius_m, "step_m": step_m, "control": control}
+    differ = [f"{k} {resume.get(k)!r} (now {v!r})" for k, v in same.items() if resume.get(k) != v]
+    if differ:
+        raise ValueError(f"--resume: another sweep: {', '.join(differ)}")
+    rows = resume.get("rows")
+    if not isinstance(rows, list) or not all(
+        isinstance(r, dict) and {"scenario", "mode", "passed"} <= r.keys() for r in rows
+    ):
+        raise ValueError("--resume: its rows are not crowded rows (scenario, mode, passed)")
+    return {(str(r["scenario"]), str(r["mode"])): r for r in rows}

@@ -27,6 +27,7 @@ TEXT_FLAGS = {
     "mode",
     "modes",
     "only",
+    "resume",
     "points",
     "connect",
     "listen",

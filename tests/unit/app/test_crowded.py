@@ -46,3 +46,23 @@ def test_bench_crowded_reports_each_case_and_rejects_bad_sizes() -> None:
     res = bench_crowded(sizes=(2,), modes=("state",), max_radius_m=0.5, jobs=1)
     assert [r["scenario"] for r in res["rows"]] == ["circle2-r0.40"]
     assert res["failed_total"] == 0 and res["modes"]["state"]["failed"] == []
+
+
+def test_a_resumed_sweep_runs_only_what_it_lacks_and_refuses_another_sweep() -> None:
+    """Two radii of N = 2; the resumed half keeps its row as it was (a marker proves it was not
+    run again) and the other case is run; a sweep with another step is refused."""
+    full = bench_crowded(sizes=(2,), modes=("state",), max_radius_m=0.7, jobs=1)
+    assert [r["scenario"] for r in full["rows"]] == ["circle2-r0.40", "circle2-r0.65"]
+    half = {**full, "rows": [{**full["rows"][0], "kept": True}]}
+    said: list[str] = []
+    resumed = bench_crowded(
+        sizes=(2,), modes=("state",), max_radius_m=0.7, jobs=1, resume=half, on_progress=said.append
+    )
+    assert said[0] == "resumed: 1 of 2 cases done, 1 left" and len(said) == 2
+    assert resumed["rows"][0].get("kept") and "kept" not in resumed["rows"][1]
+    # Lockstep: the same case gives the same row, but for the wall time it took.
+    assert {**resumed["rows"][1], "wall_s": 0} == {**full["rows"][1], "wall_s": 0}
+    with pytest.raises(ValueError, match=r"another sweep: step_m 0\.25 \(now 0\.3\)"):
+        bench_crowded(sizes=(2,), modes=("state",), max_radius_m=0.7, step_m=0.3, resume=half)
+    with pytest.raises(ValueError, match="not a crowded sweep"):
+        bench_crowded(sizes=(2,), modes=("state",), resume={"benchmark": "quality"})
