@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from agent.control.actuation import ActuationModel
 from agent.control.controller import Controller, RobotModel
+from agent.control.odometry import pose_filter
 from agent.control.pipeline import robust_margin_m
 from agent.control.tracking import Limits
 from agent.control.trajectory import plan_point_to_point
@@ -40,6 +41,11 @@ def build_controller(
     if cfg.compensate_actuation and not realism.actuation_ideal:
         wheels = wheel_model(realism, v_max_mps=r.v_max_mps, omega_max_radps=r.omega_max_radps)
         actuation = ActuationModel(latency_s=realism.cmd_latency_s, dt_s=dt_s, wheels=wheels)
+    odom_filter = None
+    if cfg.filter_odometry:
+        odom_filter = pose_filter(
+            realism, dt_s=dt_s, v_max_mps=r.v_max_mps, accel_max_mps2=r.accel_max_mps2
+        )
     robust = 0.0
     if cfg.robust_margins and not realism.is_ideal:
         robust = robust_margin_m(
@@ -48,6 +54,7 @@ def build_controller(
             compensated=actuation is not None,
             limits=limits,
             dt_s=dt_s,
+            white_std_m=None if odom_filter is None else odom_filter.residual_std_m,
         )
     robot = RobotModel(
         robot_id=robot_id,
@@ -69,4 +76,5 @@ def build_controller(
         robotarium=scenario.robotarium,
         orca=scenario.orca,
         actuation=actuation,
+        odom_filter=odom_filter,
     )

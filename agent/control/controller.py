@@ -24,6 +24,7 @@ from typing import Any
 
 from agent.control.actuation import ActuationModel
 from agent.control.modes import build_mode
+from agent.control.odometry import PoseFilter, at_position
 from agent.control.pipeline import (
     ControlSetup,
     Diagnostics,
@@ -79,6 +80,7 @@ class Controller:
         orca: OrcaConfig | None = None,
         perception: PerceptionConfig | None = None,
         actuation: ActuationModel | None = None,
+        odom_filter: PoseFilter | None = None,
     ) -> None:
         self.spec = mode_spec(mode)  # a ValueError naming the modes if there is none
         self.mode = mode
@@ -111,6 +113,11 @@ class Controller:
         self.actuation = actuation
         if actuation is not None:
             self._mode_step = self._compensated_step
+        # Odometry's position filtered before anything reads it (agent/control/odometry.py).
+        self.odom_filter = odom_filter
+        self._guarded_step: Callable[[Any, Observation], tuple[Cmd, Any, Diagnostics]] = (
+            self._checked_step if odom_filter is None else self._filtered_step
+        )
         # The fields callers read, under their old names.
         self.robot, self.trajectory, self.dt_s = robot, trajectory, dt_s
         self.config, self.gains, self.arena = config, self.setup.gains, arena
@@ -118,6 +125,19 @@ class Controller:
     def step(self, state: Any, obs: Observation) -> tuple[Cmd, Any, Diagnostics]:
         """One tick of the mode over its own state (from :meth:`initial_state`): (command, next
         state, diagnostics); the braking command on a fault (see the module docstring)."""
+        return self._guarded_step(state, obs)
+
+    def _filtered_step(self, state: Any, obs: Observation) -> tuple[Cmd, Any, Diagnostics]:
+        """:meth:`_checked_step` on the filtered odometry; the estimate goes into the state."""
+        assert self.odom_filter is not None
+        odom, estimate = self.odom_filter.update(state.pose_estimate, obs.odom)
+        seen = Observation(odom=odom, scan=obs.scan, peers=obs.peers)
+        cmd, new_state, diag = self._checked_step(state, seen)
+        fields_ = dict(new_state.__dict__)
+        fields_["pose_estimate"] = estimate
+        return cmd, assemble(type(new_state), fields_), diag
+
+    def _checked_step(self, state: Any, obs: Observation) -> tuple[Cmd, Any, Diagnostics]:
         try:
             out = self._mode_step(state, obs)
         except NUMERIC_ERRORS as exc:
@@ -176,5 +196,10 @@ class Controller:
         return period(self.setup, state, odom)
 
     def peer_message(self, odom: Odom, state: ModeState) -> Peer:
-        """What this robot publishes for its neighbours (modes whose spec publishes_peer)."""
+        """What this robot publishes for its neighbours (modes whose spec publishes_peer): with
+        a filter, the filtered position of the tick the state answered (the neighbours then see
+        the smaller error that the pair bound states)."""
+        est = state.pose_estimate
+        if est is not None and est.tick == odom.tick:
+            odom = at_position(odom, est.x_m, est.y_m)
         return peer_message(self.robot, odom, state)

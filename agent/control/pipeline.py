@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol, Self, TypeVar
 
+from agent.control.odometry import PoseEstimate
 from agent.control.tracking import (
     Limits,
     TrackingGains,
@@ -94,6 +95,8 @@ class ModeState:
     holding: bool = False  # holding still at the goal (:func:`goal_hold`)
     still_s: float = 0.0  # how long the robot has stood in a still ring (symmetry.still_ring)
     escape_until_s: float = -math.inf  # escaping a still ring until this sim time
+    # The odometry filter's last estimate (agent/control/odometry.py); None without a filter.
+    pose_estimate: PoseEstimate | None = None
 
     def advanced(self, *, z_applied: Vec2, qp_failures: int, t_s: float, **changes: Any) -> Self:
         """The state after one step, with the mode's own ``changes``. Hot path: a copy of this
@@ -361,6 +364,7 @@ def robust_margin_m(
     compensated: bool,
     limits: Limits,
     dt_s: float,
+    white_std_m: float | None = None,
 ) -> float:
     """What a robust barrier adds to the margin for the scenario's stated imperfections
     (docs/theory/robust.md): 0 for an ideal one.
@@ -375,8 +379,16 @@ def robust_margin_m(
       places the scan; a neighbour's Peer is predicted over the latency with the stale-Peer
       margin (:func:`stale_peer_margin_m`). Not compensated: the robot's travel over the
       latency and one wheel time constant, and its neighbour's too in a mode that reads Peers.
+
+    ``white_std_m``: the white part of the position error per axis when the odometry is
+    filtered (agent/control/odometry.py; every robot publishes its filtered pose, so a pair's
+    two errors both have it); None: the odometry's own.
     """
-    localization = realism.pair_error_bound_m if reads_peers else realism.pose_error_bound_m
+    white = realism.pose_noise_std_m if white_std_m is None else white_std_m
+    if reads_peers:
+        localization = realism.pair_error_bound(white_std_m=white)
+    else:
+        localization = realism.pose_error_bound(white_std_m=white)
     latency_s, lag_s = realism.cmd_latency_s, realism.wheel_time_constant_s
     v_max = limits.v_max_mps
     if compensated:

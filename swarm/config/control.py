@@ -22,6 +22,7 @@ from swarm.config.validate import (
 TRAJECTORY_PROFILES = ("trapezoid", "sinusoid")
 # Every other number is a finite real > 0; these are integers ≥ 1 ...
 INTEGER_FIELDS = ("max_neighbors", "vision_static_points", "brake_sectors")
+BOOL_FIELDS = ("contact_guard", "compensate_actuation", "robust_margins", "filter_odometry")
 # ... and these reals have an upper bound too: fractions of a limit, and "ahead of the robot".
 UPPER_BOUNDS = {
     "speed_fraction": 1.0,
@@ -91,6 +92,10 @@ class ControlConfig:
     # and the latency's reach that is not compensated (pipeline.robust_margin_m). Off only to
     # measure what that buys; an ideal scenario adds nothing either way.
     robust_margins: bool = True
+    # With [realism] white position noise: filter the odometry's position with its own
+    # velocities (agent/control/odometry.py) and size the robust margins from what it leaves.
+    # Off only to measure what that buys; an ideal scenario passes odometry unchanged either way.
+    filter_odometry: bool = True
     # --- braking CBF (mode brake, lab section 2.1) -----------------------------------------
     # γ in ḣ ≥ −γ h. The braking barrier treats scan points as static, so an obstacle closing at
     # v_o pushes the robot back until d² − D² = −2 d v_o / γ: with γ = 5 and D = r + margin =
@@ -101,11 +106,10 @@ class ControlConfig:
     def __post_init__(self) -> None:
         prefix = "control."
         string_field(self, "trajectory", choices=TRAJECTORY_PROFILES, prefix=prefix)
-        bool_field(self, "contact_guard", prefix=prefix)
-        bool_field(self, "compensate_actuation", prefix=prefix)
-        bool_field(self, "robust_margins", prefix=prefix)
+        for name in BOOL_FIELDS:
+            bool_field(self, name, prefix=prefix)
         for f in fields(self):
-            if f.name in ("trajectory", "contact_guard", "compensate_actuation", "robust_margins"):
+            if f.name == "trajectory" or f.name in BOOL_FIELDS:
                 continue
             if f.name in INTEGER_FIELDS:
                 integer_field(self, f.name, lo=1, prefix=prefix)

@@ -76,15 +76,22 @@ class RealismConfig:
         """A bound on one robot's odometry position error (m, a radius) that a sample exceeds
         with probability at most :data:`ERROR_TAIL_PROB`: the bias plus the radius of the 2-D
         Gaussian of drift and noise at that tail (docs/theory/robust.md)."""
-        return self.pose_bias_m + GAUSS_RADIUS_K * math.hypot(
-            self.pose_noise_std_m, self.pose_drift_std_m
-        )
+        return self.pose_error_bound(white_std_m=self.pose_noise_std_m)
 
     @property
     def pair_error_bound_m(self) -> float:
         """The same bound on the error of the difference of two robots' positions (each with its
         own independent bias direction, drift and noise): 2 b + k √2 σ."""
-        sigma = math.hypot(self.pose_noise_std_m, self.pose_drift_std_m)
+        return self.pair_error_bound(white_std_m=self.pose_noise_std_m)
+
+    def pose_error_bound(self, *, white_std_m: float) -> float:
+        """:attr:`pose_error_bound_m` of a position whose white part is ``white_std_m`` per axis
+        instead of the odometry's own (a filtered one: agent/control/odometry.py)."""
+        return self.pose_bias_m + GAUSS_RADIUS_K * math.hypot(white_std_m, self.pose_drift_std_m)
+
+    def pair_error_bound(self, *, white_std_m: float) -> float:
+        """:attr:`pair_error_bound_m` of two such positions."""
+        sigma = math.hypot(white_std_m, self.pose_drift_std_m)
         return 2.0 * self.pose_bias_m + GAUSS_RADIUS_K * math.sqrt(2.0) * sigma
 
 

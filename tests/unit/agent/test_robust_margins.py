@@ -56,9 +56,16 @@ def test_the_burger_profile_by_hand() -> None:
 
 def test_the_controller_takes_it_unless_switched_off() -> None:
     scenario = load_scenario("circle", realism="turtlebot3")
-    robot = build_controller(scenario, 0).robot
+    controller = build_controller(scenario, 0)
+    robot = controller.robot
+    assert controller.odom_filter is not None  # its white part is the filtered one
     expected = robust_margin_m(
-        scenario.realism, reads_peers=True, compensated=True, limits=LIMITS, dt_s=DT_S
+        scenario.realism,
+        reads_peers=True,
+        compensated=True,
+        limits=LIMITS,
+        dt_s=DT_S,
+        white_std_m=controller.odom_filter.residual_std_m,
     )
     assert robot.robust_margin_m == pytest.approx(expected)
     assert robot.safety_margin_m == pytest.approx(scenario.robot.safety_margin_m + expected)

@@ -1,0 +1,149 @@
+"""A position filter on odometry: the white part of the localization error averaged over ticks.
+
+Odometry's velocities are the base's own (exact in the world; wheel encoders on a robot), its
+position carries white noise of σ_n per axis on top of a bias and a slow drift. Each tick the
+filter predicts its previous estimate forward with those velocities (unicycle, over the time
+since the previous message) and moves it a fixed fraction K of the way towards the measured
+position: a steady-state Kalman filter of a random walk (the drift's increments and the
+prediction's own error, σ_q per tick) seen through white noise σ_n. It tracks the measurement's
+slow part — truth, bias and drift pass — and leaves of the white part σ_n·√(K/(2 − K)). The
+derivation, and what it does to the error bounds, is docs/theory/robust.md ("An odometry
+filter").
+
+Heading and velocities pass unchanged: the heading's own process noise (the angular speed's
+change within a tick) is larger than its white noise, so a filter would not reduce it.
+
+A measurement the prediction cannot explain — a jump beyond :data:`RESET_GATE_K` innovation
+standard deviations, a clock that ran backwards or stood, a gap longer than
+:data:`MAX_GAP_S` — is taken as it is: the filter restarts from it. Pure: the estimate is carried
+in the controller's state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from swarm.config.realism import GAUSS_RADIUS_K, RealismConfig
+from swarm.geometry import integrate_pose
+from swarm.messages import Odom, assemble
+
+# The longest the filter takes to follow an error its model does not know (a push, a slipping
+# wheel): the gain never falls below 1 − exp(−dt/T). With exact velocities and no drift the
+# Kalman gain would go to 0 and the filter would trust its prediction forever.
+MAX_TIME_CONSTANT_S = 0.5
+# An innovation farther than this many of its standard deviations (radius, 2-D) is no noise but
+# a jump (a relocalization, a reset odometry): the filter takes the measurement. Twice the
+# per-sample radius of the error bounds: noise alone exceeds it with probability e^(−2k²) ≈ 1e-16.
+RESET_GATE_K = 2.0 * GAUSS_RADIUS_K
+# A gap between two messages longer than this restarts the filter too (the prediction over it
+# is no longer good to a millimetre); pipeline.MAX_PERIOD_S, the longest period a command stands.
+MAX_GAP_S = 0.25
+
+
+class PoseEstimate(NamedTuple):
+    """The filter's state: its last estimate and the odometry it was made from."""
+
+    t_s: float
+    tick: int
+    x_m: float
+    y_m: float
+    theta_rad: float  # the measured heading (it passes unfiltered)
+    v_mps: float
+    omega_radps: float
+
+
+def steady_state_gain(*, process_std_m: float, noise_std_m: float) -> float:
+    """The steady-state Kalman gain of a random walk of per-step σ_q seen through white noise
+    σ_n: the prior variance P⁻ solves P⁻ = (1 − K) P⁻ + σ_q², K = P⁻ / (P⁻ + σ_n²), so
+    P⁻ = σ_q²/2 · (1 + √(1 + 4 σ_n²/σ_q²))."""
+    if noise_std_m == 0.0:
+        return 1.0
+    q2, r2 = process_std_m**2, noise_std_m**2
+    if q2 == 0.0:
+        return 0.0
+    prior = 0.5 * q2 * (1.0 + math.sqrt(1.0 + 4.0 * r2 / q2))
+    return prior / (prior + r2)
+
+
+def residual_white_std_m(*, gain: float, noise_std_m: float, model_std_m: float) -> float:
+    """The part of the filtered error that the white noise and the prediction's own error
+    leave, per axis: e_k = (1 − K)(e_{k−1} + m_k) + K n_k, stationary variance
+    K σ_n²/(2 − K) + (1 − K)² σ_m²/(K (2 − K))."""
+    k = gain
+    white = k * noise_std_m**2 / (2.0 - k)
+    model = (1.0 - k) ** 2 * model_std_m**2 / (k * (2.0 - k))
+    return math.sqrt(white + model)
+
+
+@dataclass(frozen=True)
+class PoseFilter:
+    gain: float  # K: the share of the innovation taken each tick
+    gate_m: float  # an innovation (radius) beyond this restarts the filter
+    mean_velocity: bool  # integrate with the mean of the two ticks' velocities (a lagging base)
+    residual_std_m: float  # σ of the white part it leaves, per axis (residual_white_std_m)
+
+    def update(self, est: PoseEstimate | None, odom: Odom) -> tuple[Odom, PoseEstimate]:
+        """``odom`` with the filtered position, and the new estimate."""
+        dt = odom.t_s - est.t_s if est is not None else 0.0
+        if est is None or not 0.0 < dt <= MAX_GAP_S:
+            return odom, _estimate(odom, odom.x_m, odom.y_m)
+        v, w = odom.v_mps, odom.omega_radps
+        if self.mean_velocity:
+            v, w = 0.5 * (v + est.v_mps), 0.5 * (w + est.omega_radps)
+        x, y, _ = integrate_pose((est.x_m, est.y_m, est.theta_rad), v, w, dt)
+        ex, ey = odom.x_m - x, odom.y_m - y
+        if math.hypot(ex, ey) > self.gate_m or ex - ex != 0.0 or ey - ey != 0.0:
+            return odom, _estimate(odom, odom.x_m, odom.y_m)
+        x, y = x + self.gain * ex, y + self.gain * ey
+        return at_position(odom, x, y), _estimate(odom, x, y)
+
+
+def at_position(odom: Odom, x_m: float, y_m: float) -> Odom:
+    """``odom`` with its position replaced (hot path: no frozen ``__init__``)."""
+    values = dict(odom.__dict__)
+    values.update(x_m=x_m, y_m=y_m)
+    return assemble(Odom, values)
+
+
+def _estimate(odom: Odom, x_m: float, y_m: float) -> PoseEstimate:
+    return PoseEstimate(odom.t_s, odom.tick, x_m, y_m, odom.theta_rad, odom.v_mps, odom.omega_radps)
+
+
+def pose_filter(
+    realism: RealismConfig,
+    *,
+    dt_s: float,
+    v_max_mps: float,
+    accel_max_mps2: float,
+) -> PoseFilter | None:
+    """The filter for the scenario's stated errors at control period ``dt_s``; None when its
+    odometry has no white position noise (an ideal scenario: odometry passes as it is).
+
+    The process noise per tick is the drift's increment, σ_d √(1 − e^(−2 dt/τ)), and the
+    prediction's own error: with a base that lags, its speed changes within the tick at most at
+    the wheels' slew limit (else the robot's), which the mean of the two ends integrates within
+    a dt²/4; with the heading's white noise the chord turns by it, v_max dt σ_θ. An ideal base
+    holds each command over the tick, so the message's own velocity integrates it exactly."""
+    sigma_n = realism.pose_noise_std_m
+    if sigma_n == 0.0:
+        return None
+    lagging = not realism.actuation_ideal
+    accel = realism.wheel_accel_max_mps2 or accel_max_mps2
+    drift = realism.pose_drift_std_m * math.sqrt(
+        1.0 - math.exp(-2.0 * dt_s / realism.pose_drift_time_s)
+    )
+    model = math.hypot(
+        accel * dt_s**2 / 4.0 if lagging else 0.0,
+        v_max_mps * dt_s * realism.heading_noise_std_rad,
+    )
+    gain = steady_state_gain(process_std_m=math.hypot(drift, model), noise_std_m=sigma_n)
+    gain = max(gain, 1.0 - math.exp(-dt_s / MAX_TIME_CONSTANT_S))
+    innovation = math.sqrt(sigma_n**2 + gain * sigma_n**2 / (2.0 - gain) + drift**2 + model**2)
+    return PoseFilter(
+        gain=gain,
+        gate_m=RESET_GATE_K * innovation,
+        mean_velocity=lagging,
+        residual_std_m=residual_white_std_m(gain=gain, noise_std_m=sigma_n, model_std_m=model),
+    )
