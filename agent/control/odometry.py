@@ -13,7 +13,8 @@ filter").
 Heading and velocities pass unchanged: the heading's own process noise (the angular speed's
 change within a tick) is larger than its white noise, so a filter would not reduce it.
 
-A measurement the prediction cannot explain — a jump beyond :data:`RESET_GATE_K` innovation
+After a (re)start it averages the measurements since (gain 1/n) until the steady gain is the
+larger. A measurement the prediction cannot explain — a jump beyond :data:`RESET_GATE_K` innovation
 standard deviations, a clock that ran backwards or stood, a gap longer than
 :data:`MAX_GAP_S` — is taken as it is: the filter restarts from it. Pure: the estimate is carried
 in the controller's state.
@@ -40,6 +41,9 @@ RESET_GATE_K = 2.0 * GAUSS_RADIUS_K
 # A gap between two messages longer than this restarts the filter too (the prediction over it
 # is no longer good to a millimetre); pipeline.MAX_PERIOD_S, the longest period a command stands.
 MAX_GAP_S = 0.25
+# The sample count stops here: past it the steady gain (≥ 1 − e^(−dt/T)) is larger than 1/n at
+# any control rate up to 1 kHz.
+SAMPLES_CAP = 1000
 
 
 class PoseEstimate(NamedTuple):
@@ -52,6 +56,7 @@ class PoseEstimate(NamedTuple):
     theta_rad: float  # the measured heading (it passes unfiltered)
     v_mps: float
     omega_radps: float
+    samples: int  # measurements since the filter (re)started, this one included
 
 
 def steady_state_gain(*, process_std_m: float, noise_std_m: float) -> float:
@@ -88,16 +93,20 @@ class PoseFilter:
         """``odom`` with the filtered position, and the new estimate."""
         dt = odom.t_s - est.t_s if est is not None else 0.0
         if est is None or not 0.0 < dt <= MAX_GAP_S:
-            return odom, _estimate(odom, odom.x_m, odom.y_m)
+            return odom, _estimate(odom, odom.x_m, odom.y_m, 1)
         v, w = odom.v_mps, odom.omega_radps
         if self.mean_velocity:
             v, w = 0.5 * (v + est.v_mps), 0.5 * (w + est.omega_radps)
         x, y, _ = integrate_pose((est.x_m, est.y_m, est.theta_rad), v, w, dt)
         ex, ey = odom.x_m - x, odom.y_m - y
         if math.hypot(ex, ey) > self.gate_m or ex - ex != 0.0 or ey - ey != 0.0:
-            return odom, _estimate(odom, odom.x_m, odom.y_m)
-        x, y = x + self.gain * ex, y + self.gain * ey
-        return at_position(odom, x, y), _estimate(odom, x, y)
+            return odom, _estimate(odom, odom.x_m, odom.y_m, 1)
+        # Until the steady gain is reached, the mean of the measurements since the restart
+        # (gain 1/n): the estimate's σ is then σ_n/√n, the least n measurements allow.
+        n = est.samples + 1
+        gain = max(self.gain, 1.0 / n)
+        x, y = x + gain * ex, y + gain * ey
+        return at_position(odom, x, y), _estimate(odom, x, y, min(n, SAMPLES_CAP))
 
 
 def at_position(odom: Odom, x_m: float, y_m: float) -> Odom:
@@ -107,8 +116,10 @@ def at_position(odom: Odom, x_m: float, y_m: float) -> Odom:
     return assemble(Odom, values)
 
 
-def _estimate(odom: Odom, x_m: float, y_m: float) -> PoseEstimate:
-    return PoseEstimate(odom.t_s, odom.tick, x_m, y_m, odom.theta_rad, odom.v_mps, odom.omega_radps)
+def _estimate(odom: Odom, x_m: float, y_m: float, samples: int) -> PoseEstimate:
+    return PoseEstimate(
+        odom.t_s, odom.tick, x_m, y_m, odom.theta_rad, odom.v_mps, odom.omega_radps, samples
+    )
 
 
 def pose_filter(

@@ -167,9 +167,15 @@ def test_a_jump_or_a_restarted_clock_takes_the_measurement() -> None:
     late = _odom(3 + round(0.3 / DT_S), (1.52, 2.0, 0.3), 0.0, 0.0)  # a 0.3 s gap
     odom, _ = f.update(est, late)
     assert (odom.x_m, odom.y_m) == (1.52, 2.0)
-    # A small step within the gate is filtered, not taken.
-    odom, _ = f.update(est, _odom(4, (1.52, 2.0, 0.3), 0.0, 0.0))
-    assert odom.x_m == pytest.approx(1.51 + f.gain * 0.01)
+    # A small step within the gate is filtered, not taken: the second sample since the restart
+    # is averaged with the first (gain ½), and from the (2/K − 1)-th on the steady gain holds.
+    odom, est = f.update(est, _odom(4, (1.52, 2.0, 0.3), 0.0, 0.0))
+    assert odom.x_m == pytest.approx(1.515)
+    for tick in range(5, 5 + math.ceil(1.0 / f.gain)):
+        odom, est = f.update(est, _odom(tick, (1.52, 2.0, 0.3), 0.0, 0.0))
+    before = odom.x_m
+    odom, est = f.update(est, _odom(tick + 1, (1.53, 2.0, 0.3), 0.0, 0.0))
+    assert odom.x_m == pytest.approx(before + f.gain * (1.53 - before))
 
 
 def test_an_ideal_scenario_passes_odometry_unchanged() -> None:
@@ -199,7 +205,8 @@ def test_the_peer_carries_the_filtered_position() -> None:
     peer = ctrl.peer_message(odom, state)
     assert state.pose_estimate is not None
     assert (peer.x_m, peer.y_m) == (state.pose_estimate.x_m, state.pose_estimate.y_m)
-    assert peer.x_m == pytest.approx(start.x_m + ctrl.odom_filter.gain * 0.004)
+    assert peer.x_m == pytest.approx(start.x_m + 0.002)  # the mean of the two so far
+    assert odom.x_m == start.x_m + 0.004
 
 
 def test_the_residual_formula_matches_a_simulated_recursion() -> None:
