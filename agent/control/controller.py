@@ -24,7 +24,7 @@ from typing import Any
 
 from agent.control.actuation import ActuationModel
 from agent.control.modes import build_mode
-from agent.control.odometry import PoseFilter, at_position
+from agent.control.odometry import PoseFilter, at_pose
 from agent.control.pipeline import (
     ControlSetup,
     Diagnostics,
@@ -197,9 +197,9 @@ class Controller:
 
     def peer_message(self, odom: Odom, state: ModeState) -> Peer:
         """What this robot publishes for its neighbours (modes whose spec publishes_peer): with
-        a filter, the filtered position of the tick the state answered (the neighbours then see
+        a filter, the filtered pose of the tick the state answered (the neighbours then see
         the smaller error that the pair bound states)."""
         est = state.pose_estimate
         if est is not None and est.tick == odom.tick:
-            odom = at_position(odom, est.x_m, est.y_m)
+            odom = at_pose(odom, est.x_m, est.y_m, est.theta_rad)
         return peer_message(self.robot, odom, state)

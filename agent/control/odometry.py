@@ -10,8 +10,8 @@ slow part — truth, bias and drift pass — and leaves of the white part σ_n·
 derivation, and what it does to the error bounds, is docs/theory/robust.md ("An odometry
 filter").
 
-Heading and velocities pass unchanged: the heading's own process noise (the angular speed's
-change within a tick) is larger than its white noise, so a filter would not reduce it.
+The heading is filtered the same way with its own gain (its white noise σ_θ against what the
+prediction with the mean angular speed misses); the velocities pass unchanged.
 
 After a (re)start it averages the measurements since (gain 1/n) until the steady gain is the
 larger. A measurement the prediction cannot explain — a jump beyond :data:`RESET_GATE_K` innovation
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from swarm.config.realism import GAUSS_RADIUS_K, RealismConfig
-from swarm.geometry import integrate_pose
+from swarm.geometry import integrate_pose, wrap_angle
 from swarm.messages import Odom, assemble
 
 # The longest the filter takes to follow an error its model does not know (a push, a slipping
@@ -53,7 +53,7 @@ class PoseEstimate(NamedTuple):
     tick: int
     x_m: float
     y_m: float
-    theta_rad: float  # the measured heading (it passes unfiltered)
+    theta_rad: float
     v_mps: float
     omega_radps: float
     samples: int  # measurements since the filter (re)started, this one included
@@ -84,41 +84,50 @@ def residual_white_std_m(*, gain: float, noise_std_m: float, model_std_m: float)
 
 @dataclass(frozen=True)
 class PoseFilter:
-    gain: float  # K: the share of the innovation taken each tick
-    gate_m: float  # an innovation (radius) beyond this restarts the filter
+    gain: float  # K: the share of the position's innovation taken each tick
+    heading_gain: float  # the same for the heading (1: it passes as measured)
+    gate_m: float  # a position innovation (radius) beyond this restarts the filter
+    gate_rad: float  # a heading innovation beyond this restarts it too
     mean_velocity: bool  # integrate with the mean of the two ticks' velocities (a lagging base)
     residual_std_m: float  # σ of the white part it leaves, per axis (residual_white_std_m)
 
     def update(self, est: PoseEstimate | None, odom: Odom) -> tuple[Odom, PoseEstimate]:
-        """``odom`` with the filtered position, and the new estimate."""
+        """``odom`` with the filtered pose, and the new estimate."""
         dt = odom.t_s - est.t_s if est is not None else 0.0
         if est is None or not 0.0 < dt <= MAX_GAP_S:
-            return odom, _estimate(odom, odom.x_m, odom.y_m, 1)
+            return odom, _estimate(odom, odom.x_m, odom.y_m, odom.theta_rad, 1)
         v, w = odom.v_mps, odom.omega_radps
         if self.mean_velocity:
             v, w = 0.5 * (v + est.v_mps), 0.5 * (w + est.omega_radps)
-        x, y, _ = integrate_pose((est.x_m, est.y_m, est.theta_rad), v, w, dt)
+        x, y, th = integrate_pose((est.x_m, est.y_m, est.theta_rad), v, w, dt)
         ex, ey = odom.x_m - x, odom.y_m - y
-        if math.hypot(ex, ey) > self.gate_m or ex - ex != 0.0 or ey - ey != 0.0:
-            return odom, _estimate(odom, odom.x_m, odom.y_m, 1)
+        eth = wrap_angle(odom.theta_rad - th)
+        if (
+            math.hypot(ex, ey) > self.gate_m
+            or abs(eth) > self.gate_rad
+            or (ex - ex) + (ey - ey) + (eth - eth) != 0.0
+        ):
+            return odom, _estimate(odom, odom.x_m, odom.y_m, odom.theta_rad, 1)
         # Until the steady gain is reached, the mean of the measurements since the restart
         # (gain 1/n): the estimate's σ is then σ_n/√n, the least n measurements allow.
         n = est.samples + 1
         gain = max(self.gain, 1.0 / n)
         x, y = x + gain * ex, y + gain * ey
-        return at_position(odom, x, y), _estimate(odom, x, y, min(n, SAMPLES_CAP))
+        th_gain = max(self.heading_gain, 1.0 / n)
+        th = odom.theta_rad if th_gain == 1.0 else wrap_angle(th + th_gain * eth)
+        return at_pose(odom, x, y, th), _estimate(odom, x, y, th, min(n, SAMPLES_CAP))
 
 
-def at_position(odom: Odom, x_m: float, y_m: float) -> Odom:
-    """``odom`` with its position replaced (hot path: no frozen ``__init__``)."""
+def at_pose(odom: Odom, x_m: float, y_m: float, theta_rad: float) -> Odom:
+    """``odom`` with its pose replaced (hot path: no frozen ``__init__``)."""
     values = dict(odom.__dict__)
-    values.update(x_m=x_m, y_m=y_m)
+    values.update(x_m=x_m, y_m=y_m, theta_rad=theta_rad)
     return assemble(Odom, values)
 
 
-def _estimate(odom: Odom, x_m: float, y_m: float, samples: int) -> PoseEstimate:
+def _estimate(odom: Odom, x_m: float, y_m: float, theta_rad: float, samples: int) -> PoseEstimate:
     return PoseEstimate(
-        odom.t_s, odom.tick, x_m, y_m, odom.theta_rad, odom.v_mps, odom.omega_radps, samples
+        odom.t_s, odom.tick, x_m, y_m, theta_rad, odom.v_mps, odom.omega_radps, samples
     )
 
 
@@ -136,7 +145,9 @@ def pose_filter(
     prediction's own error: with a base that lags, its speed changes within the tick at most at
     the wheels' slew limit (else the robot's), which the mean of the two ends integrates within
     a dt²/4; with the heading's white noise the chord turns by it, v_max dt σ_θ. An ideal base
-    holds each command over the tick, so the message's own velocity integrates it exactly."""
+    holds each command over the tick, so the message's own velocity integrates it exactly. The
+    heading's: the angular speed's change within the tick, at most 2 a / track width, the same
+    way (α dt²/4), against σ_θ; an ideal base turns exactly."""
     sigma_n = realism.pose_noise_std_m
     if sigma_n == 0.0:
         return None
@@ -150,11 +161,22 @@ def pose_filter(
         v_max_mps * dt_s * realism.heading_noise_std_rad,
     )
     gain = steady_state_gain(process_std_m=math.hypot(drift, model), noise_std_m=sigma_n)
-    gain = max(gain, 1.0 - math.exp(-dt_s / MAX_TIME_CONSTANT_S))
+    floor = 1.0 - math.exp(-dt_s / MAX_TIME_CONSTANT_S)
+    gain = max(gain, floor)
     innovation = math.sqrt(sigma_n**2 + gain * sigma_n**2 / (2.0 - gain) + drift**2 + model**2)
+    sigma_th = realism.heading_noise_std_rad
+    turn = 2.0 * accel / realism.wheel_separation_m * dt_s**2 / 4.0 if lagging else 0.0
+    heading_gain = steady_state_gain(process_std_m=turn, noise_std_m=sigma_th)
+    if heading_gain < 1.0:
+        heading_gain = max(heading_gain, floor)
+    heading_innovation = math.hypot(sigma_th, turn) * math.sqrt(2.0)
     return PoseFilter(
         gain=gain,
+        heading_gain=heading_gain,
         gate_m=RESET_GATE_K * innovation,
+        # The heading's innovation is one-dimensional: k of the 2-D radius is a wider gate than
+        # its tail needs, and one that no white noise passes either.
+        gate_rad=RESET_GATE_K * heading_innovation if sigma_th > 0.0 else math.inf,
         mean_velocity=lagging,
         residual_std_m=residual_white_std_m(gain=gain, noise_std_m=sigma_n, model_std_m=model),
     )

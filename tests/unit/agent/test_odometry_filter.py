@@ -21,7 +21,7 @@ from agent.control.odometry import (
 )
 from agent.control.pipeline import Observation
 from swarm.config.realism import ERROR_TAIL_PROB, RealismConfig, build_realism
-from swarm.geometry import integrate_pose
+from swarm.geometry import integrate_pose, wrap_angle
 from swarm.messages import Odom
 from swarm.scenario import load_scenario
 from world.realism import Sensors
@@ -72,11 +72,12 @@ def _track(ticks: int, *, substeps: int) -> tuple[np.ndarray, np.ndarray]:
 def _filtered_errors(
     f: PoseFilter, poses: np.ndarray, speeds: np.ndarray, noise: np.ndarray
 ) -> np.ndarray:
+    """(ticks, 3): the filtered pose's x, y and heading error; ``noise`` (ticks, 3) per message."""
     est: PoseEstimate | None = None
     out = []
-    for k, ((x, y, th), (v, w), (nx, ny)) in enumerate(zip(poses, speeds, noise, strict=True)):
-        odom, est = f.update(est, _odom(k + 1, (x + nx, y + ny, th), v, w))
-        out.append((odom.x_m - x, odom.y_m - y))
+    for k, ((x, y, th), (v, w), (nx, ny, nth)) in enumerate(zip(poses, speeds, noise, strict=True)):
+        odom, est = f.update(est, _odom(k + 1, (x + nx, y + ny, wrap_angle(th + nth)), v, w))
+        out.append((odom.x_m - x, odom.y_m - y, wrap_angle(odom.theta_rad - th)))
     return np.array(out)
 
 
@@ -89,14 +90,20 @@ def test_the_white_noise_is_reduced_by_the_derived_factor() -> None:
     assert f.mean_velocity  # the profile's base lags: the speeds are those at the ticks
     ticks = 20000
     poses, speeds = _track(ticks, substeps=4)
-    noise = BURGER.pose_noise_std_m * np.random.default_rng(7).standard_normal((ticks, 2))
+    std = [BURGER.pose_noise_std_m] * 2 + [BURGER.heading_noise_std_rad]
+    noise = np.array(std) * np.random.default_rng(7).standard_normal((ticks, 3))
     err = _filtered_errors(f, poses, speeds, noise)[200:]  # past the start (K⁻¹ ≈ 8 ticks)
     derived = BURGER.pose_noise_std_m * math.sqrt(f.gain / (2.0 - f.gain))
-    assert np.std(err, axis=0) == pytest.approx([derived, derived], rel=0.10)
-    assert np.abs(np.mean(err, axis=0)).max() < 0.2 * derived  # no lag on the turning track
+    assert np.std(err[:, :2], axis=0) == pytest.approx([derived, derived], rel=0.10)
+    assert np.abs(np.mean(err[:, :2], axis=0)).max() < 0.2 * derived  # no lag while turning
     # The stated residual (which adds the assumed prediction error) covers it.
-    assert np.std(err, axis=0).max() < 1.05 * f.residual_std_m
+    assert np.std(err[:, :2], axis=0).max() < 1.05 * f.residual_std_m
     assert f.residual_std_m < 0.3 * BURGER.pose_noise_std_m
+    # The heading by its own gain: σ_θ √(K_θ/(2 − K_θ)) ≈ 0.35 σ_θ, within 10 % likewise.
+    k = f.heading_gain
+    assert 0.1 < k < 0.5
+    heading = BURGER.heading_noise_std_rad * math.sqrt(k / (2.0 - k))
+    assert np.std(err[:, 2]) == pytest.approx(heading, rel=0.10)
 
 
 def test_with_an_exact_base_the_filter_is_bounded_by_its_time_constant() -> None:
@@ -115,10 +122,13 @@ def test_with_an_exact_base_the_filter_is_bounded_by_its_time_constant() -> None
     for k, (v, w) in enumerate(speeds):  # each message's speeds held over the tick before it
         pose = integrate_pose(pose, float(v), float(w), DT_S)
         poses[k] = pose
-    noise = cfg.pose_noise_std_m * np.random.default_rng(8).standard_normal((ticks, 2))
+    noise = cfg.pose_noise_std_m * np.random.default_rng(8).standard_normal((ticks, 3))
+    noise[:, 2] = 0.0  # no heading noise: the heading passes exactly
+    assert f.heading_gain == 1.0
     err = _filtered_errors(f, poses, speeds, noise)[500:]
     derived = cfg.pose_noise_std_m * math.sqrt(f.gain / (2.0 - f.gain))
-    assert np.std(err, axis=0) == pytest.approx([derived, derived], rel=0.10)
+    assert np.std(err[:, :2], axis=0) == pytest.approx([derived, derived], rel=0.10)
+    assert np.abs(err[:, 2]).max() < 1e-9  # integrate_pose is the world's own closed form
     assert f.residual_std_m == pytest.approx(derived)
 
 
@@ -161,6 +171,10 @@ def test_a_jump_or_a_restarted_clock_takes_the_measurement() -> None:
     assert 0.5 > f.gate_m
     odom, est = f.update(est, jumped)
     assert (odom.x_m, odom.y_m) == (1.5, 2.0)
+    turned = _odom(101, (1.5, 2.0, 0.8), 0.0, 0.0)  # the heading jumps by 0.5 rad: restart
+    assert 0.5 > f.gate_rad
+    odom, est = f.update(est, turned)
+    assert (odom.x_m, odom.y_m, odom.theta_rad) == (1.5, 2.0, 0.8)
     restarted = _odom(3, (1.51, 2.0, 0.3), 0.0, 0.0)  # the clock ran back: a restarted source
     odom, est = f.update(est, restarted)
     assert (odom.x_m, odom.y_m) == (1.51, 2.0)
