@@ -1,4 +1,4 @@
-"""A position filter on odometry: the white part of the localization error averaged over ticks.
+"""A pose filter on odometry: the white part of the localization error averaged over ticks.
 
 Odometry's velocities are the base's own (exact in the world; wheel encoders on a robot), its
 position carries white noise of σ_n per axis on top of a bias and a slow drift. Each tick the
