@@ -4,6 +4,7 @@ sizes here: the full benchmarks are for docs/BENCHMARKS.md, never timed in a tes
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -137,11 +138,14 @@ def test_bench_robustness_sweeps_one_setting_at_a_time(tmp_path: Path) -> None:
         "burger_shipped_safe",
         "burger_shipped_hold",
     }
-    # The Peer mode's margin grows by the pair bound for the localization noise (4.29 √2 σ),
-    # by nothing for a compensated latency; the ideal run's by nothing.
+    # The Peer mode's margin grows by the pair bound for the localization noise (4.29 √2 σ_w,
+    # σ_w what the odometry filter leaves of σ: at an ideal base its gain is the floor
+    # K = 1 − e^(−dt/0.5 s) and σ_w = σ √(K/(2 − K)), docs/theory/robust.md), by nothing for a
+    # compensated latency; the ideal run's by nothing.
     margins = [row["robust_margin_m"] for row in r["rows"]]
     assert margins[0] == 0.0 and margins[1] == pytest.approx(0.0)
-    assert margins[2] == pytest.approx(4.2919 * 2**0.5 * 0.03, rel=1e-3)
+    k = 1.0 - math.exp(-0.02 / 0.5)
+    assert margins[2] == pytest.approx(4.2919 * 2**0.5 * 0.03 * math.sqrt(k / (2 - k)), rel=1e-3)
     # Resumable: the cache holds every run, and a run from it alone gives the same rows.
     again = bench(
         tmp_path, "robustness", "--quick", "--only", "crossing6", "--modes", "state",
