@@ -200,6 +200,6 @@ class Controller:
         a filter, the filtered pose of the tick the state answered (the neighbours then see
         the smaller error that the pair bound states)."""
         est = state.pose_estimate
-        if est is not None and est.tick == odom.tick:
-            odom = at_pose(odom, est.x_m, est.y_m, est.theta_rad)
+        if est is not None and est.odom.tick == odom.tick:
+            odom = at_pose(odom, est.odom.x_m, est.odom.y_m, est.odom.theta_rad)
         return peer_message(self.robot, odom, state)

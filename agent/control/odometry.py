@@ -47,16 +47,11 @@ SAMPLES_CAP = 1000
 
 
 class PoseEstimate(NamedTuple):
-    """The filter's state: its last estimate and the odometry it was made from."""
+    """The filter's state: its last estimate (the odometry it was made from, with the filtered
+    pose) and the measurements since the filter (re)started, that one included."""
 
-    t_s: float
-    tick: int
-    x_m: float
-    y_m: float
-    theta_rad: float
-    v_mps: float
-    omega_radps: float
-    samples: int  # measurements since the filter (re)started, this one included
+    odom: Odom
+    samples: int
 
 
 def steady_state_gain(*, process_std_m: float, noise_std_m: float) -> float:
@@ -93,13 +88,14 @@ class PoseFilter:
 
     def update(self, est: PoseEstimate | None, odom: Odom) -> tuple[Odom, PoseEstimate]:
         """``odom`` with the filtered pose, and the new estimate."""
-        dt = odom.t_s - est.t_s if est is not None else 0.0
-        if est is None or not 0.0 < dt <= MAX_GAP_S:
-            return odom, _estimate(odom, odom.x_m, odom.y_m, odom.theta_rad, 1)
+        prev = est.odom if est is not None else None
+        dt = odom.t_s - prev.t_s if prev is not None else 0.0
+        if est is None or prev is None or not 0.0 < dt <= MAX_GAP_S:
+            return odom, PoseEstimate(odom, 1)
         v, w = odom.v_mps, odom.omega_radps
         if self.mean_velocity:
-            v, w = 0.5 * (v + est.v_mps), 0.5 * (w + est.omega_radps)
-        x, y, th = integrate_pose((est.x_m, est.y_m, est.theta_rad), v, w, dt)
+            v, w = 0.5 * (v + prev.v_mps), 0.5 * (w + prev.omega_radps)
+        x, y, th = integrate_pose((prev.x_m, prev.y_m, prev.theta_rad), v, w, dt)
         ex, ey = odom.x_m - x, odom.y_m - y
         eth = wrap_angle(odom.theta_rad - th)
         if (
@@ -107,7 +103,7 @@ class PoseFilter:
             or abs(eth) > self.gate_rad
             or (ex - ex) + (ey - ey) + (eth - eth) != 0.0
         ):
-            return odom, _estimate(odom, odom.x_m, odom.y_m, odom.theta_rad, 1)
+            return odom, PoseEstimate(odom, 1)
         # Until the steady gain is reached, the mean of the measurements since the restart
         # (gain 1/n): the estimate's σ is then σ_n/√n, the least n measurements allow.
         n = est.samples + 1
@@ -115,7 +111,8 @@ class PoseFilter:
         x, y = x + gain * ex, y + gain * ey
         th_gain = max(self.heading_gain, 1.0 / n)
         th = odom.theta_rad if th_gain == 1.0 else wrap_angle(th + th_gain * eth)
-        return at_pose(odom, x, y, th), _estimate(odom, x, y, th, min(n, SAMPLES_CAP))
+        filtered = at_pose(odom, x, y, th)
+        return filtered, PoseEstimate(filtered, min(n, SAMPLES_CAP))
 
 
 def at_pose(odom: Odom, x_m: float, y_m: float, theta_rad: float) -> Odom:
@@ -123,12 +120,6 @@ def at_pose(odom: Odom, x_m: float, y_m: float, theta_rad: float) -> Odom:
     values = dict(odom.__dict__)
     values.update(x_m=x_m, y_m=y_m, theta_rad=theta_rad)
     return assemble(Odom, values)
-
-
-def _estimate(odom: Odom, x_m: float, y_m: float, theta_rad: float, samples: int) -> PoseEstimate:
-    return PoseEstimate(
-        odom.t_s, odom.tick, x_m, y_m, theta_rad, odom.v_mps, odom.omega_radps, samples
-    )
 
 
 def pose_filter(

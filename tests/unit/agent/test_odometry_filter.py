@@ -218,7 +218,8 @@ def test_the_peer_carries_the_filtered_position() -> None:
     _, state, _ = ctrl.step(state, Observation(odom=odom))
     peer = ctrl.peer_message(odom, state)
     assert state.pose_estimate is not None
-    assert (peer.x_m, peer.y_m) == (state.pose_estimate.x_m, state.pose_estimate.y_m)
+    est = state.pose_estimate.odom
+    assert (peer.x_m, peer.y_m) == (est.x_m, est.y_m)
     assert peer.x_m == pytest.approx(start.x_m + 0.002)  # the mean of the two so far
     assert odom.x_m == start.x_m + 0.004
 
