@@ -166,7 +166,13 @@ class BrakeMode:
         c, s = math.cos(theta), math.sin(theta)
         dist2 = (rob.radius_m + rob.safety_margin_m) ** 2
         barrier = []
+        # A moving obstacle's own returns stay static rows too: its velocity-aware row guards
+        # against what it will do, these against its tracked velocity being wrong (another
+        # brake robot, seen as moving, is then braked against as the mutual rows of two brake
+        # robots keep apart; circle10 in mode brake: a collision without them).
         static = obstacles.static_points_world
+        if obstacles.moving:
+            static = np.concatenate([static, *(m.points_world for m in obstacles.moving)])
         for ox, oy in sector_closest(static, odom, cfg.brake_sectors).tolist():
             dx, dy = odom.x_m - ox, odom.y_m - oy
             h = dx * dx + dy * dy - dist2

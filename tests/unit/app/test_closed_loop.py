@@ -151,6 +151,18 @@ def test_brake_backs_away_from_an_approaching_obstacle_then_resumes(tmp_path: Pa
     assert s["time_to_goal_s"][0] > 30.0  # ... only after (the pedestrian leaves at ≈ 27 s)
 
 
+@pytest.mark.slow
+def test_brake_robots_keep_apart_when_each_sees_the_others_moving(tmp_path: Path) -> None:
+    """Ten brake robots on a circle swap (they only brake, so they jam; nobody arrives). Each
+    sees the others as moving tracks: a velocity-aware row alone let two of them drive head-on
+    into each other (0.266 m, one collision) when their tracked velocities were off; the
+    static rows of the same returns keep every pair apart (0.355 m measured, 0.30 m contact)."""
+    scenario = load_scenario("circle10", mode="brake")
+    _, s = _run(scenario, tmp_path)
+    assert s["collisions"] == 0
+    assert s["min_separation_m"] >= 2 * scenario.robot.radius_m
+
+
 @pytest.mark.parametrize(("name", "min_reached"), [("vision", 5), ("vision8", 7)])
 def test_vision_avoids_using_only_the_own_scan(name: str, min_reached: int, tmp_path: Path) -> None:
     scenario = load_scenario(name)
