@@ -21,22 +21,19 @@ from swarm.keys import Keys
 from swarm.metrics import load_summary
 from swarm.record import Record, read_record
 from swarm.session import client_config, open_session
-from tests.integration.procs import ENV, Proc, assert_same_run, endpoint, processes, wait_until
+from tests.integration.procs import (
+    ENV,
+    Proc,
+    assert_same_run,
+    endpoint,
+    processes,
+    swarm_cli,
+    wait_until,
+)
 
 pytestmark = pytest.mark.timeout(240)
 KEYS = Keys()
 RUNNING_TICKS = 100  # ticks recorded before the interrupt: 2 s of circle10 at 50 Hz
-
-
-def _swarm(*args: str, timeout_s: float = 180.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "swarm", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout_s,
-        env=ENV,
-        check=False,
-    )
 
 
 def _subscriptions(agent: Proc) -> list[str]:
@@ -48,12 +45,17 @@ def _subscriptions(agent: Proc) -> list[str]:
 
 def test_lockstep_over_zenoh_matches_inprocess(tmp_path: Path) -> None:
     """5 agent processes in lockstep reproduce the in-process run to 1e-9."""
-    z = _swarm("run", "circle", "--out", str(tmp_path / "zenoh"), "--quiet")
-    assert z.returncode == 0, z.stderr[-3000:]
-    i = _swarm(
-        "run", "circle", "--transport", "inprocess", "--out", str(tmp_path / "inproc"), "--quiet"
+    swarm_cli("run", "circle", "--out", str(tmp_path / "zenoh"), "--quiet", timeout_s=180.0)
+    swarm_cli(
+        "run",
+        "circle",
+        "--transport",
+        "inprocess",
+        "--out",
+        str(tmp_path / "inproc"),
+        "--quiet",
+        timeout_s=180.0,
     )
-    assert i.returncode == 0, i.stderr[-3000:]
     assert_same_run(tmp_path / "zenoh", tmp_path / "inproc")
     s = load_summary(tmp_path / "zenoh")
     assert s["transport"] == "zenoh"
@@ -78,10 +80,10 @@ def test_realism_lockstep_over_zenoh_matches_inprocess(tmp_path: Path) -> None:
     error, 5 Hz scans of varying beam count) a lockstep run over Zenoh still reproduces the
     in-process one to 1e-9: the world draws every error, the agents only see the results."""
     common = ("run", "headon", "--mode", "vision", "--realism", "turtlebot3", "--quiet")
-    z = _swarm(*common, "--out", str(tmp_path / "zenoh"))
-    assert z.returncode == 0, z.stderr[-3000:]
-    i = _swarm(*common, "--transport", "inprocess", "--out", str(tmp_path / "inproc"))
-    assert i.returncode == 0, i.stderr[-3000:]
+    swarm_cli(*common, "--out", str(tmp_path / "zenoh"), timeout_s=180.0)
+    swarm_cli(
+        *common, "--transport", "inprocess", "--out", str(tmp_path / "inproc"), timeout_s=180.0
+    )
     assert_same_run(tmp_path / "zenoh", tmp_path / "inproc")
     s = load_summary(tmp_path / "zenoh")
     assert (s["collisions"], s["reached"], s["decode_errors"], s["implausible"]) == (0, 2, 0, 0)
@@ -217,10 +219,16 @@ def _garbage(session: zenoh.Session, rng: np.random.Generator) -> None:
 def test_garbage_on_every_key_is_dropped_and_counted(tmp_path: Path) -> None:
     """Garbage and wrong-schema msgpack on every key during a lockstep run: the run completes,
     the world counts what it received, and the trajectories are those of a clean run."""
-    clean = _swarm(
-        "run", "headon", "--transport", "inprocess", "--out", str(tmp_path / "clean"), "--quiet"
+    swarm_cli(
+        "run",
+        "headon",
+        "--transport",
+        "inprocess",
+        "--out",
+        str(tmp_path / "clean"),
+        "--quiet",
+        timeout_s=180.0,
     )
-    assert clean.returncode == 0
     ep = endpoint()
     with processes(tmp_path) as procs:
         procs.append(Proc("router", ["-m", "swarm", "router", "--listen", ep], tmp_path))
