@@ -218,9 +218,8 @@ class ScanObstacles:
         if len(pts):
             d2 = (pts[:, 0] - p[0]) ** 2 + (pts[:, 1] - p[1]) ** 2
             near = np.argsort(d2, kind="stable")[: cfg.vision_static_points]
-            point_dist = rob.radius_m + rob.safety_margin_m
             points += [
-                Disc(float(x), float(y), 0.0, 0.0, 0.0, 0.0, point_dist, 1.0)
+                Disc(float(x), float(y), 0.0, 0.0, 0.0, 0.0, r + margin, 1.0)
                 for x, y in pts[near].tolist()
             ]
         changes = {"perception": perception, "rejected_scans": rejected, "obstacles": obstacles}
