@@ -126,6 +126,16 @@ def _int_or_nil(value: int | None) -> int | None:
     return None if value is None else int(value)
 
 
+# What a field's value becomes on the wire, by annotation (other annotations go as they are):
+# the generated encoders and Message.encode_many apply these same functions.
+_TO_WIRE: dict[str, Callable[[Any], Any]] = {
+    "np.ndarray": _f32_bytes,
+    "float | None": _nan_to_nil,
+    "int": _int_or_nil,
+    "int | None": _int_or_nil,
+}
+
+
 MAX_COUNTERS = 64  # names in a message's counters map
 MAX_COUNTER_NAME = 64  # characters of one name
 
@@ -150,13 +160,17 @@ _unpackb = msgpack.unpackb
 _packers = threading.local()
 
 
-def _pack(obj: dict[str, Any]) -> bytes:
-    """``msgpack.packb(obj, use_bin_type=True)``: the same bytes, from this thread's Packer."""
+def _thread_packer() -> msgpack.Packer:
     try:
-        packer = _packers.packer
+        return _packers.packer
     except AttributeError:
         packer = _packers.packer = msgpack.Packer(use_bin_type=True)
-    return packer.pack(obj)
+        return packer
+
+
+def _pack(obj: Any) -> bytes:
+    """``msgpack.packb(obj, use_bin_type=True)``: the same bytes, from this thread's Packer."""
+    return _thread_packer().pack(obj)
 
 
 M = TypeVar("M", bound="Message")
@@ -206,6 +220,66 @@ class Message:
         return codec[0](self)
 
     @classmethod
+    def encode_many(cls, *, shared: dict[str, Any], columns: dict[str, np.ndarray]) -> list[bytes]:
+        """:meth:`encode` of n messages at once, the same bytes: ``shared`` holds the fields
+        every message has in common, ``columns`` the others with one row per message, an (n,)
+        array for a ``float`` field, an (n, k) one for an array field (each row's k values).
+
+        Messages that differ only in such numbers share one byte layout: the msgpack map with
+        the shared values and every key packed once, each float a marker byte and 8 big-endian
+        bytes, each array a bin header and its float32 bytes. The world sends an Odom per robot
+        every tick and a Scan per robot on LIDAR ticks; filling that layout for all of them with
+        numpy replaced a dict and a pack per message, the world tick's largest cost at 100
+        robots. The generic encoder stays the reference (tests compare the two bit for bit).
+        """
+        codec = cls._fields()
+        names = [name for name, *_ in codec]
+        if sorted([*shared, *columns]) != sorted(names):
+            raise TypeError(f"{cls.__name__}.encode_many: give each of {names} exactly once")
+        arrays = {name: np.asarray(col) for name, col in columns.items()}
+        if not arrays:
+            raise TypeError(f"{cls.__name__}.encode_many: no column gives the number of messages")
+        n = len(next(iter(arrays.values())))
+        packer = _thread_packer()
+        constant = [packer.pack_map_header(len(codec) + 1), _pack("schema"), _pack(SCHEMA)]
+        layout: list[tuple[str, Any]] = []  # the numpy dtype of one message's bytes
+        values: dict[str, Any] = {}
+        for name, ann, *_ in codec:
+            constant.append(_pack(name))
+            if name in shared:
+                to_wire = _TO_WIRE.get(ann)
+                value = shared[name]
+                constant.append(_pack(value if to_wire is None else to_wire(value)))
+                continue
+            col = arrays[name]
+            if ann == "float" and col.shape == (n,):
+                constant.append(_pack(0.0)[:1])  # the float64 marker the packer writes
+                wire: Any = ">f8"
+            elif ann == "np.ndarray" and col.ndim == 2 and col.shape[0] == n:
+                nbytes = 4 * col.shape[1]
+                binary = _pack(bytes(nbytes))  # the bin header the packer writes for them
+                constant.append(binary[: len(binary) - nbytes])
+                wire = ("<f4", (col.shape[1],))
+            else:
+                raise TypeError(
+                    f"{cls.__name__}.{name}: a column must be (n,) for a float field or (n, k) "
+                    f"for an array field; {ann} given {col.shape}"
+                )
+            layout.append((f"@{len(layout)}", f"V{sum(map(len, constant))}"))
+            values[layout[-1][0]] = np.void(b"".join(constant))
+            constant = []
+            layout.append((name, wire))
+            values[name] = col
+        if constant:
+            layout.append((f"@{len(layout)}", f"V{sum(map(len, constant))}"))
+            values[layout[-1][0]] = np.void(b"".join(constant))
+        rows = np.empty(n, dtype=layout)
+        for key, value in values.items():
+            rows[key] = value
+        blob, size = rows.tobytes(), rows.dtype.itemsize
+        return [blob[i : i + size] for i in range(0, n * size, size)]
+
+    @classmethod
     def decode(cls: type[M], payload: bytes | bytearray | memoryview) -> M:
         kind = cls.__name__
         raw = bytes(payload)
@@ -245,15 +319,9 @@ class Message:
         dec = ["def decode(obj):", *cls._fast_decode(), "    get = obj.get", "    d = {}"]
         defaults: dict[str, Any] = {}
         for name, ann, cols, inf_ok, default in cls._fields():
-            a = f"self.{name}"
-            if ann == "np.ndarray":
-                enc.append(f", {name!r}: _f32({a})")
-            elif ann == "float | None":
-                enc.append(f", {name!r}: _nan_to_nil({a})")
-            elif ann in ("int", "int | None"):
-                enc.append(f", {name!r}: _int_or_nil({a})")
-            else:
-                enc.append(f", {name!r}: {a}")
+            to_wire = _TO_WIRE.get(ann)
+            value = f"self.{name}" if to_wire is None else f"{to_wire.__name__}(self.{name})"
+            enc.append(f", {name!r}: {value}")
             if default is _MISSING:
                 dec.append(f"    v = get({name!r}, _MISSING)")
             else:
@@ -286,9 +354,7 @@ class Message:
         dec += ["    return _assemble(cls, d)"]
         namespace: dict[str, Any] = {
             "_packb": _pack,
-            "_f32": _f32_bytes,
-            "_nan_to_nil": _nan_to_nil,
-            "_int_or_nil": _int_or_nil,
+            **{f.__name__: f for f in _TO_WIRE.values()},
             "_number": _number,
             "_checked_int": _checked_int,
             "_array": _array,

@@ -30,6 +30,7 @@ from swarm.messages import (
     Telemetry,
     Truth,
 )
+from swarm.scenario import MAX_ROBOTS
 from tests.fakes.messages import SAMPLES
 
 
@@ -243,3 +244,108 @@ def test_encoding_is_msgpack_packb_and_a_failed_encoding_leaves_nothing_behind()
         dataclasses.replace(tel, counters={"x": object()}).encode()
     assert tel.encode() == msgpack.packb(msgpack.unpackb(tel.encode()), use_bin_type=True)
     assert type(tel).decode(tel.encode()).counters == tel.counters
+
+
+# --- encode_many: the batch encoder of the world's per-robot messages ------------------------
+
+# Every width msgpack gives a non-negative integer (fixint, uint8/16/32/64), at its edges.
+_TICKS = [0, 1, 127, 128, 255, 256, 65535, 65536, 2**32 - 1, 2**32, 2**63 - 1]
+# Floats at the edges of float64: signed zeros, subnormals, the extremes, inf and NaNs with
+# other payloads and signs (the encoder checks nothing: the bits must pass through unchanged).
+_EDGES = np.array(
+    [0x0, 0x8000000000000000, 0x1, 0x800FFFFFFFFFFFFF, 0x0010000000000000, 0x7FEFFFFFFFFFFFFF,
+     0xFFEFFFFFFFFFFFFF, 0x7FF0000000000000, 0xFFF0000000000000, 0x7FF8000000000000,
+     0xFFF8000000000001, 0x7FF0000000000001, 0x3FF0000000000000, 0x3CB0000000000000],
+    dtype=np.uint64,
+).view(np.float64)  # fmt: skip
+_ODOM_COLUMNS = ("x_m", "y_m", "theta_rad", "v_mps", "omega_radps")
+
+
+def _floats(rng: np.random.Generator, n: int, dtype: type) -> np.ndarray:
+    """n floats of ``dtype``: the edge cases first (as many as fit), then random bit patterns
+    (every exponent, NaN payloads) and ordinary values, shuffled."""
+    bits = np.uint64 if dtype is np.float64 else np.uint32
+    patterns = rng.integers(0, np.iinfo(bits).max, size=n, dtype=bits, endpoint=True)
+    ordinary = rng.normal(0.0, 10.0, size=n)
+    with np.errstate(over="ignore", invalid="ignore"):  # float32: the extremes go inf, NaN
+        pool = [_EDGES.astype(dtype), patterns.view(dtype), ordinary.astype(dtype)]
+    return rng.permutation(np.concatenate(pool)[:n])
+
+
+@pytest.mark.parametrize("n", [1, 2, 100, MAX_ROBOTS])
+@pytest.mark.parametrize("tick", _TICKS)
+def test_odom_encode_many_is_the_generic_encoding_bit_for_bit(n: int, tick: int) -> None:
+    """The world's odometry of 1 to MAX_ROBOTS robots at once (an Odom names no robot: its key
+    does), for every width of the tick and the stamp and pose at every float edge."""
+    rng = np.random.default_rng([n, tick])
+    columns = _floats(rng, 5 * n, np.float64).reshape(5, n)
+    for t_s in [*_EDGES.tolist(), 0.02 * tick]:
+        got = Odom.encode_many(
+            shared={"t_s": t_s, "tick": tick},
+            columns=dict(zip(_ODOM_COLUMNS, columns, strict=True)),
+        )
+        want = [
+            Odom(t_s=t_s, tick=tick, **dict(zip(_ODOM_COLUMNS, row, strict=True))).encode()
+            for row in columns.T.tolist()
+        ]
+        assert got == want
+
+
+# 4 · beams bytes: bin 8 up to 63 beams, bin 16 up to 16383, bin 32 beyond.
+@pytest.mark.parametrize("beams", [1, 63, 64, 360, 16383, 16384])
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_scan_encode_many_is_the_generic_encoding_bit_for_bit(beams: int, dtype: type) -> None:
+    """Scans of one beam count, the ranges float32 already or cast to it, the stamp shared or
+    one per scan ([realism] stamp errors)."""
+    rng = np.random.default_rng(beams)
+    n = 5
+    # float64: values a float32 holds exactly, so that the cast to the wire's float32 is exact
+    # (the world casts its float64 ranges once before encoding). A NaN with a payload raises
+    # numpy's invalid flag when cast, here and on either encoder's path.
+    with np.errstate(invalid="ignore"):
+        ranges = _floats(rng, n * beams, np.float32).astype(dtype).reshape(n, beams)
+    stamps = _floats(rng, n, np.float64)
+    shared = {
+        "tick": 128,
+        "angle_min_rad": -0.0,
+        "angle_increment_rad": 2 * math.pi / beams,
+        "range_min_m": 0.12,
+        "range_max_m": 3.5,
+    }
+    with np.errstate(invalid="ignore"):  # the generic encoder casts each row itself
+        want = [
+            Scan(t_s=t_s, ranges_m=row, **shared).encode()
+            for t_s, row in zip(stamps.tolist(), ranges, strict=True)
+        ]
+        got = Scan.encode_many(shared=shared, columns={"ranges_m": ranges, "t_s": stamps})
+        assert got == want
+        shared["t_s"] = 0.1
+        same_stamp = Scan.encode_many(shared=shared, columns={"ranges_m": ranges})
+        assert same_stamp == [Scan(ranges_m=row, **shared).encode() for row in ranges]
+
+
+_REST = {"y_m": 0.0, "theta_rad": 0.0, "v_mps": 0.0, "omega_radps": 0.0}
+
+
+@pytest.mark.parametrize(
+    ("shared", "columns", "why"),
+    [
+        ({"t_s": 0.0, **_REST}, {"x_m": np.zeros(2)}, "exactly once"),  # no tick
+        ({"t_s": 0.0, "tick": 1, **_REST}, {"x_m": np.zeros(2), "t_s": np.zeros(2)}, "once"),
+        ({"t_s": 0.0, "tick": 1, "x_m": 0.0, **_REST}, {}, "no column"),
+        ({"t_s": 0.0, "tick": 1, **_REST}, {"x_m": np.zeros((2, 1))}, "a column must be"),
+        ({"t_s": 0.0, "x_m": 0.0, **_REST}, {"tick": np.zeros(2)}, "a column must be"),  # int
+        ({"t_s": 0.0, "tick": 1, **_REST, "y_m": None}, {"y_m": np.zeros(3)}, "once"),
+    ],
+)
+def test_encode_many_refuses_what_it_cannot_encode_exactly(
+    shared: dict, columns: dict, why: str
+) -> None:
+    with pytest.raises(TypeError, match=why):
+        Odom.encode_many(shared=shared, columns=columns)
+
+
+def test_encode_many_refuses_columns_of_different_lengths() -> None:
+    shared = {"t_s": 0.0, "tick": 1, "theta_rad": 0.0, "v_mps": 0.0, "omega_radps": 0.0}
+    with pytest.raises(TypeError, match="y_m: a column must be"):
+        Odom.encode_many(shared=shared, columns={"x_m": np.zeros(2), "y_m": np.zeros(3)})
