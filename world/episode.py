@@ -19,7 +19,7 @@ import numpy as np
 
 from swarm.counters import Counters, ReportedCounts
 from swarm.geometry import min_pair_distance_m
-from swarm.messages import Odom, QpStatus, Scan, Telemetry, Truth
+from swarm.messages import QpStatus, Telemetry, Truth
 from swarm.metrics import commands_beyond
 from swarm.record import RECORD_FILE, RecordWriter
 from swarm.scenario import Scenario, scenario_to_dict
@@ -81,18 +81,21 @@ class Episode:
     def n_ticks(self) -> int:
         return self.world.n_ticks
 
-    def sense(self, *, scans: bool = True) -> tuple[list[Odom], list[Scan | None] | None]:
-        """Odometry of every robot at the current tick, and scans when one is due (None for a
-        robot whose scan [realism] loses). Call once per tick: the errors advance with it."""
+    def sense(self, *, scans: bool = True) -> tuple[list[bytes], list[bytes | None] | None]:
+        """Every robot's odometry at the current tick, encoded, and its scan when one is due
+        (None for a robot whose scan [realism] loses). Call once per tick: the errors advance
+        with it."""
         world, st, sensors = self.world, self.state, self.sensors
         pose = None if sensors is None else sensors.measured_pose(st.pose)
-        odoms = world.odoms(st, pose=pose)
+        odoms = world.odom_payloads(st, pose=pose)
         if not (scans and world.is_lidar_tick(st.tick)):
             return odoms, None
         if sensors is None:
-            return odoms, list(world.scans(st, self.rng))
-        cast = world.scans(st, self.rng, beams=sensors.beams(world.lidar.beams))
-        return odoms, sensors.deliver(cast)
+            return odoms, list(world.scan_payloads(st, self.rng))
+        beams = sensors.beams(world.lidar.beams)
+        lost, stamps_s = sensors.scan_delivery(st.t_s)
+        cast = world.scan_payloads(st, self.rng, beams=beams, stamps_s=stamps_s)
+        return odoms, [None if gone else scan for scan, gone in zip(cast, lost, strict=True)]
 
     def truth(self) -> Truth:
         obstacles = self.world.obstacle_positions(self.state.t_s)

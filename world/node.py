@@ -257,11 +257,11 @@ class WorldNode:
         if scans is not None:
             for i, scan in enumerate(scans):
                 if scan is not None:  # None: lost on the way ([realism])
-                    self._pub_scan[i].put(scan.encode())
+                    self._pub_scan[i].put(scan)
         with self._cond:
             self._odom_wall = time.monotonic()
         for i, odom in enumerate(odoms):
-            self._pub_odom[i].put(odom.encode())
+            self._pub_odom[i].put(odom)
         if self.cfg.publish_truth:
             self._pub_truth.put(ep.truth().encode())
 

@@ -21,14 +21,13 @@ The world's truth (poses, velocities), the metrics and the record never see thes
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from swarm.actuation import latency_split, wheel_model
 from swarm.config.realism import RealismConfig
 from swarm.geometry import wrap_angle
-from swarm.messages import Scan
 
 
 @dataclass(frozen=True)
@@ -119,20 +118,14 @@ class Sensors:
             return None
         return np.maximum(8, nominal + self._beams_rng.integers(-j, j + 1, self.n))
 
-    def deliver(self, scans: list[Scan]) -> list[Scan | None]:
-        """The scans as the robots get them: lost (None) or restamped."""
+    def scan_delivery(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """How this tick's scans reach the robots: (N,) which are lost, and (N,) the stamp each
+        carries (the scan's time ``t_s`` with the stamp error)."""
         cfg = self.cfg
-        out: list[Scan | None] = []
-        n = len(scans)
-        lost = np.zeros(n, dtype=bool)
+        lost = np.zeros(self.n, dtype=bool)
         if cfg.scan_loss_prob > 0.0:
-            lost = self._scan_loss_rng.random(n) < cfg.scan_loss_prob
-        jitter = np.zeros(n)
+            lost = self._scan_loss_rng.random(self.n) < cfg.scan_loss_prob
+        jitter = np.zeros(self.n)
         if cfg.scan_stamp_jitter_s > 0.0:
-            jitter = cfg.scan_stamp_jitter_s * self._stamp_rng.standard_normal(n)
-        for i, scan in enumerate(scans):
-            if lost[i]:
-                out.append(None)
-                continue
-            out.append(replace(scan, t_s=scan.t_s + float(jitter[i])))
-        return out
+            jitter = cfg.scan_stamp_jitter_s * self._stamp_rng.standard_normal(self.n)
+        return lost, t_s + jitter

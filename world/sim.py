@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from swarm.geometry import integrate_unicycle
-from swarm.messages import Odom, Scan, assemble
+from swarm.messages import Odom, Scan
 from swarm.scenario import Scenario
 from world.lidar import LidarModel, cast_scans
 from world.obstacles import ObstaclePath, obstacle_radii, obstacle_states
@@ -152,28 +152,22 @@ class WorldModel:
             omega_radps=float(state.velocity[robot, 1]),
         )
 
-    def odoms(self, state: WorldState, *, pose: np.ndarray | None = None) -> list[Odom]:
-        """Every robot's odometry, :meth:`odom` of each in one pass (the world's per-tick
-        cost at a thousand robots: a frozen dataclass's ``__init__`` and numpy scalar reads per
-        robot cost more than the encoding); ``pose``: the (N, 3) poses to report instead of
-        the truth (a [realism] localization error)."""
-        t_s, tick = state.t_s, state.tick
+    def odom_payloads(self, state: WorldState, *, pose: np.ndarray | None = None) -> list[bytes]:
+        """Every robot's :meth:`odom`, encoded, in one batch (:meth:`Odom.encode_many`: the same
+        bytes; building and encoding an Odom per robot was the largest cost of a tick at 100
+        robots); ``pose``: the (N, 3) poses to report instead of the truth (a [realism]
+        localization error)."""
         reported = state.pose if pose is None else pose
-        return [
-            assemble(
-                Odom,
-                {
-                    "t_s": t_s,
-                    "tick": tick,
-                    "x_m": x,
-                    "y_m": y,
-                    "theta_rad": th,
-                    "v_mps": v,
-                    "omega_radps": w,
-                },
-            )
-            for (x, y, th), (v, w) in zip(reported.tolist(), state.velocity.tolist(), strict=True)
-        ]
+        return Odom.encode_many(
+            shared={"t_s": state.t_s, "tick": state.tick},
+            columns={
+                "x_m": reported[:, 0],
+                "y_m": reported[:, 1],
+                "theta_rad": reported[:, 2],
+                "v_mps": state.velocity[:, 0],
+                "omega_radps": state.velocity[:, 1],
+            },
+        )
 
     def scans(
         self,
@@ -184,9 +178,59 @@ class WorldModel:
     ) -> list[Scan]:
         """One scan per robot at the state's pose (robots and obstacles as discs); ``beams``
         (N,): each robot's beam count this scan (None: the LIDAR's)."""
+        out: list[Scan | None] = [None] * self.n_robots
+        for model, robots, ranges_f32 in self._cast(state, rng, beams=beams):
+            for row, i in enumerate(robots.tolist()):
+                out[i] = Scan(
+                    t_s=state.t_s,
+                    tick=state.tick,
+                    angle_min_rad=model.angle_min_rad,
+                    angle_increment_rad=model.angle_increment_rad,
+                    range_min_m=model.range_min_m,
+                    range_max_m=model.range_max_m,
+                    ranges_m=ranges_f32[row],
+                )
+        return [scan for scan in out if scan is not None]
+
+    def scan_payloads(
+        self,
+        state: WorldState,
+        rng: np.random.Generator | None,
+        *,
+        beams: np.ndarray | None = None,
+        stamps_s: np.ndarray | None = None,
+    ) -> list[bytes]:
+        """:meth:`scans`, encoded, in one batch per beam count (:meth:`Scan.encode_many`: the
+        same bytes); ``stamps_s`` (N,): each scan's stamp instead of the state's time (a
+        [realism] stamp error)."""
+        out: list[bytes] = [b""] * self.n_robots
+        for model, robots, ranges_f32 in self._cast(state, rng, beams=beams):
+            shared = {
+                "tick": state.tick,
+                "angle_min_rad": model.angle_min_rad,
+                "angle_increment_rad": model.angle_increment_rad,
+                "range_min_m": model.range_min_m,
+                "range_max_m": model.range_max_m,
+            }
+            columns = {"ranges_m": ranges_f32}
+            if stamps_s is None:
+                shared["t_s"] = state.t_s
+            else:
+                columns["t_s"] = stamps_s[robots]
+            for i, payload in zip(
+                robots.tolist(), Scan.encode_many(shared=shared, columns=columns), strict=True
+            ):
+                out[i] = payload
+        return out
+
+    def _cast(
+        self, state: WorldState, rng: np.random.Generator | None, *, beams: np.ndarray | None
+    ) -> list[tuple[LidarModel, np.ndarray, np.ndarray]]:
+        """Every robot's ranges as (model, robots, (len(robots), beams) float32 ranges), one
+        group per beam count, the groups in increasing beam count (the noise draws' order)."""
         centers = np.vstack([state.pose[:, :2], self.obstacle_positions(state.t_s)])
         counts = np.full(self.n_robots, self.lidar.beams) if beams is None else beams
-        out: list[Scan | None] = [None] * self.n_robots
+        groups = []
         for count in np.unique(counts).tolist():
             robots = np.flatnonzero(counts == count)
             model = self.lidar if count == self.lidar.beams else replace(self.lidar, beams=count)
@@ -205,15 +249,6 @@ class WorldModel:
                 arena_max_m=self.arena_max_m,
                 rng=rng,
             )
-            ranges_f32 = ranges.astype(np.float32)  # one conversion; each row a contiguous view
-            for row, i in enumerate(robots.tolist()):
-                out[i] = Scan(
-                    t_s=state.t_s,
-                    tick=state.tick,
-                    angle_min_rad=model.angle_min_rad,
-                    angle_increment_rad=model.angle_increment_rad,
-                    range_min_m=model.range_min_m,
-                    range_max_m=model.range_max_m,
-                    ranges_m=ranges_f32[row],
-                )
-        return [scan for scan in out if scan is not None]
+            # One conversion to the wire's float32; each row a contiguous view.
+            groups.append((model, robots, ranges.astype(np.float32)))
+        return groups

@@ -71,7 +71,7 @@ def emulate(
             cmds = np.zeros((n, 2))
             peers: list[bytes] = []
             for i, controller in enumerate(controllers):
-                odom = Odom.decode(odoms[i].encode())
+                odom = Odom.decode(odoms[i])
                 sent = in_flight[i]
                 if sent is not None:
                     odom = predict_in_flight(odom, sent, dt_s)

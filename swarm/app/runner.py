@@ -47,9 +47,9 @@ def run_inprocess(
             telemetry: list[Telemetry | None] = [None] * n
             new_peers: list[bytes] = []
             for i, ctrl in enumerate(controllers):
-                odom = Odom.decode(odoms[i].encode())
+                odom = Odom.decode(odoms[i])
                 sent = None if scans is None else scans[i]
-                scan = None if sent is None else Scan.decode(sent.encode())
+                scan = None if sent is None else Scan.decode(sent)
                 obs = Observation(odom=odom, scan=scan, peers=[q for q in peer_msgs if q.id != i])
                 t0 = time.perf_counter_ns()
                 cmd, agent_states[i], diag = ctrl.step(agent_states[i], obs)

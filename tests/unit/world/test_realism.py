@@ -13,6 +13,7 @@ import pytest
 from swarm.config.realism import PROFILES, TURTLEBOT3, RealismConfig, build_realism
 from swarm.config.validate import ConfigError
 from swarm.geometry import integrate_unicycle
+from swarm.messages import Odom, Scan
 from swarm.scenario import load_scenario, parse_scenario, scenario_path, scenario_to_dict
 from world.episode import Episode
 from world.realism import Base, Sensors
@@ -124,11 +125,12 @@ def test_scans_are_lost_restamped_and_vary_in_beams(tmp_path) -> None:
     for _ in range(60):
         _, scans = ep.sense()
         assert scans is not None  # the state is moved on to the next lidar tick below
-        for scan in scans:
-            if scan is None:
+        for payload in scans:
+            if payload is None:
                 lost += 1
                 continue
             got += 1
+            scan = Scan.decode(payload)
             beams.add(len(scan.ranges_m))
             assert scan.angle_increment_rad * len(scan.ranges_m) == pytest.approx(2 * math.pi)
             stamp_errors.append(scan.t_s - ep.state.t_s)
@@ -159,7 +161,7 @@ def test_truth_and_record_stay_exact(tmp_path) -> None:
     """Odometry carries the error, the world state (truth) does not."""
     ep = _episode(tmp_path, pose_bias_m=0.05)
     odoms, _ = ep.sense()
-    for i, odom in enumerate(odoms):
+    for i, odom in enumerate(map(Odom.decode, odoms)):
         err = math.hypot(odom.x_m - ep.state.pose[i, 0], odom.y_m - ep.state.pose[i, 1])
         assert err == pytest.approx(0.05, rel=1e-9)
     start = [(p.start.x_m, p.start.y_m) for p in ep.scenario.robots]
