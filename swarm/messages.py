@@ -252,18 +252,19 @@ class Message:
                 constant.append(_pack(value if to_wire is None else to_wire(value)))
                 continue
             col = arrays[name]
-            if ann == "float" and col.shape == (n,):
+            floats = col.dtype.kind == "f"  # integers would go on the wire as integers
+            if floats and ann == "float" and col.shape == (n,):
                 constant.append(_pack(0.0)[:1])  # the float64 marker the packer writes
                 wire: Any = ">f8"
-            elif ann == "np.ndarray" and col.ndim == 2 and col.shape[0] == n:
+            elif floats and ann == "np.ndarray" and col.ndim == 2 and col.shape[0] == n:
                 nbytes = 4 * col.shape[1]
                 binary = _pack(bytes(nbytes))  # the bin header the packer writes for them
                 constant.append(binary[: len(binary) - nbytes])
                 wire = ("<f4", (col.shape[1],))
             else:
                 raise TypeError(
-                    f"{cls.__name__}.{name}: a column must be (n,) for a float field or (n, k) "
-                    f"for an array field; {ann} given {col.shape}"
+                    f"{cls.__name__}.{name}: a column must be floats, (n,) for a float field or "
+                    f"(n, k) for an array field; {ann} given {col.dtype} {col.shape}"
                 )
             layout.append((f"@{len(layout)}", f"V{sum(map(len, constant))}"))
             values[layout[-1][0]] = np.void(b"".join(constant))

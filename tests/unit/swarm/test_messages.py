@@ -335,6 +335,7 @@ _REST = {"y_m": 0.0, "theta_rad": 0.0, "v_mps": 0.0, "omega_radps": 0.0}
         ({"t_s": 0.0, "tick": 1, "x_m": 0.0, **_REST}, {}, "no column"),
         ({"t_s": 0.0, "tick": 1, **_REST}, {"x_m": np.zeros((2, 1))}, "a column must be"),
         ({"t_s": 0.0, "x_m": 0.0, **_REST}, {"tick": np.zeros(2)}, "a column must be"),  # int
+        ({"t_s": 0.0, "tick": 1, **_REST}, {"x_m": np.zeros(2, dtype=int)}, "must be floats"),
         ({"t_s": 0.0, "tick": 1, **_REST, "y_m": None}, {"y_m": np.zeros(3)}, "once"),
     ],
 )
