@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from swarm.geometry import integrate_unicycle
-from swarm.messages import Odom, Scan
+from swarm.messages import Odom, Scan, assemble
 from swarm.scenario import Scenario
 from world.lidar import LidarModel, cast_scans
 from world.obstacles import ObstaclePath, obstacle_radii, obstacle_states
@@ -141,32 +141,17 @@ class WorldModel:
         )
 
     def odom(self, state: WorldState, robot: int) -> Odom:
-        x, y, th = state.pose[robot]
-        return Odom(
-            t_s=state.t_s,
-            tick=state.tick,
-            x_m=float(x),
-            y_m=float(y),
-            theta_rad=float(th),
-            v_mps=float(state.velocity[robot, 0]),
-            omega_radps=float(state.velocity[robot, 1]),
-        )
+        values = {name: float(col[robot]) for name, col in _odom_columns(state, state.pose).items()}
+        return Odom(t_s=state.t_s, tick=state.tick, **values)
 
     def odom_payloads(self, state: WorldState, *, pose: np.ndarray | None = None) -> list[bytes]:
         """Every robot's :meth:`odom`, encoded, in one batch (:meth:`Odom.encode_many`: the same
         bytes; building and encoding an Odom per robot was the largest cost of a tick at 100
         robots); ``pose``: the (N, 3) poses to report instead of the truth (a [realism]
         localization error)."""
-        reported = state.pose if pose is None else pose
         return Odom.encode_many(
             shared={"t_s": state.t_s, "tick": state.tick},
-            columns={
-                "x_m": reported[:, 0],
-                "y_m": reported[:, 1],
-                "theta_rad": reported[:, 2],
-                "v_mps": state.velocity[:, 0],
-                "omega_radps": state.velocity[:, 1],
-            },
+            columns=_odom_columns(state, state.pose if pose is None else pose),
         )
 
     def scans(
@@ -180,16 +165,9 @@ class WorldModel:
         (N,): each robot's beam count this scan (None: the LIDAR's)."""
         out: list[Scan | None] = [None] * self.n_robots
         for model, robots, ranges_f32 in self._cast(state, rng, beams=beams):
+            fields = _scan_fields(state, model)
             for row, i in enumerate(robots.tolist()):
-                out[i] = Scan(
-                    t_s=state.t_s,
-                    tick=state.tick,
-                    angle_min_rad=model.angle_min_rad,
-                    angle_increment_rad=model.angle_increment_rad,
-                    range_min_m=model.range_min_m,
-                    range_max_m=model.range_max_m,
-                    ranges_m=ranges_f32[row],
-                )
+                out[i] = assemble(Scan, {**fields, "ranges_m": ranges_f32[row]})
         return [scan for scan in out if scan is not None]
 
     def scan_payloads(
@@ -205,21 +183,13 @@ class WorldModel:
         [realism] stamp error)."""
         out: list[bytes] = [b""] * self.n_robots
         for model, robots, ranges_f32 in self._cast(state, rng, beams=beams):
-            shared = {
-                "tick": state.tick,
-                "angle_min_rad": model.angle_min_rad,
-                "angle_increment_rad": model.angle_increment_rad,
-                "range_min_m": model.range_min_m,
-                "range_max_m": model.range_max_m,
-            }
+            shared = _scan_fields(state, model)
             columns = {"ranges_m": ranges_f32}
-            if stamps_s is None:
-                shared["t_s"] = state.t_s
-            else:
+            if stamps_s is not None:
+                del shared["t_s"]
                 columns["t_s"] = stamps_s[robots]
-            for i, payload in zip(
-                robots.tolist(), Scan.encode_many(shared=shared, columns=columns), strict=True
-            ):
+            payloads = Scan.encode_many(shared=shared, columns=columns)
+            for i, payload in zip(robots.tolist(), payloads, strict=True):
                 out[i] = payload
         return out
 
@@ -252,3 +222,27 @@ class WorldModel:
             # One conversion to the wire's float32; each row a contiguous view.
             groups.append((model, robots, ranges.astype(np.float32)))
         return groups
+
+
+def _odom_columns(state: WorldState, pose: np.ndarray) -> dict[str, np.ndarray]:
+    """Odom's fields but its stamp, one (N,) column each: the reported ``pose`` (N, 3) and the
+    state's velocity."""
+    return {
+        "x_m": pose[:, 0],
+        "y_m": pose[:, 1],
+        "theta_rad": pose[:, 2],
+        "v_mps": state.velocity[:, 0],
+        "omega_radps": state.velocity[:, 1],
+    }
+
+
+def _scan_fields(state: WorldState, model: LidarModel) -> dict[str, float]:
+    """Scan's fields but its ranges (``tick`` an int)."""
+    return {
+        "t_s": state.t_s,
+        "tick": state.tick,
+        "angle_min_rad": model.angle_min_rad,
+        "angle_increment_rad": model.angle_increment_rad,
+        "range_min_m": model.range_min_m,
+        "range_max_m": model.range_max_m,
+    }
