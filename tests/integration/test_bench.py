@@ -67,6 +67,9 @@ def test_bench_world_rows_per_size(tmp_path: Path) -> None:
         # The mean tick pays for one LIDAR tick in five (10 Hz of 50 Hz; 1 % for rounding).
         assert row["lidar_tick_us"] / 5 <= 1.01 * row["tick_us"]
         assert row["realtime_factor"] == pytest.approx(20_000.0 / row["tick_us"], rel=0.01)
+        # One thread's CPU time over an interval never exceeds the interval (0.1 µs rounding).
+        assert 1.0 <= row["tick_cpu_us"] <= row["tick_us"] + 0.1
+        assert row["realtime_factor_cpu"] == pytest.approx(20_000.0 / row["tick_cpu_us"], rel=0.01)
     assert isinstance(r["met"], bool)  # judged at N = 100
     assert r["met"] == (r["rows"][1]["realtime_factor"] >= r["targets"]["realtime_factor_at_100"])
     assert "met" not in bench(tmp_path, "world", "--robots", "10", "--ticks", "5")  # not judged
