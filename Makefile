@@ -17,11 +17,14 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/swarm run circle
 
+# Pure tests (in one process, lockstep: no timing) share the cores; the ones that start
+# processes or drive realtime Zenoh run on their own, as their timing bounds assume.
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto -m 'unit or fuzz' --durations=10
+	$(BIN)/python -m pytest -q -m 'not unit and not fuzz' --durations=10
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet --site-dir /tmp/safeswarm-site
 
 lint: $(STAMP)

@@ -41,7 +41,7 @@ PAGE = ROOT / "docs" / "BENCHMARKS.md"
 RUNS: dict[str, list[str]] = {
     "control": ["control"],
     "perception": ["perception"],
-    "world": ["world"],
+    "world": ["world", "--robots", "10", "50", "100", "200", "500", "1000"],
     "e2e": ["e2e", "--agents", "5", "10", "20"],
     "load": ["load", "--agents", "32", "--seconds", "60"],
     "load-vision": ["load", "--agents", "32", "--seconds", "60", "--mode", "vision"],
@@ -397,15 +397,30 @@ def world_section() -> list[str]:
             "## World tick — `swarm bench world`",
             "",
             table(
-                ["robots", "tick µs (mean)", "LIDAR tick µs", "real-time factor at 50 Hz"],
                 [
-                    [r["robots"], r["tick_us"], r["lidar_tick_us"], r["realtime_factor"]]
+                    "robots",
+                    "tick µs (mean)",
+                    "LIDAR tick µs",
+                    "real-time factor at 50 Hz",
+                    "in thread CPU time",
+                ],
+                [
+                    [
+                        r["robots"],
+                        r["tick_us"],
+                        r["lidar_tick_us"],
+                        r["realtime_factor"],
+                        r.get("realtime_factor_cpu", "—"),
+                    ]
                     for r in world["rows"]
                 ],
             ),
             "",
-            f"{targets_text(world)} The caster culls by range "
-            "(each beam is tested only against discs within LIDAR range).",
+            f"{targets_text(world)} The LIDAR is one numba kernel over a uniform grid; odometry "
+            "and scans are encoded in one batch per tick (`Message.encode_many`). The targets "
+            "read the wall clock; the CPU column is the bench thread's own time, which a shared "
+            "machine's load moves less. This section is of a later run of its command alone "
+            "(2026-12-22 09:50 UTC, load 2), after the batched encoding.",
             "",
             f"![world tick vs N](img/bench/{img})",
             "",

@@ -18,6 +18,7 @@ from swarm.app.runner import run_inprocess
 from swarm.metrics import summarize
 from swarm.record import Record, read_record
 from swarm.scenario import Scenario, load_scenario, parse_scenario, shipped_scenarios
+from tests.budget import bounded
 
 GOAL_TOL_M = 0.05
 # The h ≥ 0 property is exact in continuous time; with 20 ms zero-order-hold ticks and
@@ -156,8 +157,10 @@ def test_brake_robots_keep_apart_when_each_sees_the_others_moving(tmp_path: Path
     """Ten brake robots on a circle swap (they only brake, so they jam; nobody arrives). Each
     sees the others as moving tracks: a velocity-aware row alone let two of them drive head-on
     into each other (0.266 m, one collision) when their tracked velocities were off; the
-    static rows of the same returns keep every pair apart (0.355 m measured, 0.30 m contact)."""
-    scenario = load_scenario("circle10", mode="brake")
+    static rows of the same returns keep every pair apart (0.355 m measured, 0.30 m contact).
+    The first 30 s of the 120 unless SWARM_TESTS_FULL=1: that collision came at 26.2 s, the
+    jam has formed by 25 s (0.3567 m then, 0.3550 m over the whole run)."""
+    scenario = bounded(load_scenario("circle10", mode="brake"), 30.0)
     _, s = _run(scenario, tmp_path)
     assert s["collisions"] == 0
     assert s["min_separation_m"] >= 2 * scenario.robot.radius_m

@@ -19,6 +19,7 @@ from swarm.app.runner import run_inprocess
 from swarm.proc import Exit
 from swarm.record import RECORD_FILE, Record, read_record
 from swarm.scenario import load_scenario, shipped_scenarios
+from tests.budget import bounded
 from tests.fakes.records import write_busy_record
 
 MAX_GIF_BYTES = 10 * 1024 * 1024  # the issue's bound, for a 60 s run of 10 robots
@@ -64,8 +65,10 @@ def _assert_gif(path: Path, record: Record) -> None:
 @pytest.mark.parametrize("name", shipped_scenarios())
 def test_every_shipped_scenario_gets_an_animation(name: str, tmp_path: Path) -> None:
     """The run of `swarm run NAME --transport inprocess`, animated as `swarm report` does it
-    (at its defaults; report.md's embedding is checked in test_report_lidar_of)."""
-    run_inprocess(load_scenario(name), tmp_path)
+    (at its defaults; report.md's embedding is checked in test_report_lidar_of). Its first 12 s
+    unless SWARM_TESTS_FULL=1 (tests/budget.py): every robot, scan, obstacle and walker of the
+    scenario is drawn from the first frame on; the 60 s bound is the next test's."""
+    run_inprocess(bounded(load_scenario(name), 12.0), tmp_path)
     record = read_record(tmp_path)
     path = write_animation(record, tmp_path)
     assert path == tmp_path / ANIMATION_FILE
