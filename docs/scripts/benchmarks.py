@@ -278,13 +278,25 @@ def _state_makespan(q: dict[str, Any] | None, label: str) -> Any:
     return None
 
 
-def seed1_text(q: dict[str, Any] | None) -> str:
-    return f"{fmt(_state_makespan(q, 'random8-seed1'), 2)} s"
-
-
-def circles_text(q: dict[str, Any] | None) -> str:
-    c12, c16, c20 = (fmt(_state_makespan(q, f"circle{n}"), 1) for n in (12, 16, 20))
-    return f"{c12}, {c16} and {c20}"
+def slower_text(q: dict[str, Any]) -> str:
+    """Where mode state is slower than the robotarium baseline in the quality suite, by how
+    much, and why (or that it is nowhere)."""
+    slower = q.get("state_slower_than_robotarium_on") or []
+    if not slower:
+        return "none"
+    by = []
+    for label in slower:
+        ours = _state_makespan(q, label)
+        theirs = next(
+            r["makespan_s"]
+            for r in q["rows"]
+            if r["scenario"] == label and r["mode"] == "robotarium"
+        )
+        by.append(f"{label} by {fmt(100.0 * (ours / theirs - 1.0), 1)} %")
+    return (
+        f"{', '.join(by)} (both capped at v_max: the QP's steer-over-brake weighting, "
+        'docs/decisions.md, "Crowded starts")'
+    )
 
 
 def homing_row(mk: dict[str, Any]) -> list[str]:
@@ -654,7 +666,7 @@ def quality_section() -> list[str]:
             "Both baselines deadlock on every exactly symmetric circle (the fact DESIGN.md "
             "records); the robotarium certificate also on the head-on swap. Where the "
             "robotarium baseline finishes (the random layouts, the crossing), mode state is "
-            f"slower on: {', '.join(q.get('state_slower_than_robotarium_on') or []) or 'none'}. "
+            f"slower on: {slower_text(q)}. "
             "Before the crossing refinements of the keep-right rule "
             "([deadlock page](theory/deadlock.md), Crossings) it was slower on random8-seed1 "
             "(21.38 s against 19.76) and random8-seed2 (35.76 against 23.00: one robot drove "
@@ -765,7 +777,7 @@ def makespan_section() -> list[str]:
             f"![makespan ratio per layout](img/bench/{img})",
             "",
             *makespan_vmax(load("makespan-vmax")),
-            *makespan_study(mk, load("quality")),
+            *makespan_study(mk),
         ]
     return parts
 
@@ -797,14 +809,16 @@ def makespan_vmax(v: dict[str, Any] | None) -> list[str]:
         "",
         "Ours got faster, the baseline more so: with the way clear it drives straight at its "
         "cap, and raising the cap from 0.8 to 1.0 v_max buys it the whole 25 %, where our "
-        "robots, slowed by their barrier rows and the keep-right detours, gain less. Against "
+        "robots, slowed by their barrier rows and by steering where braking would let them pass "
+        "behind a crossing neighbour (the QP's weighting, not the keep-right rule: with the "
+        "rule off they are as slow), gain less. Against "
         "the baseline at equal caps the study is worse than before (**NOT met**: the issue's "
         "'no worse than 84/90, worst 1.14×'); see docs/decisions.md.",
         "",
     ]
 
 
-def makespan_study(mk: dict[str, Any], q: dict[str, Any] | None) -> list[str]:
+def makespan_study(mk: dict[str, Any]) -> list[str]:
     """The makespan section's studies of the keep-right rule and the homing law (``q``: the
     quality JSON, for the figures of its runs the text quotes)."""
     ratio = mk["ratio"]
@@ -851,8 +865,8 @@ def makespan_study(mk: dict[str, Any], q: dict[str, Any] | None) -> list[str]:
         "7 mm while it brakes at the capped 0.35 m/s². Homing at the cruise speed "
         "instead of v_max loses most of the gain: a late robot should catch up at full "
         "speed, as the saturated PD already does "
-        f"while its reference runs. The circles take {circles_text(q)} s at 12, 16 "
-        "and 20 robots (34.2, 38.7, 44.6 before).",
+        "while its reference runs. The circles took 32.3, 36.7 and 40.9 s at 12, 16 "
+        "and 20 robots with it (34.2, 38.7, 44.6 before; at v_max: the quality table).",
         "",
         "What the comparison grants each side: the baseline's go-to-goal nominal is "
         "capped at the cruise speed 0.8 v_max throughout, the speed of our reference, "
@@ -861,8 +875,8 @@ def makespan_study(mk: dict[str, Any], q: dict[str, Any] | None) -> list[str]:
         "the homing law now does after it. Homing at the cruise speed (the fourth row) "
         "still gives 79/90 against 74/90 without the homing law.",
         "",
-        f"The target (no slower on *every* layout) is met on the quality suite "
-        f"(random8-seed1: {seed1_text(q)} against the baseline's 19.76; 21.64 before "
+        "The target (no slower on *every* layout) was met on the quality suite then "
+        "(random8-seed1: 19.62 s against the baseline's 19.76; 21.64 before "
         f"the homing law) but not on all {mk['compared']} random layouts: the baseline "
         f"finished first on {mk['compared'] - mk['state_no_slower']} of them, by up to "
         f"{fmt(ratio['max'], 2)}×. On the worst (seed 52) robot 2 meets robot 1 "
