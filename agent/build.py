@@ -35,7 +35,7 @@ def build_controller(
         omega_max_radps=r.omega_max_radps,
         accel_max_mps2=r.accel_max_mps2,
     )
-    arena = scenario.arena
+    arena = scenario.arena if cfg.arena_known else None
     realism, dt_s = scenario.realism, 1.0 / scenario.timing.control_hz
     actuation = None
     if cfg.compensate_actuation and not realism.actuation_ideal:

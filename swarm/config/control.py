@@ -22,7 +22,13 @@ from swarm.config.validate import (
 TRAJECTORY_PROFILES = ("trapezoid", "sinusoid")
 # Every other number is a finite real > 0; these are integers ≥ 1 ...
 INTEGER_FIELDS = ("max_neighbors", "vision_static_points", "brake_sectors")
-BOOL_FIELDS = ("contact_guard", "compensate_actuation", "robust_margins", "filter_odometry")
+BOOL_FIELDS = (
+    "contact_guard",
+    "compensate_actuation",
+    "robust_margins",
+    "filter_odometry",
+    "arena_known",
+)
 # ... and these reals have an upper bound too: fractions of a limit, and "ahead of the robot".
 UPPER_BOUNDS = {
     "speed_fraction": 1.0,
@@ -96,6 +102,10 @@ class ControlConfig:
     # velocities (agent/control/odometry.py) and size the robust margins from what it leaves.
     # Off only to measure what that buys; an ideal scenario passes odometry unchanged either way.
     filter_odometry: bool = True
+    # The controller is given the scenario's [arena]: its wall rows, and (mode vision) wall
+    # pieces told by position. False: a lab whose walls the controller only sees in its scan
+    # (the world keeps them). On by default; off to measure perception without that knowledge.
+    arena_known: bool = True
     # --- braking CBF (mode brake, lab section 2.1) -----------------------------------------
     # γ in ḣ ≥ −γ h. The braking barrier treats scan points as static, so an obstacle closing at
     # v_o pushes the robot back until d² − D² = −2 d v_o / γ: with γ = 5 and D = r + margin =

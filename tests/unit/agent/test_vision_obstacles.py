@@ -10,6 +10,7 @@ disc seen from afar; seen from 1–2 m a 0.2 m disc's shows a few cm of bias).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -121,6 +122,13 @@ def test_wall_pieces_between_occluders_are_wall_with_a_known_arena() -> None:
         near_wall[arena] = sum(1 for tr in state.tracking.tracks if tr.x_world[1] > 2.7)
     assert near_wall[ARENA] == 0
     assert near_wall[None] > 0
+
+
+def test_arena_known_false_hides_the_arena_from_the_controller_only() -> None:
+    scenario = load_scenario("vision_walkers")
+    assert build_controller(scenario, 0).arena == ARENA
+    lab = replace(scenario, control=replace(scenario.control, arena_known=False))
+    assert lab.arena is not None and build_controller(lab, 0).arena is None
 
 
 def test_claimed_must_match_the_segments() -> None:

@@ -196,6 +196,15 @@ def test_contact_guard_is_a_boolean_switch(tmp_path: Path) -> None:
     assert off.control.contact_guard is False
     with pytest.raises(ScenarioError, match=r"control\.contact_guard"):
         load_text(tmp_path, HEADER + CIRCLE + "[control]\ncontact_guard = 1\n")
+
+
+def test_arena_known_is_a_boolean_switch_that_keeps_the_worlds_arena(tmp_path: Path) -> None:
+    walled = HEADER + CIRCLE + "[arena]\nmin_m = [-4.0, -4.0]\nmax_m = [4.0, 4.0]\n"
+    assert load_text(tmp_path, walled).control.arena_known is True
+    off = load_text(tmp_path, walled + "[control]\narena_known = false\n")
+    assert off.control.arena_known is False and off.arena is not None
+    with pytest.raises(ScenarioError, match=r"control\.arena_known"):
+        load_text(tmp_path, walled + '[control]\narena_known = "no"\n')
     with pytest.raises(ScenarioError, match=r"control\.k1_per_s"):  # a bool is still no number
         load_text(tmp_path, HEADER + CIRCLE + "[control]\nk1_per_s = true\n")
 
