@@ -2,7 +2,14 @@
 
 Per scan: the returns are cut into segments as mode vision cuts them
 (:func:`~agent.control.perception.segmentation.segment_kernel`); a segment wider than
-``wall_half_width_m`` is wall and stays static points. Every other segment is one detection:
+``wall_half_width_m`` is wall and stays static points, and so is a **straight** one too long to
+be a body: its returns lie within ``wall_line_sigmas`` range-noise σ (RMS) of their
+total-least-squares line and its end points are at least :func:`wall_chord_min_m` apart, the
+chord over which the arc of the largest body (``body_radius_max_m``) is curved well beyond that
+bound (docs/theory/vision.md, section 6). No disc of that size or smaller passes, so a piece of
+wall between occluders, whose ends slide as they move, is never a track; nor is a flat-sided
+moving thing longer than that chord (it stays static points). Every other segment is one
+detection:
 its centroid, pushed away from the sensor by ``π/4`` of its half-width (the centroid of the
 visible half of a disc seen from afar lies ``πr/4`` in front of its centre, so a viewpoint that
 changes does not read as motion), with a position standard deviation of ``meas_std_m +
@@ -30,6 +37,7 @@ the moving tracks into second-order barrier discs.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -43,6 +51,7 @@ from agent.control.perception.segmentation import (
     BeamTable,
     segment_kernel,
     segmentation_params,
+    straight_segments,
     valid_ranges,
 )
 from agent.control.perception.tracking import (
@@ -75,6 +84,13 @@ class ObstacleParams(NamedTuple):
     # is wall too: the pieces of wall between occluders are short, and the occluders moving
     # make them seem to walk (m).
     wall_tolerance_m: float = 0.05
+    # A straight segment is wall (no arena needed): RMS distance to its line at most this many
+    # range-noise σ (PerceptionConfig.meas_std_m; a wall's returns scatter σ·|cos incidence|
+    # about it, so at 2σ and 5 returns a wall fails with p ≈ 2·10⁻⁴), at least this many
+    # returns, and a chord no disc up to body_radius_max_m (robots, walkers) curves less over.
+    wall_line_sigmas: float = 2.0
+    wall_line_min_points: int = 5
+    body_radius_max_m: float = 0.3
     # A claimed segment (mode vision: a robot track holds it) is left to that track when its
     # disc (MovingObstacle.radius_m) is no larger than a robot's radius plus this (m).
     robot_size_tolerance_m: float = 0.03
@@ -174,7 +190,9 @@ def update_obstacles(
     skip = np.zeros(starts.size, np.bool_) if claimed is None else np.asarray(claimed, np.bool_)
     if skip.shape != starts.shape:
         raise ValueError(f"claimed: {skip.shape[0]} entries for {starts.size} segments")
-    wall = np.zeros(starts.size, np.bool_)
+    rms_max = params.wall_line_sigmas * config.meas_std_m
+    chord_min = wall_chord_min_m(params.body_radius_max_m, _ARC_RMS_FACTOR * rms_max)
+    wall = straight_segments(xy, starts, ends, rms_max, chord_min, params.wall_line_min_points)
     if arena is not None:
         (x0, y0), (x1, y1) = arena
         gap = np.minimum(
@@ -239,6 +257,39 @@ def update_obstacles(
 
 
 _NO_IDS: frozenset[int] = frozenset()
+
+# A body's arc must be curved this many times the straightness bound: its measured RMS² is the
+# arc's plus the noise's plus a cross term of σ 2·rms_arc·σ/√n, so at twice the bound (4σ) the
+# noise would have to take 12σ² off, > 3.3 of that σ at n = 5 returns.
+_ARC_RMS_FACTOR = 2.0
+
+
+@functools.cache
+def wall_chord_min_m(radius_m: float, rms_m: float) -> float:
+    """The shortest chord over which the arc of a disc of ``radius_m``, sampled evenly across
+    its chord (a disc seen from afar), lies at an RMS distance of at least ``rms_m`` from its
+    total-least-squares line; ``2·radius_m`` (no disc that size spans more) when even the
+    half circle is flatter. The RMS grows with the chord: bisection."""
+    if arc_line_rms_m(radius_m, 2.0 * radius_m) < rms_m:
+        return 2.0 * radius_m
+    lo, hi = 0.0, 2.0 * radius_m
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if arc_line_rms_m(radius_m, mid) >= rms_m else (mid, hi)
+    return hi
+
+
+def arc_line_rms_m(radius_m: float, chord_m: float) -> float:
+    """RMS distance to their total-least-squares line of the points of a circular arc of
+    ``radius_m`` over ``chord_m``, spread evenly along the chord: with x uniform on [−a, a]
+    (a = chord/2), y = √(R² − x²) has mean (a√(R² − a²) + R² asin(a/R)) / 2a and the line is
+    the chord's direction while Var y ≤ Var x = a²/3."""
+    r, a = radius_m, min(0.5 * chord_m, radius_m)
+    if a <= 0.0:
+        return 0.0
+    mean_y = (a * math.sqrt(r * r - a * a) + r * r * math.asin(a / r)) / (2.0 * a)
+    var_y = r * r - a * a / 3.0 - mean_y * mean_y
+    return math.sqrt(max(min(var_y, a * a / 3.0), 0.0))
 
 
 def is_moving(

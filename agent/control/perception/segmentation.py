@@ -217,6 +217,31 @@ def _moments(xy: np.ndarray, s0: int, s1: int) -> tuple[float, float, float, flo
 
 
 @JIT
+def straight_segments(  # noqa: PLR0917 (a kernel: positional by necessity)
+    xy: np.ndarray,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    rms_max_m: float,
+    chord_min_m: float,
+    min_points: int,
+) -> np.ndarray:
+    """(S,) whether each segment has at least ``min_points`` returns, end points at least
+    ``chord_min_m`` apart, and an RMS distance to its total-least-squares line of at most
+    ``rms_max_m`` (a straight piece of wall; see perception.obstacles)."""
+    out = np.zeros(starts.size, np.bool_)
+    for j in range(starts.size):
+        s0 = starts[j]
+        s1 = ends[j]
+        cdx = xy[0, s1] - xy[0, s0]
+        cdy = xy[1, s1] - xy[1, s0]
+        if s1 - s0 + 1 < min_points or cdx * cdx + cdy * cdy < chord_min_m * chord_min_m:
+            continue
+        mx, my, mxx, mxy, myy = _moments(xy, s0, s1)
+        out[j] = _line_rms(mx, my, mxx, mxy, myy) <= rms_max_m
+    return out
+
+
+@JIT
 def _fit_circle(  # noqa: PLR0917 (a kernel: positional by necessity)
     xy: np.ndarray, s0: int, s1: int, cx: float, cy: float, rad: float, iters: int
 ) -> tuple[float, float, float, float, float, float, float]:

@@ -21,10 +21,14 @@ from agent.control.modes import CbfMode
 from agent.control.modes.cbf import qp_rows
 from agent.control.perception import initial_state, update
 from agent.control.perception.obstacles import (
+    OBSTACLE_PARAMS,
     ObstacleState,
+    arc_line_rms_m,
     predict_moving_discs,
     update_obstacles,
+    wall_chord_min_m,
 )
+from agent.control.perception.segmentation import straight_segments
 from swarm.config.perception import PerceptionConfig
 from swarm.messages import Odom
 from swarm.scenario import load_scenario
@@ -102,8 +106,9 @@ def test_the_velocity_uncertainty_widens_the_disc() -> None:
 
 def test_wall_pieces_between_occluders_are_wall_with_a_known_arena() -> None:
     """Two posts in front of a wall cut it into pieces; the ego driving by makes the pieces'
-    ends slide. With the arena known they are wall, never tracks; without it they are
-    tracked (what the rule is for)."""
+    ends slide. With the arena known they are wall, never tracks; without it a piece shorter
+    than the straightness rule's chord (here 0.3 m long) is still tracked (what the arena rule
+    adds)."""
     model = lidar(noise_std_m=0.01)
     posts = [(0.0, 2.2), (0.8, 2.2)]
     near_wall = {None: 0, ARENA: 0}
@@ -122,6 +127,120 @@ def test_wall_pieces_between_occluders_are_wall_with_a_known_arena() -> None:
         near_wall[arena] = sum(1 for tr in state.tracking.tracks if tr.x_world[1] > 2.7)
     assert near_wall[ARENA] == 0
     assert near_wall[None] > 0
+
+
+WALL_Y = 3.0  # the arena's top wall, seen from (0, 1.5) facing it
+LINE_OFF = OBSTACLE_PARAMS._replace(wall_line_sigmas=0.0)  # no segment is straight enough
+
+
+def _in_front_of_the_wall(centres0, radii, speed_mps: float, *, seed: int, params):
+    """Per scan, the moving obstacles of an ego at rest at (0, 1.5) facing the top wall while
+    the discs at ``centres0`` move along +x at ``speed_mps``; no arena given to perception
+    (the scan still has the walls)."""
+    model = lidar(noise_std_m=0.01)
+    rng = np.random.default_rng(seed)
+    perception, obstacles = initial_state(), ObstacleState()
+    out = []
+    for k in range(40):
+        t = k * DT_S
+        centres = np.asarray(centres0, float) + np.array([speed_mps, 0.0]) * t
+        scan, odom = make_scan(
+            model, (0.0, 1.5, 0.0), centres, radii, arena=ARENA, rng=rng, t_s=t, tick=k
+        )
+        perception, _ = update(perception, scan, odom, CFG)
+        obstacles = update_obstacles(
+            obstacles, scan, odom, CFG, params, claimed=perception.robot_segments
+        )
+        out.append((centres, obstacles.moving))
+    return out
+
+
+def _on_wall(m) -> bool:
+    return bool(np.all(np.abs(m.points_world[:, 1] - WALL_Y) <= 0.05))  # 5σ of range noise
+
+
+@pytest.mark.parametrize("speed_mps", [0.1, 0.15, 0.25])
+def test_wall_pieces_between_moving_robots_are_wall_without_an_arena(speed_mps: float) -> None:
+    """Three robots drive along y = 2.4, 0.6 m in front of the wall, and cut it into pieces
+    whose ends slide with them. Straight and longer than any body's chord, the pieces are wall:
+    no moving track on the wall on any scan, 4 seeds. Without the straightness rule the same
+    scans give wall tracks that move (what the rule is for)."""
+    robots = [(-1.5, 2.4), (-0.6, 2.4), (0.3, 2.4)]
+    for seed in range(4):
+        for params, want in ((OBSTACLE_PARAMS, False), (LINE_OFF, True)):
+            runs = _in_front_of_the_wall(robots, [0.15] * 3, speed_mps, seed=seed, params=params)
+            on_wall = [m for _, moving in runs for m in moving if _on_wall(m)]
+            assert bool(on_wall) is want, (seed, params.wall_line_sigmas, on_wall[:2])
+
+
+@pytest.mark.parametrize("radius_m", [0.2, 0.3])
+@pytest.mark.parametrize("speed_mps", [0.1, 0.25])
+def test_a_walker_in_front_of_the_same_wall_is_still_moving(
+    radius_m: float, speed_mps: float
+) -> None:
+    """A walker disc along y = 2.4 in front of the wall: its arc is too curved to be wall. It is
+    a moving track on every scan from the 20th (min_hits and the speed's σ test take up to
+    17 scans at 0.1 m/s), with its velocity within 5 cm/s at the end and its
+    points on its surface; never a wall track. As many moving scans as without the rule."""
+    for seed in range(3):
+        runs = _in_front_of_the_wall(
+            [(-1.0, 2.4)], [radius_m], speed_mps, seed=seed, params=OBSTACLE_PARAMS
+        )
+        for k, (centres, moving) in enumerate(runs):
+            assert not any(_on_wall(m) for m in moving), (seed, k)
+            if k < 20:
+                continue
+            assert len(moving) == 1, (seed, k, moving)
+            dist = np.hypot(*(moving[0].points_world - centres[0]).T)
+            assert np.abs(dist - radius_m).max() <= 0.05  # 5σ of range noise
+        m = runs[-1][1][0]
+        assert math.hypot(m.v_mps[0] - speed_mps, m.v_mps[1]) <= 0.05
+        off = _in_front_of_the_wall(
+            [(-1.0, 2.4)], [radius_m], speed_mps, seed=seed, params=LINE_OFF
+        )
+        assert [len(m) for _, m in runs] == [len(m) for _, m in off]
+
+
+def test_the_wall_chord_bound_is_the_arc_rms_of_the_largest_body() -> None:
+    """Oracle: the smallest singular value of 2001 evenly spread arc points (centred), over
+    √n, is their RMS distance to the TLS line. At the bound the largest body's arc is 4 cm
+    (2 × the 2σ straightness bound) off its line to 1e-4 m (the discrete sampling); smaller
+    bodies that can span it are more curved over it; a disc whose half circle is flatter gets 2r."""
+    p = OBSTACLE_PARAMS
+    target = 2.0 * p.wall_line_sigmas * CFG.meas_std_m
+    chord = wall_chord_min_m(p.body_radius_max_m, target)
+
+    def rms(radius: float, chord_m: float) -> float:
+        x = np.linspace(-chord_m / 2, chord_m / 2, 2001)
+        pts = np.column_stack([x, np.sqrt(radius**2 - x**2)])
+        pts -= pts.mean(axis=0)
+        return float(np.linalg.svd(pts, compute_uv=False)[-1] / math.sqrt(len(x)))
+
+    assert 0.4 < chord < 2.0 * p.body_radius_max_m
+    assert rms(p.body_radius_max_m, chord) == pytest.approx(target, abs=1e-4)
+    assert arc_line_rms_m(0.2, 0.35) == pytest.approx(rms(0.2, 0.35), abs=1e-4)
+    for radius in np.linspace(chord / 2, p.body_radius_max_m, 5):  # smaller cannot span it
+        assert rms(float(radius), chord) >= target - 1e-4
+    assert wall_chord_min_m(0.1, 0.1) == pytest.approx(0.2)
+
+
+def test_straight_segments_match_a_numpy_line_fit() -> None:
+    """Random segments: the kernel's verdict against the SVD line fit's RMS, the chord and the
+    count, computed here; a verdict within 1e-9 of a threshold is not compared."""
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        n = int(rng.integers(2, 12))
+        t = np.sort(rng.uniform(0.0, rng.uniform(0.2, 1.5), n))
+        bend = rng.uniform(0.0, 0.3)
+        pts = np.column_stack([t, bend * (t - t.mean()) ** 2 + rng.normal(0.0, 0.01, n)])
+        xy = np.ascontiguousarray(pts.T) + rng.uniform(-2.0, 2.0, (2, 1))
+        c = pts - pts.mean(axis=0)
+        fit = float(np.linalg.svd(c, compute_uv=False)[-1] / math.sqrt(n))
+        chord = float(np.hypot(*(pts[-1] - pts[0])))
+        got = straight_segments(xy, np.array([0]), np.array([n - 1]), 0.02, 0.5, 5)[0]
+        if min(abs(fit - 0.02), abs(chord - 0.5)) < 1e-9:
+            continue
+        assert got == (n >= 5 and chord >= 0.5 and fit <= 0.02)
 
 
 def test_arena_known_false_hides_the_arena_from_the_controller_only() -> None:
