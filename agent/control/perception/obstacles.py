@@ -6,10 +6,13 @@ Per scan: the returns are cut into segments as mode vision cuts them
 be a body: its returns lie within ``wall_line_sigmas`` range-noise σ (RMS) of their
 total-least-squares line and its end points are at least :func:`wall_chord_min_m` apart, the
 chord over which the arc of the largest body (``body_radius_max_m``) is curved well beyond that
-bound (docs/theory/vision.md, section 6). No disc of that size or smaller passes, so a piece of
-wall between occluders, whose ends slide as they move, is never a track; nor is a flat-sided
-moving thing longer than that chord (it stays static points). Every other segment is one
-detection:
+bound (docs/theory/vision.md, section 6); a straight segment of any length is wall too when
+both its ends are hidden (the beam beyond each returns nearer, or nothing at the range limit):
+seen through a gap, while a body seen whole has silhouette edges. No disc of that size or
+smaller passes the first test, so a piece of wall between occluders, whose ends slide as they
+move, is never a track; nor is a flat-sided moving thing longer than that chord, or one seen
+only between nearer things (they stay static points). Segments the robot tracker holds are
+never wall. Every other segment is one detection:
 its centroid, pushed away from the sensor by ``π/4`` of its half-width (the centroid of the
 visible half of a disc seen from afar lies ``πr/4`` in front of its centre, so a viewpoint that
 changes does not read as motion), with a position standard deviation of ``meas_std_m +
@@ -50,8 +53,8 @@ from agent.control.perception.scan import beam_trig, checked
 from agent.control.perception.segmentation import (
     BeamTable,
     segment_kernel,
+    segment_lines,
     segmentation_params,
-    straight_segments,
     valid_ranges,
 )
 from agent.control.perception.tracking import (
@@ -91,6 +94,9 @@ class ObstacleParams(NamedTuple):
     wall_line_sigmas: float = 2.0
     wall_line_min_points: int = 5
     body_radius_max_m: float = 0.3
+    # … and a straight segment of any length with both ends occluded (seen between nearer
+    # things, or cut by the range) is wall too: a body seen whole has silhouette edges.
+    wall_hidden_ends: bool = True
     # A claimed segment (mode vision: a robot track holds it) is left to that track when its
     # disc (MovingObstacle.radius_m) is no larger than a robot's radius plus this (m).
     robot_size_tolerance_m: float = 0.03
@@ -181,7 +187,7 @@ def update_obstacles(
     inc = abs(inc_signed)
     circular = raw.size * inc >= 2.0 * math.pi - 0.5 * inc
     beams = BeamTable(valid_ranges(raw, rmin, rmax), cos, sin, circular, inc, rmin, rmax)
-    xy, _, _, starts, ends = segment_kernel(beams, segmentation_params(config))
+    xy, seg_r, seg_beam, starts, ends = segment_kernel(beams, segmentation_params(config))
     c, s = math.cos(odom.theta_rad), math.sin(odom.theta_rad)
     sensor = np.array([odom.x_m, odom.y_m])
     world = np.empty((xy.shape[1], 2))
@@ -190,9 +196,8 @@ def update_obstacles(
     skip = np.zeros(starts.size, np.bool_) if claimed is None else np.asarray(claimed, np.bool_)
     if skip.shape != starts.shape:
         raise ValueError(f"claimed: {skip.shape[0]} entries for {starts.size} segments")
-    rms_max = params.wall_line_sigmas * config.meas_std_m
-    chord_min = wall_chord_min_m(params.body_radius_max_m, _ARC_RMS_FACTOR * rms_max)
-    wall = straight_segments(xy, starts, ends, rms_max, chord_min, params.wall_line_min_points)
+    # A segment the robot tracker holds is a robot's (or a walker's) arc, never wall.
+    wall = _straight_walls(beams, xy, seg_r, seg_beam, starts, ends, config, params) & ~skip
     if arena is not None:
         (x0, y0), (x1, y1) = arena
         gap = np.minimum(
@@ -262,6 +267,26 @@ _NO_IDS: frozenset[int] = frozenset()
 # arc's plus the noise's plus a cross term of σ 2·rms_arc·σ/√n, so at twice the bound (4σ) the
 # noise would have to take 12σ² off, > 3.3 of that σ at n = 5 returns.
 _ARC_RMS_FACTOR = 2.0
+
+
+def _straight_walls(  # noqa: PLR0917 (private, one caller)
+    beams: BeamTable,
+    xy: np.ndarray,
+    seg_r: np.ndarray,
+    seg_beam: np.ndarray,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    config: PerceptionConfig,
+    params: ObstacleParams,
+) -> np.ndarray:
+    """(S,) the segments that are straight pieces of wall (see the module docstring)."""
+    rms_max = params.wall_line_sigmas * config.meas_std_m
+    chord_min = wall_chord_min_m(params.body_radius_max_m, _ARC_RMS_FACTOR * rms_max)
+    # An end at the range limit is hidden only within one jump of it (the wall goes on past
+    # the range; a body's silhouette there is rarely so close to the limit).
+    rms, chord, hidden = segment_lines(beams, xy, seg_r, seg_beam, starts, ends, config.jump_m)
+    straight = (ends - starts + 1 >= params.wall_line_min_points) & (rms <= rms_max)
+    return straight & ((chord >= chord_min) | (hidden & params.wall_hidden_ends))
 
 
 @functools.cache

@@ -217,31 +217,6 @@ def _moments(xy: np.ndarray, s0: int, s1: int) -> tuple[float, float, float, flo
 
 
 @JIT
-def straight_segments(  # noqa: PLR0917 (a kernel: positional by necessity)
-    xy: np.ndarray,
-    starts: np.ndarray,
-    ends: np.ndarray,
-    rms_max_m: float,
-    chord_min_m: float,
-    min_points: int,
-) -> np.ndarray:
-    """(S,) whether each segment has at least ``min_points`` returns, end points at least
-    ``chord_min_m`` apart, and an RMS distance to its total-least-squares line of at most
-    ``rms_max_m`` (a straight piece of wall; see perception.obstacles)."""
-    out = np.zeros(starts.size, np.bool_)
-    for j in range(starts.size):
-        s0 = starts[j]
-        s1 = ends[j]
-        cdx = xy[0, s1] - xy[0, s0]
-        cdy = xy[1, s1] - xy[1, s0]
-        if s1 - s0 + 1 < min_points or cdx * cdx + cdy * cdy < chord_min_m * chord_min_m:
-            continue
-        mx, my, mxx, mxy, myy = _moments(xy, s0, s1)
-        out[j] = _line_rms(mx, my, mxx, mxy, myy) <= rms_max_m
-    return out
-
-
-@JIT
 def _fit_circle(  # noqa: PLR0917 (a kernel: positional by necessity)
     xy: np.ndarray, s0: int, s1: int, cx: float, cy: float, rad: float, iters: int
 ) -> tuple[float, float, float, float, float, float, float]:
@@ -284,6 +259,52 @@ def _fit_circle(  # noqa: PLR0917 (a kernel: positional by necessity)
 
 
 @JIT
+def end_occluded(beams: BeamTable, beam: int, r_end: float, step: int, rad: float) -> bool:
+    """Whether a segment's end return (beam ``beam``, range ``r_end``) is occluded on its
+    outer side, the beam ``beam + step`` (step ±1): that beam returns nearer, or nothing (or
+    lies off a partial scan's edge) while the end is within ``rad`` of range_max_m (the
+    rest may lie beyond the range)."""
+    n = beams.ranges.size
+    far = r_end > beams.range_max_m - rad
+    nb = beam + step
+    if beams.circular:
+        nb = nb % n
+    elif nb < 0 or nb >= n:
+        return far
+    r_nb = beams.ranges[nb]
+    return r_nb < r_end or (r_nb == math.inf and far)
+
+
+@JIT
+def segment_lines(  # noqa: PLR0917 (a kernel: positional by necessity)
+    beams: BeamTable,
+    xy: np.ndarray,
+    seg_r: np.ndarray,
+    seg_beam: np.ndarray,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    rad: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per segment (S,): the RMS distance of its returns to their total-least-squares line,
+    the distance between its end points, and whether both its ends are occluded
+    (:func:`end_occluded` with ``rad``): what tells a piece of wall (perception.obstacles)."""
+    n_seg = starts.size
+    rms = np.empty(n_seg)
+    chord = np.empty(n_seg)
+    hidden = np.empty(n_seg, np.bool_)
+    for j in range(n_seg):
+        s0 = starts[j]
+        s1 = ends[j]
+        mx, my, mxx, mxy, myy = _moments(xy, s0, s1)
+        rms[j] = _line_rms(mx, my, mxx, mxy, myy)
+        chord[j] = math.hypot(xy[0, s1] - xy[0, s0], xy[1, s1] - xy[1, s0])
+        hidden[j] = end_occluded(beams, seg_beam[s0], seg_r[s0], -1, rad) and end_occluded(
+            beams, seg_beam[s1], seg_r[s1], 1, rad
+        )
+    return rms, chord, hidden
+
+
+@JIT
 def _free_space(  # noqa: PLR0917 (a kernel: positional by necessity)
     beams: BeamTable,
     seg_r: np.ndarray,
@@ -316,6 +337,8 @@ def _free_space(  # noqa: PLR0917 (a kernel: positional by necessity)
     for side in range(2):
         base = seg_beam[s0] if side == 0 else seg_beam[s1]
         r_end = seg_r[s0] if side == 0 else seg_r[s1]
+        if not end_occluded(beams, base, r_end, 2 * side - 1, rad):
+            occluded_both = False
         for o in range(1, params.max_gap_beams + 2):
             nb = base - o if side == 0 else base + o
             if beams.circular:
@@ -324,12 +347,8 @@ def _free_space(  # noqa: PLR0917 (a kernel: positional by necessity)
                 while nb >= n_beams:
                     nb -= n_beams
             elif nb < 0 or nb >= n_beams:
-                if o == 1 and not r_end > rmax - rad:
-                    occluded_both = False
                 continue
             r_nb = ranges[nb]
-            if o == 1 and not (r_nb < r_end or (r_nb == math.inf and r_end > rmax - rad)):
-                occluded_both = False
             proj = cos[nb] * cx + sin[nb] * cy
             disc = proj * proj - c2
             t_in = proj - math.sqrt(max(disc, 0.0))

@@ -28,7 +28,12 @@ from agent.control.perception.obstacles import (
     update_obstacles,
     wall_chord_min_m,
 )
-from agent.control.perception.segmentation import straight_segments
+from agent.control.perception.segmentation import (
+    BeamTable,
+    segment_kernel,
+    segment_lines,
+    segmentation_params,
+)
 from swarm.config.perception import PerceptionConfig
 from swarm.messages import Odom
 from swarm.scenario import load_scenario
@@ -224,23 +229,85 @@ def test_the_wall_chord_bound_is_the_arc_rms_of_the_largest_body() -> None:
     assert wall_chord_min_m(0.1, 0.1) == pytest.approx(0.2)
 
 
-def test_straight_segments_match_a_numpy_line_fit() -> None:
-    """Random segments: the kernel's verdict against the SVD line fit's RMS, the chord and the
-    count, computed here; a verdict within 1e-9 of a threshold is not compared."""
-    rng = np.random.default_rng(11)
-    for _ in range(300):
-        n = int(rng.integers(2, 12))
-        t = np.sort(rng.uniform(0.0, rng.uniform(0.2, 1.5), n))
-        bend = rng.uniform(0.0, 0.3)
-        pts = np.column_stack([t, bend * (t - t.mean()) ** 2 + rng.normal(0.0, 0.01, n)])
-        xy = np.ascontiguousarray(pts.T) + rng.uniform(-2.0, 2.0, (2, 1))
+def _lines_of(ranges: np.ndarray, *, rad: float = 0.1):
+    """(rms, chord, hidden) of every segment of a 360-beam scan with these ranges, with the
+    segment's beams, through segment_kernel and segment_lines as update_obstacles calls them."""
+    n = ranges.size
+    ang = np.arange(n) * (2 * math.pi / n)
+    beams = BeamTable(ranges, np.cos(ang), np.sin(ang), True, 2 * math.pi / n, 0.12, 3.5)
+    xy, r, beam, starts, ends = segment_kernel(beams, segmentation_params(CFG))
+    rms, chord, hidden = segment_lines(beams, xy, r, beam, starts, ends, rad)
+    return xy, beam, starts, ends, rms, chord, hidden
+
+
+def test_segment_lines_match_a_numpy_line_fit_and_hand_made_ends() -> None:
+    """A flat piece at x = 2 on beams 10–25 (a wall seen head-on, ranges 2/cos): its RMS and
+    chord against the SVD line fit and the end points computed here (1e-9: a few operations);
+    whether its ends are hidden, by hand: nearer returns on both sides yes; one side farther
+    (a silhouette edge) or nothing there (short of the range limit) no; nothing there with the
+    end within ``rad`` of the 3.5 m limit yes."""
+    ang = np.arange(360) * (2 * math.pi / 360)
+
+    def scan(left: float, right: float, x_m: float = 2.0) -> np.ndarray:
+        ranges = np.full(360, np.inf)
+        ranges[10:26] = x_m / np.cos(ang[10:26])
+        ranges[9], ranges[26] = left, right
+        return ranges
+
+    cases = [
+        (scan(1.0, 1.2), True),
+        (scan(1.0, 3.3), False),
+        (scan(np.inf, 1.0), False),
+        (scan(np.inf, 1.0, x_m=3.5 * math.cos(ang[10]) - 0.05), True),
+    ]
+    for ranges, want in cases:
+        xy, beam, starts, ends, rms, chord, hidden = _lines_of(ranges)
+        (j,) = np.flatnonzero(beam[starts] == 10)
+        pts = xy[:, starts[j] : ends[j] + 1].T
+        assert ends[j] - starts[j] + 1 == 16
         c = pts - pts.mean(axis=0)
-        fit = float(np.linalg.svd(c, compute_uv=False)[-1] / math.sqrt(n))
-        chord = float(np.hypot(*(pts[-1] - pts[0])))
-        got = straight_segments(xy, np.array([0]), np.array([n - 1]), 0.02, 0.5, 5)[0]
-        if min(abs(fit - 0.02), abs(chord - 0.5)) < 1e-9:
-            continue
-        assert got == (n >= 5 and chord >= 0.5 and fit <= 0.02)
+        assert rms[j] == pytest.approx(np.linalg.svd(c, compute_uv=False)[-1] / 4.0, abs=1e-9)
+        assert chord[j] == pytest.approx(float(np.hypot(*(pts[-1] - pts[0]))), abs=1e-9)
+        assert rms[j] < 1e-9  # on a line
+        assert bool(hidden[j]) is want
+
+
+def test_a_wall_piece_cut_by_the_range_limit_is_wall() -> None:
+    """From (0, 0.5) the top wall leaves the 3.5 m range at x ≈ ±2.4: the piece between the
+    leftmost robot and the range limit grows from nothing as the robot drives right, shorter
+    than the chord bound for its first scans. Its ends are hidden (a robot; the range): wall
+    once it has the ``wall_line_min_points`` returns a line fit needs, and no such piece is a
+    moving track, 4 seeds; without the hidden-ends rule it is. (Slivers of fewer returns can
+    still move: docs/decisions.md.)"""
+    model = lidar(noise_std_m=0.01)
+    robots = np.array([(-1.5, 2.3), (-0.6, 2.3), (0.3, 2.3)])
+    no_hidden = OBSTACLE_PARAMS._replace(wall_hidden_ends=False)
+    for seed in range(4):
+        for params, want in ((OBSTACLE_PARAMS, False), (no_hidden, True)):
+            rng = np.random.default_rng(seed)
+            perception, obstacles = initial_state(), ObstacleState()
+            seen = False
+            for k in range(40):
+                t = k * DT_S
+                scan, odom = make_scan(
+                    model,
+                    (0.0, 0.5, 0.0),
+                    robots + np.array([0.2 * t, 0.0]),
+                    [0.15] * 3,
+                    arena=ARENA,
+                    rng=rng,
+                    t_s=t,
+                    tick=k,
+                )
+                perception, _ = update(perception, scan, odom, CFG)
+                obstacles = update_obstacles(
+                    obstacles, scan, odom, CFG, params, claimed=perception.robot_segments
+                )
+                seen |= any(
+                    _on_wall(m) and len(m.points_world) >= params.wall_line_min_points
+                    for m in obstacles.moving
+                )
+            assert seen is want, (seed, params.wall_hidden_ends)
 
 
 def test_arena_known_false_hides_the_arena_from_the_controller_only() -> None:
