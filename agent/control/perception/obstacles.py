@@ -7,7 +7,8 @@ be a body: its returns lie within ``wall_line_sigmas`` range-noise σ (RMS) of t
 total-least-squares line and its end points are at least :func:`wall_chord_min_m` apart, the
 chord over which the arc of the largest body (``body_radius_max_m``) is curved well beyond that
 bound (docs/theory/vision.md, section 6); a straight segment of any length is wall too when
-both its ends are hidden (the beam beyond each returns nearer, or nothing at the range limit):
+both its ends are hidden (the beam beyond each returns nearer, or nothing at the range limit;
+one of them nearer):
 seen through a gap, while a body seen whole has silhouette edges. No disc of that size or
 smaller passes the first test, so a piece of wall between occluders, whose ends slide as they
 move, is never a track; nor is a flat-sided moving thing longer than that chord, or one seen

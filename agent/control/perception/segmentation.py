@@ -287,7 +287,8 @@ def segment_lines(  # noqa: PLR0917 (a kernel: positional by necessity)
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per segment (S,): the RMS distance of its returns to their total-least-squares line,
     the distance between its end points, and whether both its ends are occluded
-    (:func:`end_occluded` with ``rad``): what tells a piece of wall (perception.obstacles)."""
+    (:func:`end_occluded` with ``rad``), one of them by a nearer return (a body near the
+    range limit has both ends there): what tells a piece of wall (perception.obstacles)."""
     n_seg = starts.size
     rms = np.empty(n_seg)
     chord = np.empty(n_seg)
@@ -298,8 +299,11 @@ def segment_lines(  # noqa: PLR0917 (a kernel: positional by necessity)
         mx, my, mxx, mxy, myy = _moments(xy, s0, s1)
         rms[j] = _line_rms(mx, my, mxx, mxy, myy)
         chord[j] = math.hypot(xy[0, s1] - xy[0, s0], xy[1, s1] - xy[1, s0])
-        hidden[j] = end_occluded(beams, seg_beam[s0], seg_r[s0], -1, rad) and end_occluded(
-            beams, seg_beam[s1], seg_r[s1], 1, rad
+        b0, r0, b1, r1 = seg_beam[s0], seg_r[s0], seg_beam[s1], seg_r[s1]
+        hidden[j] = (
+            end_occluded(beams, b0, r0, -1, rad)
+            and end_occluded(beams, b1, r1, 1, rad)
+            and (end_occluded(beams, b0, r0, -1, 0.0) or end_occluded(beams, b1, r1, 1, 0.0))
         )
     return rms, chord, hidden
 

@@ -245,7 +245,7 @@ def test_segment_lines_match_a_numpy_line_fit_and_hand_made_ends() -> None:
     chord against the SVD line fit and the end points computed here (1e-9: a few operations);
     whether its ends are hidden, by hand: nearer returns on both sides yes; one side farther
     (a silhouette edge) or nothing there (short of the range limit) no; nothing there with the
-    end within ``rad`` of the 3.5 m limit yes."""
+    end within ``rad`` of the 3.5 m limit yes, but not on both sides (a body near the limit)."""
     ang = np.arange(360) * (2 * math.pi / 360)
 
     def scan(left: float, right: float, x_m: float = 2.0) -> np.ndarray:
@@ -260,7 +260,9 @@ def test_segment_lines_match_a_numpy_line_fit_and_hand_made_ends() -> None:
         (scan(np.inf, 1.0), False),
         (scan(np.inf, 1.0, x_m=3.5 * math.cos(ang[10]) - 0.05), True),
     ]
-    for ranges, want in cases:
+    near_limit = scan(np.inf, np.inf)
+    near_limit[10:26] = 3.45  # an arc about the sensor, both ends 5 cm short of the limit
+    for ranges, want in [*cases, (near_limit, False)]:
         xy, beam, starts, ends, rms, chord, hidden = _lines_of(ranges)
         (j,) = np.flatnonzero(beam[starts] == 10)
         pts = xy[:, starts[j] : ends[j] + 1].T
@@ -268,7 +270,7 @@ def test_segment_lines_match_a_numpy_line_fit_and_hand_made_ends() -> None:
         c = pts - pts.mean(axis=0)
         assert rms[j] == pytest.approx(np.linalg.svd(c, compute_uv=False)[-1] / 4.0, abs=1e-9)
         assert chord[j] == pytest.approx(float(np.hypot(*(pts[-1] - pts[0]))), abs=1e-9)
-        assert rms[j] < 1e-9  # on a line
+        assert rms[j] < 1e-9 or ranges is near_limit  # on a line
         assert bool(hidden[j]) is want
 
 
