@@ -2,7 +2,18 @@
 
 Per scan: the returns are cut into segments as mode vision cuts them
 (:func:`~agent.control.perception.segmentation.segment_kernel`); a segment wider than
-``wall_half_width_m`` is wall and stays static points. Every other segment is one detection:
+``wall_half_width_m`` is wall and stays static points, and so is a **straight** one too long to
+be a body: its returns lie within ``wall_line_sigmas`` range-noise σ (RMS) of their
+total-least-squares line and its end points are at least :func:`wall_chord_min_m` apart, the
+chord over which the arc of the largest body (``body_radius_max_m``) is curved well beyond that
+bound (docs/theory/vision.md, section 6); a straight segment of any length is wall too when
+both its ends are hidden (the beam beyond each returns nearer, or nothing at the range limit;
+one of them nearer):
+seen through a gap, while a body seen whole has silhouette edges. No disc of that size or
+smaller passes the first test, so a piece of wall between occluders, whose ends slide as they
+move, is never a track; nor is a flat-sided moving thing longer than that chord, or one seen
+only between nearer things (they stay static points). Segments the robot tracker holds are
+never wall. Every other segment is one detection:
 its centroid, pushed away from the sensor by ``π/4`` of its half-width (the centroid of the
 visible half of a disc seen from afar lies ``πr/4`` in front of its centre, so a viewpoint that
 changes does not read as motion), with a position standard deviation of ``meas_std_m +
@@ -30,6 +41,7 @@ the moving tracks into second-order barrier discs.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -42,6 +54,7 @@ from agent.control.perception.scan import beam_trig, checked
 from agent.control.perception.segmentation import (
     BeamTable,
     segment_kernel,
+    segment_lines,
     segmentation_params,
     valid_ranges,
 )
@@ -75,6 +88,16 @@ class ObstacleParams(NamedTuple):
     # is wall too: the pieces of wall between occluders are short, and the occluders moving
     # make them seem to walk (m).
     wall_tolerance_m: float = 0.05
+    # A straight segment is wall (no arena needed): RMS distance to its line at most this many
+    # range-noise σ (PerceptionConfig.meas_std_m; a wall's returns scatter σ·|cos incidence|
+    # about it, so at 2σ and 5 returns a wall fails with p ≈ 2·10⁻⁴), at least this many
+    # returns, and a chord no disc up to body_radius_max_m (robots, walkers) curves less over.
+    wall_line_sigmas: float = 2.0
+    wall_line_min_points: int = 5
+    body_radius_max_m: float = 0.3
+    # … and a straight segment of any length with both ends occluded (seen between nearer
+    # things, or cut by the range) is wall too: a body seen whole has silhouette edges.
+    wall_hidden_ends: bool = True
     # A claimed segment (mode vision: a robot track holds it) is left to that track when its
     # disc (MovingObstacle.radius_m) is no larger than a robot's radius plus this (m).
     robot_size_tolerance_m: float = 0.03
@@ -165,7 +188,7 @@ def update_obstacles(
     inc = abs(inc_signed)
     circular = raw.size * inc >= 2.0 * math.pi - 0.5 * inc
     beams = BeamTable(valid_ranges(raw, rmin, rmax), cos, sin, circular, inc, rmin, rmax)
-    xy, _, _, starts, ends = segment_kernel(beams, segmentation_params(config))
+    xy, seg_r, seg_beam, starts, ends = segment_kernel(beams, segmentation_params(config))
     c, s = math.cos(odom.theta_rad), math.sin(odom.theta_rad)
     sensor = np.array([odom.x_m, odom.y_m])
     world = np.empty((xy.shape[1], 2))
@@ -174,7 +197,8 @@ def update_obstacles(
     skip = np.zeros(starts.size, np.bool_) if claimed is None else np.asarray(claimed, np.bool_)
     if skip.shape != starts.shape:
         raise ValueError(f"claimed: {skip.shape[0]} entries for {starts.size} segments")
-    wall = np.zeros(starts.size, np.bool_)
+    # A segment the robot tracker holds is a robot's (or a walker's) arc, never wall.
+    wall = _straight_walls(beams, xy, seg_r, seg_beam, starts, ends, config, params) & ~skip
     if arena is not None:
         (x0, y0), (x1, y1) = arena
         gap = np.minimum(
@@ -239,6 +263,59 @@ def update_obstacles(
 
 
 _NO_IDS: frozenset[int] = frozenset()
+
+# A body's arc must be curved this many times the straightness bound: its measured RMS² is the
+# arc's plus the noise's plus a cross term of σ 2·rms_arc·σ/√n, so at twice the bound (4σ) the
+# noise would have to take 12σ² off, > 3.3 of that σ at n = 5 returns.
+_ARC_RMS_FACTOR = 2.0
+
+
+def _straight_walls(  # noqa: PLR0917 (private, one caller)
+    beams: BeamTable,
+    xy: np.ndarray,
+    seg_r: np.ndarray,
+    seg_beam: np.ndarray,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    config: PerceptionConfig,
+    params: ObstacleParams,
+) -> np.ndarray:
+    """(S,) the segments that are straight pieces of wall (see the module docstring)."""
+    rms_max = params.wall_line_sigmas * config.meas_std_m
+    chord_min = wall_chord_min_m(params.body_radius_max_m, _ARC_RMS_FACTOR * rms_max)
+    # An end at the range limit is hidden only within one jump of it (the wall goes on past
+    # the range; a body's silhouette there is rarely so close to the limit).
+    rms, chord, hidden = segment_lines(beams, xy, seg_r, seg_beam, starts, ends, config.jump_m)
+    straight = (ends - starts + 1 >= params.wall_line_min_points) & (rms <= rms_max)
+    return straight & ((chord >= chord_min) | (hidden & params.wall_hidden_ends))
+
+
+@functools.cache
+def wall_chord_min_m(radius_m: float, rms_m: float) -> float:
+    """The shortest chord over which the arc of a disc of ``radius_m``, sampled evenly across
+    its chord (a disc seen from afar), lies at an RMS distance of at least ``rms_m`` from its
+    total-least-squares line; ``2·radius_m`` (no disc that size spans more) when even the
+    half circle is flatter. The RMS grows with the chord: bisection."""
+    if arc_line_rms_m(radius_m, 2.0 * radius_m) < rms_m:
+        return 2.0 * radius_m
+    lo, hi = 0.0, 2.0 * radius_m
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if arc_line_rms_m(radius_m, mid) >= rms_m else (mid, hi)
+    return hi
+
+
+def arc_line_rms_m(radius_m: float, chord_m: float) -> float:
+    """RMS distance to their total-least-squares line of the points of a circular arc of
+    ``radius_m`` over ``chord_m``, spread evenly along the chord: with x uniform on [−a, a]
+    (a = chord/2), y = √(R² − x²) has mean (a√(R² − a²) + R² asin(a/R)) / 2a and the line is
+    the chord's direction while Var y ≤ Var x = a²/3."""
+    r, a = radius_m, min(0.5 * chord_m, radius_m)
+    if a <= 0.0:
+        return 0.0
+    mean_y = (a * math.sqrt(r * r - a * a) + r * r * math.asin(a / r)) / (2.0 * a)
+    var_y = r * r - a * a / 3.0 - mean_y * mean_y
+    return math.sqrt(max(min(var_y, a * a / 3.0), 0.0))
 
 
 def is_moving(
