@@ -309,7 +309,7 @@ class CbfMode:
             )
             status, failures = QpStatus.OK, state.qp_failures
         else:
-            z, n_active = self._fallback(rows, points, odom, dt, box=(lo, hi)), 0
+            z, n_active = self._fallback(rows, len(discs), points, odom, dt, box=(lo, hi)), 0
             status, failures = QpStatus.INFEASIBLE, state.qp_failures + 1
         v_cmd, w_cmd = command_from_z(setup, z, odom, dt, heading_hint=hint)
         if min_h < 0.0 and cfg.contact_guard:  # inside a margin
@@ -327,24 +327,45 @@ class CbfMode:
         return make_cmd(odom, v_cmd, w_cmd), new_state, diag
 
     def _fallback(
-        self, rows: list[QpRow], points: list[Disc], odom: Odom, dt: float, *, box: Vec2
+        self,
+        rows: list[QpRow],
+        n_robots: int,
+        points: list[Disc],
+        odom: Odom,
+        dt: float,
+        *,
+        box: Vec2,
     ) -> Vec2:
         """An infeasible QP's input. Against robots and standing things: brake (brake_z).
         With something moving among the obstacles: the acceleration along the heading that
         violates the rows least (:func:`~agent.control.barriers.least_violating`) — braking
         in a walker's path is what lets it walk into the robot; backing or driving away is
-        what a unicycle can do (docs/theory/vision.md, section 6)."""
+        what a unicycle can do (docs/theory/vision.md, section 6) — among the accelerations
+        that leave every robot's row (the first ``n_robots`` barrier rows) no worse than
+        braking would: in a crowd the unrestricted maximum drove robots into each other
+        (18 robots on 2.55 m). Other rows stay free: held to braking's slack too, a robot
+        between a post and a walker could no longer get out of the walker's way."""
+        brake = brake_z(self.setup, odom, dt)
         if not any(d.vx_mps or d.vy_mps for d in points):
-            return brake_z(self.setup, odom, dt)
+            return brake
         c, s = math.cos(odom.theta_rad), math.sin(odom.theta_rad)
         # Each row scaled by 1/|a|: its slack in m/s² along its own normal, so that no row
         # counts more for being farther away (|a| = 2 |p − o|).
         along = [
-            ((ax * c + ay * s) / n, b / n)
-            for ax, ay, b, _ in rows[2:]
+            ((ax * c + ay * s) / n, b / n, k < n_robots)
+            for k, (ax, ay, b, _) in enumerate(rows[2:])
             if (n := math.hypot(ax, ay)) > 0.0
         ]
-        zt = least_violating(along, *box)
+        lo, hi = box
+        zb = brake[0] * c + brake[1] * s  # braking's z_t (z is along the heading)
+        for a, b, robot in along:  # a robot's row: a·x − b ≥ min(a·zb − b, 0), holding zb
+            floor = b + min(a * zb - b, 0.0)
+            if robot and a > 0.0:
+                lo = max(lo, floor / a)
+            elif robot and a < 0.0:
+                hi = min(hi, floor / a)
+        lo, hi = min(lo, zb), max(hi, zb)  # rounding: braking itself always qualifies
+        zt = least_violating([(a, b) for a, b, _ in along], lo, hi)
         return (zt * c, zt * s)
 
     def _still_ring(

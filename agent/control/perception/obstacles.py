@@ -97,7 +97,7 @@ class ObstacleParams(NamedTuple):
     body_radius_max_m: float = 0.3
     # … and a straight segment of any length with both ends occluded (seen between nearer
     # things, or cut by the range) is wall too: a body seen whole has silhouette edges.
-    wall_hidden_ends: bool = True
+    wall_hidden_ends: bool = False
     # A claimed segment (mode vision: a robot track holds it) is left to that track when its
     # disc (MovingObstacle.radius_m) is no larger than a robot's radius plus this (m).
     robot_size_tolerance_m: float = 0.03

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 import pytest
@@ -135,7 +136,10 @@ def test_wall_pieces_between_occluders_are_wall_with_a_known_arena() -> None:
 
 
 WALL_Y = 3.0  # the arena's top wall, seen from (0, 1.5) facing it
-LINE_OFF = OBSTACLE_PARAMS._replace(wall_line_sigmas=0.0)  # no segment is straight enough
+# The hidden-ends rule is off by default (docs/decisions.md, Wall pieces without a known arena:
+# it took a walker half hidden behind a post for wall); these tests check it as built.
+HIDDEN_ON = OBSTACLE_PARAMS._replace(wall_hidden_ends=True)
+LINE_OFF = HIDDEN_ON._replace(wall_line_sigmas=0.0)  # no segment is straight enough
 
 
 def _in_front_of_the_wall(centres0, radii, speed_mps: float, *, seed: int, params):
@@ -172,7 +176,7 @@ def test_wall_pieces_between_moving_robots_are_wall_without_an_arena(speed_mps: 
     scans give wall tracks that move (what the rule is for)."""
     robots = [(-1.5, 2.4), (-0.6, 2.4), (0.3, 2.4)]
     for seed in range(4):
-        for params, want in ((OBSTACLE_PARAMS, False), (LINE_OFF, True)):
+        for params, want in ((HIDDEN_ON, False), (LINE_OFF, True)):
             runs = _in_front_of_the_wall(robots, [0.15] * 3, speed_mps, seed=seed, params=params)
             on_wall = [m for _, moving in runs for m in moving if _on_wall(m)]
             assert bool(on_wall) is want, (seed, params.wall_line_sigmas, on_wall[:2])
@@ -189,7 +193,7 @@ def test_a_walker_in_front_of_the_same_wall_is_still_moving(
     points on its surface; never a wall track. As many moving scans as without the rule."""
     for seed in range(3):
         runs = _in_front_of_the_wall(
-            [(-1.0, 2.4)], [radius_m], speed_mps, seed=seed, params=OBSTACLE_PARAMS
+            [(-1.0, 2.4)], [radius_m], speed_mps, seed=seed, params=HIDDEN_ON
         )
         for k, (centres, moving) in enumerate(runs):
             assert not any(_on_wall(m) for m in moving), (seed, k)
@@ -283,9 +287,9 @@ def test_a_wall_piece_cut_by_the_range_limit_is_wall() -> None:
     still move: docs/decisions.md.)"""
     model = lidar(noise_std_m=0.01)
     robots = np.array([(-1.5, 2.3), (-0.6, 2.3), (0.3, 2.3)])
-    no_hidden = OBSTACLE_PARAMS._replace(wall_hidden_ends=False)
+    no_hidden = OBSTACLE_PARAMS
     for seed in range(4):
-        for params, want in ((OBSTACLE_PARAMS, False), (no_hidden, True)):
+        for params, want in ((HIDDEN_ON, False), (no_hidden, True)):
             rng = np.random.default_rng(seed)
             perception, obstacles = initial_state(), ObstacleState()
             seen = False
@@ -340,14 +344,20 @@ def test_least_violating_on_an_interval_matches_a_fine_grid() -> None:
         assert min(a * x - b for a, b in rows) >= slack.max() - (grid[1] - grid[0]) - 1e-12
 
 
-def test_an_infeasible_qp_with_a_walker_backs_away_instead_of_braking() -> None:
-    """The fallback of an infeasible QP for a vision robot at rest heading +x with one disc
-    at its front left: standing, it brakes (z = 0 at rest); closing on the robot at 0.14 m/s,
-    the robot reverses as hard as it may (the row's slack grows with −z_t)."""
+def _vision_robot_at_rest() -> tuple[Any, CbfMode, Odom]:
+    """A vision controller and its mode, the robot at rest at the origin heading +x."""
     ctrl = build_controller(load_scenario("vision"), 0)
     mode = ctrl.impl
     assert isinstance(mode, CbfMode)
     odom = Odom(t_s=5.0, tick=250, x_m=0.0, y_m=0.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0)
+    return ctrl, mode, odom
+
+
+def test_an_infeasible_qp_with_a_walker_backs_away_instead_of_braking() -> None:
+    """The fallback of an infeasible QP for a vision robot at rest heading +x with one disc
+    at its front left: standing, it brakes (z = 0 at rest); closing on the robot at 0.14 m/s,
+    the robot reverses as hard as it may (the row's slack grows with −z_t)."""
+    ctrl, mode, odom = _vision_robot_at_rest()
     lo, hi = -1.0, 1.0
     p, v = (0.0, 0.0), (0.0, 0.0)
     for moving, want in ((False, 0.0), (True, lo)):
@@ -358,5 +368,29 @@ def test_an_infeasible_qp_with_a_walker_backs_away_instead_of_braking() -> None:
             heading=(1.0, 0.0),
             box=(lo, hi, 0.0, 0.0),
         )
-        z = mode._fallback(rows, [walker], odom, 0.02, box=(lo, hi))
+        z = mode._fallback(rows, 0, [walker], odom, 0.02, box=(lo, hi))
         assert z == pytest.approx((want, 0.0), abs=1e-12)
+
+
+def test_the_walker_fallback_never_backs_into_a_robot_braking_would_keep_clear_of() -> None:
+    """The same robot, a walker closing faster, and a robot standing 0.4 m behind it: the
+    least-violating z_t over both rows breaks that robot's row, which braking (z_t = 0)
+    meets; guarded, the robot backs away only until that row is active (docs/decisions.md)."""
+    ctrl, mode, odom = _vision_robot_at_rest()
+    lo, hi = -1.0, 1.0
+    p, v = (0.0, 0.0), (0.0, 0.0)
+    k1, k2 = ctrl.config.k1_per_s, ctrl.config.k2_per_s2
+    robot = Disc(-0.4, 0.0, 0.0, 0.0, 0.0, 0.0, 0.35, 0.5)
+    walker = Disc(0.45, 0.3, -0.3, -0.3, 0.0, 0.0, 0.5, 1.0)
+    rows = qp_rows(
+        [pair_row(p, v, robot, k1, k2), pair_row(p, v, walker, k1, k2)],
+        heading=(1.0, 0.0),
+        box=(lo, hi, 0.0, 0.0),
+    )
+    ax, ay, b, _ = rows[2]  # the robot's row: met by braking
+    assert -b > 0.0
+    free = mode._fallback(rows, 0, [walker], odom, 0.02, box=(lo, hi))
+    assert ax * free[0] + ay * free[1] - b < -1e-3  # unguarded: it backs into the robot
+    z = mode._fallback(rows, 1, [walker], odom, 0.02, box=(lo, hi))
+    assert ax * z[0] + ay * z[1] - b == pytest.approx(0.0, abs=1e-12)  # backs to the row
+    assert free[0] < z[0] < 0.0 and z[1] == 0.0

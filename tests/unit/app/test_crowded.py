@@ -12,8 +12,8 @@ import math
 
 import pytest
 
-from swarm.app.bench.crowded import _case_row, bench_crowded, radii_m
-from swarm.app.bench.scenarios import min_radius_m
+from swarm.app.bench.crowded import _case_row, bench_crowded, crowded_cases, radii_m
+from swarm.app.bench.scenarios import case_label, min_radius_m
 
 
 def test_the_sweep_starts_at_r_min_with_starts_0_8_m_apart() -> None:
@@ -66,3 +66,18 @@ def test_a_resumed_sweep_runs_only_what_it_lacks_and_refuses_another_sweep() -> 
         bench_crowded(sizes=(2,), modes=("state",), max_radius_m=0.7, step_m=0.3, resume=half)
     with pytest.raises(ValueError, match="not a crowded sweep"):
         bench_crowded(sizes=(2,), modes=("state",), resume={"benchmark": "quality"})
+
+
+@pytest.mark.slow
+def test_vision_crowd_of_18_keeps_apart_when_its_qp_fails() -> None:
+    """18 robots in mode vision on 2.55 m: occluded robots' fragments are moving tracks, and
+    an infeasible QP with one among its rows took the acceleration along the heading that
+    violated every row least — which drove two robots into each other (0.241 m, contact at
+    0.30 m). The fallback now keeps every robot's row no worse than braking would (measured
+    after: 0.369 m, all 18 home)."""
+    (radius_m,) = [r for n, r in crowded_cases([18]) if case_label(n, r) == "circle18-r2.55"]
+    row = _case_row((18, radius_m, "vision", {}))
+    # Contact is 2r = 0.30 m; the sweep's passing vision cases dip to 0.335 m below the
+    # 0.35 m barrier (perception error), so contact, not the barrier, is the bound.
+    assert row["collisions"] == 0 and row["min_separation_m"] > 0.30
+    assert row["reached"] == 18 and row["passed"]
