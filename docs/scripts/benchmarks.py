@@ -269,11 +269,11 @@ HOMING = [
 ]
 
 
-def _state_makespan(q: dict[str, Any] | None, label: str) -> Any:
-    """Mode state's makespan on suite entry ``label`` in this run's quality JSON (None: not
-    run or not finished)."""
-    for r in (q or {}).get("rows", []):
-        if r["scenario"] == label and r["mode"] == "state":
+def _makespan(q: dict[str, Any], label: str, mode: str) -> Any:
+    """``mode``'s makespan on suite entry ``label`` in this run's quality JSON (None: not run
+    or not finished)."""
+    for r in q.get("rows", []):
+        if r["scenario"] == label and r["mode"] == mode:
             return r["makespan_s"]
     return None
 
@@ -286,12 +286,7 @@ def slower_text(q: dict[str, Any]) -> str:
         return "none"
     by = []
     for label in slower:
-        ours = _state_makespan(q, label)
-        theirs = next(
-            r["makespan_s"]
-            for r in q["rows"]
-            if r["scenario"] == label and r["mode"] == "robotarium"
-        )
+        ours, theirs = _makespan(q, label, "state"), _makespan(q, label, "robotarium")
         by.append(f"{label} by {fmt(100.0 * (ours / theirs - 1.0), 1)} %")
     return (
         f"{', '.join(by)} (both capped at v_max: the QP's steer-over-brake weighting, "

@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import Any
 
 import numpy as np
 import pytest
 
 from agent.build import build_controller
 from agent.control.barriers import Disc, least_violating, pair_row
+from agent.control.controller import Controller
 from agent.control.modes import CbfMode
 from agent.control.modes.cbf import qp_rows
 from agent.control.perception import initial_state, update
@@ -344,7 +344,7 @@ def test_least_violating_on_an_interval_matches_a_fine_grid() -> None:
         assert min(a * x - b for a, b in rows) >= slack.max() - (grid[1] - grid[0]) - 1e-12
 
 
-def _vision_robot_at_rest() -> tuple[Any, CbfMode, Odom]:
+def _vision_robot_at_rest() -> tuple[Controller, CbfMode, Odom]:
     """A vision controller and its mode, the robot at rest at the origin heading +x."""
     ctrl = build_controller(load_scenario("vision"), 0)
     mode = ctrl.impl
