@@ -203,10 +203,14 @@ class ScanObstacles:
                     arena=setup.arena,
                 )
         r, margin, pcfg = rob.radius_m, rob.safety_margin_m, setup.perception
-        discs = predict_discs(
-            perception, odom.t_s, ego_radius_m=r, safety_margin_m=margin, config=pcfg
-        )[: cfg.max_neighbors]
         p = (odom.x_m, odom.y_m)
+        discs = nearest_discs(
+            predict_discs(
+                perception, odom.t_s, ego_radius_m=r, safety_margin_m=margin, config=pcfg
+            ),
+            p,
+            cfg.max_neighbors,
+        )
         moving = predict_moving_discs(
             obstacles, odom.t_s, ego_radius_m=r, safety_margin_m=margin, config=pcfg
         )
@@ -224,6 +228,19 @@ class ScanObstacles:
             ]
         changes = {"perception": perception, "rejected_scans": rejected, "obstacles": obstacles}
         return discs, points, changes
+
+
+def nearest_discs(discs: list[Disc], p: Vec2, n: int) -> list[Disc]:
+    """The ``n`` discs whose surfaces are nearest ``p`` (centre distance less the barrier
+    distance), in their own order: a crowd has more robot tracks than the QP has rows, and
+    the ones that matter are the near ones (18 robots on 4.30 m: a neighbour 0.35 m away was
+    left out for tracks a metre off, and the robots collided). When all fit nothing changes,
+    not even the rows' order (which the solver's rounding can see)."""
+    if len(discs) <= n:
+        return discs
+    gap = [math.hypot(d.x_m - p[0], d.y_m - p[1]) - d.distance_m for d in discs]
+    keep = sorted(sorted(range(len(discs)), key=gap.__getitem__)[:n])
+    return [discs[k] for k in keep]
 
 
 def _meets(rows: list[QpRow], z: Vec2) -> bool:

@@ -19,7 +19,7 @@ from agent.build import build_controller
 from agent.control.barriers import Disc, least_violating, pair_row
 from agent.control.controller import Controller
 from agent.control.modes import CbfMode
-from agent.control.modes.cbf import qp_rows
+from agent.control.modes.cbf import nearest_discs, qp_rows
 from agent.control.perception import initial_state, update
 from agent.control.perception.obstacles import (
     OBSTACLE_PARAMS,
@@ -394,3 +394,20 @@ def test_the_walker_fallback_never_backs_into_a_robot_braking_would_keep_clear_o
     z = mode._fallback(rows, 1, [walker], odom, 0.02, box=(lo, hi))
     assert ax * z[0] + ay * z[1] - b == pytest.approx(0.0, abs=1e-12)  # backs to the row
     assert free[0] < z[0] < 0.0 and z[1] == 0.0
+
+
+def test_a_crowd_keeps_its_nearest_robot_tracks_in_their_own_order() -> None:
+    """15 tracks for 12 rows: the 12 whose surfaces are nearest stay, in track order (the far
+    ones early in the list are the ones dropped); 12 or fewer come back as they are."""
+    rng = np.random.default_rng(5)
+    far = [Disc(3.0 + k, 0.0, 0.0, 0.0, 0.0, 0.0, 0.35, 1.0) for k in range(3)]
+    near = [
+        Disc(*rng.uniform(-1.0, 1.0, 2), 0.0, 0.0, 0.0, 0.0, rng.uniform(0.3, 0.5), 1.0)
+        for _ in range(12)
+    ]
+    assert nearest_discs([near[0], *far, *near[1:]], (0.0, 0.0), 12) == near
+    # The barrier distance counts: a larger disc farther off can be nearer by its surface.
+    small = Disc(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.35, 1.0)
+    big = Disc(1.6, 0.0, 0.0, 0.0, 0.0, 0.0, 1.5, 1.0)
+    assert nearest_discs([small, big], (0.0, 0.0), 1) == [big]
+    assert nearest_discs(near, (5.0, 5.0), 12) == near

@@ -69,13 +69,19 @@ def test_a_resumed_sweep_runs_only_what_it_lacks_and_refuses_another_sweep() -> 
 
 
 @pytest.mark.slow
-def test_vision_crowd_of_18_keeps_apart_when_its_qp_fails() -> None:
-    """18 robots in mode vision on 2.55 m: occluded robots' fragments are moving tracks, and
-    an infeasible QP with one among its rows took the acceleration along the heading that
-    violated every row least — which drove two robots into each other (0.241 m, contact at
-    0.30 m). The fallback now keeps every robot's row no worse than braking would (measured
-    after: 0.369 m, all 18 home)."""
-    (radius_m,) = [r for n, r in crowded_cases([18]) if case_label(n, r) == "circle18-r2.55"]
+@pytest.mark.parametrize("label", ["circle18-r2.55", "circle18-r4.30"])
+def test_vision_crowds_of_18_keep_apart(label: str) -> None:
+    """18 robots in mode vision, each case once a collision.
+
+    On 2.55 m: occluded robots' fragments are moving tracks, and an infeasible QP with one
+    among its rows took the acceleration along the heading that violated every row least,
+    which drove two robots into each other (0.241 m). The fallback now keeps every robot's
+    row no worse than braking would (after: 0.369 m).
+
+    On 4.30 m: a robot had more tracks than QP rows and kept the first 12 in track order,
+    leaving out a neighbour 0.35 m away (0.254 m). It now keeps the nearest (after: 0.355 m).
+    """
+    (radius_m,) = [r for n, r in crowded_cases([18]) if case_label(n, r) == label]
     row = _case_row((18, radius_m, "vision", {}))
     # Contact is 2r = 0.30 m; the sweep's passing vision cases dip to 0.335 m below the
     # 0.35 m barrier (perception error), so contact, not the barrier, is the bound.
