@@ -60,7 +60,10 @@ def _run(tmp_path: Path, scenario: str, name: str, *flags: str) -> dict[str, Any
 
 def _clean_run(tmp_path: Path, scenario: str, name: str, *flags: str) -> dict[str, Any]:
     """A run through ROS 2 in which the world refused no command as stale (CLEAN_TRIES)."""
-    summary = _busy_run(tmp_path, scenario, name, *flags)
+    return _clean(_busy_run(tmp_path, scenario, name, *flags), scenario)
+
+
+def _clean(summary: dict[str, Any], scenario: str) -> dict[str, Any]:
     if summary["stale_commands"]:
         raise AssertionError(
             f"{scenario} via ROS 2: {CLEAN_TRIES} runs, each with commands refused as stale "
@@ -87,13 +90,25 @@ def held_s(summary: dict[str, Any], scenario: str) -> float:
     return 2.0 * summary["stale_commands"] / summary["robots"] / control_hz
 
 
+@pytest.fixture(scope="module")
+def headon_via_ros2(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """headon through ROS 2 with every adapter started together, run once for the module:
+    both tests below need it, and each run is a realtime chain of 30 s."""
+    return _busy_run(tmp_path_factory.mktemp("headon"), "headon", "together", "--via-ros2")
+
+
 @pytest.mark.parametrize("scenario", ["headon", "circle"])
-def test_through_ros2_as_directly(tmp_path: Path, scenario: str) -> None:
+def test_through_ros2_as_directly(
+    tmp_path: Path, scenario: str, request: pytest.FixtureRequest
+) -> None:
     """0 collisions, all reached, and the makespan within 1 s of a direct realtime run's (the
     chain's trajectories start at VIA_ROS2_START_S of sim time, which its makespan counts),
     plus the held time (held_s) where no try of CLEAN_TRIES kept up."""
     direct = _run(tmp_path, scenario, "direct", "--realtime")
-    ros2 = _busy_run(tmp_path, scenario, "ros2", "--via-ros2")
+    if scenario == "headon":
+        ros2 = request.getfixturevalue("headon_via_ros2")
+    else:
+        ros2 = _busy_run(tmp_path, scenario, "ros2", "--via-ros2")
     n = direct["robots"]
     shifted_s = ros2["makespan_s"] - VIA_ROS2_START_S
     print(
@@ -113,12 +128,14 @@ def test_through_ros2_as_directly(tmp_path: Path, scenario: str) -> None:
     assert ros2["control_step_us"]["p50"] is not None  # the agents' telemetry reached the record
 
 
-def test_adapters_started_3_s_apart_behave_as_started_together(tmp_path: Path) -> None:
+def test_adapters_started_3_s_apart_behave_as_started_together(
+    tmp_path: Path, headon_via_ros2: dict[str, Any]
+) -> None:
     """headon through ROS 2 with robot 1's adapter (and agent) started 3 s after robot 0's: on
     one time base (ROS time, here the sim clock) the run is the same as with both together.
     Each robot's arrival within ARRIVAL_TOL_S (per-adapter clocks put robot 1's 3 s late) and
     the minimum separation within MIN_SEPARATION_TOL_M."""
-    together = _clean_run(tmp_path, "headon", "together", "--via-ros2")
+    together = _clean(headon_via_ros2, "headon")
     apart = _clean_run(tmp_path, "headon", "apart", "--via-ros2", "--via-ros2-stagger-s", "3")
     print(
         f"\nheadon via ROS 2: min separation together {together['min_separation_m']:.4f} m, "

@@ -76,7 +76,7 @@ def test_vision_crowds_of_18_keep_apart(label: str) -> None:
     On 2.55 m: occluded robots' fragments are moving tracks, and an infeasible QP with one
     among its rows took the acceleration along the heading that violated every row least,
     which drove two robots into each other (0.241 m). The fallback now keeps every robot's
-    row no worse than braking would (after: 0.369 m).
+    row no worse than braking would (after: 0.361 m).
 
     On 4.30 m: a robot had more tracks than QP rows and kept the first 12 in track order,
     leaving out a neighbour 0.35 m away (0.254 m). It now keeps the nearest (after: 0.355 m).
