@@ -173,7 +173,7 @@ class Controller:
         assert act is not None
         ahead = act.predict(obs.odom, state.in_flight)
         cmd, new_state, diag = self.impl.step(
-            state, Observation(odom=ahead, scan=obs.scan, peers=obs.peers)
+            state, Observation(odom=ahead, scan=obs.scan, peers=obs.peers, scan_odom=obs.odom)
         )
         v, w = act.lead(cmd.v_mps, cmd.omega_radps, now=ahead)
         cmd = make_cmd(obs.odom, v, w)  # it answers the measured tick

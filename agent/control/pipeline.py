@@ -77,6 +77,16 @@ class Observation:
     odom: Odom
     scan: Scan | None = None
     peers: Sequence[Peer] = ()
+    # The odometry the scan was taken with, when the step runs on another one: a compensated
+    # step (agent/control/actuation.py) runs on the pose predicted over the latency, but the
+    # scan is placed in the world with the pose it was measured at. None: ``odom``.
+    scan_odom: Odom | None = None
+
+    @property
+    def scan_pose(self) -> Odom:
+        """The odometry to place this tick's scan with (perception's "odometry at the scan's
+        time")."""
+        return self.odom if self.scan_odom is None else self.scan_odom
 
 
 @dataclass(frozen=True)

@@ -156,7 +156,7 @@ class BrakeMode:
         z_track = held_input(setup, odom, dt) if holding else nominal_input(setup, odom, dt)
         obstacles = state.obstacles
         if obs.scan is not None:
-            obstacles = update_obstacles(obstacles, obs.scan, odom, setup.perception)
+            obstacles = update_obstacles(obstacles, obs.scan, obs.scan_pose, setup.perception)
         theta, v = odom.theta_rad, odom.v_mps
         z = clip_to_limits(z_track, theta_rad=theta, v_mps=v, dt_s=dt, limits=rob.limits)
         hint = NO_TURN if holding else z_track

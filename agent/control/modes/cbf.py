@@ -190,14 +190,16 @@ class ScanObstacles:
         obstacles = state.obstacles
         if obs.scan is not None:
             try:
-                perception, _ = perception_update(perception, obs.scan, odom, setup.perception)
+                perception, _ = perception_update(
+                    perception, obs.scan, obs.scan_pose, setup.perception
+                )
             except ScanRejected:
                 rejected += 1
             else:
                 obstacles = update_obstacles(
                     obstacles,
                     obs.scan,
-                    odom,
+                    obs.scan_pose,
                     setup.perception,
                     claimed=perception.robot_segments,
                     arena=setup.arena,
