@@ -384,11 +384,11 @@ def robust_margin_m(
       with the world (walls, scan points placed in the world frame): ``pose_error_bound_m``.
     * Latency and wheel lag, ``compensated`` (agent/control/actuation.py predicts over them):
       the lost commands the predictor does not know of (each off by at most a_max·dt² of
-      travel, as many in a row as happen but with ERROR_TAIL_PROB) and, for a scan mode, the
-      robot's own travel over the latency, which the predicted pose does not undo when it
-      places the scan; a neighbour's Peer is predicted over the latency with the stale-Peer
-      margin (:func:`stale_peer_margin_m`). Not compensated: the robot's travel over the
-      latency and one wheel time constant, and its neighbour's too in a mode that reads Peers.
+      travel, as many in a row as happen but with ERROR_TAIL_PROB). Nothing for the scan: it
+      is placed with the pose it was taken at (``Observation.scan_odom``); a neighbour's Peer
+      is predicted over the latency with the stale-Peer margin (:func:`stale_peer_margin_m`).
+      Not compensated: the robot's travel over the latency and one wheel time constant, and
+      its neighbour's too in a mode that reads Peers.
 
     ``white_std_m``: the white part of the position error per axis when the odometry is
     filtered (agent/control/odometry.py; every robot publishes its filtered pose, so a pair's
@@ -403,8 +403,6 @@ def robust_margin_m(
     v_max = limits.v_max_mps
     if compensated:
         reach = limits.accel_max_mps2 * dt_s**2 * _losses_in_a_row(realism.cmd_loss_prob)
-        if not reads_peers:
-            reach += v_max * latency_s
     else:
         reach = (2.0 if reads_peers else 1.0) * v_max * (latency_s + lag_s)
     return localization + reach

@@ -44,8 +44,9 @@ def test_the_burger_profile_by_hand() -> None:
         )
 
     assert margin(peers=True, compensated=True) == pytest.approx(pair + loss, abs=1e-6)
-    scan_own = own + loss + 0.22 * 0.04  # + the robot's travel over the latency
-    assert margin(peers=False, compensated=True) == pytest.approx(scan_own, abs=1e-6)
+    # The scan is placed with the pose it was taken at: nothing for the robot's travel over
+    # the latency (0.22 m/s · 40 ms = 8.8 mm before), the lost commands only.
+    assert margin(peers=False, compensated=True) == pytest.approx(own + loss, abs=1e-6)
     assert margin(peers=True, compensated=False) == pytest.approx(
         pair + 2 * 0.22 * (0.04 + 0.1), abs=1e-6
     )
