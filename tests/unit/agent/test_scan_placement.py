@@ -58,10 +58,10 @@ def _wall_scan(t_s: float) -> Scan:
 
 @pytest.mark.parametrize("mode", ["brake", "vision"])
 def test_a_compensated_step_places_the_scan_with_the_measured_pose(mode: str) -> None:
-    """Every static point lies on the wall x = 1 m within the wall's own placement error
-    (1 mm: returns are exact here, the world has no range noise in this scan). Placed with the
-    predicted pose (heading ahead by ≈ 0.08 rad, position ahead by ≤ v L) the points would lie
-    on a line turned by that angle: 1 m · sin 40° · 0.08 ≈ 5 cm off x = 1 m at the ends."""
+    """Every static point lies on the wall x = 1 m within 1 mm (the synthetic returns are exact;
+    the tolerance is rounding and the float32 ranges). Placed with the predicted pose (heading
+    ahead by ≈ 0.08 rad, position ahead by ≤ v L = 4 mm) the points would lie on a line turned
+    by that angle: up to 1.3 m · sin 40° · 0.08 ≈ 7 cm off x = 1 m at the ends."""
     ctl = _controller(mode)
     assert ctl.actuation is not None  # the step is compensated
     state = ctl.initial_state()
