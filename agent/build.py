@@ -55,6 +55,7 @@ def build_controller(
             limits=limits,
             dt_s=dt_s,
             white_std_m=None if odom_filter is None else odom_filter.residual_std_m,
+            scan_period_s=1.0 / scenario.timing.lidar_hz,
         )
     robot = RobotModel(
         robot_id=robot_id,

@@ -375,6 +375,7 @@ def robust_margin_m(
     limits: Limits,
     dt_s: float,
     white_std_m: float | None = None,
+    scan_period_s: float = 0.0,
 ) -> float:
     """What a robust barrier adds to the margin for the scenario's stated imperfections
     (docs/theory/robust.md): 0 for an ideal one.
@@ -384,12 +385,16 @@ def robust_margin_m(
       with the world (walls, scan points placed in the world frame): ``pose_error_bound_m``.
     * Latency and wheel lag, ``compensated`` (agent/control/actuation.py predicts over them):
       the lost commands the predictor does not know of (each off by at most a_max·dt² of
-      travel, as many in a row as happen but with ERROR_TAIL_PROB). Nothing for the scan: it
-      is placed with the pose it was taken at (``Observation.scan_odom``); a neighbour's Peer
-      is predicted over the latency with the stale-Peer margin (:func:`stale_peer_margin_m`).
+      travel, as many in a row as happen but with ERROR_TAIL_PROB). Nothing for the scan's
+      placement: it is placed with the pose it was taken at (``Observation.scan_odom``). A
+      neighbour's Peer is predicted over the latency with the stale-Peer margin
+      (:func:`stale_peer_margin_m`). A scan mode's tracks are predicted from their scan, at
+      most ``scan_period_s`` old, over the latency as well: the thing's own acceleration then
+      moves it by at most a_max·L·(T + L/2) more than over the scan's age T alone.
       Not compensated: the robot's travel over the latency and one wheel time constant, and
       its neighbour's too in a mode that reads Peers.
 
+    ``scan_period_s``: the time between two scans (a scan mode's tracks are that old at most).
     ``white_std_m``: the white part of the position error per axis when the odometry is
     filtered (agent/control/odometry.py; every robot publishes its filtered pose, so a pair's
     two errors both have it); None: the odometry's own.
@@ -401,8 +406,11 @@ def robust_margin_m(
         localization = realism.pose_error_bound(white_std_m=white)
     latency_s, lag_s = realism.cmd_latency_s, realism.wheel_time_constant_s
     v_max = limits.v_max_mps
+    a_max = limits.accel_max_mps2
     if compensated:
-        reach = limits.accel_max_mps2 * dt_s**2 * _losses_in_a_row(realism.cmd_loss_prob)
+        reach = a_max * dt_s**2 * _losses_in_a_row(realism.cmd_loss_prob)
+        if not reads_peers:
+            reach += a_max * latency_s * (scan_period_s + 0.5 * latency_s)
     else:
         reach = (2.0 if reads_peers else 1.0) * v_max * (latency_s + lag_s)
     return localization + reach

@@ -44,9 +44,24 @@ def test_the_burger_profile_by_hand() -> None:
         )
 
     assert margin(peers=True, compensated=True) == pytest.approx(pair + loss, abs=1e-6)
-    # The scan is placed with the pose it was taken at: nothing for the robot's travel over
-    # the latency (0.22 m/s · 40 ms = 8.8 mm before), the lost commands only.
-    assert margin(peers=False, compensated=True) == pytest.approx(own + loss, abs=1e-6)
+    # The scan is placed with the pose it was taken at (nothing for the robot's own travel);
+    # a track, up to a 5 Hz scan period old, predicted over the latency as well moves by its
+    # own acceleration at most 1.0 · 0.04 · (0.2 + 0.02) = 8.8 mm more.
+    track = 1.0 * 0.04 * (0.2 + 0.5 * 0.04)
+    scan = robust_margin_m(
+        cfg, reads_peers=False, compensated=True, limits=LIMITS, dt_s=DT_S, scan_period_s=0.2
+    )
+    assert scan == pytest.approx(own + loss + track, abs=1e-6)
+    assert margin(peers=True, compensated=True) == pytest.approx(  # Peers: no scan term
+        robust_margin_m(
+            cfg, reads_peers=True, compensated=True, limits=LIMITS, dt_s=DT_S, scan_period_s=0.2
+        ),
+        abs=1e-12,
+    )
+    # A scan period of 0 leaves the latency's own share, ½ · 1.0 · 0.04².
+    assert margin(peers=False, compensated=True) == pytest.approx(
+        own + loss + 0.5 * 0.04**2, abs=1e-6
+    )
     assert margin(peers=True, compensated=False) == pytest.approx(
         pair + 2 * 0.22 * (0.04 + 0.1), abs=1e-6
     )
