@@ -730,19 +730,9 @@ def crowded_section() -> list[str]:
         "",
         table(header, body),
         "",
-        f"Cases failed: {', '.join(failed) or 'none'}. " + " ".join(targets_text(r) for r in runs),
+        f"Cases failed: {', '.join(failed) or 'none'}. "
+        + " ".join(f"Mode {', '.join(r['modes'])}: {targets_text(r)}" for r in runs),
         "",
-        *(
-            [
-                'The vision sweep ran before the fallback guard of docs/decisions.md ("The '
-                'walker fallback in a crowd"): its six failures are one collision each at '
-                "N = 18 and 20, every robot home; re-run with the guard, four of them pass and "
-                "circle18 on 4.30 and 4.80 m still collide once (the other 274 not re-run).",
-                "",
-            ]
-            if any(m == "vision" and v["failed"] for r in runs for m, v in r["modes"].items())
-            else []
-        ),
         *([f"Partial: {'; '.join(partial)}.", ""] if partial else []),
     ]
 
