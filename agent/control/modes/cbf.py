@@ -216,10 +216,7 @@ class ScanObstacles:
         moving = predict_moving_discs(
             obstacles, odom.t_s, ego_radius_m=r, safety_margin_m=margin, config=pcfg
         )
-        points = sorted(
-            moving,
-            key=lambda d: math.hypot(d.x_m - p[0], d.y_m - p[1]) - d.distance_m,
-        )[:VISION_MOVING_ROWS]
+        points = sorted(moving, key=lambda d: surface_gap(d, p))[:VISION_MOVING_ROWS]
         pts = obstacles.static_points_world
         if len(pts):
             d2 = (pts[:, 0] - p[0]) ** 2 + (pts[:, 1] - p[1]) ** 2
@@ -232,15 +229,20 @@ class ScanObstacles:
         return discs, points, changes
 
 
+def surface_gap(d: Disc, p: Vec2) -> float:
+    """How far ``p`` is from the edge of disc ``d``: centre distance less the barrier distance."""
+    return math.hypot(d.x_m - p[0], d.y_m - p[1]) - d.distance_m
+
+
 def nearest_discs(discs: list[Disc], p: Vec2, n: int) -> list[Disc]:
-    """The ``n`` discs whose surfaces are nearest ``p`` (centre distance less the barrier
-    distance), in their own order: a crowd has more robot tracks than the QP has rows, and
-    the ones that matter are the near ones (18 robots on 4.30 m: a neighbour 0.35 m away was
-    left out for tracks a metre off, and the robots collided). When all fit nothing changes,
-    not even the rows' order (which the solver's rounding can see)."""
+    """The ``n`` discs whose surfaces are nearest ``p`` (:func:`surface_gap`), in their own
+    order: a crowd has more robot tracks than the QP has rows, and the ones that matter are the
+    near ones (18 robots on 4.30 m: a neighbour 0.35 m away was left out for tracks a metre
+    off, and the robots collided). When all fit nothing changes, not even the rows' order
+    (which the solver's rounding can see)."""
     if len(discs) <= n:
         return discs
-    gap = [math.hypot(d.x_m - p[0], d.y_m - p[1]) - d.distance_m for d in discs]
+    gap = [surface_gap(d, p) for d in discs]
     keep = sorted(sorted(range(len(discs)), key=gap.__getitem__)[:n])
     return [discs[k] for k in keep]
 
