@@ -52,7 +52,13 @@ from tests.faults.harness import (
     stop_after,
     swarm,
 )
-from tests.integration.procs import Proc, assert_same_as_inprocess, endpoint, swarm_cli
+from tests.integration.procs import (
+    Proc,
+    assert_same_as_inprocess,
+    endpoint,
+    swarm_cli,
+    tls_args,
+)
 
 pytestmark = pytest.mark.timeout(240)
 # Where each robot's agent runs: host 0 (the root namespace, beside the world) or a namespace.
@@ -96,18 +102,16 @@ class Mesh:
         return ["--credentials", str(self.acl / str(host) / f"{subject}.json")]
 
     def tls(self, name: str) -> list[str]:
-        return [
-            "--tls-ca", str(self.pki / "ca.pem"),
-            "--tls-cert", str(self.pki / f"{name}.pem"),
-            "--tls-key", str(self.pki / f"{name}.key"),
-        ]  # fmt: skip
+        return tls_args(self.pki, name)
 
 
 def _mesh(tmp_path: Path, scenario: Path, net: Sequence[Host]) -> Mesh:
     """Certificates for host 0's router (reached at every veth address) and for each linked
     router; the access control of every router."""
     mesh = Mesh(tmp_path / "pki", tmp_path / "acl")
-    hosts_of = {k: ",".join(str(r) for r, p in enumerate(PLACES) if p == k) for k in (1, 2)}
+    hosts_of = {
+        k: ",".join(str(r) for r, p in enumerate(PLACES) if p == k) for k in range(1, len(net) + 1)
+    }
     certs = ["certs", "--out", str(mesh.pki)]
     for k, h in enumerate(net, start=1):
         certs += ["--host", h.host_ip, "--client", f"host{k}"]

@@ -174,6 +174,15 @@ def swarm_cli(*args: str, timeout_s: float = 60.0) -> subprocess.CompletedProces
     return r
 
 
+def tls_args(pki: Path, name: str) -> list[str]:
+    """``--tls-ca/--tls-cert/--tls-key`` for certificate ``name`` of ``swarm certs --out pki``."""
+    return [
+        "--tls-ca", str(pki / "ca.pem"),
+        "--tls-cert", str(pki / f"{name}.pem"),
+        "--tls-key", str(pki / f"{name}.key"),
+    ]  # fmt: skip
+
+
 def assert_same_run(run_dir: Path, other_dir: Path) -> None:
     """The two recorded lockstep runs are the same run: poses and commands to 1e-9, the same
     summary (:data:`SAME_RUN_FIELDS`)."""

@@ -27,6 +27,7 @@ from tests.integration.procs import (
     assert_same_as_inprocess,
     processes,
     swarm_cli,
+    tls_args,
     wait_until,
 )
 
@@ -63,11 +64,7 @@ class Mesh:
         swarm_cli("acl", self.scenario, "--out", str(self.acl_b), "--linked", f"{LINK}={ids}")
 
     def tls(self, name: str) -> list[str]:
-        return [
-            "--tls-ca", str(self.pki / "ca.pem"),
-            "--tls-cert", str(self.pki / f"{name}.pem"),
-            "--tls-key", str(self.pki / f"{name}.key"),
-        ]  # fmt: skip
+        return tls_args(self.pki, name)
 
     def router_a(self) -> Proc:
         args = ["-m", "swarm", "router", "--acl", str(self.acl_a), "--listen", self.a]
